@@ -61,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         raise
     # Rebuild the leaf parser with the module's arguments.
-    full = argparse.ArgumentParser(prog=f"warpcatch {' '.join(a for a in argv[:2] if not a.startswith('-'))}")
+    depth = 1 if ns._verb is None else 2
+    full = argparse.ArgumentParser(prog=" ".join(["warpcatch", *argv[:depth]]))
     if ns._verb is None:
         mod.add_arguments(full)
         rest = argv[1:]

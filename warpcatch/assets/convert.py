@@ -1,0 +1,42 @@
+"""``warpcatch convert ROBOT.urdf [--spec SPEC.toml] -o OUT.xml``: URDF (+ sidecar spec) -> MJCF.
+
+See :mod:`warpcatch.assets.urdf` for what the MJCF holds and ``docs/robot-spec.md`` for the spec.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from warpcatch.errors import fail
+
+
+def add_arguments(parser) -> None:
+    parser.description = __doc__.splitlines()[0]
+    parser.add_argument("urdf", metavar="ROBOT.urdf", help="the URDF to convert")
+    parser.add_argument("--spec", metavar="SPEC.toml", default=None, help="sidecar spec (palm, key-points, gains, start pose)")
+    parser.add_argument("-o", "--output", metavar="OUT.xml", required=True, help="the MJCF file to write")
+    parser.add_argument(
+        "--package-dir", metavar="PKG=PATH", action="append", default=[],
+        help="where package://PKG/ lives (repeatable); otherwise a folder named PKG is searched upward from the URDF",
+    )
+
+
+def parse_package_dirs(items) -> dict[str, Path]:
+    out = {}
+    for item in items or []:
+        pkg, sep, path = item.partition("=")
+        if not sep or not pkg.strip() or not path.strip():
+            raise fail(None, f"--package-dir expects PKG=PATH, got {item!r}")
+        out[pkg.strip()] = Path(path.strip())
+    return out
+
+
+def main(args) -> int:
+    from warpcatch.assets.urdf import convert_urdf
+
+    pkgs = parse_package_dirs(args.package_dir)
+    text = convert_urdf(args.urdf, spec_path=args.spec, out_path=args.output, package_dirs=pkgs)
+    n_bodies = text.count("<body ")
+    n_act = text.count("<position ")
+    print(f"wrote {args.output} ({n_bodies} bodies, {n_act} actuators)")
+    return 0

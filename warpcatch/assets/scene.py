@@ -1,0 +1,292 @@
+"""The catching scene: the converted arm-hand at the origin, one free object, a floor.
+
+One function, :func:`build_scene`, makes it. The object body carries the geoms of every object
+named in ``objects`` (its *variants*); the simulator picks one variant per world by parking the
+others' geoms far above the scene (``geom_pos`` and the inertial fields are batched per world in
+MuJoCo Warp), so one compiled model serves a batch that mixes objects.
+
+Contacts are limited to the pairs that matter for catching (hand/arm–object, object–floor):
+
+====================  =======  ===========
+geom                  contype  conaffinity
+====================  =======  ===========
+robot (collision)     1        0
+object                3        1
+floor                 0        2
+====================  =======  ===========
+
+so robot–robot and robot–floor pairs are never even tested. With ``object_contacts=False``
+(the reaching task, paper III-C) the object collides with nothing.
+
+Physics step: 2 ms. An object at the paper's fastest throw (about 5.4 m/s at release) moves
+1.1 cm per step; the thinnest collision geom the object can meet (an Allegro finger link,
+about 2 cm across, or the 5 cm training cylinder itself) is thicker than that, so contacts
+are found before the bodies pass through each other (``tests/test_scene.py`` checks a 5 m/s
+object against a finger-thin plate). 1 ms gives the same catches at twice the cost; 4 ms lets
+the thin cylinder tunnel through a finger at full speed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+from warpcatch import config as C
+from warpcatch.errors import WarpcatchError
+
+REPO = Path(__file__).resolve().parents[2]
+ROBOT_URDF = REPO / "robots" / "panda_allegro" / "panda_allegro.urdf"
+ROBOT_SPEC = REPO / "robots" / "panda_allegro" / "panda_allegro.toml"
+
+ROBOT_CONTYPE, ROBOT_CONAFFINITY = 1, 0
+OBJECT_CONTYPE, OBJECT_CONAFFINITY = 3, 1
+FLOOR_CONTYPE, FLOOR_CONAFFINITY = 0, 2
+PARK_OFFSET = 50.0  # m: inactive variant geoms sit this far above their body
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneConfig:
+    objects: tuple = ("cylinder0",)
+    robot: bool = True
+    object_contacts: bool = True
+    timestep: float = C.PHYSICS_DT
+    linear_damping_rate: float = C.LINEAR_DAMPING_RATE
+    angular_damping_rate: float = C.ANGULAR_DAMPING_RATE
+    urdf: str = str(ROBOT_URDF)
+    spec: str = str(ROBOT_SPEC)
+    solver_iterations: int = 8
+    ls_iterations: int = 8
+    visual: bool = False  # keep the robot's visual-only geoms (rendering); off for speed
+
+
+@dataclasses.dataclass
+class Scene:
+    """A compiled scene and the indices the simulator and tasks need."""
+
+    mjm: mujoco.MjModel
+    xml: str
+    config: SceneConfig
+    objects: tuple  # ObjectSpec per variant
+    object_body: int
+    object_qpos: int  # qpos address of the free joint (7)
+    object_dof: int  # dof address of the free joint (6)
+    variant_geoms: tuple  # per variant: tuple of geom ids
+    variant_inertial: np.ndarray  # (nvariant, 10): ipos(3) iquat(4) inertia(3)
+    floor_geom: int
+    # robot (empty when robot=False)
+    arm_qpos: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    arm_dof: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    arm_joints: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    hand_qpos: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    hand_dof: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    arm_act: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    hand_act: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    arm_start: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    hand_open: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    palm_site: int = -1
+    palm_body: int = -1
+    kp_sites: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    kp_bodies: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    palm_normal: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))  # in palm frame
+    palm_major: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    robot_geoms: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    arm_vel_limit: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))  # rad/s, from the URDF
+
+    @property
+    def nvariant(self) -> int:
+        return len(self.objects)
+
+    def start_qpos(self) -> np.ndarray:
+        """qpos with the arm at its start configuration, fingers open, object at the mean throw."""
+        q = self.mjm.qpos0.copy()
+        q[self.arm_qpos] = self.arm_start
+        q[self.hand_qpos] = self.hand_open
+        mean = C.ThrowConfig().mean()
+        q[self.object_qpos : self.object_qpos + 3] = mean["pos"][0]
+        q[self.object_qpos + 3 : self.object_qpos + 7] = mean["quat"][0]
+        return q
+
+
+@functools.lru_cache(maxsize=4)
+def _robot_xml(urdf: str, spec: str) -> str:
+    from warpcatch.assets.urdf import convert_urdf
+
+    return convert_urdf(urdf, spec_path=spec)
+
+
+def build_scene(
+    objects: Sequence[str] = ("cylinder0",),
+    robot: bool = True,
+    object_contacts: bool = True,
+    config: SceneConfig | None = None,
+) -> Scene:
+    """Build the catching scene (see the module docstring for contacts and timestep)."""
+    from warpcatch.assets.objects import load_catalog, object_mjcf
+
+    if isinstance(objects, str):
+        objects = (objects,)
+    cfg = config or SceneConfig()
+    cfg = dataclasses.replace(cfg, objects=tuple(objects), robot=robot, object_contacts=object_contacts)
+    if not cfg.objects:
+        raise WarpcatchError("build_scene: at least one object is needed")
+    catalog = load_catalog()
+    specs = tuple(catalog[name] for name in cfg.objects)
+
+    root = ET.Element("mujoco", model="warpcatch_scene")
+    ET.SubElement(root, "compiler", angle="radian", autolimits="true")
+    ET.SubElement(
+        root,
+        "option",
+        timestep=repr(cfg.timestep),
+        gravity=" ".join(map(repr, C.GRAVITY)),
+        integrator="implicitfast",
+        iterations=str(cfg.solver_iterations),
+        ls_iterations=str(cfg.ls_iterations),
+        cone="pyramidal",
+    )
+    asset = ET.SubElement(root, "asset")
+    world = ET.SubElement(root, "worldbody")
+    ET.SubElement(world, "light", pos="0 0 3", dir="0 0 -1", directional="true")
+    ET.SubElement(
+        world, "geom", name="floor", type="plane", size="6 6 0.1", rgba="0.8 0.8 0.8 1",
+        contype=str(FLOOR_CONTYPE), conaffinity=str(FLOOR_CONAFFINITY),
+    )
+
+    if robot:
+        rroot = ET.fromstring(_robot_xml(cfg.urdf, cfg.spec))
+        # Keep the robot's own geoms out of robot–robot and robot–floor tests, and drop its
+        # visual-only geoms (the simulator would pay for their kinematics every step; the
+        # collision geoms are the primitives the visuals duplicate).
+        for dflt in rroot.iter("default"):
+            if dflt.get("class") == "collision":
+                for g in dflt.findall("geom"):
+                    g.set("contype", str(ROBOT_CONTYPE))
+                    g.set("conaffinity", str(ROBOT_CONAFFINITY))
+        if not cfg.visual:
+            for body in rroot.iter("body"):
+                for g in list(body.findall("geom")):
+                    if g.get("class") == "visual":
+                        body.remove(g)
+        for tag in ("default", "custom", "contact", "actuator", "tendon", "equality", "sensor"):
+            for el in rroot.findall(tag):
+                root.append(el)
+        for el in rroot.findall("asset"):
+            asset.extend(list(el))
+        for el in rroot.findall("worldbody"):
+            for child in el:
+                world.append(child)
+
+    # the object: one body, all variants' geoms; inertial set per world by the simulator
+    ob = ET.SubElement(world, "body", name="object", pos="2.75 -0.5 0.8")
+    ET.SubElement(ob, "freejoint", name="object_free")
+    ct, ca = (OBJECT_CONTYPE, OBJECT_CONAFFINITY) if object_contacts else (0, 0)
+    inertial0 = None
+    for v, spec in enumerate(specs):
+        assets, geoms, inertial = object_mjcf(spec, prefix=f"object_v{v}")
+        asset.extend(assets)
+        for g in geoms:
+            g.set("contype", str(ct))
+            g.set("conaffinity", str(ca))
+            g.set("condim", "4")
+            ob.append(g)
+        if inertial0 is None:
+            inertial0 = inertial
+    ob.insert(0, inertial0)
+    if len(asset) == 0:
+        root.remove(asset)
+    xml = ET.tostring(root, encoding="unicode")
+    try:
+        mjm = mujoco.MjModel.from_xml_string(xml)
+    except ValueError as e:  # pragma: no cover - a broken asset
+        raise WarpcatchError(f"scene does not compile: {e}") from e
+    return _index_scene(mjm, xml, cfg, specs)
+
+
+def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scene:
+    name2id = lambda kind, n: mujoco.mj_name2id(mjm, kind, n)  # noqa: E731
+    obody = name2id(mujoco.mjtObj.mjOBJ_BODY, "object")
+    ojnt = name2id(mujoco.mjtObj.mjOBJ_JOINT, "object_free")
+    variant_geoms = []
+    variant_inertial = []
+    for v, spec in enumerate(specs):
+        ids = tuple(
+            g for g in range(mjm.ngeom) if (mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(f"object_v{v}_")
+        )
+        variant_geoms.append(ids)
+        com, inertia, iquat = spec.inertial()
+        variant_inertial.append(np.concatenate([com, iquat, inertia]))
+    dof = int(mjm.jnt_dofadr[ojnt])
+    # Stokes drag as joint damping on the free joint (paper III-A): linear dofs m*rate,
+    # angular dofs mean(I)*rate (the angular dofs are in the body frame; isotropic damping
+    # keeps the rate the same about every axis).
+    mjm.dof_damping[dof : dof + 3] = C.OBJECT_MASS * cfg.linear_damping_rate
+    mjm.dof_damping[dof + 3 : dof + 6] = float(np.mean(variant_inertial[0][7:])) * cfg.angular_damping_rate
+    scene = Scene(
+        mjm=mjm,
+        xml=xml,
+        config=cfg,
+        objects=specs,
+        object_body=obody,
+        object_qpos=int(mjm.jnt_qposadr[ojnt]),
+        object_dof=dof,
+        variant_geoms=tuple(variant_geoms),
+        variant_inertial=np.asarray(variant_inertial),
+        floor_geom=name2id(mujoco.mjtObj.mjOBJ_GEOM, "floor"),
+    )
+    if cfg.robot:
+        from warpcatch.assets.spec import load_spec
+
+        rs = load_spec(cfg.spec)
+        jid = lambda n: name2id(mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
+        aid = lambda n: name2id(mujoco.mjtObj.mjOBJ_ACTUATOR, f"act_{n}")  # noqa: E731
+        arm = [jid(n) for n in rs.arm.joints]
+        hand = [jid(n) for n in rs.hand.joints]
+        scene.arm_joints = np.asarray(arm)
+        scene.arm_qpos = mjm.jnt_qposadr[arm].copy()
+        scene.arm_dof = mjm.jnt_dofadr[arm].copy()
+        scene.hand_qpos = mjm.jnt_qposadr[hand].copy()
+        scene.hand_dof = mjm.jnt_dofadr[hand].copy()
+        scene.arm_act = np.asarray([aid(n) for n in rs.arm.joints])
+        scene.hand_act = np.asarray([aid(n) for n in rs.hand.joints])
+        scene.arm_start = np.asarray(rs.arm.pose, float)
+        scene.hand_open = np.asarray(rs.hand.pose, float)
+        scene.palm_site = name2id(mujoco.mjtObj.mjOBJ_SITE, "palm")
+        scene.palm_body = int(mjm.site_bodyid[scene.palm_site])
+        k = len(rs.keypoints)
+        scene.kp_sites = np.asarray([name2id(mujoco.mjtObj.mjOBJ_SITE, f"kp{i}") for i in range(k)])
+        scene.kp_bodies = mjm.site_bodyid[scene.kp_sites].copy()
+        vel = urdf_velocity_limits(cfg.urdf)
+        scene.arm_vel_limit = np.asarray([vel[n] for n in rs.arm.joints], float)
+        scene.palm_normal = np.asarray(rs.palm.normal, float)
+        scene.palm_major = np.asarray(rs.palm.major_axis, float)
+        scene.robot_geoms = np.asarray(
+            [g for g in range(mjm.ngeom) if mjm.geom_contype[g] == ROBOT_CONTYPE and mjm.geom_conaffinity[g] == ROBOT_CONAFFINITY
+             and mjm.geom_bodyid[g] != obody]
+        )
+        for ids in (scene.arm_act, scene.hand_act, scene.kp_sites, scene.arm_joints):
+            if (np.asarray(ids) < 0).any():
+                raise WarpcatchError(f"{cfg.spec}: converted robot lacks a named joint, actuator or site")
+    return scene
+
+
+def urdf_velocity_limits(urdf: str | Path) -> dict[str, float]:
+    """Joint velocity limits from a URDF (MJCF has no field for them): {joint name: rad/s}."""
+    from lxml import etree
+
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False)
+    try:
+        tree = etree.parse(str(urdf), parser)
+    except (OSError, etree.XMLSyntaxError) as e:
+        raise WarpcatchError(f"{urdf}: cannot read URDF: {e}") from e
+    out = {}
+    for j in tree.getroot().iter("joint"):
+        lim = j.find("limit")
+        if lim is not None and lim.get("velocity") is not None:
+            out[j.get("name")] = float(lim.get("velocity"))
+    return out

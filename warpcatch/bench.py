@@ -1,0 +1,251 @@
+"""``warpcatch bench sim``: simulator speed, as ratios against references measured in the same run.
+
+Everything runs on the project's own catching scene (arm-hand + training cylinder + floor),
+with the same timestep and contact settings:
+
+* MuJoCo Warp on Warp's cpu device, one shard (physics only, and the full task step:
+  IK, physics, state kernels, reward kernels, masked resets), and one shard per core;
+* MuJoCo C through ``mujoco.rollout`` on 1 and 2 threads (physics only);
+* PyBullet on the same URDF and object, when pybullet is installed (physics only).
+
+Throughput is world-steps/s (physics steps × worlds per second); the task figure is also
+given as control-steps/s (50 Hz steps × worlds per second).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import numpy as np
+
+from warpcatch import config as C
+
+
+def add_arguments(p) -> None:
+    p.add_argument("what", choices=["sim"], help="what to benchmark")
+    p.add_argument("--nworld", type=int, default=256, help="worlds per shard")
+    p.add_argument("--seconds", type=float, default=5.0, help="measuring time per figure")
+    p.add_argument("--shards", type=int, default=os.cpu_count() or 1, help="processes for the sharded figure")
+    p.add_argument("--object", default="cylinder0")
+    p.add_argument("--no-pybullet", action="store_true")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+class BenchWorker:
+    """One simulator shard running the benchmark loops (also used in-process)."""
+
+    def __init__(self, nworld: int, obj: str, seed: int = 0):
+        import warp as wp
+
+        wp.config.quiet = True
+        from warpcatch.sim.simulator import SimConfig, Simulator
+
+        self.sim = Simulator(SimConfig(nworld=nworld, objects=(obj,), seed=seed, on_overflow="reset"))
+        self.rng = np.random.default_rng(seed)
+        self._physics_graph = None
+        self._reward = None
+
+    # physics only: CONTROL_DECIMATION mujoco_warp steps, captured
+    def _physics(self):
+        import warp as wp
+
+        sim = self.sim
+        with wp.ScopedDevice(sim.device):
+            if self._physics_graph is None:
+                with wp.ScopedCapture() as cap:
+                    for _ in range(sim.cfg.decimation):
+                        sim._mjw.step(sim.m, sim.d)
+                self._physics_graph = cap.graph
+            wp.capture_launch(self._physics_graph)
+            wp.synchronize()
+
+    def _task_step(self, t: np.ndarray):
+        """The full task step as an RL loop runs it: action in, reward and resets out."""
+        sim = self.sim
+        twist = self.rng.normal(0.0, 0.3, size=(sim.nworld, 6)).astype(np.float32)
+        sim.set_twist(twist)
+        sim.step()
+        from warpcatch.tasks.common import RewardBuffers, grasp_reward_batch
+
+        if self._reward is None:
+            self._reward = RewardBuffers(sim.nworld, sim.device)
+        r = grasp_reward_batch(sim, self._reward).numpy()
+        v = sim.views
+        t += sim.control_dt
+        done = (v["floor_contact"] != 0) | (t > 1.0) | (v["obj_pos"][:, 0] < -0.5)
+        if done.any():
+            sim.reset(done)
+            t[done] = 0.0
+        return r
+
+    def warmup(self) -> None:
+        self.sim.reset()
+        self._physics()
+        t = np.zeros(self.sim.nworld)
+        self._task_step(t)
+        self.sim.reset()
+
+    def run_physics(self, seconds: float) -> dict:
+        self.sim.reset()
+        n = 0
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            self._physics()
+            n += 1
+            if n % 25 == 0:  # keep throws in flight (reset outside the timed graph is rare)
+                self.sim.reset()
+        dt = time.perf_counter() - t0
+        steps = n * self.sim.cfg.decimation
+        return {"world_steps_per_s": steps * self.sim.nworld / dt, "seconds": dt}
+
+    def run_task(self, seconds: float) -> dict:
+        self.sim.reset()
+        t = np.zeros(self.sim.nworld)
+        n = 0
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            self._task_step(t)
+            n += 1
+        dt = time.perf_counter() - t0
+        nw = self.sim.nworld
+        return {
+            "control_steps_per_s": n * nw / dt,
+            "world_steps_per_s": n * self.sim.cfg.decimation * nw / dt,
+            "seconds": dt,
+        }
+
+
+def mujoco_c_rollout(scene, nworld: int, nthread: int, seconds: float, seed: int = 0) -> dict:
+    """MuJoCo C physics through mujoco.rollout (threads over worlds)."""
+    import mujoco
+    from mujoco import rollout
+
+    from warpcatch.sim.simulator import start_state_batch
+
+    init = start_state_batch(scene, nworld, seed)
+    mjm = scene.mjm
+    nstep = 50
+    datas = [mujoco.MjData(mjm) for _ in range(max(1, nthread))]
+    ctrl = np.tile(datas[0].ctrl, (nworld, nstep, 1))
+    mujoco.mj_forward(mjm, datas[0])
+    with rollout.Rollout(nthread=nthread if nthread > 1 else 0) as r:
+        r.rollout(mjm, datas, init, ctrl, nstep=nstep)  # warm
+        n = 0
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            r.rollout(mjm, datas, init, ctrl, nstep=nstep)
+            n += 1
+        dt = time.perf_counter() - t0
+    return {"world_steps_per_s": n * nstep * nworld / dt, "seconds": dt, "threads": nthread}
+
+
+def pybullet_physics(obj: str, seconds: float) -> dict:
+    """PyBullet on the same URDF and a cylinder of the same size, 2 ms step, one world."""
+    import pybullet as pb
+
+    from warpcatch.assets import scene as S
+    from warpcatch.assets.objects import load_catalog
+    from warpcatch.assets.spec import load_spec
+
+    spec = load_spec(S.ROBOT_SPEC)
+    cid = pb.connect(pb.DIRECT)
+    try:
+        pb.setGravity(*C.GRAVITY, physicsClientId=cid)
+        pb.setTimeStep(C.PHYSICS_DT, physicsClientId=cid)
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
+        pb.createMultiBody(0, plane, physicsClientId=cid)
+        robot = pb.loadURDF(str(S.ROBOT_URDF), useFixedBase=True, physicsClientId=cid)
+        ospec = load_catalog()[obj]
+        r = ospec.bounding_radius()
+        part = ospec.parts[0]
+        if getattr(part, "kind", "") == "cylinder":
+            shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=part.size[0], height=2 * part.size[1], physicsClientId=cid)
+        else:
+            shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=r, physicsClientId=cid)
+        body = pb.createMultiBody(C.OBJECT_MASS, shape, basePosition=[2.75, -0.5, 0.8], physicsClientId=cid)
+        pb.changeDynamics(body, -1, linearDamping=0.04, angularDamping=0.04, physicsClientId=cid)
+        name2j = {pb.getJointInfo(robot, j, physicsClientId=cid)[1].decode(): j for j in range(pb.getNumJoints(robot, physicsClientId=cid))}
+        joints = [name2j[n] for n in (*spec.arm.joints, *spec.hand.joints)]
+        targets = [*spec.arm.pose, *spec.hand.pose]
+        for j, q in zip(joints, targets):
+            pb.resetJointState(robot, j, q, physicsClientId=cid)
+        pb.setJointMotorControlArray(robot, joints, pb.POSITION_CONTROL, targetPositions=targets, physicsClientId=cid)
+        n = 0
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            if n % 500 == 0:
+                pb.resetBasePositionAndOrientation(body, [2.75, -0.5, 0.8], [0, 0, 0, 1], physicsClientId=cid)
+                pb.resetBaseVelocity(body, [-4.5, 0, 3.0], [0, 5, 0], physicsClientId=cid)
+            pb.stepSimulation(physicsClientId=cid)
+            n += 1
+        dt = time.perf_counter() - t0
+    finally:
+        pb.disconnect(cid)
+    return {"world_steps_per_s": n / dt, "seconds": dt, "worlds": 1}
+
+
+def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: bool = True, log=print) -> dict:
+    from warpcatch.sim.shards import ShardPool
+
+    res: dict = {"nworld_per_shard": nworld, "shards": shards, "object": obj, "seconds_per_figure": seconds,
+                 "cpu_count": os.cpu_count(), "timestep_s": C.PHYSICS_DT, "decimation": C.CONTROL_DECIMATION}
+    log("building one shard (first run compiles Warp kernels) ...")
+    w = BenchWorker(nworld, obj)
+    w.warmup()
+    res["warp_1shard_physics"] = w.run_physics(seconds)
+    log(f"  warp cpu, 1 shard, physics   {res['warp_1shard_physics']['world_steps_per_s']:10.0f} world-steps/s")
+    res["warp_1shard_task"] = w.run_task(seconds)
+    log(f"  warp cpu, 1 shard, task step {res['warp_1shard_task']['world_steps_per_s']:10.0f} world-steps/s "
+        f"({res['warp_1shard_task']['control_steps_per_s']:.0f} control-steps/s)")
+    scene = w.sim.scene
+    del w
+    log(f"starting {shards} shard process(es) ...")
+    with ShardPool("warpcatch.bench:BenchWorker", [{"nworld": nworld, "obj": obj, "seed": i} for i in range(shards)]) as pool:
+        pool.call("warmup")
+        phys = pool.call("run_physics", seconds)
+        task = pool.call("run_task", seconds)
+    res["warp_sharded_physics"] = {"world_steps_per_s": sum(r["world_steps_per_s"] for r in phys)}
+    res["warp_sharded_task"] = {
+        "world_steps_per_s": sum(r["world_steps_per_s"] for r in task),
+        "control_steps_per_s": sum(r["control_steps_per_s"] for r in task),
+    }
+    log(f"  warp cpu, {shards} shards, physics   {res['warp_sharded_physics']['world_steps_per_s']:10.0f} world-steps/s")
+    log(f"  warp cpu, {shards} shards, task step {res['warp_sharded_task']['world_steps_per_s']:10.0f} world-steps/s")
+    for nt in (1, 2):
+        r = mujoco_c_rollout(scene, nworld, nt, seconds)
+        res[f"mujoco_c_{nt}thread"] = r
+        log(f"  mujoco C rollout, {nt} thread(s) {r['world_steps_per_s']:10.0f} world-steps/s")
+    if pybullet:
+        try:
+            r = pybullet_physics(obj, seconds)
+            res["pybullet"] = r
+            log(f"  pybullet, 1 world            {r['world_steps_per_s']:10.0f} world-steps/s")
+        except ImportError as e:
+            res["pybullet"] = {"skipped": f"pybullet not installed ({e})"}
+    p1 = res["warp_1shard_physics"]["world_steps_per_s"]
+    t1 = res["warp_1shard_task"]["world_steps_per_s"]
+    ts = res["warp_sharded_task"]["world_steps_per_s"]
+    res["task_overhead_fraction"] = p1 / t1 - 1.0  # extra time of the task's own work, relative to physics
+    res["ratio_sharded_to_one_shard"] = ts / t1
+    res["ratio_sharded_physics_to_one_shard"] = res["warp_sharded_physics"]["world_steps_per_s"] / p1
+    res["ratio_warp_to_mujoco_c_2threads"] = ts / res["mujoco_c_2thread"]["world_steps_per_s"]
+    res["ratio_warp_to_mujoco_c_1thread"] = ts / res["mujoco_c_1thread"]["world_steps_per_s"]
+    if "world_steps_per_s" in res.get("pybullet", {}):
+        res["ratio_warp_to_pybullet"] = ts / res["pybullet"]["world_steps_per_s"]
+    return res
+
+
+def main(args) -> int:
+    log = (lambda *a, **k: None) if args.json else print
+    res = run_sim_bench(args.nworld, args.seconds, args.shards, args.object, pybullet=not args.no_pybullet, log=log)
+    if args.json:
+        print(json.dumps(res))
+        return 0
+    print("ratios (same run):")
+    for k in ("task_overhead_fraction", "ratio_sharded_to_one_shard", "ratio_sharded_physics_to_one_shard",
+              "ratio_warp_to_mujoco_c_2threads", "ratio_warp_to_mujoco_c_1thread", "ratio_warp_to_pybullet"):
+        if k in res:
+            print(f"  {k:38s} {res[k]:.3f}")
+    return 0

@@ -1,0 +1,571 @@
+"""Flight datasets for the object state predictor (paper III-A, IV-A) and ``warpcatch data``.
+
+Recording
+---------
+``warpcatch data flights`` throws objects (``ThrowConfig().sample``) in the batched MuJoCo Warp
+simulator (object + floor, no robot: gravity and the linear/angular damping of the scene) and
+records the object pose at 100 Hz (``ESTIMATOR_HZ``: ``ESTIMATOR_DECIMATION`` physics steps
+per record). A flight ends at the first record with the object past the robot
+(x < ``stop_x`` = -0.3 m, that record kept), before the first record below ``floor_z``
+(0.1 m: about to touch the floor, that record dropped) or at ``max_time`` (1.5 s).
+
+The state vector X^o (19 numbers, ``STATE_*`` slices below)::
+
+    position (3) | quaternion w,x,y,z (4) | linear vel (3) | angular vel (3, world frame)
+    | linear acc (3) | angular acc (3, world frame)
+
+Velocities and accelerations are *numerical differentials of the recorded 100 Hz poses*, as
+the paper says, and causal (they use only the current and the two previous poses, so the
+running system can compute the same state online with :func:`finite_difference_states`):
+
+* v_t = (3 p_t - 4 p_{t-1} + p_{t-2}) / (2 dt)      (2nd-order backward; exact on a parabola)
+* a_t = (p_t - 2 p_{t-1} + p_{t-2}) / dt^2
+* w_t = (4 log(q_t q_{t-1}^*) - log(q_t q_{t-2}^*)) / (2 dt)   (same stencil on SO(3))
+* al_t = (log(q_t q_{t-1}^*) - log(q_{t-1} q_{t-2}^*)) / dt^2
+
+so a flight's first state is at its third pose. The quaternion sign is made continuous along
+each flight (the first one has w >= 0). The predictor and the baselines use these
+finite-difference velocities; the simulator's own velocities are stored beside them
+(``sim_linvel``, ``sim_angvel``, world frame) for reference and checks only.
+
+Format (``FORMAT_VERSION`` 1): a folder with
+
+* ``header.json``: format, format_version, dt, columns, counts, objects, config, seed, ...
+* ``records.npy``: float32 (n_records, 26): t | state (19) | sim_linvel (3) | sim_angvel (3)
+* ``index.npy``: int64 (n_flights, 4): offset, length, object id, split (0 train, 1 test)
+
+``records.npy`` is memory-mapped (:class:`FlightDataset` reads lazily). The folder is
+written beside its destination and renamed onto it, so a crash leaves no half dataset.
+The 90/10 train/test split is by flight.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import json
+import os
+import shutil
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+from typing import Callable, Iterator, Sequence
+
+import numpy as np
+
+from warpcatch import config as C
+from warpcatch.errors import WarpcatchError, fail
+from warpcatch.io_util import write_json_atomic
+
+FORMAT = "warpcatch-flights"
+FORMAT_VERSION = 1
+STATE_DIM = 19
+STATE_POS = slice(0, 3)
+STATE_QUAT = slice(3, 7)
+STATE_LINVEL = slice(7, 10)
+STATE_ANGVEL = slice(10, 13)
+STATE_LINACC = slice(13, 16)
+STATE_ANGACC = slice(16, 19)
+COLUMNS = {"t": [0, 1], "state": [1, 20], "sim_linvel": [20, 23], "sim_angvel": [23, 26]}
+NCOL = 26
+SPLIT_NAMES = ("train", "test")
+DT = 1.0 / C.ESTIMATOR_HZ
+
+
+# --- quaternions (w, x, y, z), numpy, any leading shape ----------------------------------------
+def quat_mul(a, b):
+    """Hamilton product a ⊗ b."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(a), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b), -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conj(q):
+    q = np.asarray(q)
+    return np.concatenate([q[..., :1], -q[..., 1:]], axis=-1)
+
+
+def quat_to_rotvec(q):
+    """Rotation vector (axis * angle, angle in [0, pi]) of unit quaternions."""
+    q = np.asarray(q, float)
+    q = np.where(q[..., :1] < 0, -q, q)
+    v = q[..., 1:]
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    w = q[..., :1]
+    ang = 2.0 * np.arctan2(s, w)
+    scale = np.where(s > 1e-12, ang / np.maximum(s, 1e-300), 2.0 / np.maximum(w, 1e-12))
+    return v * scale
+
+
+def rotvec_to_quat(r):
+    r = np.asarray(r, float)
+    ang = np.linalg.norm(r, axis=-1, keepdims=True)
+    half = 0.5 * ang
+    k = np.where(ang > 1e-12, np.sin(half) / np.maximum(ang, 1e-300), 0.5 - ang**2 / 48.0)
+    return np.concatenate([np.cos(half), r * k], axis=-1)
+
+
+def quat_rotate(q, v):
+    """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4)."""
+    q = np.asarray(q, float)
+    w, u = q[..., :1], q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def make_quat_continuous(q, axis: int = -2):
+    """Flip signs along ``axis`` (time) so consecutive quaternions have a positive dot product;
+    the first has w >= 0."""
+    q = np.array(q, float, copy=True)
+    q = np.moveaxis(q, axis, 0)
+    q[0] = np.where(q[0][..., :1] < 0, -q[0], q[0])
+    for k in range(1, q.shape[0]):
+        d = np.sum(q[k] * q[k - 1], axis=-1, keepdims=True)
+        q[k] = np.where(d < 0, -q[k], q[k])
+    return np.moveaxis(q, 0, axis)
+
+
+def quat_angle_deg(a, b):
+    """Angle between orientations (degrees), sign-agnostic."""
+    a = np.asarray(a, float)
+    b = np.asarray(b, float)
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    d = np.clip(np.abs(np.sum(a * b, axis=-1)), 0.0, 1.0)
+    return np.degrees(2.0 * np.arccos(d))
+
+
+# --- the state vector ---------------------------------------------------------------------
+def finite_difference_states(pos, quat, dt: float = DT) -> np.ndarray:
+    """Poses (..., T, 3) and (..., T, 4) at interval ``dt`` -> states (..., T-2, 19).
+
+    State k is at pose k+2 (see the module docstring for the stencils). Works for one flight
+    or a batch of pose histories (the online system passes its last 3 poses)."""
+    p = np.asarray(pos, float)
+    q = make_quat_continuous(np.asarray(quat, float), axis=-2)
+    if p.shape[-2] < 3:
+        raise WarpcatchError("finite_difference_states: needs at least 3 poses")
+    p0, p1, p2 = p[..., :-2, :], p[..., 1:-1, :], p[..., 2:, :]
+    v = (3.0 * p2 - 4.0 * p1 + p0) / (2.0 * dt)
+    a = (p2 - 2.0 * p1 + p0) / dt**2
+    q0, q1, q2 = q[..., :-2, :], q[..., 1:-1, :], q[..., 2:, :]
+    r21 = quat_to_rotvec(quat_mul(q2, quat_conj(q1)))  # world-frame increment t-1 -> t
+    r20 = quat_to_rotvec(quat_mul(q2, quat_conj(q0)))
+    r10 = quat_to_rotvec(quat_mul(q1, quat_conj(q0)))
+    w = (4.0 * r21 - r20) / (2.0 * dt)
+    al = (r21 - r10) / dt**2
+    return np.concatenate([p2, q2, v, w, a, al], axis=-1)
+
+
+# --- configuration --------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class FlightsConfig:
+    n: int = 10000  # flights (paper IV-A)
+    objects: str = "train"  # catalog split: train | test | all
+    nworld: int = 512  # worlds simulated at once
+    seed: int = 0
+    device: str = "cpu"  # Warp device
+    test_fraction: float = 0.1  # paper: 90 % train, 10 % test, by flight
+    stop_x: float = -0.3  # m: the object has passed the robot
+    floor_z: float = 0.1  # m: about to hit the floor
+    max_time: float = 1.5  # s
+    throw: C.ThrowConfig = dataclasses.field(default_factory=C.ThrowConfig)
+
+
+def default_out(objects: str) -> Path:
+    return Path("runs") / "flights" / objects
+
+
+# --- the simulator path -------------------------------------------------------------------
+def object_names(objects: str) -> list[str]:
+    from warpcatch.assets.objects import load_catalog
+
+    cat = load_catalog()
+    names = cat.names(None if objects == "all" else objects)
+    if not names:
+        raise WarpcatchError(f"the object catalog has no '{objects}' objects")
+    return names
+
+
+def scene_flight_model(name: str):
+    """(MjModel, qpos address of the object's free joint): the real scene, robot off."""
+    from warpcatch.assets.scene import build_scene
+
+    scene = build_scene([name], robot=False, object_contacts=True)
+    return scene.mjm, scene.object_qpos
+
+
+# ---- DEVELOPMENT / TEST HELPER: a minimal object + floor model without the catalog --------
+DEV_OBJECTS = {"dev_ball": ("sphere", "0.035"), "dev_cylinder": ("cylinder", "0.03 0.08")}
+
+
+def dev_flight_model(name: str):
+    """A minimal object+floor MJCF (``DEV_OBJECTS``) with the scene's damping convention.
+
+    For tests and development only; ``warpcatch data flights`` always uses the real scene."""
+    import mujoco
+
+    gtype, size = DEV_OBJECTS[name]
+    xml = f"""<mujoco><option timestep="{C.PHYSICS_DT!r}" gravity="{' '.join(map(repr, C.GRAVITY))}"
+      integrator="implicitfast"/><worldbody><geom name="floor" type="plane" size="6 6 .1"/>
+      <body name="object" pos="2.75 -0.5 0.8"><freejoint name="object_free"/>
+      <geom type="{gtype}" size="{size}" mass="{C.OBJECT_MASS!r}"/></body></worldbody></mujoco>"""
+    mjm = mujoco.MjModel.from_xml_string(xml)
+    b = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_BODY, "object")
+    mjm.dof_damping[0:3] = C.OBJECT_MASS * C.LINEAR_DAMPING_RATE
+    mjm.dof_damping[3:6] = float(np.mean(mjm.body_inertia[b])) * C.ANGULAR_DAMPING_RATE
+    return mjm, 0
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=None) -> list[np.ndarray]:
+    """Fly ``len(throws['pos'])`` throws of one model, ``cfg.nworld`` at a time.
+
+    Returns per flight a float64 array (T, 14): t, pos (3), quat (4), sim linvel (3),
+    sim angvel (3, world frame), already cut at the flight's end."""
+    import warp as wp
+
+    wp.config.quiet = True
+    if hasattr(wp, "LOG_WARNING"):  # Warp >= 1.10 logs every module load at INFO
+        wp.config.log_level = wp.LOG_WARNING
+    import mujoco_warp as mjw
+
+    n = len(throws["pos"])
+    out: list[np.ndarray] = []
+    nworld = max(1, min(cfg.nworld, n))
+    per_record = C.ESTIMATOR_DECIMATION
+    max_records = int(round(cfg.max_time * C.ESTIMATOR_HZ)) + 1
+    dadr = None
+    for j in range(mjm.njnt):
+        if int(mjm.jnt_qposadr[j]) == qadr:
+            dadr = int(mjm.jnt_dofadr[j])
+    if dadr is None:
+        raise WarpcatchError("flight model: no free joint at the given qpos address")
+    with wp.ScopedDevice(cfg.device):
+        m = mjw.put_model(mjm)
+        d = mjw.make_data(mjm, nworld=nworld)
+        for b0 in range(0, n, nworld):
+            idx = np.arange(b0, min(b0 + nworld, n))
+            pad = np.concatenate([idx, np.full(nworld - len(idx), idx[-1])])
+            qpos = np.tile(mjm.qpos0, (nworld, 1))
+            qvel = np.zeros((nworld, mjm.nv))
+            quat = throws["quat"][pad]
+            qpos[:, qadr : qadr + 3] = throws["pos"][pad]
+            qpos[:, qadr + 3 : qadr + 7] = quat
+            qvel[:, dadr : dadr + 3] = throws["linvel"][pad]
+            # free-joint angular velocity is in the body frame
+            qvel[:, dadr + 3 : dadr + 6] = quat_rotate(quat_conj(quat), throws["angvel"][pad])
+            mjw.reset_data(m, d)
+            d.qpos.assign(qpos.astype(np.float32))
+            d.qvel.assign(qvel.astype(np.float32))
+            rec = np.zeros((max_records, nworld, 14))
+            length = np.full(nworld, max_records)
+            alive = np.ones(nworld, bool)
+            for k in range(max_records):
+                if k > 0:
+                    for _ in range(per_record):
+                        mjw.step(m, d)
+                qp = d.qpos.numpy()[:, qadr : qadr + 7].astype(float)
+                qv = d.qvel.numpy()[:, dadr : dadr + 6].astype(float)
+                if not np.isfinite(qp).all() or not np.isfinite(qv).all():
+                    raise WarpcatchError("flight simulation produced a non-finite state")
+                rec[k, :, 0] = k * DT
+                rec[k, :, 1:8] = qp
+                rec[k, :, 8:11] = qv[:, :3]
+                rec[k, :, 11:14] = quat_rotate(qp[:, 3:7], qv[:, 3:6])
+                below = alive & (qp[:, 2] < cfg.floor_z)
+                length[below] = k  # this record dropped
+                alive &= ~below
+                past = alive & (qp[:, 0] < cfg.stop_x)
+                length[past] = k + 1  # this record kept
+                alive &= ~past
+                if not alive.any():
+                    break
+            for w in range(len(idx)):
+                out.append(rec[: length[w], w].copy())
+            if progress is not None:
+                progress.update(len(idx))
+    return out
+
+
+def flight_rows(raw: np.ndarray) -> np.ndarray:
+    """One flight's raw records (T, 14) -> dataset rows (T-2, 26)."""
+    t = raw[:, 0]
+    states = finite_difference_states(raw[:, 1:4], raw[:, 4:8], DT)
+    return np.concatenate([t[2:, None], states, raw[2:, 8:11], raw[2:, 11:14]], axis=1)
+
+
+def record_flights(cfg: FlightsConfig, model_factory: Callable | None = None,
+                   names: Sequence[str] | None = None, show_progress: bool = True) -> dict:
+    """Simulate ``cfg.n`` flights; returns ``{"records", "index", "objects"}`` arrays.
+
+    ``model_factory(name) -> (MjModel, qpos address)`` defaults to the real scene."""
+    from tqdm import tqdm
+
+    model_factory = model_factory or scene_flight_model
+    names = list(names) if names is not None else object_names(cfg.objects)
+    rng = np.random.default_rng(cfg.seed)
+    throws = cfg.throw.sample(rng, cfg.n)
+    obj = rng.integers(0, len(names), size=cfg.n)
+    split = np.zeros(cfg.n, np.int64)
+    ntest = int(round(cfg.test_fraction * cfg.n))
+    split[rng.permutation(cfg.n)[:ntest]] = 1
+    rows: list = [None] * cfg.n
+    with tqdm(total=cfg.n, desc="flights", unit="flight", disable=not show_progress) as bar:
+        for oid, name in enumerate(names):
+            sel = np.flatnonzero(obj == oid)
+            if len(sel) == 0:
+                continue
+            mjm, qadr = model_factory(name)
+            sub = {k: v[sel] for k, v in throws.items()}
+            for i, raw in zip(sel, simulate_flights(mjm, qadr, sub, cfg, progress=bar)):
+                if len(raw) < 3:
+                    raise WarpcatchError(f"flight {i} ({name}) is shorter than 3 records")
+                rows[i] = flight_rows(raw)
+    lengths = np.asarray([len(r) for r in rows], np.int64)
+    offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+    index = np.stack([offsets, lengths, obj.astype(np.int64), split], axis=1)
+    records = np.concatenate(rows, axis=0).astype(np.float32)
+    return {"records": records, "index": index, "objects": list(names)}
+
+
+# --- the file format ------------------------------------------------------------------------
+def write_dataset(out, records: np.ndarray, index: np.ndarray, objects: Sequence[str], *,
+                  meta: dict | None = None) -> Path:
+    """Write a dataset folder atomically (build beside ``out``, then rename onto it)."""
+    out = Path(out)
+    records = np.ascontiguousarray(records, np.float32)
+    index = np.ascontiguousarray(index, np.int64)
+    _check_arrays(out, records, index, len(objects))
+    if out.exists() and not (out / "header.json").is_file() and any(out.iterdir()):
+        raise fail(out, "exists and is not a flights dataset; refusing to replace it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    old = None
+    try:
+        np.save(tmp / "records.npy", records)
+        np.save(tmp / "index.npy", index)
+        header = {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "dt": DT,
+            "columns": COLUMNS,
+            "state_layout": {"pos": [0, 3], "quat_wxyz": [3, 7], "linvel": [7, 10], "angvel": [10, 13],
+                             "linacc": [13, 16], "angacc": [16, 19]},
+            "velocities": "finite differences of the 100 Hz poses (see warpcatch/learn/flights.py); "
+                          "sim_linvel/sim_angvel are the simulator's, world frame",
+            "n_flights": int(len(index)),
+            "n_records": int(len(records)),
+            "objects": list(objects),
+            "splits": list(SPLIT_NAMES),
+            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        }
+        header.update(meta or {})
+        write_json_atomic(tmp / "header.json", header)
+        if out.exists():
+            old = out.with_name(f".{out.name}.old.{os.getpid()}")
+            os.replace(out, old)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and not out.exists():
+            os.replace(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+    return out
+
+
+def _check_arrays(path, records, index, nobjects):
+    if records.ndim != 2 or records.shape[1] != NCOL:
+        raise fail(path, f"records have shape {records.shape}, expected (n, {NCOL})")
+    if index.ndim != 2 or index.shape[1] != 4:
+        raise fail(path, f"index has shape {index.shape}, expected (n_flights, 4)")
+    if len(index) == 0:
+        raise fail(path, "dataset has no flights")
+    off, ln, obj, spl = index.T
+    if (ln < 1).any() or off[0] != 0 or (off[1:] != (off + ln)[:-1]).any() or off[-1] + ln[-1] != len(records):
+        raise fail(path, "flight offsets/lengths do not tile the records")
+    if (obj < 0).any() or (obj >= nobjects).any():
+        raise fail(path, "flight object id out of range")
+    if not np.isin(spl, [0, 1]).all():
+        raise fail(path, "flight split must be 0 (train) or 1 (test)")
+
+
+class FlightDataset:
+    """A flights dataset folder, read lazily (``records.npy`` is memory-mapped).
+
+    ``split`` selects the flights of the 90/10 split ("train", "test") or all (None).
+    ``len(ds)`` is the number of selected flights; ``ds[i]`` the states (T, 19) of flight i."""
+
+    def __init__(self, path, split: str | None = None):
+        path = Path(path)
+        if path.name == "header.json":
+            path = path.parent
+        self.path = path
+        hp = path / "header.json"
+        if not path.exists():
+            raise fail(path, "no such flights dataset (record one with `warpcatch data flights`)")
+        if not hp.is_file():
+            raise fail(path, "not a flights dataset (no header.json)")
+        try:
+            self.header = json.loads(hp.read_text())
+        except (OSError, ValueError) as e:
+            raise fail(hp, f"corrupt header ({e})") from None
+        if not isinstance(self.header, dict) or self.header.get("format") != FORMAT:
+            raise fail(hp, f"not a {FORMAT} header")
+        v = self.header.get("format_version")
+        if v != FORMAT_VERSION:
+            raise fail(hp, f"format_version {v!r}; this build reads version {FORMAT_VERSION}")
+        try:
+            self.records = np.load(path / "records.npy", mmap_mode="r")
+            self._index_all = np.load(path / "index.npy")
+        except (OSError, ValueError, EOFError) as e:
+            raise fail(path, f"corrupt dataset arrays ({e})") from None
+        self.objects = list(self.header.get("objects", []))
+        if self.records.dtype != np.float32:
+            raise fail(path / "records.npy", f"dtype {self.records.dtype}, expected float32")
+        if len(self.records) != self.header.get("n_records") or len(self._index_all) != self.header.get("n_flights"):
+            raise fail(path, "arrays do not match the header's counts (truncated or mixed files)")
+        _check_arrays(path, self.records, self._index_all, len(self.objects))
+        if split is not None and split not in SPLIT_NAMES:
+            raise WarpcatchError(f"unknown flight split {split!r}; valid: {', '.join(SPLIT_NAMES)}")
+        self.split = split
+        sel = np.ones(len(self._index_all), bool) if split is None else self._index_all[:, 3] == SPLIT_NAMES.index(split)
+        self.flight_ids = np.flatnonzero(sel)
+        self.index = self._index_all[sel]
+
+    # flights
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def subset(self, split: str | None) -> "FlightDataset":
+        return FlightDataset(self.path, split)
+
+    def _rows(self, i):
+        off, ln = self.index[i, 0], self.index[i, 1]
+        return self.records[off : off + ln]
+
+    def __getitem__(self, i) -> np.ndarray:
+        return np.asarray(self._rows(i)[:, 1:20])
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for i in range(len(self)):
+            yield self[i]
+
+    def times(self, i) -> np.ndarray:
+        return np.asarray(self._rows(i)[:, 0])
+
+    def sim_velocity(self, i) -> np.ndarray:
+        """The simulator's (linvel, angvel) (T, 6), world frame, for flight i."""
+        return np.asarray(self._rows(i)[:, 20:26])
+
+    def object_name(self, i) -> str:
+        return self.objects[int(self.index[i, 2])]
+
+    @property
+    def n_records(self) -> int:
+        return int(self.index[:, 1].sum())
+
+    def states(self) -> np.ndarray:
+        """All records' states (n_records of the whole file, 19) in memory; use with
+        :meth:`window_starts`, whose row numbers index this array."""
+        return np.ascontiguousarray(self.records[:, 1:20])
+
+    # windows
+    def window_starts(self, n: int, horizon: int = 1, stride: int = 1) -> np.ndarray:
+        """Row numbers r (into :meth:`states`) such that rows r .. r+n+horizon-1 lie in one
+        selected flight: the window is rows r..r+n-1, its future r+n..r+n+horizon-1."""
+        starts = []
+        for off, ln in self.index[:, :2]:
+            m = ln - n - horizon + 1
+            if m > 0:
+                starts.append(off + np.arange(0, m, stride))
+        return np.concatenate(starts).astype(np.int64) if starts else np.zeros(0, np.int64)
+
+    def windows(self, n: int, horizon: int = 1, batch_size: int = 1024, shuffle: bool = False,
+                seed: int = 0, stride: int = 1) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """Yield batches (history (B, n, 19), future (B, horizon, 19)) float32."""
+        starts = self.window_starts(n, horizon, stride)
+        if shuffle:
+            starts = np.random.default_rng(seed).permutation(starts)
+        states = self.records
+        k = np.arange(n + horizon)
+        for b in range(0, len(starts), batch_size):
+            rows = starts[b : b + batch_size, None] + k
+            w = np.asarray(states[rows.ravel()][:, 1:20]).reshape(len(rows), n + horizon, STATE_DIM)
+            yield w[:, :n], w[:, n:]
+
+
+# --- the command --------------------------------------------------------------------------
+def _load_toml(path) -> dict:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except OSError as e:
+        raise fail(path, f"cannot read ({e.strerror})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise fail(path, f"invalid TOML ({e})") from None
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="data_command", required=True, metavar="DATASET")
+    p = sub.add_parser("flights", help="record flights of thrown objects (predictor data)")
+    d = FlightsConfig()
+    p.add_argument("--n", type=int, default=None, help=f"number of flights (default {d.n})")
+    p.add_argument("--objects", choices=["train", "test", "all"], default=None,
+                   help=f"catalog split of the thrown objects (default {d.objects})")
+    p.add_argument("--out", type=Path, default=None, help="dataset folder (default runs/flights/OBJECTS)")
+    p.add_argument("--seed", type=int, default=None, help=f"random seed (default {d.seed})")
+    p.add_argument("--nworld", type=int, default=None, help=f"worlds simulated at once (default {d.nworld})")
+    p.add_argument("--device", default=None, help="Warp device (default cpu)")
+    p.add_argument("--config", type=Path, default=None, help="TOML file with FlightsConfig fields")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def config_from_args(args) -> FlightsConfig:
+    cfg = FlightsConfig()
+    fields = {f.name for f in dataclasses.fields(FlightsConfig)} - {"throw"}
+    if getattr(args, "config", None):
+        data = _load_toml(args.config)
+        bad = set(data) - fields
+        if bad:
+            raise fail(args.config, f"unknown FlightsConfig field(s): {', '.join(sorted(bad))}")
+        cfg = dataclasses.replace(cfg, **data)
+    over = {k: getattr(args, k) for k in ("n", "objects", "seed", "nworld", "device") if getattr(args, k, None) is not None}
+    cfg = dataclasses.replace(cfg, **over)
+    if cfg.n < 1 or cfg.nworld < 1:
+        raise WarpcatchError("--n and --nworld must be positive")
+    return cfg
+
+
+def main(args) -> int:
+    if args.data_command != "flights":  # pragma: no cover - argparse restricts it
+        raise WarpcatchError(f"unknown dataset {args.data_command!r}")
+    from warpcatch.learn.checkpoint import _plain, command_line, git_commit
+
+    cfg = config_from_args(args)
+    out = args.out or default_out(cfg.objects)
+    t0 = time.time()
+    data = record_flights(cfg, show_progress=not args.quiet)
+    meta = {"config": _plain(cfg), "seed": cfg.seed, "object_set": cfg.objects, "command": command_line(),
+            "commit": git_commit(), "wall_time_s": round(time.time() - t0, 2)}
+    write_dataset(out, data["records"], data["index"], data["objects"], meta=meta)
+    idx = data["index"]
+    print(f"wrote {out}: {len(idx)} flights ({int((idx[:, 3] == 0).sum())} train, "
+          f"{int((idx[:, 3] == 1).sum())} test), {len(data['records'])} records, "
+          f"objects {', '.join(data['objects'])}, {time.time() - t0:.1f} s")
+    return 0
+

@@ -1,0 +1,666 @@
+"""The object state predictor (paper III-A, IV-A, Fig. 8): an LSTM over the last n states.
+
+Network (paper III-A): one LSTM layer of 100 hidden features, one fully connected hidden layer
+of 100 (ReLU), a linear output. Input: the last ``window`` states X^o (19 each, layout in
+:mod:`warpcatch.learn.flights`), as 21 features per step: position relative to the window's
+last position (3; flight physics is translation-invariant), the first two columns of the
+rotation matrix (6; continuous and blind to the quaternion's sign), linear/angular velocity
+and acceleration (12). Output: the next state as 18 *deltas* (``target = "residual"``, the
+default): the change of position, orientation (world-frame rotation vector, so q and -q
+are the same), velocities and accelerations beyond a constant-acceleration step from the last
+state (p + v dt + a dt^2/2, w dt + al dt^2/2, v + a dt, w + al dt, a, al). With
+``target = "delta"`` the deltas are plain differences. Inputs and outputs are normalised by
+training-set statistics kept as buffers, so they travel in the checkpoint.
+
+``Predictor.rollout(history (B, n, 19), horizon) -> (B, horizon, 19)`` feeds each prediction
+back as the newest state of a sliding window, for all worlds at once, at 100 Hz;
+``predict_trajectory`` stops once every world's object has passed the robot (x < stop_x).
+
+Window ``n = 10`` (0.1 s) by default: the throws reach the robot about 0.6-0.7 s after
+release, and the first prediction needs n + 2 poses (two for the finite differences), so a
+longer window leaves less of the flight to act on (n = 20: 0.22 s gone), while n = 5 gives
+the LSTM too little of the curve to see the drag; see ``warpcatch eval predictor``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from warpcatch.errors import WarpcatchError, fail
+from warpcatch.learn import baselines as B
+from warpcatch.learn.flights import DT, STATE_DIM, FlightDataset, default_out, quat_angle_deg
+
+N_IN = 21
+N_OUT = 18
+CHECKPOINT_NAME = "predictor.pt"
+DEFAULT_CHECKPOINT = Path("checkpoints") / "predictor"
+REMAINING_STEPS = (1, 5, 10, 15, 20, 25, 30, 35, 40, 45, 50)  # 100 Hz records before the target
+
+
+@dataclasses.dataclass(frozen=True)
+class PredictorConfig:
+    window: int = 10  # n past states (0.1 s)
+    hidden: int = 100  # LSTM features (paper)
+    fc: int = 100  # fully connected hidden layer (paper)
+    target: str = "residual"  # "residual" (beyond a constant-acceleration step) or "delta"
+    epochs: int = 30
+    batch_size: int = 512
+    lr: float = 1e-3
+    weight_decay: float = 0.0
+    grad_clip: float = 1.0
+    patience: int = 5  # epochs without a better test loss before stopping
+    max_batches_per_epoch: int = 0  # 0: every training window once per epoch
+    test_windows: int = 50000  # test windows per early-stopping evaluation (random, fixed)
+    seed: int = 0
+    stop_x: float = -0.3  # m: the object has passed the robot
+    max_horizon: int = 100  # records (1 s)
+
+
+# --- torch quaternion helpers (w, x, y, z) ----------------------------------------------------
+def _torch():
+    return torch
+
+
+def t_quat_mul(a, b):
+    torch = _torch()
+    aw, ax, ay, az = a.unbind(-1)
+    bw, bx, by, bz = b.unbind(-1)
+    return torch.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        -1,
+    )
+
+
+def t_quat_conj(q):
+    return _torch().cat([q[..., :1], -q[..., 1:]], -1)
+
+
+def t_rotvec_to_quat(r):
+    torch = _torch()
+    ang = r.norm(dim=-1, keepdim=True)
+    k = torch.where(ang > 1e-6, torch.sin(0.5 * ang) / ang.clamp_min(1e-12), 0.5 - ang**2 / 48.0)
+    return torch.cat([torch.cos(0.5 * ang), r * k], -1)
+
+
+def t_quat_to_rotvec(q):
+    torch = _torch()
+    q = torch.where(q[..., :1] < 0, -q, q)
+    v, w = q[..., 1:], q[..., :1]
+    s = v.norm(dim=-1, keepdim=True)
+    ang = 2.0 * torch.atan2(s, w)
+    scale = torch.where(s > 1e-6, ang / s.clamp_min(1e-12), 2.0 / w.clamp_min(1e-6))
+    return v * scale
+
+
+def t_quat_to_r6(q):
+    """First two columns of the rotation matrix (..., 6)."""
+    torch = _torch()
+    w, x, y, z = q.unbind(-1)
+    return torch.stack(
+        [1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y),
+         2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)],
+        -1,
+    )
+
+
+# --- the network --------------------------------------------------------------------------
+class Predictor(torch.nn.Module):
+    """LSTM(100) -> FC(100) -> linear; see the module docstring."""
+
+    def __init__(self, cfg: PredictorConfig = PredictorConfig()):
+        torch = _torch()
+        nn = torch.nn
+        super().__init__()
+        if cfg.target not in ("residual", "delta"):
+            raise WarpcatchError(f"unknown predictor target {cfg.target!r} (residual or delta)")
+        if cfg.window < 1:
+            raise WarpcatchError("predictor window must be >= 1")
+        self.cfg = cfg
+        self.lstm = nn.LSTM(N_IN, cfg.hidden, num_layers=1, batch_first=True)
+        self.fc = nn.Linear(cfg.hidden, cfg.fc)
+        self.out = nn.Linear(cfg.fc, N_OUT)
+        self.register_buffer("in_mean", torch.zeros(N_IN))
+        self.register_buffer("in_std", torch.ones(N_IN))
+        self.register_buffer("out_mean", torch.zeros(N_OUT))
+        self.register_buffer("out_std", torch.ones(N_OUT))
+
+    @property
+    def window(self) -> int:
+        return self.cfg.window
+
+    # representation
+    def features(self, states):
+        torch = _torch()
+        p = states[..., 0:3] - states[..., -1:, 0:3]
+        return torch.cat([p, t_quat_to_r6(states[..., 3:7]), states[..., 7:19]], -1)
+
+    def _base(self, last):
+        """Constant-acceleration step from ``last`` (B, 19): (p, rotvec, v, w, a, al)."""
+        p, v, w, a, al = last[:, 0:3], last[:, 7:10], last[:, 10:13], last[:, 13:16], last[:, 16:19]
+        if self.cfg.target == "delta":
+            return p, 0.0 * w, v, w, a, al
+        return p + v * DT + 0.5 * a * DT**2, w * DT + 0.5 * al * DT**2, v + a * DT, w + al * DT, a, al
+
+    def encode(self, last, nxt):
+        """The (un-normalised) target deltas (B, 18) that take ``last`` to ``nxt``."""
+        torch = _torch()
+        pb, rb, vb, wb, ab, alb = self._base(last)
+        r = t_quat_to_rotvec(t_quat_mul(nxt[:, 3:7], t_quat_conj(last[:, 3:7])))
+        return torch.cat([nxt[:, 0:3] - pb, r - rb, nxt[:, 7:10] - vb, nxt[:, 10:13] - wb,
+                          nxt[:, 13:16] - ab, nxt[:, 16:19] - alb], -1)
+
+    def decode(self, last, d):
+        """Apply deltas (B, 18) to ``last`` (B, 19) -> next state (B, 19)."""
+        torch = _torch()
+        pb, rb, vb, wb, ab, alb = self._base(last)
+        q = t_quat_mul(t_rotvec_to_quat(rb + d[:, 3:6]), last[:, 3:7])
+        q = q / q.norm(dim=-1, keepdim=True)
+        return torch.cat([pb + d[:, 0:3], q, vb + d[:, 6:9], wb + d[:, 9:12], ab + d[:, 12:15],
+                          alb + d[:, 15:18]], -1)
+
+    def forward(self, states):
+        """Normalised deltas (B, 18) for windows ``states`` (B, n, 19)."""
+        x = (self.features(states) - self.in_mean) / self.in_std
+        h, _ = self.lstm(x)
+        return self.out(_torch().relu(self.fc(h[:, -1])))
+
+    def step(self, states):
+        """Next state (B, 19) after windows (B, n, 19)."""
+        d = self.forward(states) * self.out_std + self.out_mean
+        return self.decode(states[:, -1], d)
+
+    def _as_tensor(self, history):
+        torch = _torch()
+        is_np = not isinstance(history, torch.Tensor)
+        h = torch.as_tensor(np.asarray(history, np.float32) if is_np else history, dtype=torch.float32,
+                            device=self.in_mean.device)
+        if h.ndim != 3 or h.shape[-1] != STATE_DIM:
+            raise WarpcatchError(f"predictor history must be (B, n, {STATE_DIM}), got {tuple(h.shape)}")
+        if h.shape[1] < self.window:
+            raise WarpcatchError(f"predictor needs {self.window} past states, got {h.shape[1]}")
+        return h[:, -self.window:], is_np
+
+    def rollout(self, history, horizon: int):
+        """Predicted states (B, horizon, 19) at 100 Hz after ``history`` (B, >= n, 19).
+
+        Accepts a torch tensor (returns one) or a numpy array (returns float64 numpy)."""
+        torch = _torch()
+        h, is_np = self._as_tensor(history)
+        out = []
+        with torch.inference_mode():
+            for _ in range(int(horizon)):
+                nxt = self.step(h)
+                out.append(nxt)
+                h = torch.cat([h[:, 1:], nxt[:, None]], 1)
+        traj = torch.stack(out, 1) if out else h[:, :0]
+        return traj.cpu().double().numpy() if is_np else traj
+
+    def predict_trajectory(self, history, max_horizon: int | None = None, stop_x: float | None = None):
+        """Roll out until every object has passed the robot (x < stop_x) or ``max_horizon``.
+
+        Returns (trajectory (B, H, 19), valid (B, H) bool): valid up to and including each
+        world's first state past the robot."""
+        torch = _torch()
+        max_horizon = self.cfg.max_horizon if max_horizon is None else max_horizon
+        stop_x = self.cfg.stop_x if stop_x is None else stop_x
+        h, is_np = self._as_tensor(history)
+        out, valid = [], []
+        alive = torch.ones(len(h), dtype=torch.bool, device=h.device)
+        with torch.inference_mode():
+            for _ in range(int(max_horizon)):
+                nxt = self.step(h)
+                out.append(nxt)
+                valid.append(alive.clone())
+                alive &= nxt[:, 0] >= stop_x
+                h = torch.cat([h[:, 1:], nxt[:, None]], 1)
+                if not alive.any():
+                    break
+        traj, ok = torch.stack(out, 1), torch.stack(valid, 1)
+        if is_np:
+            return traj.cpu().double().numpy(), ok.cpu().numpy()
+        return traj, ok
+
+    def set_normalization(self, in_mean, in_std, out_mean, out_std) -> None:
+        torch = _torch()
+        for name, v in (("in_mean", in_mean), ("in_std", in_std), ("out_mean", out_mean), ("out_std", out_std)):
+            getattr(self, name).copy_(torch.as_tensor(v, dtype=torch.float32))
+
+    # checkpoints
+    def save(self, path, manifest: dict) -> Path:
+        from warpcatch.learn.checkpoint import save_checkpoint
+
+        return save_checkpoint(path, self, manifest, extra={"kind": "predictor", "config": dataclasses.asdict(self.cfg)})
+
+    @classmethod
+    def load(cls, path=DEFAULT_CHECKPOINT, map_location="cpu") -> "Predictor":
+        from warpcatch.learn.checkpoint import load_checkpoint, load_state_into
+
+        ck = load_checkpoint(path, default_name=CHECKPOINT_NAME, map_location=map_location)
+        if ck.extra.get("kind") != "predictor":
+            raise fail(ck.path, f"not a predictor checkpoint (kind {ck.extra.get('kind')!r})")
+        cfg = _config_from_dict(ck.extra.get("config", {}), ck.path)
+        model = cls(cfg)
+        load_state_into(model, ck.state_dict, ck.path)
+        model.eval()
+        model.manifest = ck.manifest
+        model.checkpoint_path = ck.path
+        return model
+
+
+def _config_from_dict(d: dict, path=None) -> PredictorConfig:
+    names = {f.name for f in dataclasses.fields(PredictorConfig)}
+    bad = set(d) - names
+    if bad:
+        raise fail(path, f"unknown PredictorConfig field(s): {', '.join(sorted(bad))}")
+    try:
+        return PredictorConfig(**d)
+    except TypeError as e:
+        raise fail(path, f"bad predictor config ({e})") from None
+
+
+# --- training -----------------------------------------------------------------------------
+def _gather(S, starts, n):
+    torch = _torch()
+    rows = torch.as_tensor(starts)[:, None] + torch.arange(n + 1)
+    w = S[rows]
+    return w[:, :n], w[:, n]
+
+
+def fit_normalization(model: Predictor, S, starts, max_windows: int = 100_000, seed: int = 0) -> None:
+    """Set the model's input/output statistics from training windows."""
+    torch = _torch()
+    rng = np.random.default_rng(seed)
+    if len(starts) > max_windows:
+        starts = rng.choice(starts, max_windows, replace=False)
+    hist, nxt = _gather(S, starts, model.window)
+    with torch.no_grad():
+        f = model.features(hist).reshape(-1, N_IN).double()
+        t = model.encode(hist[:, -1], nxt).double()
+    in_std = f.std(0)
+    in_std = torch.where(in_std < 1e-6, torch.ones_like(in_std), in_std)
+    out_std = t.std(0).clamp_min(1e-7)
+    model.set_normalization(f.mean(0), in_std, t.mean(0), out_std)
+
+
+def window_loss(model: Predictor, S, starts):
+    hist, nxt = _gather(S, starts, model.window)
+    target = (model.encode(hist[:, -1], nxt) - model.out_mean) / model.out_std
+    return ((model(hist) - target) ** 2).mean()
+
+
+def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_progress: bool = True,
+          command: str | None = None, evaluate_flights: int = 100) -> tuple[Predictor, dict]:
+    """Train on the flights in ``data`` (train split), early stopping on its test split.
+
+    Writes ``out/predictor.pt`` (+ manifest, config.json) at every test-loss improvement."""
+    import torch
+    from tqdm import tqdm
+
+    from warpcatch.io_util import write_json_atomic
+    from warpcatch.learn.checkpoint import make_manifest, resolve_path, update_manifest
+
+    t0 = time.time()
+    torch.manual_seed(cfg.seed)
+    data = Path(data)
+    train_ds, test_ds = FlightDataset(data, "train"), FlightDataset(data, "test")
+    S = torch.from_numpy(train_ds.states())  # every record; test windows index it too
+    tr = train_ds.window_starts(cfg.window, 1)
+    te = test_ds.window_starts(cfg.window, 1)
+    if len(tr) == 0 or len(te) == 0:
+        raise fail(data, f"no windows of {cfg.window}+1 states in the train or test flights")
+    rng = np.random.default_rng(cfg.seed)
+    if len(te) > cfg.test_windows:
+        te = np.sort(rng.choice(te, cfg.test_windows, replace=False))
+    model = Predictor(cfg)
+    fit_normalization(model, S, tr, seed=cfg.seed)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=max(1, cfg.patience // 2))
+    out = Path(out)
+    ckpt = resolve_path(out, CHECKPOINT_NAME)
+    writer = None
+    if logdir:
+        from torch.utils.tensorboard import SummaryWriter
+
+        writer = SummaryWriter(str(logdir))
+    write_json_atomic(ckpt.parent / "config.json", dataclasses.asdict(cfg) | {"data": str(data)})
+
+    def test_loss() -> float:
+        model.eval()
+        with torch.no_grad():
+            tot = 0.0
+            for b in range(0, len(te), 8192):
+                sl = te[b : b + 8192]
+                tot += float(window_loss(model, S, sl)) * len(sl)
+        model.train()
+        return tot / len(te)
+
+    nb = math.ceil(len(tr) / cfg.batch_size)
+    if cfg.max_batches_per_epoch > 0:
+        nb = min(nb, cfg.max_batches_per_epoch)
+    best, best_epoch, bad_epochs, steps = math.inf, -1, 0, 0
+    history = []
+    best_state = None
+    first_loss = test_loss()
+    if writer:
+        writer.add_scalar("test/loss", first_loss, 0)
+    bar = tqdm(total=cfg.epochs * nb, desc="predictor", unit="batch", disable=not show_progress)
+    try:
+        for epoch in range(cfg.epochs):
+            perm = rng.permutation(tr)
+            run = 0.0
+            for b in range(nb):
+                sl = perm[b * cfg.batch_size : (b + 1) * cfg.batch_size]
+                loss = window_loss(model, S, sl)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                if cfg.grad_clip > 0:
+                    torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+                opt.step()
+                steps += 1
+                run += float(loss)
+                if writer and steps % 20 == 0:
+                    writer.add_scalar("train/loss", float(loss), steps)
+                bar.update(1)
+            tl = test_loss()
+            sched.step(tl)
+            history.append({"epoch": epoch + 1, "train_loss": run / nb, "test_loss": tl})
+            bar.set_postfix(train=f"{run / nb:.3g}", test=f"{tl:.3g}")
+            if writer:
+                writer.add_scalar("test/loss", tl, steps)
+                writer.add_scalar("train/epoch_loss", run / nb, steps)
+                writer.add_scalar("train/lr", opt.param_groups[0]["lr"], steps)
+            if tl < best:
+                best, best_epoch, bad_epochs = tl, epoch + 1, 0
+                best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+                model.save(ckpt, make_manifest(command=command, config=cfg, seed=cfg.seed, steps=steps,
+                                               wall_time_s=round(time.time() - t0, 2),
+                                               evaluation={"test_loss": tl, "epoch": epoch + 1},
+                                               data=str(data)))
+            else:
+                bad_epochs += 1
+                if bad_epochs >= cfg.patience:
+                    break
+    finally:
+        bar.close()
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    model.eval()
+    evaluation = {"test_loss": best, "initial_test_loss": first_loss, "best_epoch": best_epoch,
+                  "epochs_run": len(history)}
+    if evaluate_flights > 0 and best_state is not None:
+        ev = evaluate(model, test_ds, max_flights=evaluate_flights, seed=cfg.seed)
+        for key in ("position_error_m", "orientation_error_deg"):
+            evaluation[key] = {m: dict(zip(map(str, ev["remaining_time_s"]), v)) for m, v in ev[key].items()}
+        evaluation["eval_flights"] = ev["n_flights"]
+    summary = {"steps": steps, "wall_time_s": round(time.time() - t0, 2), "evaluation": evaluation,
+               "history": history, "checkpoint": str(ckpt)}
+    if best_state is not None:
+        update_manifest(ckpt, steps=steps, wall_time_s=summary["wall_time_s"], evaluation=evaluation,
+                        history=history)
+    if writer:
+        writer.close()
+    return model, summary
+
+
+# --- evaluation (Fig. 8) ------------------------------------------------------------------
+def _nan_to_none(x):
+    return [None if (v is None or not np.isfinite(v)) else float(v) for v in x]
+
+
+def evaluate(model: Predictor, ds: FlightDataset, max_flights: int = 200, seed: int = 0,
+             remaining_steps=REMAINING_STEPS, chunk: int = 4096, window: int | None = None) -> dict:
+    """Pose error of the prediction *for* a target moment against the time remaining to it.
+
+    Targets are every record j of a flight with j >= window-1 + max(remaining); the prediction
+    for j at remaining time h dt is made from the window ending at j - h (so every remaining
+    time is measured on the same targets: the late part of the flight, where catches happen).
+    The LSTM and both baselines see exactly the same windows. ``window`` (>= the model's)
+    fixes the target set when comparing models of different n."""
+    H = max(remaining_steps)
+    n = model.window
+    n_t = max(n, window or n)
+    rng = np.random.default_rng(seed)
+    flights = np.arange(len(ds))
+    if len(flights) > max_flights:
+        flights = np.sort(rng.choice(flights, max_flights, replace=False))
+    hs = np.asarray(remaining_steps)
+    hist, tgt_rows, ends, fl_states = [], [], [], []
+    for f in flights:
+        S = ds[f].astype(np.float64)
+        T = len(S)
+        j0 = n_t - 1 + H
+        if T <= j0:
+            continue
+        for i in range(j0 - H, T - 1):
+            hist.append(S[i - n + 1 : i + 1])
+            ends.append(i)
+            fl_states.append(len(tgt_rows))
+        tgt_rows.append((S, j0))
+    methods = ("lstm", "projectile", "damped_fit")
+    sums = {m: {"pos": np.zeros(len(hs)), "ang": np.zeros(len(hs))} for m in methods}
+    counts = np.zeros(len(hs))
+    if hist:
+        hist = np.asarray(hist)
+        ends = np.asarray(ends)
+        fl = np.asarray(fl_states)
+        for b in range(0, len(hist), chunk):
+            hb, eb, fb = hist[b : b + chunk], ends[b : b + chunk], fl[b : b + chunk]
+            preds = {"lstm": model.rollout(hb, H), "projectile": B.projectile_rollout(hb, H),
+                     "damped_fit": B.damped_rollout(hb, H)}
+            for k, h in enumerate(hs):
+                sel, truth = [], []
+                for w in range(len(hb)):
+                    S, j0 = tgt_rows[fb[w]]
+                    j = eb[w] + h
+                    if j0 <= j < len(S):
+                        sel.append(w)
+                        truth.append(S[j])
+                if not sel:
+                    continue
+                sel, truth = np.asarray(sel), np.asarray(truth)
+                counts[k] += len(sel)
+                for m in methods:
+                    p = preds[m][sel, h - 1]
+                    sums[m]["pos"][k] += np.linalg.norm(p[:, 0:3] - truth[:, 0:3], axis=1).sum()
+                    sums[m]["ang"][k] += quat_angle_deg(p[:, 3:7], truth[:, 3:7]).sum()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pos = {m: _nan_to_none(sums[m]["pos"] / counts) for m in methods}
+        ang = {m: _nan_to_none(sums[m]["ang"] / counts) for m in methods}
+    return {
+        "remaining_time_s": [round(float(h) * DT, 4) for h in hs],
+        "position_error_m": pos,
+        "orientation_error_deg": ang,
+        "n_flights": int(len(tgt_rows)),
+        "n_predictions": [int(c) for c in counts],
+        "window": n,
+    }
+
+
+def measure_latency(model: Predictor, nworld: int, horizon: int = 50, repeats: int = 5, history=None) -> dict:
+    """Median wall time (ms) of one rollout of ``horizon`` records for ``nworld`` worlds,
+    LSTM and damped-fit baseline (the reference) in the same run."""
+    torch = _torch()
+    if history is None:
+        history = np.zeros((1, model.window, STATE_DIM), np.float32)
+        history[..., 3] = 1.0
+    h = np.repeat(np.asarray(history, np.float32)[:1], nworld, axis=0)
+    ht = torch.as_tensor(h)
+
+    def timed(fn):
+        fn()
+        ts = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            fn()
+            ts.append(time.perf_counter() - t)
+        return 1000.0 * float(np.median(ts))
+
+    return {"lstm_ms": timed(lambda: model.rollout(ht, horizon)),
+            "damped_fit_ms": timed(lambda: B.damped_rollout(h, horizon)),
+            "horizon": horizon, "nworld": nworld}
+
+
+def plot_errors(result: dict, path, title: str = "") -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from warpcatch.io_util import atomic_path
+
+    t = result["remaining_time_s"]
+    fig, ax = plt.subplots(1, 2, figsize=(9, 3.5))
+    for m, style in (("lstm", "-o"), ("projectile", "--s"), ("damped_fit", ":^")):
+        pe = [np.nan if v is None else v for v in result["position_error_m"][m]]
+        oe = [np.nan if v is None else v for v in result["orientation_error_deg"][m]]
+        ax[0].plot(t, np.asarray(pe) * 100.0, style, label=m, ms=3)
+        ax[1].plot(t, oe, style, label=m, ms=3)
+    ax[0].set_ylabel("position error [cm]")
+    ax[1].set_ylabel("orientation error [deg]")
+    for a in ax:
+        a.set_xlabel("remaining time to target [s]")
+        a.invert_xaxis()
+        a.grid(alpha=0.3)
+        a.legend()
+    fig.suptitle(title)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
+
+
+def _table(result: dict) -> tuple[str, str]:
+    methods = list(result["position_error_m"])
+    head = ["remaining_s"] + [f"{m}_pos_cm" for m in methods] + [f"{m}_ori_deg" for m in methods]
+    rows = []
+    for k, t in enumerate(result["remaining_time_s"]):
+        vals = [result["position_error_m"][m][k] for m in methods] + [result["orientation_error_deg"][m][k] for m in methods]
+        vals = ["" if v is None else f"{v * 100:.2f}" if i < len(methods) else f"{v:.2f}" for i, v in enumerate(vals)]
+        rows.append([f"{t:.2f}"] + vals)
+    csv = "\n".join(",".join(r) for r in [head] + rows) + "\n"
+    md = "| " + " | ".join(head) + " |\n|" + "---|" * len(head) + "\n"
+    md += "".join("| " + " | ".join(r) + " |\n" for r in rows)
+    return csv, md
+
+
+# --- commands -----------------------------------------------------------------------------
+def _load_toml(path) -> dict:
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except OSError as e:
+        raise fail(path, f"cannot read ({e.strerror})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise fail(path, f"invalid TOML ({e})") from None
+
+
+def add_train_arguments(p: argparse.ArgumentParser) -> None:
+    d = PredictorConfig()
+    p.add_argument("--data", type=Path, default=None, help="flights dataset (default runs/flights/train)")
+    p.add_argument("--epochs", type=int, default=None, help=f"max epochs (default {d.epochs})")
+    p.add_argument("--out", type=Path, default=DEFAULT_CHECKPOINT, help="checkpoint folder (default checkpoints/predictor)")
+    p.add_argument("--seed", type=int, default=None, help=f"seed (default {d.seed})")
+    p.add_argument("--window", type=int, default=None, help=f"past states n (default {d.window})")
+    p.add_argument("--batch-size", type=int, default=None)
+    p.add_argument("--lr", type=float, default=None)
+    p.add_argument("--patience", type=int, default=None)
+    p.add_argument("--hidden", type=int, default=None, help="LSTM features (paper: 100)")
+    p.add_argument("--fc", type=int, default=None, help="fully connected features (paper: 100)")
+    p.add_argument("--target", choices=["residual", "delta"], default=None)
+    p.add_argument("--max-batches-per-epoch", type=int, default=None)
+    p.add_argument("--config", type=Path, default=None, help="TOML file with PredictorConfig fields")
+    p.add_argument("--logdir", type=Path, default=None, help="TensorBoard folder (default runs/tb/predictor-TIME)")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    p.add_argument("--quiet", action="store_true")
+
+
+def train_main(args) -> int:
+    import torch
+
+    from warpcatch.learn.checkpoint import command_line
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    cfg = PredictorConfig()
+    if args.config:
+        cfg = _config_from_dict(_load_toml(args.config), args.config)
+    over = {k: getattr(args, k) for k in ("epochs", "seed", "window", "batch_size", "lr", "patience", "hidden",
+                                          "fc", "target", "max_batches_per_epoch") if getattr(args, k, None) is not None}
+    cfg = dataclasses.replace(cfg, **over)
+    data = args.data or default_out("train")
+    logdir = args.logdir or Path("runs") / "tb" / f"predictor-{time.strftime('%Y%m%d-%H%M%S')}"
+    model, summary = train(cfg, data, args.out, logdir=logdir, show_progress=not args.quiet, command=command_line())
+    ev = summary["evaluation"]
+    print(f"wrote {summary['checkpoint']}: {summary['steps']} steps, best test loss {ev['test_loss']:.4g} "
+          f"(epoch {ev['best_epoch']}), {summary['wall_time_s']:.0f} s; TensorBoard: {logdir}")
+    if "position_error_m" in ev:
+        for m, d in ev["position_error_m"].items():
+            print(f"  {m:>10}: position error at 0.25 s {100 * (d.get('0.25') or float('nan')):.2f} cm, "
+                  f"at 0.5 s {100 * (d.get('0.5') or float('nan')):.2f} cm")
+    return 0
+
+
+def add_eval_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--objects", choices=["train", "test"], default="train",
+                   help="train: held-out flights of the training objects; test: household objects never trained on")
+    p.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT)
+    p.add_argument("--data", type=Path, default=None, help="flights dataset (default runs/flights/OBJECTS)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", type=Path, default=Path("runs") / "eval" / "predictor", help="folder for PNG/CSV/MD/JSON")
+    p.add_argument("--max-flights", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-latency", action="store_true", help="skip the latency measurement")
+    p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+
+
+def eval_main(args) -> int:
+    import torch
+
+    from warpcatch.io_util import write_json_atomic, write_text_atomic
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    model = Predictor.load(args.checkpoint)
+    data = args.data or default_out(args.objects)
+    # training objects: the held-out 10 % of flights; household objects: every flight
+    ds = FlightDataset(data, "test" if args.objects == "train" else None)
+    if len(ds) == 0:
+        raise fail(data, "no flights to evaluate")
+    res = evaluate(model, ds, max_flights=args.max_flights, seed=args.seed)
+    res.update({"objects": args.objects, "data": str(data), "checkpoint": str(model.checkpoint_path),
+                "object_names": sorted({ds.object_name(i) for i in range(len(ds))})})
+    if not args.no_latency:
+        hist = ds[0][None, : model.window] if len(ds[0]) >= model.window else None
+        res["latency"] = {str(nw): measure_latency(model, nw, history=hist) for nw in (1, 256)}
+    out = Path(args.out)
+    stem = f"predictor_{args.objects}"
+    csv, md = _table(res)
+    write_json_atomic(out / f"{stem}.json", res)
+    write_text_atomic(out / f"{stem}.csv", csv)
+    write_text_atomic(out / f"{stem}.md", md)
+    plot_errors(res, out / f"{stem}.png", title=f"prediction error, {args.objects} objects ({res['n_flights']} flights)")
+    res["files"] = [str(out / f"{stem}.{e}") for e in ("json", "csv", "md", "png")]
+    if args.json:
+        print(json.dumps(res))
+    else:
+        print(md, end="")
+        if "latency" in res:
+            for nw, lat in res["latency"].items():
+                print(f"latency, {nw} world(s), {lat['horizon']} records: LSTM {lat['lstm_ms']:.1f} ms, "
+                      f"damped fit {lat['damped_fit_ms']:.2f} ms")
+        print(f"wrote {', '.join(res['files'])}")
+    return 0

@@ -1,0 +1,489 @@
+"""Batched catching simulator on MuJoCo Warp (Warp's ``cpu`` device or ``cuda:N``).
+
+All worlds step with one action array; state stays on the device between control steps; a
+control step is one captured Warp graph (IK, ``CONTROL_DECIMATION`` physics steps with object
+holding and perturbation, then the state kernels). Nothing loops over worlds in Python.
+
+Typical use::
+
+    sim = Simulator(SimConfig(nworld=256, objects=("cylinder0", "ball")))
+    sim.reset()                       # every world: a fresh throw, arm at start
+    sim.set_twist(twist)              # (nworld, 6) hand linear + angular velocity
+    sim.set_fingers(targets)          # (nworld, 16) finger joint targets (optional)
+    info = sim.step()                 # one 50 Hz control step
+    sim.views["obj_pos"]              # (nworld, 3) numpy view on the cpu device
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+import mujoco
+import numpy as np
+import warp as wp
+
+from warpcatch import config as C
+from warpcatch.assets.scene import PARK_OFFSET, Scene, SceneConfig, build_scene
+from warpcatch.errors import WarpcatchError
+from warpcatch.sim import state_kernels as K
+
+
+@dataclasses.dataclass(frozen=True)
+class PerturbConfig:
+    """Velocity perturbation along [1, 0, 1] (paper IV-B), applied once per flight."""
+
+    direction: tuple = (1.0, 0.0, 1.0)
+    speed: tuple = (0.5, 1.5)  # m/s, uniform
+    time: tuple = (0.1, 0.2)  # s of flight, uniform
+
+
+@dataclasses.dataclass(frozen=True)
+class SimConfig:
+    nworld: int = 64
+    device: str = "cpu"
+    objects: tuple = ("cylinder0",)
+    robot: bool = True
+    object_contacts: bool = True
+    seed: int = 0
+    graph: bool = True  # capture the control step as a Warp graph
+    throw: C.ThrowConfig = C.ThrowConfig()
+    perturb: PerturbConfig | None = None
+    decimation: int = C.CONTROL_DECIMATION
+    ik_damping: float = 0.05
+    nconmax: int = 24  # contacts per world (averaged over worlds: naconmax = nworld * nconmax)
+    njmax: int = 96  # constraint rows per world
+    kp_contact_radius: float = 0.03  # m
+    joint_limit_margin: float = 0.02  # rad from a limit counts as "at the limit"
+    diverge_speed: float = 200.0  # |qvel| beyond this is a diverged world
+    on_overflow: str = "raise"  # or "reset": reset the worlds whose contact buffers overflowed
+    scene: SceneConfig = SceneConfig()
+
+
+def _i32(x, device):
+    return wp.array(np.asarray(x, dtype=np.int32).ravel(), dtype=wp.int32, device=device)
+
+
+def _f32(x, device):
+    return wp.array(np.asarray(x, dtype=np.float32).ravel(), dtype=wp.float32, device=device)
+
+
+class Simulator:
+    """``nworld`` catching worlds on one Warp device."""
+
+    def __init__(self, config: SimConfig = SimConfig(), scene: Scene | None = None):
+        import mujoco_warp as mjw
+
+        self.cfg = cfg = config
+        if cfg.on_overflow not in ("raise", "reset"):
+            raise WarpcatchError(f"SimConfig.on_overflow must be 'raise' or 'reset', not {cfg.on_overflow!r}")
+        self.scene = scene or build_scene(cfg.objects, robot=cfg.robot, object_contacts=cfg.object_contacts, config=cfg.scene)
+        sc = self.scene
+        self.mjm = sc.mjm
+        self.nworld = n = int(cfg.nworld)
+        self.device = wp.get_device(cfg.device)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.control_dt = cfg.decimation * sc.mjm.opt.timestep
+        mjm = sc.mjm
+        batched = {"geom_pos": n, "body_ipos": n, "body_iquat": n, "body_inertia": n} if sc.nvariant > 1 else {}
+        with wp.ScopedDevice(self.device):
+            self.m = mjw.put_model(mjm, batch_sizes=batched)
+            self.d = mjw.make_data(mjm, nworld=n, nconmax=cfg.nconmax, njmax=cfg.njmax)
+        self._mjw = mjw
+        dev = self.device
+        self.k = len(sc.kp_sites)
+        self.nhand = len(sc.hand_qpos)
+        robot = cfg.robot
+
+        # layout arrays
+        start = sc.start_qpos() if robot else mjm.qpos0.copy()
+        radr = np.concatenate([sc.arm_qpos, sc.hand_qpos]).astype(np.int32) if robot else np.zeros(0, np.int32)
+        self._robot_qadr = _i32(radr, dev)
+        self._robot_qval = _f32(start[radr], dev)
+        ract = np.concatenate([sc.arm_act, sc.hand_act]) if robot else np.zeros(0)
+        self._robot_act = _i32(ract, dev)
+        self._robot_actval = _f32(np.concatenate([sc.arm_start, sc.hand_open]) if robot else np.zeros(0), dev)
+        self._arm_jnt = _i32(sc.arm_joints, dev)
+        self._arm_qadr = _i32(sc.arm_qpos, dev)
+        self._arm_dadr = _i32(sc.arm_dof, dev)
+        self._arm_act = _i32(sc.arm_act, dev)
+        self._hand_qadr = _i32(sc.hand_qpos, dev)
+        self._hand_act = _i32(sc.hand_act, dev)
+        self._kp_sites = _i32(sc.kp_sites, dev)
+        self._kp_bodies = _i32(sc.kp_bodies, dev)
+        if robot:
+            rng_ = mjm.jnt_range[sc.arm_joints]
+            self.arm_lo, self.arm_hi = rng_[:, 0].astype(np.float32), rng_[:, 1].astype(np.float32)
+            self.arm_vel_limit = sc.arm_vel_limit.astype(np.float32)
+            self.arm_torque_limit = np.abs(mjm.actuator_forcerange[sc.arm_act]).max(axis=1).astype(np.float32)
+            hr = mjm.actuator_ctrlrange[sc.hand_act]
+            self.hand_lo, self.hand_hi = hr[:, 0].astype(np.float32), hr[:, 1].astype(np.float32)
+        else:
+            self.arm_lo = self.arm_hi = self.arm_vel_limit = self.arm_torque_limit = np.zeros(0, np.float32)
+            self.hand_lo = self.hand_hi = np.zeros(0, np.float32)
+        self._q_lo, self._q_hi = _f32(self.arm_lo, dev), _f32(self.arm_hi, dev)
+        self._vel_limit, self._torque_limit = _f32(self.arm_vel_limit, dev), _f32(self.arm_torque_limit, dev)
+        self._hand_lo, self._hand_hi = _f32(self.hand_lo, dev), _f32(self.hand_hi, dev)
+
+        # variants
+        gids, gvar, gbase = [], [], []
+        for v, ids in enumerate(sc.variant_geoms):
+            for g in ids:
+                gids.append(g)
+                gvar.append(v)
+                gbase.append(mjm.geom_pos[g])
+        self._var_geoms = _i32(gids, dev)
+        self._var_of_geom = _i32(gvar, dev)
+        self._var_base = wp.array(np.asarray(gbase, np.float32).reshape(-1, 3), dtype=wp.vec3, device=dev)
+        self._var_inertial = wp.array(sc.variant_inertial.astype(np.float32), dtype=wp.float32, device=dev)
+
+        z = lambda *shape, dtype=wp.float32: wp.zeros(shape, dtype=dtype, device=dev)  # noqa: E731
+        # reset staging
+        self._mask = z(n, dtype=wp.int32)
+        self._r_pos, self._r_lin, self._r_ang = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
+        self._r_quat = z(n, dtype=wp.vec4)
+        self._r_hold = z(n, dtype=wp.int32)
+        self.variant = z(n, dtype=wp.int32)
+        # world state
+        self.hold = z(n, dtype=wp.int32)
+        self.hold_pos, self.hold_quat = z(n, dtype=wp.vec3), z(n, dtype=wp.vec4)
+        self.perturb_time = wp.array(np.full(n, -1.0, np.float32), dtype=wp.float32, device=dev)
+        self.perturb_dv = z(n, dtype=wp.vec3)
+        self.perturb_done = z(n, dtype=wp.int32)
+        self.active = wp.array(np.ones(n, np.int32), dtype=wp.int32, device=dev)
+        # actions
+        self.twist = z(n, 6)
+        self.finger_targets = wp.array(np.tile(sc.hand_open.astype(np.float32), (n, 1)) if robot else np.zeros((n, 0), np.float32), dtype=wp.float32, device=dev)
+        self.ik_dq = z(n, K.NARM)
+        self._jac = z(n, 6, K.NARM)
+        # outputs
+        self.obj_pos, self.obj_linvel, self.obj_angvel = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
+        self.obj_linacc, self.obj_angacc = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
+        self.obj_quat = z(n, dtype=wp.vec4)
+        self.palm_pos, self.palm_linvel, self.palm_angvel = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
+        self.palm_quat = z(n, dtype=wp.vec4)
+        self.palm_normal, self.palm_major = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
+        self.kp_pos = z(n, max(self.k, 1), dtype=wp.vec3)
+        self.kp_contact = z(n, max(self.k, 1), dtype=wp.int32)
+        self.floor_contact = z(n, dtype=wp.int32)
+        self.robot_contact = z(n, dtype=wp.int32)
+        self.finger_q = z(n, max(self.nhand, 1))
+        self.arm_q = z(n, K.NARM)
+        self.manipulability = z(n)
+        self.flags = z(n, dtype=wp.int32)
+        self._graph = None
+        self.views = self._make_views()
+        self.stats = {"nonfinite_resets": 0, "overflow_resets": 0, "steps": 0}
+        self.reset()
+
+    # ------------------------------------------------------------------------------------
+    def _make_views(self) -> dict:
+        names = [
+            "obj_pos", "obj_quat", "obj_linvel", "obj_angvel", "obj_linacc", "obj_angacc",
+            "palm_pos", "palm_quat", "palm_linvel", "palm_angvel", "palm_normal", "palm_major",
+            "kp_pos", "kp_contact", "floor_contact", "robot_contact", "finger_q", "arm_q",
+            "manipulability", "flags", "variant", "hold",
+        ]
+        if self.device.is_cpu:
+            return {k: getattr(self, k).numpy() for k in names}
+        return _LazyViews(self, names)
+
+    def torch_view(self, name: str):
+        """A zero-copy torch tensor on the simulator's device."""
+        return wp.to_torch(getattr(self, name))
+
+    # ------------------------------------------------------------------------------------
+    def sample_throws(self, count: int) -> dict[str, np.ndarray]:
+        return self.cfg.throw.sample(self.rng, count)
+
+    def reset(self, mask=None, *, throws: dict | None = None, hold: np.ndarray | bool = False, variants=None):
+        """Reset the worlds where ``mask`` is true (all when None) to fresh throws.
+
+        ``throws`` (pos, quat, linvel, angvel, each (count, ...)) overrides the sampling;
+        ``hold`` pins the object at its start pose instead of letting it fly (reaching task);
+        ``variants`` picks each reset world's object (index into ``objects``), random otherwise.
+        Other worlds are left untouched.
+        """
+        n = self.nworld
+        mask = np.ones(n, bool) if mask is None else np.asarray(mask, bool).reshape(n)
+        idx = np.flatnonzero(mask)
+        if idx.size == 0:
+            return
+        th = throws if throws is not None else self.sample_throws(idx.size)
+        for key in ("pos", "quat", "linvel", "angvel"):
+            if np.asarray(th[key]).shape != (idx.size, 4 if key == "quat" else 3):
+                raise WarpcatchError(f"reset: throws[{key!r}] must have shape ({idx.size}, {4 if key == 'quat' else 3})")
+        hold_arr = np.broadcast_to(np.asarray(hold, bool), (idx.size,)) if np.ndim(hold) == 0 else np.asarray(hold, bool).reshape(-1)
+        if hold_arr.size == n and idx.size != n:
+            hold_arr = hold_arr[idx]
+        if variants is None:
+            var = self.rng.integers(0, self.scene.nvariant, size=idx.size)
+        else:
+            var = np.broadcast_to(np.asarray(variants, int), (idx.size,))
+            if (var < 0).any() or (var >= self.scene.nvariant).any():
+                raise WarpcatchError(f"reset: variant index out of range [0, {self.scene.nvariant})")
+        full = lambda a, w: _scatter(idx, a, n, w)  # noqa: E731
+        self._r_pos.assign(full(th["pos"], 3))
+        self._r_quat.assign(full(th["quat"], 4))
+        self._r_lin.assign(full(th["linvel"], 3))
+        self._r_ang.assign(full(th["angvel"], 3))
+        self._r_hold.assign(full(hold_arr.astype(np.int32), None).astype(np.int32))
+        vfull = self.variant.numpy().copy()
+        vfull[idx] = var
+        self.variant.assign(vfull.astype(np.int32))
+        # perturbations
+        pt = self.perturb_time.numpy().copy()
+        pdv = self.perturb_dv.numpy().copy()
+        pdone = self.perturb_done.numpy().copy()
+        if self.cfg.perturb is not None:
+            pc = self.cfg.perturb
+            dirn = np.asarray(pc.direction, float) / np.linalg.norm(pc.direction)
+            pt[idx] = self.rng.uniform(*pc.time, size=idx.size)
+            pdv[idx] = dirn[None] * self.rng.uniform(*pc.speed, size=(idx.size, 1))
+        else:
+            pt[idx] = -1.0
+        pdone[idx] = 0
+        self.perturb_time.assign(pt.astype(np.float32))
+        self.perturb_dv.assign(pdv.astype(np.float32))
+        self.perturb_done.assign(pdone.astype(np.int32))
+        self._mask.assign(mask.astype(np.int32))
+        self._apply_reset()
+
+    def _apply_reset(self):
+        sc, m, d = self.scene, self.m, self.d
+        with wp.ScopedDevice(self.device):
+            wp.launch(
+                K.reset_worlds, dim=self.nworld,
+                inputs=[self._mask, self._r_pos, self._r_quat, self._r_lin, self._r_ang, self._r_hold,
+                        self._robot_qadr, self._robot_qval, self._robot_act, self._robot_actval,
+                        sc.object_qpos, sc.object_dof, self.mjm.nv],
+                outputs=[d.qpos, d.qvel, d.ctrl, d.qacc_warmstart, d.time, self.hold, self.hold_pos, self.hold_quat],
+            )
+            if sc.nvariant > 1:
+                wp.launch(
+                    K.set_variants, dim=(self.nworld, self._var_geoms.shape[0]),
+                    inputs=[self._mask, self.variant, self._var_geoms, self._var_of_geom, self._var_base, PARK_OFFSET,
+                            self._var_inertial, sc.object_body],
+                    outputs=[m.geom_pos, m.body_ipos, m.body_iquat, m.body_inertia],
+                )
+            if self.cfg.robot:
+                self.finger_targets.assign(_rows_where(self.finger_targets.numpy(), self._mask.numpy(), sc.hand_open))
+            self.twist.assign(_rows_where(self.twist.numpy(), self._mask.numpy(), np.zeros(6)))
+            self._mjw.forward(m, d)
+            self._observe()
+            wp.launch(K.clear_contacts, dim=(self.nworld, max(self.k, 1)),
+                      outputs=[self.kp_contact, self.floor_contact, self.robot_contact])
+
+    # ------------------------------------------------------------------------------------
+    def set_twist(self, twist) -> None:
+        """Commanded hand twist (nworld, 6): linear (m/s) then angular (rad/s), world frame."""
+        _assign(self.twist, twist, (self.nworld, 6), "twist")
+
+    def set_fingers(self, targets) -> None:
+        """Finger joint position targets (nworld, 16), clipped to the joint ranges."""
+        _assign(self.finger_targets, targets, (self.nworld, self.nhand), "finger targets")
+
+    # ------------------------------------------------------------------------------------
+    def _control_step_body(self):
+        sc, m, d, cfg = self.scene, self.m, self.d, self.cfg
+        if cfg.robot:
+            wp.launch(
+                K.ik_twist_to_targets, dim=self.nworld,
+                inputs=[self.twist, self.active, cfg.ik_damping, self.control_dt, sc.palm_site, self._arm_jnt,
+                        self._arm_qadr, self._arm_act, self._vel_limit, self._q_lo, self._q_hi,
+                        d.site_xpos, d.xaxis, d.xanchor, d.qpos, self._jac],
+                outputs=[d.ctrl, self.ik_dq],
+            )
+            wp.launch(
+                K.set_finger_targets, dim=(self.nworld, self.nhand),
+                inputs=[self.finger_targets, self.active, self._hand_act, self._hand_lo, self._hand_hi],
+                outputs=[d.ctrl],
+            )
+        wp.launch(K.clear_contacts, dim=(self.nworld, max(self.k, 1)),
+                  outputs=[self.kp_contact, self.floor_contact, self.robot_contact])
+        for _ in range(cfg.decimation):
+            wp.launch(
+                K.hold_and_perturb, dim=self.nworld,
+                inputs=[self.hold, self.hold_pos, self.hold_quat, self.perturb_time, self.perturb_dv,
+                        self.perturb_done, d.time, sc.object_qpos, sc.object_dof],
+                outputs=[d.qpos, d.qvel],
+            )
+            self._mjw.step(m, d)
+            self._contacts()
+        self._observe()
+
+    def _contacts(self):
+        sc, d = self.scene, self.d
+        wp.launch(
+            K.contact_flags, dim=d.naconmax,
+            inputs=[d.nacon, d.contact.geom, d.contact.worldid, d.contact.pos, d.contact.dist, self.m.geom_bodyid,
+                    sc.object_body, sc.floor_geom, self._kp_sites, self._kp_bodies, self.cfg.kp_contact_radius,
+                    d.site_xpos],
+            outputs=[self.kp_contact, self.floor_contact, self.robot_contact],
+        )
+
+    def _observe(self):
+        sc, d = self.scene, self.d
+        wp.launch(
+            K.observe, dim=self.nworld,
+            inputs=[sc.object_body, sc.object_qpos, sc.object_dof, max(sc.palm_site, 0), self._kp_sites,
+                    self._arm_jnt, self._arm_qadr, self._arm_dadr, self._arm_act, self._hand_qadr,
+                    self._q_lo, self._q_hi, self._vel_limit, self._torque_limit, self.cfg.joint_limit_margin,
+                    self.cfg.diverge_speed, wp.vec3(*sc.palm_normal), wp.vec3(*sc.palm_major),
+                    self.mjm.nq, self.mjm.nv,
+                    d.qpos, d.qvel, d.qacc, d.xquat, d.site_xpos, d.site_xmat, d.xaxis, d.xanchor, d.actuator_force],
+            outputs=[self._jac, self.obj_pos, self.obj_quat, self.obj_linvel, self.obj_angvel, self.obj_linacc,
+                     self.obj_angacc, self.palm_pos, self.palm_quat, self.palm_linvel, self.palm_angvel,
+                     self.palm_normal, self.palm_major, self.kp_pos, self.finger_q, self.arm_q,
+                     self.manipulability, self.flags],
+        )
+
+    def step(self) -> dict:
+        """One control step for every world. Returns counts of detected faults.
+
+        Worlds that went non-finite or diverged are reset to fresh throws (counted in
+        ``info['reset_nonfinite']``). A contact-buffer overflow raises (``on_overflow='raise'``)
+        naming the worlds, or resets them (``'reset'``).
+        """
+        with wp.ScopedDevice(self.device):
+            if self.cfg.graph:
+                if self._graph is None:
+                    with wp.ScopedCapture() as cap:
+                        self._control_step_body()
+                    self._graph = cap.graph
+                wp.capture_launch(self._graph)
+            else:
+                self._control_step_body()
+        self.stats["steps"] += 1
+        return self._check_faults()
+
+    def _check_faults(self) -> dict:
+        overflow = self.d.overflow.numpy()
+        flags = self.flags.numpy()
+        info = {"reset_nonfinite": 0, "reset_overflow": 0}
+        bad_over = overflow != 0
+        if bad_over.any():
+            worlds = np.flatnonzero(bad_over)
+            if self.cfg.on_overflow == "raise":
+                from mujoco_warp._src.types import OverflowType
+
+                kinds = sorted({t.name for w in worlds for t in OverflowType if t.value and overflow[w] & t.value and t.name != "ALL"})
+                raise WarpcatchError(
+                    f"contact/constraint buffer overflow ({', '.join(kinds)}) in world(s) {worlds[:8].tolist()}"
+                    f"{' ...' if worlds.size > 8 else ''}: raise SimConfig.nconmax (now {self.cfg.nconmax}) "
+                    f"or njmax (now {self.cfg.njmax})"
+                )
+            info["reset_overflow"] = int(worlds.size)
+        bad_nan = (flags & (K.FLAG_NONFINITE | K.FLAG_DIVERGED)) != 0
+        info["reset_nonfinite"] = int(bad_nan.sum())
+        bad = bad_nan | bad_over
+        if bad.any():
+            self.stats["nonfinite_resets"] += info["reset_nonfinite"]
+            self.stats["overflow_resets"] += info["reset_overflow"]
+            self.d.overflow.zero_()
+            self.reset(bad)
+            info["reset_worlds"] = np.flatnonzero(bad)
+        return info
+
+    # ------------------------------------------------------------------------------------
+    def to_mujoco(self, world: int = 0) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        """Copy one world into MuJoCo C structures (for rendering, checks, debugging)."""
+        mjm = self.mjm
+        mjd = mujoco.MjData(mjm)
+        mjd.qpos[:] = self.d.qpos.numpy()[world]
+        mjd.qvel[:] = self.d.qvel.numpy()[world]
+        mjd.ctrl[:] = self.d.ctrl.numpy()[world]
+        if self.scene.nvariant > 1:
+            mjm = _model_for_variant(self.scene, int(self.variant.numpy()[world]))
+        mujoco.mj_forward(mjm, mjd)
+        return mjm, mjd
+
+
+class _LazyViews(dict):
+    """On CUDA, views copy to host on access (cpu arrays are zero-copy numpy views)."""
+
+    def __init__(self, sim, names):
+        super().__init__()
+        self._sim, self._names = sim, set(names)
+
+    def __getitem__(self, k):
+        if k not in self._names:
+            raise KeyError(k)
+        return getattr(self._sim, k).numpy()
+
+    def keys(self):
+        return self._names
+
+
+def _scatter(idx, values, n, width):
+    values = np.asarray(values)
+    shape = (n,) if width is None else (n, width)
+    out = np.zeros(shape, dtype=np.float32 if values.dtype.kind == "f" else values.dtype)
+    out[idx] = values
+    return out
+
+
+def _rows_where(current: np.ndarray, mask: np.ndarray, row) -> np.ndarray:
+    out = np.array(current, copy=True)
+    out[mask.astype(bool)] = row
+    return out.astype(np.float32)
+
+
+def _assign(dst: wp.array, src, shape, what: str):
+    if isinstance(src, wp.array):
+        if tuple(src.shape) != tuple(shape):
+            raise WarpcatchError(f"{what}: expected shape {shape}, got {tuple(src.shape)}")
+        wp.copy(dst, src)
+        return
+    a = np.asarray(src, dtype=np.float32)
+    if a.shape != tuple(shape):
+        raise WarpcatchError(f"{what}: expected shape {shape}, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise WarpcatchError(f"{what}: contains NaN or infinity")
+    dst.assign(a)
+
+
+def _model_for_variant(scene: Scene, v: int) -> mujoco.MjModel:
+    import copy
+
+    mjm = copy.copy(scene.mjm)
+    for u, ids in enumerate(scene.variant_geoms):
+        for g in ids:
+            mjm.geom_pos[g] = scene.mjm.geom_pos[g] + (0 if u == v else np.array([0, 0, PARK_OFFSET]))
+    iner = scene.variant_inertial[v]
+    b = scene.object_body
+    mjm.body_ipos[b], mjm.body_iquat[b], mjm.body_inertia[b] = iner[:3], iner[3:7], iner[7:]
+    return mjm
+
+
+def make_simulator(nworld: int = 64, objects: Sequence[str] = ("cylinder0",), device: str = "cpu", **kw) -> Simulator:
+    return Simulator(SimConfig(nworld=nworld, objects=tuple(objects), device=device, **kw))
+
+
+def start_state_batch(scene: Scene, nworld: int, seed: int = 0, throw: C.ThrowConfig = C.ThrowConfig()) -> np.ndarray:
+    """Full physics states (nworld, nstate) for MuJoCo C: arm at start, fresh throws.
+
+    The same start the Warp simulator's reset produces, for ``mujoco.rollout`` comparisons.
+    """
+    mjm = scene.mjm
+    mjd = mujoco.MjData(mjm)
+    th = throw.sample(np.random.default_rng(seed), nworld)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    out = np.zeros((nworld, mujoco.mj_stateSize(mjm, spec)))
+    base = scene.start_qpos()
+    for i in range(nworld):  # host-side setup for the C reference only
+        mujoco.mj_resetData(mjm, mjd)
+        mjd.qpos[:] = base
+        a, dof = scene.object_qpos, scene.object_dof
+        mjd.qpos[a : a + 3] = th["pos"][i]
+        mjd.qpos[a + 3 : a + 7] = th["quat"][i]
+        q = th["quat"][i]
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, q)
+        mjd.qvel[dof : dof + 3] = th["linvel"][i]
+        mjd.qvel[dof + 3 : dof + 6] = rot.reshape(3, 3).T @ th["angvel"][i]
+        if len(scene.arm_act):
+            mjd.ctrl[scene.arm_act] = scene.arm_start
+            mjd.ctrl[scene.hand_act] = scene.hand_open
+        mujoco.mj_getState(mjm, mjd, out[i], spec)
+    return out
