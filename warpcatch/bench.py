@@ -160,7 +160,7 @@ def pybullet_physics(obj: str, seconds: float) -> dict:
         ospec = load_catalog()[obj]
         r = ospec.bounding_radius()
         part = ospec.parts[0]
-        if getattr(part, "kind", "") == "cylinder":
+        if part.type == "cylinder":
             shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=part.size[0], height=2 * part.size[1], physicsClientId=cid)
         else:
             shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=r, physicsClientId=cid)

@@ -1,9 +1,11 @@
 """The catching scene: the converted arm-hand at the origin, one free object, a floor.
 
 One function, :func:`build_scene`, makes it. The object body carries the geoms of every object
-named in ``objects`` (its *variants*); the simulator picks one variant per world by parking the
-others' geoms far above the scene (``geom_pos`` and the inertial fields are batched per world in
-MuJoCo Warp), so one compiled model serves a batch that mixes objects.
+named in ``objects`` (its *variants*); the simulator picks one variant per world by shrinking
+the others' geoms to a point at the body origin, inside the active object (``geom_pos``,
+``geom_size``, ``geom_rbound`` and the inertial fields are batched per world in MuJoCo Warp), so
+one compiled model serves a batch that mixes objects. Geom sizes do not scale meshes, so only
+primitive objects mix in one batch; a mesh object gets a scene of its own.
 
 Contacts are limited to the pairs that matter for catching (hand/arm–object, object–floor):
 
@@ -47,7 +49,6 @@ ROBOT_SPEC = REPO / "robots" / "panda_allegro" / "panda_allegro.toml"
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 1, 0
 OBJECT_CONTYPE, OBJECT_CONAFFINITY = 3, 1
 FLOOR_CONTYPE, FLOOR_CONAFFINITY = 0, 2
-PARK_OFFSET = 50.0  # m: inactive variant geoms sit this far above their body
 
 
 @dataclasses.dataclass(frozen=True)
@@ -137,6 +138,12 @@ def build_scene(
         raise WarpcatchError("build_scene: at least one object is needed")
     catalog = load_catalog()
     specs = tuple(catalog[name] for name in cfg.objects)
+    if len(specs) > 1:
+        meshy = [s.name for s in specs if any(p.type == "mesh" for p in s.parts)]
+        if meshy:
+            raise WarpcatchError(
+                f"objects {meshy} are meshes: only primitive objects can share one batch; build a scene per mesh object"
+            )
 
     root = ET.Element("mujoco", model="warpcatch_scene")
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
@@ -168,6 +175,10 @@ def build_scene(
                 for g in dflt.findall("geom"):
                     g.set("contype", str(ROBOT_CONTYPE))
                     g.set("conaffinity", str(ROBOT_CONAFFINITY))
+        # The arm's and hand's own controllers compensate gravity (as Franka's and Allegro's
+        # do), so the position actuators track their targets without sagging.
+        for body in rroot.iter("body"):
+            body.set("gravcomp", "1")
         if not cfg.visual:
             for body in rroot.iter("body"):
                 for g in list(body.findall("geom")):

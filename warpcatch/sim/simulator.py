@@ -24,7 +24,7 @@ import numpy as np
 import warp as wp
 
 from warpcatch import config as C
-from warpcatch.assets.scene import PARK_OFFSET, Scene, SceneConfig, build_scene
+from warpcatch.assets.scene import Scene, SceneConfig, build_scene
 from warpcatch.errors import WarpcatchError
 from warpcatch.sim import state_kernels as K
 
@@ -50,7 +50,8 @@ class SimConfig:
     throw: C.ThrowConfig = C.ThrowConfig()
     perturb: PerturbConfig | None = None
     decimation: int = C.CONTROL_DECIMATION
-    ik_damping: float = 0.05
+    ik_damping: float = 0.05  # damped least squares lambda
+    ik_max_lead: float = 0.25  # rad: how far a joint target may run ahead of the joint
     nconmax: int = 24  # contacts per world (averaged over worlds: naconmax = nworld * nconmax)
     njmax: int = 96  # constraint rows per world
     kp_contact_radius: float = 0.03  # m
@@ -66,6 +67,21 @@ def _i32(x, device):
 
 def _f32(x, device):
     return wp.array(np.asarray(x, dtype=np.float32).ravel(), dtype=wp.float32, device=device)
+
+
+def _buffer_overflow_bits() -> int:
+    from mujoco_warp._src.types import OverflowType as O
+
+    bits = 0
+    for name in ("NEFC", "NJMAX_NNZ", "BROADPHASE", "NARROWPHASE", "CCD", "HFIELD", "NVMAX", "EPA_HORIZON", "TACTILE"):
+        bits |= int(getattr(O, name, 0))
+    return bits
+
+
+BUFFER_OVERFLOWS = _buffer_overflow_bits()
+# model fields batched per world when one batch mixes objects (see set_variants)
+VARIANT_FIELDS = ("geom_pos", "geom_size", "geom_rbound", "body_ipos", "body_iquat", "body_inertia")
+INACTIVE_SIZE = 1e-4  # m: an inactive variant's geoms shrink to this, at the body origin
 
 
 class Simulator:
@@ -85,9 +101,12 @@ class Simulator:
         self.rng = np.random.default_rng(cfg.seed)
         self.control_dt = cfg.decimation * sc.mjm.opt.timestep
         mjm = sc.mjm
-        batched = {"geom_pos": n, "body_ipos": n, "body_iquat": n, "body_inertia": n} if sc.nvariant > 1 else {}
+        batched = {f: n for f in VARIANT_FIELDS} if sc.nvariant > 1 else {}
         with wp.ScopedDevice(self.device):
             self.m = mjw.put_model(mjm, batch_sizes=batched)
+            # Buffer overflows are faults (a silently wrong trajectory); solver iteration
+            # limits are not: they neither print nor count as overflows here.
+            self.m.opt.warn_overflow = int(BUFFER_OVERFLOWS)
             self.d = mjw.make_data(mjm, nworld=n, nconmax=cfg.nconmax, njmax=cfg.njmax)
         self._mjw = mjw
         dev = self.device
@@ -126,15 +145,14 @@ class Simulator:
         self._hand_lo, self._hand_hi = _f32(self.hand_lo, dev), _f32(self.hand_hi, dev)
 
         # variants
-        gids, gvar, gbase = [], [], []
-        for v, ids in enumerate(sc.variant_geoms):
-            for g in ids:
-                gids.append(g)
-                gvar.append(v)
-                gbase.append(mjm.geom_pos[g])
+        gids = [g for ids in sc.variant_geoms for g in ids]
+        gvar = [v for v, ids in enumerate(sc.variant_geoms) for _ in ids]
+        vec3s = lambda a: wp.array(np.asarray(a, np.float32).reshape(-1, 3), dtype=wp.vec3, device=dev)  # noqa: E731
         self._var_geoms = _i32(gids, dev)
         self._var_of_geom = _i32(gvar, dev)
-        self._var_base = wp.array(np.asarray(gbase, np.float32).reshape(-1, 3), dtype=wp.vec3, device=dev)
+        self._var_base = vec3s(mjm.geom_pos[gids])
+        self._var_size = vec3s(mjm.geom_size[gids])
+        self._var_rbound = _f32(mjm.geom_rbound[gids], dev)
         self._var_inertial = wp.array(sc.variant_inertial.astype(np.float32), dtype=wp.float32, device=dev)
 
         z = lambda *shape, dtype=wp.float32: wp.zeros(shape, dtype=dtype, device=dev)  # noqa: E731
@@ -262,9 +280,9 @@ class Simulator:
             if sc.nvariant > 1:
                 wp.launch(
                     K.set_variants, dim=(self.nworld, self._var_geoms.shape[0]),
-                    inputs=[self._mask, self.variant, self._var_geoms, self._var_of_geom, self._var_base, PARK_OFFSET,
-                            self._var_inertial, sc.object_body],
-                    outputs=[m.geom_pos, m.body_ipos, m.body_iquat, m.body_inertia],
+                    inputs=[self._mask, self.variant, self._var_geoms, self._var_of_geom, self._var_base,
+                            self._var_size, self._var_rbound, INACTIVE_SIZE, self._var_inertial, sc.object_body],
+                    outputs=[m.geom_pos, m.geom_size, m.geom_rbound, m.body_ipos, m.body_iquat, m.body_inertia],
                 )
             if self.cfg.robot:
                 self.finger_targets.assign(_rows_where(self.finger_targets.numpy(), self._mask.numpy(), sc.hand_open))
@@ -289,7 +307,7 @@ class Simulator:
         if cfg.robot:
             wp.launch(
                 K.ik_twist_to_targets, dim=self.nworld,
-                inputs=[self.twist, self.active, cfg.ik_damping, self.control_dt, sc.palm_site, self._arm_jnt,
+                inputs=[self.twist, self.active, cfg.ik_damping, self.control_dt, cfg.ik_max_lead, sc.palm_site, self._arm_jnt,
                         self._arm_qadr, self._arm_act, self._vel_limit, self._q_lo, self._q_hi,
                         d.site_xpos, d.xaxis, d.xanchor, d.qpos, self._jac],
                 outputs=[d.ctrl, self.ik_dq],
@@ -302,13 +320,13 @@ class Simulator:
         wp.launch(K.clear_contacts, dim=(self.nworld, max(self.k, 1)),
                   outputs=[self.kp_contact, self.floor_contact, self.robot_contact])
         for _ in range(cfg.decimation):
+            self._mjw.step(m, d)
             wp.launch(
                 K.hold_and_perturb, dim=self.nworld,
                 inputs=[self.hold, self.hold_pos, self.hold_quat, self.perturb_time, self.perturb_dv,
                         self.perturb_done, d.time, sc.object_qpos, sc.object_dof],
                 outputs=[d.qpos, d.qvel],
             )
-            self._mjw.step(m, d)
             self._contacts()
         self._observe()
 
@@ -358,7 +376,11 @@ class Simulator:
         return self._check_faults()
 
     def _check_faults(self) -> dict:
-        overflow = self.d.overflow.numpy()
+        raw = self.d.overflow.numpy()
+        overflow = raw & BUFFER_OVERFLOWS
+        if raw.any():
+            self.stats["solver_limit_steps"] = self.stats.get("solver_limit_steps", 0) + int(((raw & ~BUFFER_OVERFLOWS) != 0).any())
+            self.d.overflow.zero_()
         flags = self.flags.numpy()
         info = {"reset_nonfinite": 0, "reset_overflow": 0}
         bad_over = overflow != 0
@@ -367,7 +389,8 @@ class Simulator:
             if self.cfg.on_overflow == "raise":
                 from mujoco_warp._src.types import OverflowType
 
-                kinds = sorted({t.name for w in worlds for t in OverflowType if t.value and overflow[w] & t.value and t.name != "ALL"})
+                kinds = sorted({t.name for w in worlds for t in OverflowType
+                                if t.value and overflow[w] & t.value and t.name != "ALL" and t.value & BUFFER_OVERFLOWS})
                 raise WarpcatchError(
                     f"contact/constraint buffer overflow ({', '.join(kinds)}) in world(s) {worlds[:8].tolist()}"
                     f"{' ...' if worlds.size > 8 else ''}: raise SimConfig.nconmax (now {self.cfg.nconmax}) "
@@ -380,8 +403,7 @@ class Simulator:
         if bad.any():
             self.stats["nonfinite_resets"] += info["reset_nonfinite"]
             self.stats["overflow_resets"] += info["reset_overflow"]
-            self.d.overflow.zero_()
-            self.reset(bad)
+            self.reset(bad, hold=self.hold.numpy()[bad].astype(bool))
             info["reset_worlds"] = np.flatnonzero(bad)
         return info
 
@@ -444,12 +466,17 @@ def _assign(dst: wp.array, src, shape, what: str):
 
 
 def _model_for_variant(scene: Scene, v: int) -> mujoco.MjModel:
+    """A MuJoCo C model showing variant ``v`` the way set_variants does on the device."""
     import copy
 
     mjm = copy.copy(scene.mjm)
     for u, ids in enumerate(scene.variant_geoms):
+        if u == v:
+            continue
         for g in ids:
-            mjm.geom_pos[g] = scene.mjm.geom_pos[g] + (0 if u == v else np.array([0, 0, PARK_OFFSET]))
+            mjm.geom_pos[g] = 0.0
+            mjm.geom_size[g] = INACTIVE_SIZE
+            mjm.geom_rbound[g] = INACTIVE_SIZE
     iner = scene.variant_inertial[v]
     b = scene.object_body
     mjm.body_ipos[b], mjm.body_iquat[b], mjm.body_inertia[b] = iner[:3], iner[3:7], iner[7:]

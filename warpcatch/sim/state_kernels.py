@@ -87,27 +87,38 @@ def set_variants(
     geom_ids: wp.array(dtype=wp.int32),
     geom_variant: wp.array(dtype=wp.int32),
     geom_base_pos: wp.array(dtype=wp.vec3),
-    park: float,
+    geom_base_size: wp.array(dtype=wp.vec3),
+    geom_base_rbound: wp.array(dtype=wp.float32),
+    inactive_size: float,
     inertial: wp.array2d(dtype=wp.float32),  # (nvariant, 10): ipos iquat inertia
     body: int,
     geom_pos: wp.array2d(dtype=wp.vec3),
+    geom_size: wp.array2d(dtype=wp.vec3),
+    geom_rbound: wp.array2d(dtype=wp.float32),
     body_ipos: wp.array2d(dtype=wp.vec3),
     body_iquat: wp.array2d(dtype=wp.quat),
     body_inertia: wp.array2d(dtype=wp.vec3),
 ):
+    """Pick each reset world's object: its geoms at full size, the other variants' geoms
+    shrunk to a point at the body origin (inside the active object, so they never touch
+    anything), and the body's inertial frame set to the active object's."""
     w, j = wp.tid()
     if mask[w] == 0:
         return
     v = variant[w]
     g = geom_ids[j]
-    base = geom_base_pos[j]
     if geom_variant[j] == v:
-        geom_pos[w, g] = base
+        geom_pos[w, g] = geom_base_pos[j]
+        geom_size[w, g] = geom_base_size[j]
+        geom_rbound[w, g] = geom_base_rbound[j]
     else:
-        geom_pos[w, g] = base + wp.vec3(0.0, 0.0, park)
+        geom_pos[w, g] = wp.vec3(0.0)
+        geom_size[w, g] = wp.vec3(inactive_size)
+        geom_rbound[w, g] = inactive_size
     if j == 0:
         body_ipos[w, body] = wp.vec3(inertial[v, 0], inertial[v, 1], inertial[v, 2])
-        body_iquat[w, body] = wp.quat(inertial[v, 4], inertial[v, 5], inertial[v, 6], inertial[v, 3])
+        # mujoco_warp keeps MuJoCo's w-first order inside wp.quat
+        body_iquat[w, body] = wp.quat(inertial[v, 3], inertial[v, 4], inertial[v, 5], inertial[v, 6])
         body_inertia[w, body] = wp.vec3(inertial[v, 7], inertial[v, 8], inertial[v, 9])
 
 
@@ -125,7 +136,7 @@ def hold_and_perturb(
     qpos: wp.array2d(dtype=wp.float32),
     qvel: wp.array2d(dtype=wp.float32),
 ):
-    """Runs before every physics step: pins held objects, applies due velocity perturbations."""
+    """Runs after every physics step: pins held objects, applies due velocity perturbations."""
     w = wp.tid()
     if hold[w] != 0:
         p = hold_pos[w]
@@ -199,6 +210,7 @@ def ik_twist_to_targets(
     active: wp.array(dtype=wp.int32),
     damping: float,
     dt: float,
+    max_lead: float,
     palm_site: int,
     arm_jnt: wp.array(dtype=wp.int32),
     arm_qadr: wp.array(dtype=wp.int32),
@@ -217,7 +229,8 @@ def ik_twist_to_targets(
     """Batched damped-least-squares IK: hand twist -> arm joint position targets.
 
     dq = J^T (J J^T + lambda^2 I)^-1 twist, scaled down uniformly so that no joint exceeds its
-    velocity limit; target = q + dq * dt, clipped to the joint range.
+    velocity limit; target = previous target + dq * dt, within ``max_lead`` of the measured
+    joint position and clipped to the joint range.
     """
     w = wp.tid()
     if active[w] == 0:
@@ -250,7 +263,10 @@ def ik_twist_to_targets(
     for j in range(NARM):
         v = dq[j] * scale
         dq_out[w, j] = v
-        target = qpos[w, arm_qadr[j]] + v * dt
+        # integrate the previous target (not the measured q, whose tracking error would
+        # compound), kept within max_lead of the measured q so it cannot wind up
+        q = qpos[w, arm_qadr[j]]
+        target = wp.clamp(ctrl[w, arm_act[j]] + v * dt, q - max_lead, q + max_lead)
         ctrl[w, arm_act[j]] = wp.clamp(target, q_lo[j], q_hi[j])
 
 
@@ -324,7 +340,8 @@ def observe(
 ):
     w = wp.tid()
     # object state (free joint: linear in world frame, angular in body frame)
-    oq = xquat[w, obj_body]
+    xq = xquat[w, obj_body]  # w-first (mujoco_warp convention)
+    oq = wp.quat(xq[1], xq[2], xq[3], xq[0])  # warp's x, y, z, w
     obj_pos[w] = wp.vec3(qpos[w, obj_qadr], qpos[w, obj_qadr + 1], qpos[w, obj_qadr + 2])
     obj_quat[w] = wp.vec4(qpos[w, obj_qadr + 3], qpos[w, obj_qadr + 4], qpos[w, obj_qadr + 5], qpos[w, obj_qadr + 6])
     obj_linvel[w] = wp.vec3(qvel[w, obj_dadr], qvel[w, obj_dadr + 1], qvel[w, obj_dadr + 2])

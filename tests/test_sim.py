@@ -1,0 +1,196 @@
+"""The batched simulator: resets, holding, perturbation, IK, state views, fault detection.
+
+All tests share one or two small simulators (module-scoped) so Warp compiles few variants.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from warpcatch import config as C
+from warpcatch.errors import WarpcatchError
+from warpcatch.sim.simulator import PerturbConfig, SimConfig, Simulator, start_state_batch
+
+N = 8
+
+
+@pytest.fixture(scope="module")
+def sim():
+    return Simulator(SimConfig(nworld=N, objects=("cylinder0", "ball"), seed=3, on_overflow="reset"))
+
+
+def test_views_have_batched_shapes(sim):
+    v = sim.views
+    assert v["obj_pos"].shape == (N, 3)
+    assert v["obj_quat"].shape == (N, 4)
+    assert v["kp_pos"].shape == (N, sim.k, 3)
+    assert v["finger_q"].shape == (N, 16)
+    assert v["arm_q"].shape == (N, 7)
+    assert np.allclose(np.linalg.norm(v["palm_normal"], axis=1), 1.0, atol=1e-5)
+
+
+def test_reset_samples_throws_in_paper_ranges(sim):
+    sim.reset()
+    v = sim.views
+    tc = C.ThrowConfig()
+    lo = np.subtract(tc.pos_center, tc.pos_half) - 1e-5
+    hi = np.add(tc.pos_center, tc.pos_half) + 1e-5
+    assert ((v["obj_pos"] >= lo) & (v["obj_pos"] <= hi)).all()
+    lin = v["obj_linvel"]
+    assert ((lin[:, 0] >= -5.0 - 1e-4) & (lin[:, 0] <= -4.0 + 1e-4)).all()
+    assert np.allclose(lin[:, 1], 0.0, atol=1e-6)
+    # arm at the start configuration
+    assert np.allclose(v["arm_q"], sim.scene.arm_start, atol=1e-5)
+
+
+def test_same_seed_same_throws():
+    a = C.ThrowConfig().sample(np.random.default_rng(7), 5)
+    b = C.ThrowConfig().sample(np.random.default_rng(7), 5)
+    for k in a:
+        assert np.array_equal(a[k], b[k])
+
+
+def test_masked_reset_leaves_other_worlds_untouched(sim):
+    sim.reset()
+    for _ in range(3):
+        sim.step()
+    before_q = sim.d.qpos.numpy().copy()
+    before_v = sim.d.qvel.numpy().copy()
+    mask = np.zeros(N, bool)
+    mask[[1, 4]] = True
+    sim.reset(mask)
+    after_q = sim.d.qpos.numpy()
+    after_v = sim.d.qvel.numpy()
+    keep = ~mask
+    assert np.array_equal(after_q[keep], before_q[keep])
+    assert np.array_equal(after_v[keep], before_v[keep])
+    assert not np.allclose(after_q[mask], before_q[mask])
+    # derived state of the reset worlds is consistent with their new qpos
+    v = sim.views
+    assert np.allclose(v["obj_pos"][mask], after_q[mask][:, sim.scene.object_qpos : sim.scene.object_qpos + 3])
+
+
+def test_variants_mix_objects_and_inertia(sim):
+    sim.reset(variants=np.array([0, 1] * (N // 2)))
+    assert list(sim.views["variant"]) == [0, 1] * (N // 2)
+    ine = sim.m.body_inertia.numpy()[:, sim.scene.object_body]
+    assert not np.allclose(ine[0], ine[1])  # cylinder vs ball
+    gs = sim.m.geom_size.numpy()
+    g_cyl = sim.scene.variant_geoms[0][0]
+    assert np.allclose(gs[1, g_cyl], 1e-4)  # shrunk to a point in the ball's world
+    assert np.allclose(gs[0, g_cyl], sim.mjm.geom_size[g_cyl])
+
+
+def test_inactive_variants_make_no_contacts(sim):
+    """Spinning throws far from the robot: no world has any contact (an inactive geom never touches)."""
+    sim.reset()
+    for _ in range(10):
+        sim.step()
+        far = sim.views["obj_pos"][:, 2] > 0.3
+        assert not sim.views["floor_contact"][far].any()
+    assert int(sim.d.nacon.numpy()[0]) == 0 or (sim.views["obj_pos"][:, 2] < 0.3).any()
+
+
+def test_hold_keeps_object_fixed(sim):
+    sim.reset(hold=True)
+    p0 = sim.views["obj_pos"].copy()
+    for _ in range(5):
+        sim.step()
+    assert np.allclose(sim.views["obj_pos"], p0, atol=1e-6)
+    assert np.allclose(sim.views["obj_linvel"], 0.0, atol=1e-6)
+
+
+def test_ik_moves_palm_along_commanded_twist(sim):
+    sim.reset(hold=True)
+    p0 = sim.views["palm_pos"].copy()
+    twist = np.zeros((N, 6), np.float32)
+    twist[:, 2] = 0.2  # up at 0.2 m/s
+    for _ in range(10):
+        sim.set_twist(twist)
+        sim.step()
+    dp = sim.views["palm_pos"] - p0
+    assert (dp[:, 2] > 0.02).all(), dp
+    assert (np.abs(dp[:, :2]) < 0.5 * dp[:, 2:3]).all()
+    sim.set_twist(np.zeros((N, 6)))
+
+
+def test_bad_actions_are_rejected(sim):
+    with pytest.raises(WarpcatchError, match="NaN"):
+        sim.set_twist(np.full((N, 6), np.nan))
+    with pytest.raises(WarpcatchError, match="shape"):
+        sim.set_twist(np.zeros((N, 5)))
+
+
+def test_nonfinite_world_is_reset_and_counted(sim):
+    sim.reset()
+    q = sim.d.qvel.numpy()
+    q[2, 0] = np.nan
+    sim.d.qvel.assign(q)
+    info = sim.step()
+    assert info["reset_nonfinite"] >= 1
+    assert 2 in list(info["reset_worlds"])
+    assert np.isfinite(sim.d.qpos.numpy()).all()
+
+
+def test_perturbation_changes_velocity_along_101():
+    s = Simulator(SimConfig(nworld=2, objects=("cylinder0", "ball"), robot=True, seed=1,
+                            perturb=PerturbConfig(speed=(1.0, 1.0), time=(0.05, 0.05))))
+    s.reset(variants=[1, 1])
+    v0 = s.views["obj_linvel"].copy()
+    for _ in range(4):  # 0.08 s
+        s.step()
+    dv = s.views["obj_linvel"] - v0
+    # gravity adds -9.81 * 0.08 in z; the perturbation adds +1/sqrt(2) in x and z
+    expect_x = 1 / np.sqrt(2)
+    assert np.allclose(dv[:, 0], expect_x, atol=0.05)
+    assert np.allclose(dv[:, 2], expect_x - 9.81 * 0.08, atol=0.08)
+
+
+def test_contactless_throw_matches_mujoco_c():
+    """One throw without contacts, MuJoCo C and MuJoCo Warp from the same state: within 1 mm at 0.5 s."""
+    s = Simulator(SimConfig(nworld=1, objects=("cylinder0", "ball"), object_contacts=False, seed=5))
+    init = start_state_batch(s.scene, 1, seed=5)
+    mjm = s.scene.mjm
+    mjd = mujoco.MjData(mjm)
+    mujoco.mj_setState(mjm, mjd, init[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    a = s.scene.object_qpos
+    dof = s.scene.object_dof
+    th = {
+        "pos": mjd.qpos[None, a : a + 3].copy(),
+        "quat": mjd.qpos[None, a + 3 : a + 7].copy(),
+        "linvel": mjd.qvel[None, dof : dof + 3].copy(),
+        "angvel": (lambda R: (R @ mjd.qvel[dof + 3 : dof + 6])[None])(_mat(mjd.qpos[a + 3 : a + 7])),
+    }
+    s.reset(throws=th, variants=[0])
+    steps = int(round(0.5 / s.control_dt))
+    for _ in range(steps):
+        s.step()
+    for _ in range(steps * s.cfg.decimation):
+        mujoco.mj_step(mjm, mjd)
+    err = np.linalg.norm(s.views["obj_pos"][0] - mjd.qpos[a : a + 3])
+    assert err < 1e-3, err
+    # and the object really flew (not held)
+    assert np.linalg.norm(mjd.qpos[a : a + 3] - th["pos"][0]) > 1.0
+
+
+def _mat(q):
+    m = np.zeros(9)
+    mujoco.mju_quat2Mat(m, q)
+    return m.reshape(3, 3)
+
+
+def test_overflow_raises_naming_the_world():
+    s = Simulator(SimConfig(nworld=2, objects=("cylinder0",), seed=0, nconmax=1, njmax=4))
+    # drop the cylinder lying on the floor in both worlds: several contacts each
+    th = {
+        "pos": np.array([[1.5, 0.0, 0.02], [1.5, 0.5, 0.02]]),
+        "quat": np.array([[0.7071068, 0.7071068, 0, 0]] * 2),
+        "linvel": np.zeros((2, 3)),
+        "angvel": np.zeros((2, 3)),
+    }
+    s.reset(throws=th)
+    with pytest.raises(WarpcatchError, match=r"overflow .* world"):
+        for _ in range(5):
+            s.step()
