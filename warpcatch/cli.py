@@ -51,8 +51,14 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    # Two-pass parse: find the command, then let its module add its own arguments.
-    ns, _ = parser.parse_known_args(argv)
+    # Two-pass parse: find the command (and learner), then let its module add its own
+    # arguments; `warpcatch COMMAND -h` must reach the module's parser, so the first pass
+    # sees only the leading words.
+    head = argv[:2] if argv[:1] in (["train"], ["eval"]) else argv[:1]
+    if not head or any(a.startswith("-") for a in head):
+        parser.parse_args(argv)  # prints help or the usage error
+        return 2
+    ns = parser.parse_args(head)
     try:
         mod = importlib.import_module(ns._module)
     except ModuleNotFoundError as e:

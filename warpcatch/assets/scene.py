@@ -61,8 +61,11 @@ class SceneConfig:
     angular_damping_rate: float = C.ANGULAR_DAMPING_RATE
     urdf: str = str(ROBOT_URDF)
     spec: str = str(ROBOT_SPEC)
+    solver: str = "Newton"
     solver_iterations: int = 8
     ls_iterations: int = 8
+    integrator: str = "implicitfast"
+    jacobian: str = "auto"
     visual: bool = False  # keep the robot's visual-only geoms (rendering); off for speed
 
 
@@ -152,7 +155,9 @@ def build_scene(
         "option",
         timestep=repr(cfg.timestep),
         gravity=" ".join(map(repr, C.GRAVITY)),
-        integrator="implicitfast",
+        integrator=cfg.integrator,
+        solver=cfg.solver,
+        jacobian=cfg.jacobian,
         iterations=str(cfg.solver_iterations),
         ls_iterations=str(cfg.ls_iterations),
         cone="pyramidal",

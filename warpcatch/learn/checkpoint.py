@@ -86,8 +86,11 @@ def _plain(obj):
         return {str(k): _plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_plain(v) for v in obj]
-    if isinstance(obj, (str, int, float, bool)) or obj is None:
-        return obj
+    if obj is None:
+        return None
+    for t in (bool, int, float, str):  # numpy float64 is a float subclass: make it plain
+        if isinstance(obj, t):
+            return t(obj)
     if hasattr(obj, "item") and callable(obj.item):  # numpy / torch scalar
         try:
             return obj.item()

@@ -371,9 +371,9 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
                     torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
                 opt.step()
                 steps += 1
-                run += float(loss)
+                run += float(loss.detach())
                 if writer and steps % 20 == 0:
-                    writer.add_scalar("train/loss", float(loss), steps)
+                    writer.add_scalar("train/loss", float(loss.detach()), steps)
                 bar.update(1)
             tl = test_loss()
             sched.step(tl)

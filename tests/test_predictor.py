@@ -1,0 +1,181 @@
+"""Object state predictor: baselines, LSTM shapes/rollout/training, checkpoints, the CLI."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from warpcatch import cli
+from warpcatch.errors import WarpcatchError
+from warpcatch.learn import baselines as B
+from warpcatch.learn import checkpoint as CK
+from warpcatch.learn import flights as F
+from warpcatch.learn import predictor as P
+
+torch.set_num_threads(1)
+DT = F.DT
+G = np.array([0.0, 0.0, -9.81])
+
+
+def _damped_flight(lam, T=40, spin=(0.0, 6.0, 1.0)):
+    """Analytic damped flight (closed form written out here, not via baselines) -> states."""
+    t = np.arange(T) * DT
+    p0, v0 = np.array([2.7, -0.45, 0.8]), np.array([-4.4, 0.0, 3.1])
+    if lam == 0:
+        pos = p0 + v0 * t[:, None] + 0.5 * G * t[:, None] ** 2
+    else:
+        vinf = G / lam
+        pos = p0 + vinf * t[:, None] + (v0 - vinf) * (1 - np.exp(-lam * t[:, None])) / lam
+    quat = F.quat_mul(F.rotvec_to_quat(np.asarray(spin) * t[:, None]), F.rotvec_to_quat(np.array([0.3, 0.2, -0.1])))
+    return F.finite_difference_states(pos, quat, DT), pos, t
+
+
+def test_projectile_exact_on_drag_free_parabola():
+    S, pos, _ = _damped_flight(0.0)
+    n, H = 8, 20
+    pred = B.projectile_rollout(S[None, :n], H)
+    truth = S[n : n + H]
+    np.testing.assert_allclose(pred[0, :, 0:3], truth[:, 0:3], atol=1e-9)
+    np.testing.assert_allclose(pred[0, :, 7:10], truth[:, 7:10], atol=1e-8)
+    assert F.quat_angle_deg(pred[0, :, 3:7], truth[:, 3:7]).max() < 1e-4  # constant spin: exact
+
+
+def test_damped_fit_recovers_lambda_and_matches_analytic_solution():
+    lam = 0.8
+    S, pos, t = _damped_flight(lam)
+    n, H = 10, 25
+    est = B.fit_damping(S[None, :n])
+    assert est[0] == pytest.approx(lam, rel=2e-3)
+    # from the finite-difference state: off only by the O(dt^2) velocity stencil error
+    pred = B.damped_rollout(S[None, :n], H)
+    assert np.abs(pred[0, :, 0:3] - S[n : n + H, 0:3]).max() < 1e-4
+    # from the exact last velocity: the analytic trajectory itself
+    vinf = G / lam
+    v_exact = vinf + (np.array([-4.4, 0.0, 3.1]) - vinf) * np.exp(-lam * t[n + 1])  # state n-1 is pose n+1
+    h = S[None, :n].copy()
+    h[0, -1, 7:10] = v_exact
+    pred = B.damped_rollout(h, H, lam=lam)
+    np.testing.assert_allclose(pred[0, :, 0:3], S[n : n + H, 0:3], atol=1e-10)
+    # closed form with the true lambda against the ODE integrated finely (independent check)
+    p, v = S[n - 1, 0:3].copy(), S[n - 1, 7:10].copy()
+    ref = []
+    h = DT / 200
+    for _ in range(H):
+        for _ in range(200):  # RK2 of dv = g - lam v
+            vm = v + 0.5 * h * (G - lam * v)
+            p, v = p + h * vm, v + h * (G - lam * vm)
+        ref.append(p.copy())
+    pp, vv, aa = B.damped_solution(S[None, n - 1, 0:3], S[None, n - 1, 7:10], np.array([lam]), DT * np.arange(1, H + 1))
+    np.testing.assert_allclose(pp[0], np.asarray(ref), atol=1e-8)
+    # lambda -> 0 is the projectile
+    p0, _, _ = B.damped_solution(S[None, 0, 0:3], S[None, 0, 7:10], np.array([0.0]), np.array([0.3]))
+    np.testing.assert_allclose(p0[0, 0], S[0, 0:3] + S[0, 7:10] * 0.3 + 0.5 * G * 0.09, atol=1e-12)
+
+
+def _tiny_dataset(path, nflights=12, seed=0):
+    rng = np.random.default_rng(seed)
+    rows, idx, off = [], [], 0
+    for f in range(nflights):
+        lam = 0.04 + 0.02 * rng.random()
+        S, _, t = _damped_flight(lam, T=58 + f % 3, spin=rng.uniform(-5, 5, 3))
+        r = np.concatenate([t[2:, None], S, S[:, 7:10], S[:, 10:13]], axis=1)
+        rows.append(r)
+        idx.append([off, len(r), 0, int(f % 4 == 0)])
+        off += len(r)
+    return F.write_dataset(path, np.concatenate(rows).astype(np.float32), np.asarray(idx), ["synthetic"])
+
+
+def test_lstm_shapes_and_rollout():
+    m = P.Predictor(P.PredictorConfig(window=4, hidden=8, fc=8))
+    S, _, _ = _damped_flight(0.04)
+    hist = torch.as_tensor(np.stack([S[:6], S[2:8], S[4:10]]), dtype=torch.float32)
+    assert m(hist[:, -4:]).shape == (3, P.N_OUT)
+    traj = m.rollout(hist, 7)
+    assert traj.shape == (3, 7, 19) and torch.isfinite(traj).all()
+    assert torch.allclose(traj[..., 3:7].norm(dim=-1), torch.ones(3, 7), atol=1e-5)
+    out = m.rollout(S[None, :4], 5)  # numpy in, numpy out
+    assert isinstance(out, np.ndarray) and out.shape == (1, 5, 19)
+    tr, ok = m.predict_trajectory(hist, max_horizon=400, stop_x=2.5)
+    assert tr.shape[1] < 400 and ok.shape == tr.shape[:2] and bool(ok[:, 0].all())
+    with pytest.raises(WarpcatchError, match="past states"):
+        m.rollout(hist[:, :2], 3)
+    # encode/decode are inverse; the 'residual' base is exact on constant acceleration
+    last, nxt = hist[:, -1], hist[:, -1] * 0 + torch.as_tensor(S[6], dtype=torch.float32)
+    d = m.encode(last, nxt)
+    assert torch.allclose(m.decode(last, d)[:, :3], nxt[:, :3], atol=1e-5)
+
+
+def test_tiny_training_reduces_loss_and_checkpoint_round_trip(tmp_path):
+    data = _tiny_dataset(tmp_path / "flights")
+    cfg = P.PredictorConfig(window=4, hidden=16, fc=16, epochs=6, batch_size=32, lr=3e-3, patience=10)
+    model, summary = P.train(cfg, data, tmp_path / "ck", logdir=tmp_path / "tb", show_progress=False,
+                             command="test", evaluate_flights=3)
+    ev = summary["evaluation"]
+    assert ev["test_loss"] < ev["initial_test_loss"]
+    assert summary["history"][-1]["train_loss"] < summary["history"][0]["train_loss"]
+    ck = tmp_path / "ck" / P.CHECKPOINT_NAME
+    man = json.loads(ck.with_suffix(".json").read_text())
+    for key in ("command", "config", "seed", "commit", "steps", "wall_time_s", "evaluation"):
+        assert key in man
+    assert man["steps"] == summary["steps"] and man["config"]["window"] == 4
+    assert list((tmp_path / "tb").iterdir())  # TensorBoard events
+    loaded = P.Predictor.load(tmp_path / "ck")
+    S, _, _ = _damped_flight(0.05)
+    np.testing.assert_allclose(loaded.rollout(S[None, :4], 5), model.rollout(S[None, :4], 5), atol=1e-6)
+
+
+def test_checkpoint_generic_and_mismatch(tmp_path):
+    net = torch.nn.Sequential(torch.nn.Linear(3, 5), torch.nn.Tanh(), torch.nn.Linear(5, 2))
+    path = CK.save_checkpoint(tmp_path / "m.pt", net, CK.make_manifest(command="x", config={"a": 1}, seed=2,
+                                                                       steps=7, wall_time_s=1.5, evaluation={"r": 0.5}))
+    ck = CK.load_checkpoint(path)
+    assert ck.manifest["steps"] == 7 and ck.manifest["seed"] == 2
+    other = torch.nn.Sequential(torch.nn.Linear(3, 5), torch.nn.Tanh(), torch.nn.Linear(5, 2))
+    CK.load_state_into(other, ck.state_dict, path)
+    assert torch.equal(other[0].weight, net[0].weight)
+    wrong = torch.nn.Sequential(torch.nn.Linear(3, 6), torch.nn.Tanh(), torch.nn.Linear(6, 2))
+    with pytest.raises(WarpcatchError, match="does not fit the network"):
+        CK.load_state_into(wrong, ck.state_dict, path)
+    CK.update_manifest(path, evaluation={"r": 0.9})
+    assert CK.load_checkpoint(path).manifest["evaluation"] == {"r": 0.9}
+    with pytest.raises(WarpcatchError, match="no such checkpoint"):
+        CK.load_checkpoint(tmp_path / "nope.pt")
+    (tmp_path / "bad.pt").write_bytes(b"garbage")
+    with pytest.raises(WarpcatchError, match="not a readable checkpoint"):
+        CK.load_checkpoint(tmp_path / "bad.pt")
+    # a predictor checkpoint of other sizes does not fit
+    small = P.Predictor(P.PredictorConfig(window=3, hidden=4, fc=4))
+    small.save(tmp_path / "p" / P.CHECKPOINT_NAME, CK.make_manifest(command="t"))
+    ck = CK.load_checkpoint(tmp_path / "p", default_name=P.CHECKPOINT_NAME)
+    with pytest.raises(WarpcatchError, match="does not fit the network"):
+        CK.load_state_into(P.Predictor(P.PredictorConfig(window=3, hidden=8, fc=4)), ck.state_dict, ck.path)
+    assert P.Predictor.load(tmp_path / "p").cfg.hidden == 4
+    with pytest.raises(WarpcatchError, match="not a predictor"):
+        P.Predictor.load(path)
+
+
+def test_cli_train_and_eval_json(tmp_path, capsys):
+    data = _tiny_dataset(tmp_path / "flights", nflights=10)
+    ck = tmp_path / "ck"
+    rc = cli.main(["train", "predictor", "--data", str(data), "--epochs", "1", "--out", str(ck), "--window", "3",
+                   "--hidden", "8", "--fc", "8", "--batch-size", "64", "--quiet", "--logdir", str(tmp_path / "tb")])
+    assert rc == 0
+    capsys.readouterr()
+    rc = cli.main(["eval", "predictor", "--objects", "train", "--checkpoint", str(ck), "--data", str(data), "--json",
+                   "--out", str(tmp_path / "ev")])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert len(res["remaining_time_s"]) == len(P.REMAINING_STEPS)
+    for key in ("position_error_m", "orientation_error_deg"):
+        assert set(res[key]) >= {"lstm", "projectile", "damped_fit"}
+        for v in res[key].values():
+            assert len(v) == len(res["remaining_time_s"])
+    assert "latency" in res and set(res["latency"]) == {"1", "256"}
+    assert (tmp_path / "ev" / "predictor_train.png").stat().st_size > 1000
+    # a missing checkpoint is one clear error, exit 2
+    rc = cli.main(["eval", "predictor", "--checkpoint", str(tmp_path / "none"), "--data", str(data), "--json"])
+    assert rc == 2
+    assert "no such checkpoint" in capsys.readouterr().err
