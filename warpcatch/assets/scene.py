@@ -61,10 +61,10 @@ class SceneConfig:
     angular_damping_rate: float = C.ANGULAR_DAMPING_RATE
     urdf: str = str(ROBOT_URDF)
     spec: str = str(ROBOT_SPEC)
-    solver: str = "Newton"
+    solver: str = "CG"  # measured faster than Newton on the cpu device (tools/bench: bench sim)
     solver_iterations: int = 8
     ls_iterations: int = 8
-    integrator: str = "implicitfast"
+    integrator: str = "Euler"  # joint damping implicit; stable with the arm and finger gains at 2 ms
     jacobian: str = "auto"
     visual: bool = False  # keep the robot's visual-only geoms (rendering); off for speed
 
@@ -87,6 +87,7 @@ class Scene:
     arm_qpos: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     arm_dof: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     arm_joints: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    hand_joints: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     hand_qpos: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     hand_dof: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     arm_act: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
@@ -180,10 +181,6 @@ def build_scene(
                 for g in dflt.findall("geom"):
                     g.set("contype", str(ROBOT_CONTYPE))
                     g.set("conaffinity", str(ROBOT_CONAFFINITY))
-        # The arm's and hand's own controllers compensate gravity (as Franka's and Allegro's
-        # do), so the position actuators track their targets without sagging.
-        for body in rroot.iter("body"):
-            body.set("gravcomp", "1")
         if not cfg.visual:
             for body in rroot.iter("body"):
                 for g in list(body.findall("geom")):
@@ -264,6 +261,7 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
         arm = [jid(n) for n in rs.arm.joints]
         hand = [jid(n) for n in rs.hand.joints]
         scene.arm_joints = np.asarray(arm)
+        scene.hand_joints = np.asarray(hand)
         scene.arm_qpos = mjm.jnt_qposadr[arm].copy()
         scene.arm_dof = mjm.jnt_dofadr[arm].copy()
         scene.hand_qpos = mjm.jnt_qposadr[hand].copy()

@@ -23,6 +23,8 @@ import mujoco
 import numpy as np
 import warp as wp
 
+wp.config.quiet = True  # no banner or per-module load lines; set WARP_VERBOSE via warp.config to debug
+
 from warpcatch import config as C
 from warpcatch.assets.scene import Scene, SceneConfig, build_scene
 from warpcatch.errors import WarpcatchError
@@ -50,6 +52,12 @@ class SimConfig:
     throw: C.ThrowConfig = C.ThrowConfig()
     perturb: PerturbConfig | None = None
     decimation: int = C.CONTROL_DECIMATION
+    # The robot's own controllers cancel gravity on its joints (as Franka's and Allegro's do).
+    # Done exactly and for free: gravity is switched off in the device model and applied to
+    # the object alone as a constant force at its centre of mass. (MuJoCo Warp's gravcomp
+    # kernel runs nworld x nbody x nv threads even for bodies without gravcomp; it was a fifth
+    # of the physics time on the cpu device.)
+    gravity_compensation: bool = True
     ik_damping: float = 0.05  # damped least squares lambda
     ik_max_lead: float = 0.25  # rad: how far a joint target may run ahead of the joint
     nconmax: int = 24  # contacts per world (averaged over worlds: naconmax = nworld * nconmax)
@@ -80,7 +88,7 @@ def _buffer_overflow_bits() -> int:
 
 BUFFER_OVERFLOWS = _buffer_overflow_bits()
 # model fields batched per world when one batch mixes objects (see set_variants)
-VARIANT_FIELDS = ("geom_pos", "geom_size", "geom_rbound", "body_ipos", "body_iquat", "body_inertia")
+VARIANT_FIELDS = ("geom_pos", "geom_size", "geom_rbound", "body_mass", "body_ipos", "body_iquat", "body_inertia")
 INACTIVE_SIZE = 1e-4  # m: an inactive variant's geoms shrink to this, at the body origin
 
 
@@ -108,6 +116,10 @@ class Simulator:
             # limits are not: they neither print nor count as overflows here.
             self.m.opt.warn_overflow = int(BUFFER_OVERFLOWS)
             self.d = mjw.make_data(mjm, nworld=n, nconmax=cfg.nconmax, njmax=cfg.njmax)
+            if cfg.gravity_compensation:
+                from mujoco_warp._src.types import DisableBit
+
+                self.m.opt.disableflags |= int(DisableBit.GRAVITY)
         self._mjw = mjw
         dev = self.device
         self.k = len(sc.kp_sites)
@@ -154,6 +166,8 @@ class Simulator:
         self._var_size = vec3s(mjm.geom_size[gids])
         self._var_rbound = _f32(mjm.geom_rbound[gids], dev)
         self._var_inertial = wp.array(sc.variant_inertial.astype(np.float32), dtype=wp.float32, device=dev)
+        self._var_mass = np.asarray([o.mass for o in sc.objects], np.float32)
+        self._var_mass_dev = _f32(self._var_mass, dev)
 
         z = lambda *shape, dtype=wp.float32: wp.zeros(shape, dtype=dtype, device=dev)  # noqa: E731
         # reset staging
@@ -249,6 +263,10 @@ class Simulator:
         vfull = self.variant.numpy().copy()
         vfull[idx] = var
         self.variant.assign(vfull.astype(np.int32))
+        if self.cfg.gravity_compensation:  # gravity on the object only (see SimConfig)
+            xfrc = np.zeros((n, self.mjm.nbody, 6), np.float32)
+            xfrc[:, self.scene.object_body, :3] = self._var_mass[vfull][:, None] * np.asarray(self.mjm.opt.gravity, np.float32)
+            self.d.xfrc_applied.assign(xfrc)
         # perturbations
         pt = self.perturb_time.numpy().copy()
         pdv = self.perturb_dv.numpy().copy()
@@ -281,8 +299,9 @@ class Simulator:
                 wp.launch(
                     K.set_variants, dim=(self.nworld, self._var_geoms.shape[0]),
                     inputs=[self._mask, self.variant, self._var_geoms, self._var_of_geom, self._var_base,
-                            self._var_size, self._var_rbound, INACTIVE_SIZE, self._var_inertial, sc.object_body],
-                    outputs=[m.geom_pos, m.geom_size, m.geom_rbound, m.body_ipos, m.body_iquat, m.body_inertia],
+                            self._var_size, self._var_rbound, INACTIVE_SIZE, self._var_inertial, self._var_mass_dev,
+                            sc.object_body],
+                    outputs=[m.geom_pos, m.geom_size, m.geom_rbound, m.body_mass, m.body_ipos, m.body_iquat, m.body_inertia],
                 )
             if self.cfg.robot:
                 self.finger_targets.assign(_rows_where(self.finger_targets.numpy(), self._mask.numpy(), sc.hand_open))
@@ -480,6 +499,7 @@ def _model_for_variant(scene: Scene, v: int) -> mujoco.MjModel:
     iner = scene.variant_inertial[v]
     b = scene.object_body
     mjm.body_ipos[b], mjm.body_iquat[b], mjm.body_inertia[b] = iner[:3], iner[3:7], iner[7:]
+    mjm.body_mass[b] = scene.objects[v].mass
     return mjm
 
 

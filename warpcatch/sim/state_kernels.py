@@ -91,10 +91,12 @@ def set_variants(
     geom_base_rbound: wp.array(dtype=wp.float32),
     inactive_size: float,
     inertial: wp.array2d(dtype=wp.float32),  # (nvariant, 10): ipos iquat inertia
+    mass: wp.array(dtype=wp.float32),  # (nvariant,)
     body: int,
     geom_pos: wp.array2d(dtype=wp.vec3),
     geom_size: wp.array2d(dtype=wp.vec3),
     geom_rbound: wp.array2d(dtype=wp.float32),
+    body_mass: wp.array2d(dtype=wp.float32),
     body_ipos: wp.array2d(dtype=wp.vec3),
     body_iquat: wp.array2d(dtype=wp.quat),
     body_inertia: wp.array2d(dtype=wp.vec3),
@@ -116,6 +118,7 @@ def set_variants(
         geom_size[w, g] = wp.vec3(inactive_size)
         geom_rbound[w, g] = inactive_size
     if j == 0:
+        body_mass[w, body] = mass[v]
         body_ipos[w, body] = wp.vec3(inertial[v, 0], inertial[v, 1], inertial[v, 2])
         # mujoco_warp keeps MuJoCo's w-first order inside wp.quat
         body_iquat[w, body] = wp.quat(inertial[v, 3], inertial[v, 4], inertial[v, 5], inertial[v, 6])
