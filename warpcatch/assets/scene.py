@@ -20,12 +20,14 @@ floor                 0        2
 so robot–robot and robot–floor pairs are never even tested. With ``object_contacts=False``
 (the reaching task, paper III-C) the object collides with nothing.
 
-Physics step: 2 ms. An object at the paper's fastest throw (about 5.4 m/s at release) moves
-1.1 cm per step; the thinnest collision geom the object can meet (an Allegro finger link,
-about 2 cm across, or the 5 cm training cylinder itself) is thicker than that, so contacts
-are found before the bodies pass through each other (``tests/test_scene.py`` checks a 5 m/s
-object against a finger-thin plate). 1 ms gives the same catches at twice the cost; 4 ms lets
-the thin cylinder tunnel through a finger at full speed.
+Physics step 2 ms, contact time constant 4 ms (``solref = 2·dt``, MuJoCo's stiffest stable
+choice) on every colliding geom. What lets a fast object pass through a thin finger is not the
+step but the contact's softness: a contact that penetrates deeper than the object's radius plus
+half the finger's thickness flips its normal and pushes the object through. Measured in MuJoCo
+(``tests/test_scene.py``): the thinnest training cylinder (r 2.5 cm) at 5.5 m/s, the fastest
+throw, into a 1 cm plate penetrates 2.1 cm with solref 4 ms at dt 2 ms and stops; with
+MuJoCo's default solref (20 ms) it passes through at dt 2 ms and 1 ms alike; at dt 1 ms with
+solref 2 ms it penetrates 1.85 cm, hardly better, for twice the cost. So 2 ms it is.
 """
 
 from __future__ import annotations
@@ -166,9 +168,10 @@ def build_scene(
     asset = ET.SubElement(root, "asset")
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(world, "light", pos="0 0 3", dir="0 0 -1", directional="true")
+    solref = f"{2 * cfg.timestep!r} 1"
     ET.SubElement(
         world, "geom", name="floor", type="plane", size="6 6 0.1", rgba="0.8 0.8 0.8 1",
-        contype=str(FLOOR_CONTYPE), conaffinity=str(FLOOR_CONAFFINITY),
+        contype=str(FLOOR_CONTYPE), conaffinity=str(FLOOR_CONAFFINITY), solref=solref,
     )
 
     if robot:
@@ -181,6 +184,7 @@ def build_scene(
                 for g in dflt.findall("geom"):
                     g.set("contype", str(ROBOT_CONTYPE))
                     g.set("conaffinity", str(ROBOT_CONAFFINITY))
+                    g.set("solref", solref)
         if not cfg.visual:
             for body in rroot.iter("body"):
                 for g in list(body.findall("geom")):
@@ -207,6 +211,7 @@ def build_scene(
             g.set("contype", str(ct))
             g.set("conaffinity", str(ca))
             g.set("condim", "4")
+            g.set("solref", solref)
             ob.append(g)
         if inertial0 is None:
             inertial0 = inertial

@@ -1,0 +1,139 @@
+"""The catching scene: contact filtering, the mean throw meets the workspace, no tunnelling."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from warpcatch import config as C
+from warpcatch.assets.scene import (
+    FLOOR_CONAFFINITY, FLOOR_CONTYPE, OBJECT_CONAFFINITY, OBJECT_CONTYPE, ROBOT_CONAFFINITY, ROBOT_CONTYPE,
+    build_scene,
+)
+from warpcatch.errors import WarpcatchError
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return build_scene(("cylinder0", "ball"))
+
+
+def _collides(ct1, ca1, ct2, ca2):
+    return bool((ct1 & ca2) or (ct2 & ca1))
+
+
+def test_only_the_pairs_that_matter_collide():
+    assert not _collides(ROBOT_CONTYPE, ROBOT_CONAFFINITY, ROBOT_CONTYPE, ROBOT_CONAFFINITY)
+    assert not _collides(ROBOT_CONTYPE, ROBOT_CONAFFINITY, FLOOR_CONTYPE, FLOOR_CONAFFINITY)
+    assert _collides(ROBOT_CONTYPE, ROBOT_CONAFFINITY, OBJECT_CONTYPE, OBJECT_CONAFFINITY)
+    assert _collides(OBJECT_CONTYPE, OBJECT_CONAFFINITY, FLOOR_CONTYPE, FLOOR_CONAFFINITY)
+
+
+def test_scene_layout(scene):
+    m = scene.mjm
+    assert m.opt.timestep == pytest.approx(C.PHYSICS_DT)
+    assert m.nu == 23 and len(scene.arm_qpos) == 7 and len(scene.hand_qpos) == 16
+    assert len(scene.kp_sites) == 16 and scene.palm_site >= 0
+    # every robot geom is a collision geom with the robot's contact bits; no visual duplicates
+    assert len(scene.robot_geoms) > 0
+    body_of = m.geom_bodyid
+    for g in range(m.ngeom):
+        if g == scene.floor_geom or body_of[g] == scene.object_body:
+            continue
+        assert (m.geom_contype[g], m.geom_conaffinity[g]) == (ROBOT_CONTYPE, ROBOT_CONAFFINITY)
+    # Stokes drag on the object's free joint
+    dof = scene.object_dof
+    assert np.allclose(m.dof_damping[dof : dof + 3], C.OBJECT_MASS * C.LINEAR_DAMPING_RATE)
+    assert (m.dof_damping[dof + 3 : dof + 6] > 0).all()
+    # no contact at the start pose
+    d = mujoco.MjData(m)
+    d.qpos[:] = scene.start_qpos()
+    mujoco.mj_forward(m, d)
+    assert d.ncon == 0
+
+
+def test_reach_scene_object_collides_with_nothing():
+    s = build_scene(("ball",), object_contacts=False)
+    g = s.variant_geoms[0][0]
+    assert s.mjm.geom_contype[g] == 0 and s.mjm.geom_conaffinity[g] == 0
+
+
+def test_mesh_objects_do_not_share_a_batch():
+    with pytest.raises(WarpcatchError, match="mesh"):
+        build_scene(("cylinder0", "mug"))
+
+
+def _palm_ik(scene, target, iters=300):
+    """Plain DLS IK on the palm position in MuJoCo C, joint limits respected (test oracle)."""
+    m = scene.mjm
+    d = mujoco.MjData(m)
+    d.qpos[:] = scene.start_qpos()
+    lo, hi = m.jnt_range[scene.arm_joints].T
+    jacp = np.zeros((3, m.nv))
+    for _ in range(iters):
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        err = target - d.site_xpos[scene.palm_site]
+        if np.linalg.norm(err) < 1e-3:
+            break
+        mujoco.mj_jacSite(m, d, jacp, None, scene.palm_site)
+        J = jacp[:, scene.arm_dof]
+        dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(3), err)
+        d.qpos[scene.arm_qpos] = np.clip(d.qpos[scene.arm_qpos] + np.clip(dq, -0.2, 0.2), lo, hi)
+    mujoco.mj_kinematics(m, d)
+    return float(np.linalg.norm(target - d.site_xpos[scene.palm_site]))
+
+
+def test_mean_throw_passes_through_the_hands_workspace(scene):
+    """Fly the paper's mean throw (MuJoCo C, no contacts), then reach points of its path."""
+    s = build_scene(("cylinder0",), object_contacts=False)
+    m = s.mjm
+    d = mujoco.MjData(m)
+    d.qpos[:] = s.start_qpos()
+    mean = C.ThrowConfig().mean()
+    a, dof = s.object_qpos, s.object_dof
+    d.qpos[a : a + 3] = mean["pos"][0]
+    d.qpos[a + 3 : a + 7] = mean["quat"][0]
+    d.qvel[dof : dof + 3] = mean["linvel"][0]
+    path = []
+    for _ in range(int(1.0 / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+        path.append(d.qpos[a : a + 3].copy())
+    path = np.asarray(path)
+    near = path[(path[:, 0] > 0.2) & (path[:, 0] < 0.9)]
+    assert len(near) > 10, "the mean throw never comes in front of the robot"
+    errors = [_palm_ik(s, p) for p in near[:: max(1, len(near) // 8)]]
+    assert min(errors) < 0.01, errors
+
+
+def _plate_penetration(dt, solref_tc, speed=5.5):
+    xml = f"""
+    <mujoco><option timestep="{dt}" gravity="0 0 0"/>
+      <worldbody>
+        <geom name="finger" type="box" size="0.005 0.05 0.05" pos="0 0 1" solref="{solref_tc} 1"/>
+        <body name="o" pos="0.2 0 1"><freejoint/>
+          <geom type="cylinder" size="0.025 0.1" quat="0.7071068 0.7071068 0 0" mass="0.3" solref="{solref_tc} 1"/></body>
+      </worldbody></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    d = mujoco.MjData(m)
+    d.qvel[0] = -speed
+    xs = []
+    for _ in range(int(0.3 / dt)):
+        mujoco.mj_step(m, d)
+        xs.append(d.qpos[0])
+    return 0.025 + 0.005 - min(xs), min(xs) < 0.0
+
+
+def test_fast_object_does_not_tunnel_through_a_finger(scene):
+    """The thinnest training cylinder at 5.5 m/s stops at a 1 cm plate with the scene's settings."""
+    dt = scene.mjm.opt.timestep
+    g = scene.variant_geoms[0][0]
+    tc = float(scene.mjm.geom_solref[g][0])
+    assert tc == pytest.approx(2 * dt)
+    assert np.allclose(scene.mjm.geom_solref[scene.robot_geoms, 0], tc)
+    pen, through = _plate_penetration(dt, tc)
+    assert not through and pen < 0.025, pen
+    # and MuJoCo's default contact time constant would let it through (why solref is set)
+    _, through_default = _plate_penetration(dt, 0.02)
+    assert through_default
