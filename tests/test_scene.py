@@ -137,3 +137,13 @@ def test_fast_object_does_not_tunnel_through_a_finger(scene):
     # and MuJoCo's default contact time constant would let it through (why solref is set)
     _, through_default = _plate_penetration(dt, 0.02)
     assert through_default
+
+
+def test_shipped_mjcf_is_what_the_converter_makes():
+    from warpcatch.assets import scene as S
+    from warpcatch.assets.urdf import convert_urdf
+
+    shipped = (S.ROBOT_URDF.parent / "panda_allegro.xml").read_text()
+    assert convert_urdf(S.ROBOT_URDF, spec_path=S.ROBOT_SPEC) == shipped, (
+        "robots/panda_allegro/panda_allegro.xml is stale: rerun `warpcatch convert`"
+    )
