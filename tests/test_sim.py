@@ -194,3 +194,25 @@ def test_overflow_raises_naming_the_world():
     with pytest.raises(WarpcatchError, match=r"overflow .* world"):
         for _ in range(5):
             s.step()
+
+
+def test_palm_velocity_and_manipulability_match_mujoco_c(sim):
+    """The kernels' palm Jacobian products against MuJoCo C's mj_jacSite on the same state."""
+    sim.reset(hold=True)
+    twist = np.zeros((N, 6), np.float32)
+    twist[:, 0] = 0.3
+    twist[:, 4] = 0.5
+    sim.set_twist(twist)
+    sim.step()
+    mjm, mjd = sim.to_mujoco(0)
+    jacp, jacr = np.zeros((3, mjm.nv)), np.zeros((3, mjm.nv))
+    mujoco.mj_jacSite(mjm, mjd, jacp, jacr, sim.scene.palm_site)
+    J = np.vstack([jacp, jacr])[:, sim.scene.arm_dof]
+    qd = mjd.qvel[sim.scene.arm_dof]
+    v = sim.views
+    assert np.allclose(v["palm_linvel"][0], jacp[:, sim.scene.arm_dof] @ qd, atol=1e-3)
+    assert np.allclose(v["palm_angvel"][0], jacr[:, sim.scene.arm_dof] @ qd, atol=1e-3)
+    manip = np.sqrt(np.linalg.det(J @ J.T))
+    assert v["manipulability"][0] == pytest.approx(manip, rel=1e-3)
+    assert np.allclose(v["palm_pos"][0], mjd.site_xpos[sim.scene.palm_site], atol=1e-5)
+    sim.set_twist(np.zeros((N, 6)))

@@ -347,6 +347,8 @@ class Simulator:
                 outputs=[d.qpos, d.qvel],
             )
             self._contacts()
+        # positions after the last integration (mj_step leaves xpos at the pre-step qpos)
+        self._mjw.fwd_kinematics(m, d)
         self._observe()
 
     def _contacts(self):

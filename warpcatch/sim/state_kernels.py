@@ -179,8 +179,8 @@ def palm_jacobian(
 
 
 @wp.func
-def solve66_spd(a: mat66, b: vec6) -> vec6:
-    """Solve a x = b for a symmetric positive definite 6x6 (Cholesky)."""
+def cholesky66(a: mat66) -> mat66:
+    """Lower Cholesky factor of a symmetric positive (semi)definite 6x6; tiny pivots floored."""
     l = mat66()
     for i in range(6):
         for j in range(i + 1):
@@ -191,6 +191,13 @@ def solve66_spd(a: mat66, b: vec6) -> vec6:
                 l[i, i] = wp.sqrt(wp.max(s, 1.0e-12))
             else:
                 l[i, j] = s / l[j, j]
+    return l
+
+
+@wp.func
+def solve66_spd(a: mat66, b: vec6) -> vec6:
+    """Solve a x = b for a symmetric positive definite 6x6 (Cholesky)."""
+    l = cholesky66(a)
     y = vec6()
     for i in range(6):
         s = b[i]
@@ -403,20 +410,12 @@ def observe(
                 for j in range(NARM):
                     s = s + jac[w, r, j] * jac[w, c, j]
                 a[r, c] = s
-        det = float(1.0)
-        l = mat66()
+        # sqrt(det(J J^T)) = product of the Cholesky factor's diagonal
+        l = cholesky66(a)
+        m = float(1.0)
         for i in range(6):
-            for j in range(i + 1):
-                s = a[i, j]
-                for k in range(j):
-                    s = s - l[i, k] * l[j, k]
-                if i == j:
-                    d = wp.max(s, 0.0)
-                    l[i, i] = wp.sqrt(wp.max(d, 1.0e-20))
-                    det = det * d
-                else:
-                    l[i, j] = s / l[j, j]
-        manipulability[w] = wp.sqrt(det)
+            m = m * l[i, i]
+        manipulability[w] = m
     flags[w] = flag
 
 
