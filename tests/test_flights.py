@@ -152,3 +152,24 @@ def test_tiny_recording_real_scene():
         pytest.skip(f"object catalog not available yet: {e}")
     cfg, data = _record(F.scene_flight_model, names)
     _check_recording(cfg, data)
+
+
+def test_flights_end_before_the_object_can_touch_the_floor():
+    """A long object thrown low: every record is free flight (clear of the floor)."""
+    mjm, qadr = F.scene_flight_model("cylinder2")[:2]
+    n = 4
+    throws = {
+        "pos": np.tile([2.75, -0.5, 0.6], (n, 1)),
+        "quat": np.tile([0.7071068, 0.7071068, 0.0, 0.0], (n, 1)),  # lying: axis horizontal
+        "linvel": np.tile([-1.0, 0.0, 0.0], (n, 1)),  # falls to the floor well before the robot
+        "angvel": np.zeros((n, 3)),
+    }
+    cfg = F.FlightsConfig(nworld=n)
+    flights = F.simulate_flights(mjm, qadr, throws, cfg)
+    rbound = max(mjm.geom_rbound[g] for g in range(mjm.ngeom) if mjm.geom_type[g] != 0)
+    for f in flights:
+        assert len(f) > 10
+        z = f[:, 3]  # column 0 is time, then position
+        assert (z - rbound > 0.0).all()
+        # and the flight really ended at the floor, not at the robot
+        assert z[-1] - rbound < 0.1

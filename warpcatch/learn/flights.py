@@ -6,8 +6,10 @@ Recording
 simulator (object + floor, no robot: gravity and the linear/angular damping of the scene) and
 records the object pose at 100 Hz (``ESTIMATOR_HZ``: ``ESTIMATOR_DECIMATION`` physics steps
 per record). A flight ends at the first record with the object past the robot
-(x < ``stop_x`` = -0.3 m, that record kept), before the first record below ``floor_z``
-(0.1 m: about to touch the floor, that record dropped) or at ``max_time`` (1.5 s).
+(x < ``stop_x`` = -0.3 m, that record kept), before the first record whose height is less
+than the object's bounding radius plus ``floor_clearance`` (2 cm: it may touch the floor within
+the next record; that record dropped) or at ``max_time`` (1.5 s). A flight is free flight only:
+no record is ever taken after a contact.
 
 The state vector X^o (19 numbers, ``STATE_*`` slices below)::
 
@@ -53,6 +55,7 @@ import tomllib
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
+import mujoco
 import numpy as np
 
 from warpcatch import config as C
@@ -177,7 +180,7 @@ class FlightsConfig:
     device: str = "cpu"  # Warp device
     test_fraction: float = 0.1  # paper: 90 % train, 10 % test, by flight
     stop_x: float = -0.3  # m: the object has passed the robot
-    floor_z: float = 0.1  # m: about to hit the floor
+    floor_clearance: float = 0.02  # m above the object's bounding radius: about to hit the floor
     max_time: float = 1.5  # s
     throw: C.ThrowConfig = dataclasses.field(default_factory=C.ThrowConfig)
 
@@ -253,6 +256,9 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
             dadr = int(mjm.jnt_dofadr[j])
     if dadr is None:
         raise WarpcatchError("flight model: no free joint at the given qpos address")
+    # the object's bounding radius (every geom but the floor plane belongs to it)
+    obj_geoms = [g for g in range(mjm.ngeom) if mjm.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE]
+    floor_z = float(max(mjm.geom_rbound[obj_geoms])) + cfg.floor_clearance
     with wp.ScopedDevice(cfg.device):
         m = mjw.put_model(mjm)
         d = mjw.make_data(mjm, nworld=nworld)
@@ -285,7 +291,7 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
                 rec[k, :, 1:8] = qp
                 rec[k, :, 8:11] = qv[:, :3]
                 rec[k, :, 11:14] = quat_rotate(qp[:, 3:7], qv[:, 3:6])
-                below = alive & (qp[:, 2] < cfg.floor_z)
+                below = alive & (qp[:, 2] < floor_z)
                 length[below] = k  # this record dropped
                 alive &= ~below
                 past = alive & (qp[:, 0] < cfg.stop_x)
