@@ -509,9 +509,15 @@ def measure_latency(model: Predictor, nworld: int, horizon: int = 50, repeats: i
             ts.append(time.perf_counter() - t)
         return 1000.0 * float(np.median(ts))
 
-    return {"lstm_ms": timed(lambda: model.rollout(ht, horizon)),
-            "damped_fit_ms": timed(lambda: B.damped_rollout(h, horizon)),
-            "horizon": horizon, "nworld": nworld}
+    # one thread, so the figure does not depend on what else shares the cores
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return {"lstm_ms": timed(lambda: model.rollout(ht, horizon)),
+                "damped_fit_ms": timed(lambda: B.damped_rollout(h, horizon)),
+                "horizon": horizon, "nworld": nworld, "torch_threads": 1}
+    finally:
+        torch.set_num_threads(threads)
 
 
 def plot_errors(result: dict, path, title: str = "") -> None:
