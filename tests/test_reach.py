@@ -1,0 +1,207 @@
+"""The reaching task (paper III-C) and its training / evaluation commands.
+
+One small task (default objects, the same scene as training) is shared by the module, so
+Warp compiles few kernels; the training tests run the CLI in-process on a few hundred steps.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warpcatch import config as C
+from warpcatch import equations as eq
+from warpcatch.errors import WarpcatchError
+from warpcatch.tasks import reach as R
+from warpcatch.tasks.registry import make_task
+
+N = 16
+
+
+@pytest.fixture(scope="module")
+def task():
+    return make_task("reach", N, seed=11)
+
+
+def test_defaults_follow_the_paper(task):
+    cfg = task.cfg
+    assert cfg.objects == ("cylinder0", "cylinder1", "cylinder2", "ball")
+    assert task.sim.cfg.object_contacts is False
+    assert task.max_episode_steps == 75 and task.success_steps == 50
+    assert (cfg.max_linear_speed, cfg.max_angular_speed) == (1.7, 2.5)
+    assert cfg.reward_weights == (1.0, 1.0, 1.0)
+    assert task.obs_dim == 10 and task.act_dim == 6
+
+
+def test_targets_on_reachable_throw_points(task):
+    task.reset(seed=2)
+    p = task.target_pos
+    cfg = task.cfg
+    assert ((p[:, 0] >= cfg.target_x[0]) & (p[:, 0] <= cfg.target_x[1])).all()
+    assert (p[:, 2] >= cfg.target_min_z).all()
+    assert (np.linalg.norm(p - task.shoulder, axis=1) <= cfg.reach_radius + 1e-9).all()
+    # the object is held at the target pose with its flight velocity kept for v_a
+    for _ in range(3):
+        task.step(np.zeros((N, 6)))
+    assert np.allclose(task.sim.views["obj_pos"], p, atol=1e-4)
+    assert (task.target_vel[:, 0] < 0).all()
+
+
+def test_ballistic_closed_form_matches_integration():
+    p0 = np.array([[2.75, -0.5, 0.8]])
+    v0 = np.array([[-4.5, 0.0, 3.0]])
+    pos, vel = R.ballistic_state(p0, v0, np.array([0.5]))
+    p, v, dt = p0[0].copy(), v0[0].copy(), 1e-5
+    g = np.array(C.GRAVITY)
+    for _ in range(50_000):
+        v += (g - C.LINEAR_DAMPING_RATE * v) * dt
+        p += v * dt
+    assert np.allclose(pos[0], p, atol=1e-4) and np.allclose(vel[0], v, atol=1e-4)
+
+
+def test_sampled_target_lies_on_a_throw_flight():
+    cfg = R.ReachConfig()
+    tg = R.sample_targets(np.random.default_rng(4), 32, cfg, shoulder=(0.0, 0.0, 0.333))
+    assert tg["pos"].shape == (32, 3) and tg["quat"].shape == (32, 4)
+    assert np.allclose(np.linalg.norm(tg["quat"], axis=1), 1.0)
+    assert (tg["t"] > 0).all()
+    # flying back for t from the target lands in the paper's throw ranges
+    p0, v0 = R.ballistic_state(tg["pos"], tg["linvel"], -tg["t"])
+    tc = cfg.throw
+    assert (np.abs(p0 - tc.pos_center) <= np.asarray(tc.pos_half) + 1e-6).all()
+    assert (np.abs(v0 - tc.linvel_center) <= np.asarray(tc.linvel_half) + 1e-6).all()
+
+
+def test_reward_is_equation_2(task):
+    task.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        r = task.step(rng.uniform(-1, 1, (N, 6)))
+        live = ~r.done  # finished worlds were reset after their reward was computed
+        v = task.sim.views
+        ref, terms = eq.reach_reward(v["kp_pos"], task.target_pos, v["palm_normal"], task.v_approach.numpy(),
+                                     v["palm_major"], task.target_axis, task.target_has_axis)
+        assert np.allclose(r.reward[live], ref[live], atol=1e-5)
+        assert np.allclose(r.info["reward_terms"][live], terms[live], atol=1e-5)
+    # objects without a major axis get no alignment term
+    ball = task.target_has_axis == 0
+    assert np.all(r.info["reward_terms"][ball & live, 2] == 0.0)
+
+
+def test_approach_vector_in_observations(task):
+    task.reset(seed=5)
+    va = task.v_approach.numpy().astype(np.float64)
+    vel, axis, has = task.target_vel, task.target_axis, task.target_has_axis
+    assert np.allclose(np.linalg.norm(va, axis=1), 1.0, atol=1e-5)
+    assert np.allclose(va, eq.approach_vector(vel, axis, has), atol=1e-5)
+    g = np.asarray(C.GRAVITY)
+    cyl = has.astype(bool)
+    assert cyl.any() and (~cyl).any()
+    assert np.allclose(np.einsum("ij,ij->i", va[cyl], axis[cyl]), 0.0, atol=1e-5)  # orthogonal to the axis
+    coplanar = np.einsum("ij,ij->i", va, np.cross(np.broadcast_to(g, vel.shape), vel))
+    assert np.allclose(coplanar[cyl] / np.linalg.norm(vel[cyl], axis=1), 0.0, atol=1e-4)
+    assert (np.einsum("ij,ij->i", va[cyl], vel[cyl]) > 0).all()  # points along the flight
+    assert np.allclose(va[~cyl], vel[~cyl] / np.linalg.norm(vel[~cyl], axis=1, keepdims=True), atol=1e-5)
+    # observation: palm-frame target position, canonical quaternion, palm-frame v_a
+    obs = task._observe()
+    rot = R._quat_to_mat(task.sim.views["palm_quat"])
+    assert np.allclose(np.einsum("nji,nj->ni", rot, va), obs[:, 7:10], atol=1e-5)
+    assert np.allclose(np.einsum("nji,nj->ni", rot, task.target_pos - task.sim.views["palm_pos"]), obs[:, :3], atol=1e-5)
+    assert (obs[:, 3] >= 0).all() and np.allclose(np.linalg.norm(obs[:, 3:7], axis=1), 1.0, atol=1e-5)
+
+
+def test_actions_scaled_to_franka_limits_in_palm_frame(task):
+    twist = task.twist_from_action(np.ones((N, 6)))
+    assert np.allclose(np.linalg.norm(twist[:, :3], axis=1), 1.7, atol=1e-5)
+    assert np.allclose(np.linalg.norm(twist[:, 3:], axis=1), 2.5, atol=1e-5)
+    a = np.zeros((N, 6))
+    a[:, 2] = 0.5  # along the palm's local z (its normal)
+    tw = task.twist_from_action(a)
+    assert np.allclose(tw[:, :3], 0.85 * task.sim.views["palm_normal"], atol=1e-4)
+    with pytest.raises(WarpcatchError, match="NaN"):
+        task.step(np.full((N, 6), np.nan))
+
+
+def test_keypoint_floor_and_success_criterion(task):
+    # Weiszfeld: for the vertices of a regular tetrahedron the geometric median is the centre
+    tet = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], float)
+    assert R.keypoint_distance_floor(tet) == pytest.approx(np.sqrt(3.0), rel=1e-6)
+    assert 0.06 < task.keypoint_floor < 0.11  # the open hand's 16 key-points: ~8.6 cm
+    assert task.success_threshold == pytest.approx(task.keypoint_floor + 0.03)
+    task.target_has_axis[:] = [True, False] * (N // 2)
+    terms = np.tile([[-0.02, 0.95, 0.95]], (N, 1))
+    assert task.success_now(terms, 0.03).all()
+    terms[0] = [-0.04, 0.95, 0.95]  # too far (literal)
+    terms[2] = [-0.02, 0.85, 0.95]  # palm not facing the approach direction
+    terms[4] = [-0.02, 0.95, 0.5]  # cylinder not aligned
+    terms[5] = [-0.02, 0.95, 0.0]  # ball: alignment does not count
+    ok = task.success_now(terms, 0.03)
+    assert not ok[0] and not ok[2] and not ok[4] and ok[5] and ok[1]
+    assert task.success_now(terms, task.success_threshold)[0]  # within 3 cm of the floor
+    task.reset()
+
+
+def test_scripted_reference_meets_the_floor_criterion():
+    from warpcatch.learn.reach import ScriptedReach, evaluate_reach
+
+    res = evaluate_reach(ScriptedReach, episodes=8, num_envs=8)
+    assert res["success_rate"] > 0.0  # the criterion is attainable with this arm and IK
+    assert res["success_rate_literal"] == 0.0  # the literal 3 cm never is
+
+
+def test_singularity_terminates():
+    t = make_task("reach", 4, seed=0, manipulability_min=10.0)  # every pose "singular"
+    r = t.step(np.zeros((4, 6)))
+    assert r.terminated.all() and not r.truncated.any()
+    assert (r.episode_length == 1).all()
+    assert r.info["terminated_singular"].all()
+
+
+# --- training and evaluation commands ------------------------------------------------------------
+TINY = ["--num-envs", "16", "--shards", "1", "--n-steps", "16", "--batch-size", "128", "--epochs", "1",
+        "--checkpoint-every", "256", "--no-progress"]
+
+
+def test_train_interrupt_resume_and_eval_json(tmp_path, capsys):
+    from warpcatch.cli import main
+    from warpcatch.learn.ppo import load_policy
+
+    out = tmp_path / "reach"
+    # a run interrupted at 256 steps leaves a resumable checkpoint and no final model
+    assert main(["train", "reach", "--steps", "768", "--stop-after", "256", "--out", str(out), "--eval-episodes", "4", *TINY]) == 0
+    assert (out / "last.pt").is_file() and not (out / "model.pt").exists()
+    assert json.loads((out / "last.json").read_text())["steps"] == 256
+    assert (out / "config.json").is_file()
+    capsys.readouterr()
+    # run again: resumes from 256 and continues the step count to 768
+    assert main(["train", "reach", "--steps", "768", "--out", str(out), "--eval-episodes", "4", *TINY]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["resumed_from"] == 256 and summary["steps"] == 768 and summary["finished"]
+    man = json.loads((out / "model.json").read_text())
+    assert man["steps"] == 768
+    for key in ("command", "config", "seed", "commit", "wall_time_s", "evaluation"):
+        assert key in man
+    assert {"success_rate", "success_rate_literal", "keypoint_distance_floor_m"} <= set(man["evaluation"])
+    assert (out / "learning_curve.png").stat().st_size > 0 and (out / "curve.csv").is_file()
+    assert any(Path(out, "tb").iterdir())
+    steps = [int(line.split(",")[0]) for line in (out / "curve.csv").read_text().splitlines()[1:]]
+    assert steps == sorted(steps) and steps[-1] == 768
+    pol = load_policy(out)
+    act = pol(np.zeros((3, 10), np.float32))
+    assert act.shape == (3, 6) and (np.abs(act) <= 1).all()
+    # eval --json on the tiny checkpoint
+    assert main(["eval", "reach", "--episodes", "6", "--checkpoint", str(out), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["episodes"] == 6
+    for key in ("success_rate", "success_rate_literal", "keypoint_distance_floor_m", "criterion"):
+        assert key in res
+    assert 0.0 <= res["success_rate"] <= 1.0 and res["success_rate_literal"] <= res["success_rate"]
+
+
+def test_checkpoint_that_does_not_fit_is_a_clear_error(tmp_path):
+    from warpcatch.cli import main
+
+    assert main(["eval", "reach", "--checkpoint", str(tmp_path / "nothing"), "--json"]) == 2

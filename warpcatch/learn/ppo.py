@@ -1,0 +1,424 @@
+"""The shared PPO training loop over SB3 (reaching now; grasping and gating reuse it).
+
+:func:`train_ppo` runs SB3's PPO on a :class:`~warpcatch.vec_env.TaskVecEnv` (batched, no
+DummyVecEnv) under ``VecNormalize``, and around it does what every training run here must:
+
+* a progress bar (tqdm) over environment steps;
+* TensorBoard logs under ``OUT/tb`` (SB3's own scalars plus ``episode/success_rate``,
+  ``episode/success_literal``, ``episode/return``, ``episode/length``);
+* ``OUT/config.json`` (the task + PPO config, seed, command) written before training;
+* periodic checkpoints ``OUT/last.pt`` (+ ``last.json``): policy, optimizer, normalisation
+  statistics, step count and the learning curve, written atomically every
+  ``checkpoint_every`` steps, at the end, and on Ctrl-C;
+* resume: when ``OUT/last.pt`` exists (or ``resume=True``) training continues from it,
+  counting steps on from where it stopped;
+* ``OUT/curve.csv`` and ``OUT/learning_curve.png`` (success and return against steps);
+* at the end ``OUT/model.pt`` + ``OUT/model.json``: the deployable policy (weights and
+  observation normalisation) with the manifest (command, config, seed, commit, steps, wall
+  time, evaluation).
+
+:func:`load_policy` reads ``model.pt`` (or ``last.pt``) back into a callable
+``obs (n, obs_dim) -> actions (n, act_dim)`` (deterministic, observation normalisation
+included) that needs neither SB3's VecEnv nor the training run.
+"""
+
+from __future__ import annotations
+
+import collections
+import csv
+import dataclasses
+import io
+import json
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from warpcatch.errors import WarpcatchError
+from warpcatch.io_util import atomic_path, write_json_atomic, write_text_atomic
+
+MODEL_NAME = "model.pt"
+LAST_NAME = "last.pt"
+CURVE_FIELDS = ("steps", "wall_time_s", "episodes", "return_mean", "length_mean", "success_rate",
+                "success_literal", "steps_per_s")
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyperparameters; network 2x256 and 4 M steps are the paper's (III-C)."""
+
+    total_steps: int = 4_000_000
+    n_steps: int = 32  # per world per rollout: 512 worlds -> 16 384 samples a rollout
+    batch_size: int = 4096
+    n_epochs: int = 5
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    target_kl: float | None = None
+    net_arch: tuple = (256, 256)
+    activation: str = "tanh"  # or "relu", "elu"
+    log_std_init: float = -0.5  # std 0.6; -1.5 (std 0.22) got a higher return but never approached (see learn/reach.py)
+    normalize_obs: bool = True
+    normalize_reward: bool = True
+    clip_obs: float = 10.0
+    checkpoint_every: int = 200_000  # steps
+    torch_threads: int = 1  # measured: 2 threads next to two simulator shards on 2 cores is 4x slower
+    curve_window: int = 2048  # episodes in the moving success / return averages
+
+
+def _activation(name: str):
+    import torch.nn as nn
+
+    acts = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
+    if name not in acts:
+        raise WarpcatchError(f"PPO activation must be one of {', '.join(acts)}, not {name!r}")
+    return acts[name]
+
+
+def _policy_kwargs(cfg: PPOConfig) -> dict:
+    arch = [int(x) for x in cfg.net_arch]
+    return {"net_arch": {"pi": arch, "vf": list(arch)}, "activation_fn": _activation(cfg.activation),
+            "log_std_init": float(cfg.log_std_init)}
+
+
+# --- checkpoint payloads --------------------------------------------------------------------
+def _rms_tensors(prefix: str, rms) -> dict:
+    import torch
+
+    return {f"{prefix}.mean": torch.as_tensor(np.asarray(rms.mean, np.float64)),
+            f"{prefix}.var": torch.as_tensor(np.asarray(rms.var, np.float64)),
+            f"{prefix}.count": torch.as_tensor(float(rms.count), dtype=torch.float64)}
+
+
+def _load_rms(rms, sd: dict, prefix: str) -> None:
+    rms.mean = sd[f"{prefix}.mean"].numpy().astype(np.float64).reshape(np.shape(rms.mean))
+    rms.var = sd[f"{prefix}.var"].numpy().astype(np.float64).reshape(np.shape(rms.var))
+    rms.count = float(sd[f"{prefix}.count"])
+
+
+def _policy_extra(cfg: PPOConfig, venv, obs_dim: int, act_dim: int, task: str, task_config) -> dict:
+    from warpcatch.learn.checkpoint import _plain
+
+    space = venv.observation_space
+    aspace = venv.action_space
+    return {
+        "kind": "ppo-policy",
+        "task": task,
+        "task_config": _plain(task_config),
+        "obs_dim": int(obs_dim),
+        "act_dim": int(act_dim),
+        "obs_low": np.asarray(space.low).tolist(),
+        "obs_high": np.asarray(space.high).tolist(),
+        "act_low": np.asarray(aspace.low).tolist(),
+        "act_high": np.asarray(aspace.high).tolist(),
+        "net_arch": [int(x) for x in cfg.net_arch],
+        "activation": cfg.activation,
+        "log_std_init": float(cfg.log_std_init),
+        "normalize_obs": bool(cfg.normalize_obs),
+        "clip_obs": float(cfg.clip_obs),
+        "norm_epsilon": 1e-8,
+    }
+
+
+class PolicyRunner:
+    """A trained policy as a plain callable: ``actions = runner(obs)`` (deterministic)."""
+
+    def __init__(self, policy, obs_mean, obs_var, normalize: bool, clip_obs: float, eps: float, manifest: dict,
+                 extra: dict, path: Path):
+        self.policy = policy
+        self.obs_mean = np.asarray(obs_mean, np.float32)
+        self.obs_var = np.asarray(obs_var, np.float32)
+        self.normalize = normalize
+        self.clip_obs = clip_obs
+        self.eps = eps
+        self.manifest = manifest
+        self.extra = extra
+        self.path = path
+
+    def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, np.float32)
+        if not self.normalize:
+            return obs
+        return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.eps), -self.clip_obs, self.clip_obs)
+
+    def __call__(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        import torch
+
+        with torch.no_grad():
+            x = torch.as_tensor(self.normalize_obs(obs))
+            act = self.policy._predict(x, deterministic=deterministic).cpu().numpy()
+        low = np.asarray(self.extra["act_low"], np.float32)
+        high = np.asarray(self.extra["act_high"], np.float32)
+        return np.clip(act, low, high)
+
+
+def load_policy(path, default_name: str = MODEL_NAME) -> PolicyRunner:
+    """Load a PPO policy checkpoint (``model.pt`` or ``last.pt``, or a folder holding one)."""
+    import gymnasium as gym
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    from warpcatch.learn.checkpoint import load_checkpoint, load_state_into, resolve_path
+
+    p = resolve_path(path, default_name)
+    if not p.is_file() and p.name == MODEL_NAME and (p.parent / LAST_NAME).is_file():
+        p = p.parent / LAST_NAME  # a run that has not finished yet: its last checkpoint
+    ck = load_checkpoint(p, default_name)
+    ex = ck.extra
+    if ex.get("kind") != "ppo-policy":
+        raise WarpcatchError(f"{ck.path}: not a PPO policy checkpoint")
+    obs_space = gym.spaces.Box(np.asarray(ex["obs_low"], np.float32), np.asarray(ex["obs_high"], np.float32), dtype=np.float32)
+    act_space = gym.spaces.Box(np.asarray(ex["act_low"], np.float32), np.asarray(ex["act_high"], np.float32), dtype=np.float32)
+    arch = list(ex["net_arch"])
+    policy = ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, net_arch={"pi": arch, "vf": list(arch)},
+                               activation_fn=_activation(ex["activation"]), log_std_init=ex["log_std_init"])
+    sd = {k[len("policy."):]: v for k, v in ck.state_dict.items() if k.startswith("policy.")}
+    load_state_into(policy, sd, ck.path)
+    policy.eval()
+    mean = ck.state_dict["obs_rms.mean"].numpy() if "obs_rms.mean" in ck.state_dict else np.zeros(ex["obs_dim"])
+    var = ck.state_dict["obs_rms.var"].numpy() if "obs_rms.var" in ck.state_dict else np.ones(ex["obs_dim"])
+    return PolicyRunner(policy, mean, var, bool(ex.get("normalize_obs", True)), float(ex.get("clip_obs", 10.0)),
+                        float(ex.get("norm_epsilon", 1e-8)), ck.manifest, ex, ck.path)
+
+
+# --- learning curve -----------------------------------------------------------------------
+def write_curve(out: Path, rows: list[dict], title: str = "PPO") -> None:
+    """``curve.csv`` and ``learning_curve.png`` (success and return against steps), atomically."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(CURVE_FIELDS))
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k) for k in CURVE_FIELDS})
+    write_text_atomic(out / "curve.csv", buf.getvalue())
+    if not rows:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    s = np.array([r["steps"] for r in rows], float)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    a1.plot(s, [r["success_rate"] for r in rows], label="success (key-point distance within 3 cm of the floor)")
+    a1.plot(s, [r["success_literal"] for r in rows], label="success, literal (< 3 cm)", ls="--")
+    a1.set_ylabel("success rate (training episodes)")
+    a1.set_ylim(-0.02, 1.02)
+    a1.legend(loc="lower right", fontsize=8)
+    a1.grid(alpha=0.3)
+    a2.plot(s, [r["return_mean"] for r in rows], color="C2")
+    a2.set_ylabel("episode return")
+    a2.set_xlabel("environment steps")
+    a2.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    with atomic_path(out / "learning_curve.png") as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+    plt.close(fig)
+
+
+# --- training -------------------------------------------------------------------------------
+def train_ppo(
+    *,
+    make_env: Callable[[], object],
+    cfg: PPOConfig,
+    out_dir,
+    task: str,
+    task_config,
+    seed: int = 0,
+    resume: bool | None = None,
+    stop_after_steps: int | None = None,
+    evaluate: Callable[[PolicyRunner], dict] | None = None,
+    command: str | None = None,
+    progress: bool = True,
+    run_info: dict | None = None,
+) -> dict:
+    """Train (or resume) a PPO policy; see the module docstring for what lands in ``out_dir``.
+
+    ``resume``: None = resume when ``out_dir/last.pt`` exists; True = require it; False =
+    start afresh (overwriting). ``stop_after_steps`` stops (as an interruption would, after a
+    checkpoint) once the run's step count reaches it. ``evaluate`` gets the final policy and
+    returns the evaluation dict for the manifest. Returns a summary dict.
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+    from tqdm import tqdm
+
+    from warpcatch.learn.checkpoint import (_plain, command_line, load_checkpoint, make_manifest,
+                                            save_checkpoint, update_manifest)
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    last = out / LAST_NAME
+    command = command or command_line()
+    if resume is True and not last.is_file():
+        raise WarpcatchError(f"{last}: no checkpoint to resume from")
+    resuming = last.is_file() and resume is not False
+    state = None
+    if resuming:
+        state = load_checkpoint(last)
+        if state.extra.get("task") != task:
+            raise WarpcatchError(f"{last}: checkpoint is for task {state.extra.get('task')!r}, not {task!r}")
+        saved_arch = list(state.extra.get("net_arch", []))
+        if saved_arch != [int(x) for x in cfg.net_arch]:
+            raise WarpcatchError(f"{last}: checkpoint network {saved_arch} does not fit net_arch {list(cfg.net_arch)}")
+    torch.set_num_threads(max(1, int(cfg.torch_threads)))
+    torch.manual_seed(seed)
+
+    config_doc = {"task": task, "task_config": _plain(task_config), "ppo": _plain(cfg), "seed": seed,
+                  "command": command, **(_plain(run_info or {}))}
+    write_json_atomic(out / "config.json", config_doc)
+
+    raw = make_env()
+    venv = VecNormalize(raw, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, clip_obs=cfg.clip_obs,
+                        gamma=cfg.gamma)
+    n_env = raw.num_envs
+    model = PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
+                learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
+                ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm, target_kl=cfg.target_kl,
+                policy_kwargs=_policy_kwargs(cfg), seed=seed, device="cpu", verbose=0)
+    model.set_logger(configure(str(out / "tb"), ["tensorboard"]))
+
+    steps0, wall0, curve = 0, 0.0, []
+    if state is not None:
+        from warpcatch.learn.checkpoint import load_state_into
+
+        sd = state.state_dict
+        load_state_into(model.policy, {k[len("policy."):]: v for k, v in sd.items() if k.startswith("policy.")}, last)
+        try:
+            model.policy.optimizer.load_state_dict(sd["optimizer"])
+        except (KeyError, ValueError, RuntimeError) as e:
+            raise WarpcatchError(f"{last}: optimizer state does not fit ({e})") from None
+        if cfg.normalize_obs and "obs_rms.mean" in sd:
+            _load_rms(venv.obs_rms, sd, "obs_rms")
+        if cfg.normalize_reward and "ret_rms.mean" in sd:
+            _load_rms(venv.ret_rms, sd, "ret_rms")
+        steps0 = int(state.extra.get("num_timesteps", 0))
+        wall0 = float(state.extra.get("wall_time_s", 0.0))
+        curve = list(state.extra.get("curve", []))
+        model.num_timesteps = steps0
+        model._n_updates = int(state.extra.get("n_updates", 0))
+
+    t_start = time.time()
+
+    def wall() -> float:
+        return wall0 + time.time() - t_start
+
+    policy_extra = _policy_extra(cfg, raw, raw.obs_dim, raw.act_dim, task, task_config)
+
+    def save_last(reason: str) -> None:
+        sd = {f"policy.{k}": v for k, v in model.policy.state_dict().items()}
+        sd["optimizer"] = model.policy.optimizer.state_dict()
+        if cfg.normalize_obs:
+            sd.update(_rms_tensors("obs_rms", venv.obs_rms))
+        if cfg.normalize_reward:
+            sd.update(_rms_tensors("ret_rms", venv.ret_rms))
+        extra = dict(policy_extra, num_timesteps=int(model.num_timesteps), wall_time_s=wall(), curve=curve,
+                     n_updates=int(model._n_updates), reason=reason,
+                     episode_window=[list(map(float, e)) for e in loop.window])
+        man = make_manifest(command=command, config=config_doc, seed=seed, steps=int(model.num_timesteps),
+                            wall_time_s=wall(), evaluation=None, checkpoint_reason=reason)
+        save_checkpoint(last, sd, man, extra=extra)
+        write_curve(out, curve, title=f"PPO {task}")
+
+    class _Loop(BaseCallback):
+        def __init__(self):
+            super().__init__()
+            self.window = collections.deque(maxlen=cfg.curve_window)
+            if state is not None:  # the moving averages go on where the interrupted run left them
+                self.window.extend(tuple(e) for e in state.extra.get("episode_window", []))
+            self.last_ckpt = steps0
+            self.stopped = False
+            self.bar = None
+            self.t_roll = time.time()
+            self.s_roll = steps0
+
+        def _on_training_start(self):
+            self.bar = tqdm(total=cfg.total_steps, initial=min(steps0, cfg.total_steps), unit="step",
+                            unit_scale=True, desc=f"train {task}", disable=not progress, dynamic_ncols=True)
+
+        def _on_step(self) -> bool:
+            for info in self.locals["infos"]:
+                ep = info.get("episode") if info else None
+                if ep is not None:
+                    self.window.append((ep["r"], ep["l"], float(info.get("is_success", False)),
+                                        float(info.get("success_literal", False))))
+            self.bar.update(n_env)
+            if stop_after_steps is not None and self.num_timesteps >= stop_after_steps:
+                self.stopped = True
+                return False
+            return True
+
+        def _on_rollout_end(self):
+            now = time.time()
+            sps = (self.num_timesteps - self.s_roll) / max(now - self.t_roll, 1e-9)
+            self.t_roll, self.s_roll = now, self.num_timesteps
+            if self.window:
+                w = np.asarray(self.window, float)
+                row = {"steps": int(self.num_timesteps), "wall_time_s": round(wall(), 2), "episodes": int(len(w)),
+                       "return_mean": float(w[:, 0].mean()), "length_mean": float(w[:, 1].mean()),
+                       "success_rate": float(w[:, 2].mean()), "success_literal": float(w[:, 3].mean()),
+                       "steps_per_s": round(sps, 1)}
+                curve.append(row)
+                for k in ("return_mean", "length_mean", "success_rate", "success_literal"):
+                    self.logger.record(f"episode/{k}", row[k])
+                self.bar.set_postfix(success=f"{row['success_rate']:.2f}", ret=f"{row['return_mean']:.1f}",
+                                     sps=f"{sps:.0f}")
+            self.logger.record("time/steps_per_s", sps)
+            if self.num_timesteps - self.last_ckpt >= cfg.checkpoint_every:
+                save_last("periodic")
+                self.last_ckpt = self.num_timesteps
+
+        def _on_training_end(self):
+            if self.bar is not None:
+                self.bar.close()
+
+    loop = _Loop()
+    remaining = cfg.total_steps - steps0
+    try:
+        if remaining > 0 and not (stop_after_steps is not None and steps0 >= stop_after_steps):
+            model.learn(total_timesteps=remaining, callback=loop, reset_num_timesteps=False, progress_bar=False)
+    except KeyboardInterrupt:
+        save_last("interrupted")
+        venv.close()
+        raise
+    venv.close()
+    finished = int(model.num_timesteps) >= cfg.total_steps and not loop.stopped
+    save_last("final" if finished else "stopped")
+    summary = {"steps": int(model.num_timesteps), "wall_time_s": wall(), "finished": finished,
+               "resumed_from": steps0 if resuming else None, "out": str(out)}
+    trained = [r for r in curve if r.get("steps_per_s")]
+    if trained:
+        summary["steps_per_s"] = float(np.median([r["steps_per_s"] for r in trained]))
+    if not finished:
+        return summary
+    # the deployable policy: weights + observation normalisation, and the manifest
+    sd = {f"policy.{k}": v for k, v in model.policy.state_dict().items()}
+    if cfg.normalize_obs:
+        sd.update(_rms_tensors("obs_rms", venv.obs_rms))
+    man = make_manifest(command=command, config=config_doc, seed=seed, steps=int(model.num_timesteps),
+                        wall_time_s=wall(), evaluation=None, steps_per_s=summary.get("steps_per_s"),
+                        training_curve_final=curve[-1] if curve else None)
+    model_path = save_checkpoint(out / MODEL_NAME, sd, man, extra=dict(policy_extra, num_timesteps=int(model.num_timesteps)))
+    if evaluate is not None:
+        ev = evaluate(load_policy(model_path))
+        update_manifest(model_path, evaluation=ev)
+        summary["evaluation"] = ev
+    return summary
+
+
+def read_manifest(path) -> dict:
+    p = Path(path)
+    try:
+        return json.loads(p.read_text())
+    except (OSError, ValueError) as e:
+        raise WarpcatchError(f"{p}: manifest is not readable JSON ({e})") from None
+
+
+__all__ = ["PPOConfig", "PolicyRunner", "load_policy", "train_ppo", "write_curve", "MODEL_NAME", "LAST_NAME"]

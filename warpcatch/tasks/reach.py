@@ -1,0 +1,363 @@
+"""Reaching task (paper III-C): move the open hand to the pre-catch pose of a fixed object.
+
+Every world holds one object pinned (``hold=True``) at a target pose; robot-object contacts
+are off (``SimConfig(object_contacts=False)``, as in the paper); the objects mix the four
+training objects. The policy commands the hand's linear and angular velocity; the simulator's
+batched damped-least-squares IK turns it into arm joint targets; the fingers stay open.
+
+Target poses (:func:`sample_targets`): a throw is drawn from the paper's ranges
+(``ThrowConfig.sample``), its ballistic flight with the simulator's linear damping is
+integrated in closed form, and a point of the flight in front of the robot,
+``x in target_x`` (0.25-0.7 m), is picked at random among those that are reachable:
+height at least ``target_min_z`` and at most ``reach_radius`` from the shoulder (joint 2's
+anchor). ``reach_radius`` = 0.85 m: over 20 000 uniformly random arm configurations the point
+the key-points' mean distance is measured from (their geometric median) reached at most
+0.99 m from the shoulder (99th percentile 0.98 m); 0.85 m leaves room to also turn the palm
+to the approach direction. Throws with no reachable point are redrawn. Most throws cross
+x = 0.5 m at 1.0-1.1 m height, out of reach, so the accepted targets lie mostly at
+x = 0.25-0.5 m. The target orientation is the throw's orientation (the paper's Euler
+ranges); the flight velocity at the chosen point gives the approach vector v_a
+(:func:`warpcatch.equations.approach_vector`, computed by the Warp kernel).
+
+Observation S_r (10 floats, all in the palm frame): target position relative to the palm
+(3, m), target quaternion relative to the palm (4, w >= 0), approach vector v_a (3).
+Action (6 floats in [-1, 1]): hand linear velocity (x 1.7 m/s) then angular velocity
+(x 2.5 rad/s), Franka's published Cartesian limits; each 3-vector's norm is clipped to its
+limit. ``action_frame="palm"`` (default) reads the action in the palm frame, the frame of the
+observation (so the policy does not have to learn the hand's rotation); it is rotated to the
+world frame for ``Simulator.set_twist``.
+Reward: eq. 2 exactly (``launch_reach_reward``), against the target position.
+Termination: manipulability below ``manipulability_min`` (near a singularity), an arm joint
+at its position limit or a joint torque at its limit (simulator flags), or a world the
+simulator had to reset (non-finite). Time limit ``episode_time`` (1.5 s = 75 control steps)
+-> truncation.
+
+Success (paper criterion, checked at every step within ``success_time`` = 1.0 s): mean
+key-point distance < ``success_distance`` (3 cm), -u_n.v_a > 0.9 and, with a major axis,
+|u_x.v_x| > 0.9. The 16 key-points of this hand spread over palm and fingers: the smallest
+possible mean distance of the open hand's key-points to any single point is
+:attr:`ReachTask.keypoint_floor` (~8.6 cm, measured at construction by Weiszfeld's
+algorithm), so the literal 3 cm criterion can never hold. The task reports both: ``success``
+uses "mean key-point distance within ``success_distance`` of that floor"
+(``success_relative_to_floor=True``), ``info["success_literal"]`` the literal criterion.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import warp as wp
+
+from warpcatch import config as C
+from warpcatch.assets.objects import load_catalog
+from warpcatch.errors import WarpcatchError
+from warpcatch.sim import kernels as RK
+from warpcatch.sim import state_kernels as SK
+from warpcatch.sim.simulator import SimConfig, Simulator
+from warpcatch.tasks.base import BatchedTask
+from warpcatch.tasks.common import RewardBuffers
+
+TRAINING_OBJECTS = ("cylinder0", "cylinder1", "cylinder2", "ball")
+FRANKA_MAX_LINEAR_SPEED = 1.7  # m/s, Franka Emika's published Cartesian limit
+FRANKA_MAX_ANGULAR_SPEED = 2.5  # rad/s
+
+
+@dataclasses.dataclass(frozen=True)
+class ReachConfig:
+    objects: tuple = TRAINING_OBJECTS
+    episode_time: float = 1.5  # s; time limit -> truncation
+    max_linear_speed: float = FRANKA_MAX_LINEAR_SPEED
+    max_angular_speed: float = FRANKA_MAX_ANGULAR_SPEED
+    action_frame: str = "palm"  # or "world"
+    # target sampling on throw trajectories (see module docstring)
+    target_x: tuple = (0.25, 0.70)  # m, in front of the robot
+    target_min_z: float = 0.25  # m
+    reach_radius: float = 0.85  # m from the shoulder
+    target_tries: int = 16  # candidate points per throw
+    throw: C.ThrowConfig = C.ThrowConfig()
+    # termination
+    # Manipulability sqrt(det(J J^T)) of the arm's 6x7 palm Jacobian: 0.093 at the start
+    # pose; over 20 000 uniformly random joint configurations its 5th / 10th / 25th
+    # percentiles are 0.0024 / 0.0049 / 0.014. Below 0.005 (about 5 % of the start value,
+    # where DLS with lambda = 0.05 is damping several directions) counts as near-singular.
+    manipulability_min: float = 0.005
+    terminate_flags: int = SK.FLAG_POS_LIMIT | SK.FLAG_TORQUE_LIMIT
+    # reward eq. 2 term weights (the paper's plain sum)
+    reward_weights: tuple = (1.0, 1.0, 1.0)
+    # success
+    success_time: float = 1.0  # s
+    success_distance: float = 0.03  # m
+    success_orientation: float = 0.9  # -u_n . v_a >
+    success_alignment: float = 0.9  # |u_x . v_x| >, objects with a major axis
+    success_relative_to_floor: bool = True
+    # simulator
+    graph: bool = True
+    nconmax: int = 24
+    njmax: int = 96
+
+
+def _quat_to_mat(q: np.ndarray) -> np.ndarray:
+    """(n, 4) w-first unit quaternions -> (n, 3, 3) rotation matrices."""
+    q = np.asarray(q, np.float64)
+    q = q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], 1)
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
+    return np.stack([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ], 1)
+
+
+def relative_quat(q_hand: np.ndarray, q_target: np.ndarray) -> np.ndarray:
+    """conj(q_hand) * q_target (w-first), canonical sign w >= 0."""
+    conj = q_hand * np.array([1.0, -1.0, -1.0, -1.0])
+    r = _quat_mul(conj, q_target)
+    r = r / np.maximum(np.linalg.norm(r, axis=1, keepdims=True), 1e-12)
+    return np.where(r[:, :1] < 0.0, -r, r)
+
+
+def geometric_median(points: np.ndarray, iters: int = 500, tol: float = 1e-10) -> np.ndarray:
+    """The point c minimising sum_i |p_i - c| (Weiszfeld's algorithm), points (k, 3)."""
+    p = np.asarray(points, np.float64)
+    c = p.mean(axis=0)
+    for _ in range(iters):
+        d = np.maximum(np.linalg.norm(p - c, axis=1), 1e-12)
+        w = 1.0 / d
+        c_new = (p * w[:, None]).sum(0) / w.sum()
+        if np.linalg.norm(c_new - c) < tol:
+            return c_new
+        c = c_new
+    return c
+
+
+def keypoint_distance_floor(keypoints: np.ndarray) -> float:
+    """min over c of mean_i |kp_i - c|: the best mean key-point distance to one point."""
+    c = geometric_median(keypoints)
+    return float(np.linalg.norm(np.asarray(keypoints, np.float64) - c, axis=1).mean())
+
+
+def ballistic_state(p0, v0, t, gravity=C.GRAVITY, rate=C.LINEAR_DAMPING_RATE):
+    """Closed-form flight with linear damping dv/dt = g - rate * v: position, velocity at t.
+
+    p0, v0 (n, 3); t (n,) or (n, m) -> arrays (n, [m,] 3).
+    """
+    g = np.asarray(gravity, np.float64)
+    t = np.asarray(t, np.float64)
+    tt = t[..., None]
+    p0 = np.asarray(p0, np.float64).reshape((-1,) + (1,) * (t.ndim - 1) + (3,))
+    v0 = np.asarray(v0, np.float64).reshape(p0.shape)
+    vinf = g / rate
+    e = np.exp(-rate * tt)
+    pos = p0 + vinf * tt + (v0 - vinf) * (1.0 - e) / rate
+    vel = vinf + (v0 - vinf) * e
+    return pos, vel
+
+
+def sample_targets(rng: np.random.Generator, n: int, cfg: ReachConfig, shoulder) -> dict:
+    """``n`` reachable target poses on throw trajectories (see the module docstring).
+
+    Returns pos (n, 3), quat (n, 4) w-first, linvel (n, 3) the flight velocity there, and
+    t (n,) the flight time to the target. Loops only over rejection rounds, not worlds.
+    """
+    rate = C.LINEAR_DAMPING_RATE
+    shoulder = np.asarray(shoulder, np.float64)
+    out = {k: [] for k in ("pos", "quat", "linvel", "t")}
+    have = 0
+    for _ in range(1000):
+        if have >= n:
+            break
+        m = max(2 * (n - have), 8)
+        th = cfg.throw.sample(rng, m)
+        p0, v0 = th["pos"], th["linvel"]
+        x = rng.uniform(cfg.target_x[0], cfg.target_x[1], size=(m, cfg.target_tries))
+        # x(t) = x0 + v0x (1 - e^{-rate t}) / rate  (no gravity along x)
+        s = 1.0 - rate * (x - p0[:, :1]) / v0[:, :1]
+        ok = (s > 0.0) & (v0[:, :1] < 0.0)
+        t = np.where(ok, -np.log(np.where(ok, s, 1.0)) / rate, 0.0)
+        pos, vel = ballistic_state(p0, v0, t)
+        r = np.linalg.norm(pos - shoulder, axis=-1)
+        ok &= (pos[..., 2] >= cfg.target_min_z) & (r <= cfg.reach_radius) & (t > 0.0)
+        good = ok.any(axis=1)
+        pick = np.argmax(ok, axis=1)  # first valid candidate (candidates are random)
+        rows = np.flatnonzero(good)[: n - have]
+        if rows.size == 0:
+            continue
+        out["pos"].append(pos[rows, pick[rows]])
+        out["linvel"].append(vel[rows, pick[rows]])
+        out["t"].append(t[rows, pick[rows]])
+        out["quat"].append(th["quat"][rows])
+        have += rows.size
+    if have < n:
+        raise WarpcatchError("reach: could not sample reachable targets; check target_x, reach_radius, target_min_z")
+    return {k: np.concatenate(v)[:n] for k, v in out.items()}
+
+
+class ReachTask(BatchedTask):
+    """Batched reaching task over one simulator (see the module docstring)."""
+
+    name = "reach"
+    obs_dim = 10
+    act_dim = 6
+
+    def __init__(self, num_envs: int = 64, device: str = "cpu", seed: int = 0, config: ReachConfig = ReachConfig()):
+        self.cfg = cfg = config
+        if cfg.action_frame not in ("palm", "world"):
+            raise WarpcatchError(f"reach: action_frame must be 'palm' or 'world', not {cfg.action_frame!r}")
+        super().__init__(num_envs, seed)
+        n = self.num_envs
+        self.sim = sim = Simulator(SimConfig(
+            nworld=n, device=device, objects=tuple(cfg.objects), object_contacts=False, seed=seed,
+            graph=cfg.graph, nconmax=cfg.nconmax, njmax=cfg.njmax, on_overflow="reset"))
+        self.device = sim.device
+        self.max_episode_steps = max(1, int(round(cfg.episode_time / sim.control_dt)))
+        self.success_steps = int(round(cfg.success_time / sim.control_dt))
+        cat = load_catalog()
+        axes = []
+        for name in cfg.objects:
+            ax = cat[name].major_axis
+            axes.append((0.0, 0.0, 0.0) if ax is None else tuple(np.asarray(ax, float) / np.linalg.norm(ax)))
+        self.object_axes_local = np.asarray(axes, np.float64)  # (nvariant, 3)
+        self.object_has_axis = np.linalg.norm(self.object_axes_local, axis=1) > 0.5
+        mjm, mjd = sim.to_mujoco(0)
+        self.shoulder = np.array(mjd.xanchor[sim.scene.arm_joints[1]], np.float64)
+        self.keypoint_floor = keypoint_distance_floor(sim.views["kp_pos"][0])
+        self.success_threshold = cfg.success_distance + (self.keypoint_floor if cfg.success_relative_to_floor else 0.0)
+        # per-world task state (host copies and device arrays for the kernels)
+        self.target_pos = np.zeros((n, 3))
+        self.target_quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        self.target_vel = np.zeros((n, 3))
+        self.target_axis = np.zeros((n, 3))
+        self.target_has_axis = np.zeros(n, bool)
+        self.variant = np.zeros(n, np.int64)
+        d = self.device
+        self._wp_target = wp.zeros(n, dtype=wp.vec3, device=d)
+        self._wp_vel = wp.zeros(n, dtype=wp.vec3, device=d)
+        self._wp_axis = wp.zeros(n, dtype=wp.vec3, device=d)
+        self._wp_has_axis = wp.zeros(n, dtype=wp.int32, device=d)
+        self.v_approach = wp.zeros(n, dtype=wp.vec3, device=d)
+        self.buf = RewardBuffers(n, d)
+        self._succ_literal = np.zeros(n, bool)
+        self._min_dist = np.full(n, np.inf)
+        self.obs_low = np.array([-3.0] * 3 + [-1.0] * 7, np.float32)
+        self.obs_high = -self.obs_low
+        self.reset()
+
+    # ------------------------------------------------------------------------------------
+    def _reset_worlds(self, mask: np.ndarray) -> None:
+        idx = np.flatnonzero(mask)
+        if idx.size == 0:
+            return
+        tg = sample_targets(self.rng, idx.size, self.cfg, self.shoulder)
+        var = self.rng.integers(0, len(self.cfg.objects), size=idx.size)
+        self.target_pos[idx] = tg["pos"]
+        self.target_quat[idx] = tg["quat"]
+        self.target_vel[idx] = tg["linvel"]
+        self.variant[idx] = var
+        rot = _quat_to_mat(tg["quat"])
+        self.target_axis[idx] = np.einsum("nij,nj->ni", rot, self.object_axes_local[var])
+        self.target_has_axis[idx] = self.object_has_axis[var]
+        self._succ_literal[idx] = False
+        self._min_dist[idx] = np.inf
+        throws = {"pos": tg["pos"], "quat": tg["quat"], "linvel": np.zeros((idx.size, 3)),
+                  "angvel": np.zeros((idx.size, 3))}
+        self.sim.reset(mask, throws=throws, hold=True, variants=var)
+        self._wp_target.assign(self.target_pos.astype(np.float32))
+        self._wp_vel.assign(self.target_vel.astype(np.float32))
+        self._wp_axis.assign(self.target_axis.astype(np.float32))
+        self._wp_has_axis.assign(self.target_has_axis.astype(np.int32))
+        RK.launch_approach_vector(self._wp_vel, self._wp_axis, self._wp_has_axis, self.v_approach,
+                                  gravity=C.GRAVITY)
+
+    def _palm_rot(self) -> np.ndarray:
+        return _quat_to_mat(self.sim.views["palm_quat"])
+
+    def _observe(self) -> np.ndarray:
+        v = self.sim.views
+        rt = np.transpose(self._palm_rot(), (0, 2, 1))  # world -> palm
+        p_rel = np.einsum("nij,nj->ni", rt, self.target_pos - v["palm_pos"])
+        q_rel = relative_quat(v["palm_quat"], self.target_quat)
+        va = np.einsum("nij,nj->ni", rt, self.v_approach.numpy())
+        obs = np.concatenate([p_rel, q_rel, va], axis=1).astype(np.float32)
+        return np.clip(obs, self.obs_low, self.obs_high)
+
+    def twist_from_action(self, action: np.ndarray) -> np.ndarray:
+        """Scale [-1, 1]^6 actions to a (n, 6) world-frame twist within Franka's limits."""
+        a = np.asarray(action, np.float64)
+        lin = a[:, :3] * self.cfg.max_linear_speed
+        ang = a[:, 3:6] * self.cfg.max_angular_speed
+        for vec, lim in ((lin, self.cfg.max_linear_speed), (ang, self.cfg.max_angular_speed)):
+            nrm = np.linalg.norm(vec, axis=1, keepdims=True)
+            vec *= np.minimum(1.0, lim / np.maximum(nrm, 1e-12))
+        if self.cfg.action_frame == "palm":
+            rot = self._palm_rot()
+            lin = np.einsum("nij,nj->ni", rot, lin)
+            ang = np.einsum("nij,nj->ni", rot, ang)
+        return np.concatenate([lin, ang], axis=1).astype(np.float32)
+
+    def compute_reward(self) -> np.ndarray:
+        """Eq. 2 over all worlds on the device; returns the (n,) reward (terms in self.buf)."""
+        s = self.sim
+        RK.launch_reach_reward(s.kp_pos, self._wp_target, s.palm_normal, self.v_approach, s.palm_major,
+                               self._wp_axis, self._wp_has_axis, self.buf.reward, terms=self.buf.terms,
+                               weights=self.cfg.reward_weights)
+        return self.buf.reward.numpy().copy()
+
+    def success_now(self, terms: np.ndarray, threshold: float) -> np.ndarray:
+        """The success criterion on eq. 2's unweighted terms (n, 3) at one instant."""
+        cfg = self.cfg
+        dist = -terms[:, 0]
+        ok = (dist < threshold) & (terms[:, 1] > cfg.success_orientation)
+        return ok & ((terms[:, 2] > cfg.success_alignment) | ~self.target_has_axis)
+
+    def _apply_and_step(self, action: np.ndarray):
+        cfg = self.cfg
+        self.sim.set_twist(self.twist_from_action(action))
+        fault = self.sim.step()
+        reward = self.compute_reward()
+        terms = self.buf.terms.numpy()
+        v = self.sim.views
+        flags = v["flags"]
+        terminated = ((flags & int(cfg.terminate_flags)) != 0) | (v["manipulability"] < cfg.manipulability_min)
+        if "reset_worlds" in fault:  # the simulator reset these (non-finite): end their episode
+            terminated[fault["reset_worlds"]] = True
+        in_time = (self._ep_length + 1) <= self.success_steps
+        succ = self.success_now(terms, self.success_threshold) & in_time
+        self._succ_literal |= self.success_now(terms, cfg.success_distance) & in_time
+        dist = -terms[:, 0]
+        self._min_dist = np.minimum(self._min_dist, dist)
+        info = {
+            "reward_terms": terms.copy(),
+            "success_literal": self._succ_literal.copy(),
+            "min_keypoint_distance": self._min_dist.copy(),
+            "terminated_singular": v["manipulability"] < cfg.manipulability_min,
+            "terminated_flags": (flags & int(cfg.terminate_flags)).copy(),
+        }
+        return reward, terminated, succ, info
+
+    # ------------------------------------------------------------------------------------
+    def render(self, world: int = 0, width: int = 320, height: int = 240):
+        import warnings
+
+        import mujoco
+
+        try:
+            mjm, mjd = self.sim.to_mujoco(world)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # GLFW complains loudly when there is no display
+                with mujoco.Renderer(mjm, height=height, width=width) as r:
+                    r.update_scene(mjd)
+                    return r.render().copy()
+        except Exception:  # no OpenGL context (headless): no frame
+            return None
