@@ -37,9 +37,6 @@ class BenchWorker:
     """One simulator shard running the benchmark loops (also used in-process)."""
 
     def __init__(self, nworld: int, obj: str, seed: int = 0):
-        import warp as wp
-
-        wp.config.quiet = True
         from warpcatch.sim.simulator import SimConfig, Simulator
 
         self.sim = Simulator(SimConfig(nworld=nworld, objects=(obj,), seed=seed, on_overflow="reset"))

@@ -240,9 +240,7 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
     sim angvel (3, world frame), already cut at the flight's end."""
     import warp as wp
 
-    wp.config.quiet = True
-    if hasattr(wp, "LOG_WARNING"):  # Warp >= 1.10 logs every module load at INFO
-        wp.config.log_level = wp.LOG_WARNING
+    import warpcatch.sim  # noqa: F401  (quiets Warp's per-module log)
     import mujoco_warp as mjw
 
     n = len(throws["pos"])

@@ -23,7 +23,6 @@ import mujoco
 import numpy as np
 import warp as wp
 
-wp.config.quiet = True  # no banner or per-module load lines; set WARP_VERBOSE via warp.config to debug
 
 from warpcatch import config as C
 from warpcatch.assets.scene import Scene, SceneConfig, build_scene
@@ -59,7 +58,11 @@ class SimConfig:
     # of the physics time on the cpu device.)
     gravity_compensation: bool = True
     ik_damping: float = 0.05  # damped least squares lambda
-    ik_max_lead: float = 0.25  # rad: how far a joint target may run ahead of the joint
+    ik_max_lead: float = 0.25  # rad: how far a joint target may run ahead of the joint ...
+    # ... and no further than this share of the joint's torque limit over its position gain,
+    # so tracking a commanded twist never saturates an actuator (a torque-limit hit is an
+    # early termination in the tasks, paper III-C); 0 disables the torque cap
+    ik_lead_torque_share: float = 0.8
     nconmax: int = 24  # contacts per world (averaged over worlds: naconmax = nworld * nconmax)
     njmax: int = 96  # constraint rows per world
     kp_contact_radius: float = 0.03  # m
@@ -154,6 +157,12 @@ class Simulator:
             self.hand_lo = self.hand_hi = np.zeros(0, np.float32)
         self._q_lo, self._q_hi = _f32(self.arm_lo, dev), _f32(self.arm_hi, dev)
         self._vel_limit, self._torque_limit = _f32(self.arm_vel_limit, dev), _f32(self.arm_torque_limit, dev)
+        lead = np.full(len(self.arm_torque_limit), cfg.ik_max_lead, np.float32)
+        if robot and cfg.ik_lead_torque_share > 0:
+            kp = mjm.actuator_gainprm[sc.arm_act, 0]
+            lead = np.minimum(lead, cfg.ik_lead_torque_share * self.arm_torque_limit / kp).astype(np.float32)
+        self.arm_max_lead = lead
+        self._max_lead = _f32(lead, dev)
         self._hand_lo, self._hand_hi = _f32(self.hand_lo, dev), _f32(self.hand_hi, dev)
 
         # variants
@@ -326,7 +335,7 @@ class Simulator:
         if cfg.robot:
             wp.launch(
                 K.ik_twist_to_targets, dim=self.nworld,
-                inputs=[self.twist, self.active, cfg.ik_damping, self.control_dt, cfg.ik_max_lead, sc.palm_site, self._arm_jnt,
+                inputs=[self.twist, self.active, cfg.ik_damping, self.control_dt, self._max_lead, sc.palm_site, self._arm_jnt,
                         self._arm_qadr, self._arm_act, self._vel_limit, self._q_lo, self._q_hi,
                         d.site_xpos, d.xaxis, d.xanchor, d.qpos, self._jac],
                 outputs=[d.ctrl, self.ik_dq],

@@ -220,7 +220,7 @@ def ik_twist_to_targets(
     active: wp.array(dtype=wp.int32),
     damping: float,
     dt: float,
-    max_lead: float,
+    max_lead: wp.array(dtype=wp.float32),  # per arm joint
     palm_site: int,
     arm_jnt: wp.array(dtype=wp.int32),
     arm_qadr: wp.array(dtype=wp.int32),
@@ -239,7 +239,7 @@ def ik_twist_to_targets(
     """Batched damped-least-squares IK: hand twist -> arm joint position targets.
 
     dq = J^T (J J^T + lambda^2 I)^-1 twist, scaled down uniformly so that no joint exceeds its
-    velocity limit; target = previous target + dq * dt, within ``max_lead`` of the measured
+    velocity limit; target = previous target + dq * dt, within ``max_lead[j]`` of the measured
     joint position and clipped to the joint range.
     """
     w = wp.tid()
@@ -276,7 +276,7 @@ def ik_twist_to_targets(
         # integrate the previous target (not the measured q, whose tracking error would
         # compound), kept within max_lead of the measured q so it cannot wind up
         q = qpos[w, arm_qadr[j]]
-        target = wp.clamp(ctrl[w, arm_act[j]] + v * dt, q - max_lead, q + max_lead)
+        target = wp.clamp(ctrl[w, arm_act[j]] + v * dt, q - max_lead[j], q + max_lead[j])
         ctrl[w, arm_act[j]] = wp.clamp(target, q_lo[j], q_hi[j])
 
 
