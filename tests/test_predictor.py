@@ -98,6 +98,10 @@ def test_lstm_shapes_and_rollout():
     assert torch.allclose(traj[..., 3:7].norm(dim=-1), torch.ones(3, 7), atol=1e-5)
     out = m.rollout(S[None, :4], 5)  # numpy in, numpy out
     assert isinstance(out, np.ndarray) and out.shape == (1, 5, 19)
+    # with the learned residual scaled to ~0 the rollout is the constant-acceleration step, which
+    # surely carries the object past stop_x (an untrained net's random residual might not)
+    m.set_normalization(m.in_mean.clone(), m.in_std.clone(), torch.zeros_like(m.out_mean),
+                        torch.full_like(m.out_std, 1e-6))
     tr, ok = m.predict_trajectory(hist, max_horizon=400, stop_x=2.5)
     assert tr.shape[1] < 400 and ok.shape == tr.shape[:2] and bool(ok[:, 0].all())
     with pytest.raises(WarpcatchError, match="past states"):

@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 
-from warpcatch import config as C
 
 
 def add_arguments(p) -> None:

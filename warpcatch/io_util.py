@@ -39,3 +39,18 @@ def write_text_atomic(path, text: str) -> None:
 
 def write_json_atomic(path, obj) -> None:
     write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
+
+
+def load_toml(path) -> dict:
+    """Read a TOML file; a missing/unreadable file or bad TOML is a one-line WarpcatchError."""
+    import tomllib
+
+    from warpcatch.errors import fail
+
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except OSError as e:
+        raise fail(path, f"cannot read ({e.strerror})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise fail(path, f"invalid TOML ({e})") from None

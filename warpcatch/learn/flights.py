@@ -51,7 +51,6 @@ import os
 import shutil
 import tempfile
 import time
-import tomllib
 from pathlib import Path
 from typing import Callable, Iterator, Sequence
 
@@ -60,7 +59,7 @@ import numpy as np
 
 from warpcatch import config as C
 from warpcatch.errors import WarpcatchError, fail
-from warpcatch.io_util import write_json_atomic
+from warpcatch.io_util import load_toml, write_json_atomic
 
 FORMAT = "warpcatch-flights"
 FORMAT_VERSION = 1
@@ -514,16 +513,6 @@ class FlightDataset:
 
 
 # --- the command --------------------------------------------------------------------------
-def _load_toml(path) -> dict:
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except OSError as e:
-        raise fail(path, f"cannot read ({e.strerror})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise fail(path, f"invalid TOML ({e})") from None
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="data_command", required=True, metavar="DATASET")
     p = sub.add_parser("flights", help="record flights of thrown objects (predictor data)")
@@ -543,7 +532,7 @@ def config_from_args(args) -> FlightsConfig:
     cfg = FlightsConfig()
     fields = {f.name for f in dataclasses.fields(FlightsConfig)} - {"throw"}
     if getattr(args, "config", None):
-        data = _load_toml(args.config)
+        data = load_toml(args.config)
         bad = set(data) - fields
         if bad:
             raise fail(args.config, f"unknown FlightsConfig field(s): {', '.join(sorted(bad))}")

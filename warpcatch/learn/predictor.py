@@ -29,12 +29,12 @@ import dataclasses
 import json
 import math
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from warpcatch.io_util import load_toml
 from warpcatch.errors import WarpcatchError, fail
 from warpcatch.learn import baselines as B
 from warpcatch.learn.flights import DT, STATE_DIM, FlightDataset, default_out, quat_angle_deg
@@ -564,16 +564,6 @@ def _table(result: dict) -> tuple[str, str]:
 
 
 # --- commands -----------------------------------------------------------------------------
-def _load_toml(path) -> dict:
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except OSError as e:
-        raise fail(path, f"cannot read ({e.strerror})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise fail(path, f"invalid TOML ({e})") from None
-
-
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
     d = PredictorConfig()
     p.add_argument("--data", type=Path, default=None, help="flights dataset (default runs/flights/train)")
@@ -603,7 +593,7 @@ def train_main(args) -> int:
         torch.set_num_threads(args.threads)
     cfg = PredictorConfig()
     if args.config:
-        cfg = _config_from_dict(_load_toml(args.config), args.config)
+        cfg = _config_from_dict(load_toml(args.config), args.config)
     over = {k: getattr(args, k) for k in ("epochs", "seed", "window", "batch_size", "lr", "patience", "hidden",
                                           "fc", "target", "max_batches_per_epoch") if getattr(args, k, None) is not None}
     cfg = dataclasses.replace(cfg, **over)

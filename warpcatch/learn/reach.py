@@ -181,13 +181,10 @@ class ScriptedReach:
 
 # --- CLI: train ---------------------------------------------------------------------------
 def _toml_overrides(path) -> dict:
-    import tomllib
+    from warpcatch.io_util import load_toml
 
     p = Path(path)
-    try:
-        doc = tomllib.loads(p.read_text())
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise WarpcatchError(f"{p}: cannot read config ({e})") from None
+    doc = load_toml(p)
     bad = sorted(set(doc) - {"ppo", "task"})
     if bad:
         raise WarpcatchError(f"{p}: unknown section(s) {', '.join(bad)}; use [ppo] and [task]")
