@@ -170,25 +170,30 @@ def test_train_interrupt_resume_and_eval_json(tmp_path, capsys):
     from warpcatch.learn.ppo import load_policy
 
     out = tmp_path / "reach"
+    # 1 s episodes (50 steps, the shortest the evaluation accepts), so episodes finish within the
+    # resumed part of the tiny run (112 steps per world) and the curve has rows
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("[task]\nepisode_time = 1.0\n")
+    tiny = [*TINY, "--config", str(cfg)]
     # a run interrupted at 256 steps leaves a resumable checkpoint and no final model
-    assert main(["train", "reach", "--steps", "768", "--stop-after", "256", "--out", str(out), "--eval-episodes", "4", *TINY]) == 0
+    assert main(["train", "reach", "--steps", "2048", "--stop-after", "256", "--out", str(out), "--eval-episodes", "4", *tiny]) == 0
     assert (out / "last.pt").is_file() and not (out / "model.pt").exists()
     assert json.loads((out / "last.json").read_text())["steps"] == 256
     assert (out / "config.json").is_file()
     capsys.readouterr()
-    # run again: resumes from 256 and continues the step count to 768
-    assert main(["train", "reach", "--steps", "768", "--out", str(out), "--eval-episodes", "4", *TINY]) == 0
+    # run again: resumes from 256 and continues the step count to 2048
+    assert main(["train", "reach", "--steps", "2048", "--out", str(out), "--eval-episodes", "4", *tiny]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["resumed_from"] == 256 and summary["steps"] == 768 and summary["finished"]
+    assert summary["resumed_from"] == 256 and summary["steps"] == 2048 and summary["finished"]
     man = json.loads((out / "model.json").read_text())
-    assert man["steps"] == 768
+    assert man["steps"] == 2048
     for key in ("command", "config", "seed", "commit", "wall_time_s", "evaluation"):
         assert key in man
     assert {"success_rate", "success_rate_literal", "keypoint_distance_floor_m"} <= set(man["evaluation"])
     assert (out / "learning_curve.png").stat().st_size > 0 and (out / "curve.csv").is_file()
     assert any(Path(out, "tb").iterdir())
     steps = [int(line.split(",")[0]) for line in (out / "curve.csv").read_text().splitlines()[1:]]
-    assert steps == sorted(steps) and steps[-1] == 768
+    assert steps == sorted(steps) and steps[-1] == 2048
     pol = load_policy(out)
     act = pol(np.zeros((3, 10), np.float32))
     assert act.shape == (3, 6) and (np.abs(act) <= 1).all()
