@@ -54,3 +54,15 @@ def load_toml(path) -> dict:
         raise fail(path, f"cannot read ({e.strerror})") from None
     except tomllib.TOMLDecodeError as e:
         raise fail(path, f"invalid TOML ({e})") from None
+
+
+def read_input_bytes(path, what: str) -> bytes:
+    """The bytes of a user's input file; a missing/unreadable one is a one-line error naming it."""
+    from warpcatch.errors import fail
+
+    try:
+        return Path(path).read_bytes()
+    except FileNotFoundError:
+        raise fail(path, f"{what} file not found") from None
+    except OSError as e:
+        raise fail(path, f"cannot read {what}: {e.strerror or e}") from None

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from warpcatch.errors import WarpcatchError, fail
+from warpcatch.io_util import read_input_bytes
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -277,12 +278,7 @@ def parse_spec(data: dict, path=None) -> RobotSpec:
 def load_spec(path) -> RobotSpec:
     """Read and validate a sidecar spec TOML file."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise fail(path, "spec file not found") from None
-    except OSError as e:
-        raise fail(path, f"cannot read spec: {e.strerror or e}") from None
+    raw = read_input_bytes(path, "spec")
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:

@@ -50,7 +50,7 @@ import numpy as np
 from lxml import etree
 
 from warpcatch.errors import WarpcatchError, fail
-from warpcatch.io_util import atomic_path
+from warpcatch.io_util import atomic_path, read_input_bytes
 
 DEFAULT_KP = 100.0  # position actuator gain without a spec (N m/rad or N/m)
 DEFAULT_DAMPING = 10.0  # joint damping without a spec or URDF <dynamics> (N m s/rad or N s/m)
@@ -84,12 +84,7 @@ def _safe_parser() -> etree.XMLParser:
 def parse_urdf_xml(path) -> etree._Element:
     """Parse ``path`` without resolving entities or touching the network; return the root."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise fail(path, "URDF file not found") from None
-    except OSError as e:
-        raise fail(path, f"cannot read URDF: {e.strerror or e}") from None
+    data = read_input_bytes(path, "URDF")
     try:
         tree = etree.parse(io.BytesIO(data), _safe_parser())
     except etree.XMLSyntaxError as e:
