@@ -175,8 +175,10 @@ class Simulator:
         self._var_size = vec3s(mjm.geom_size[gids])
         self._var_rbound = _f32(mjm.geom_rbound[gids], dev)
         self._var_inertial = wp.array(sc.variant_inertial.astype(np.float32), dtype=wp.float32, device=dev)
-        self._var_mass = np.asarray([o.mass for o in sc.objects], np.float32)
-        self._var_mass_dev = _f32(self._var_mass, dev)
+        self._var_mass_dev = _f32([o.mass for o in sc.objects], dev)
+        # gravity on the object alone (see SimConfig.gravity_compensation), set at each reset
+        g = mjm.opt.gravity if cfg.gravity_compensation else np.zeros(3)
+        self._object_gravity = wp.vec3(*np.asarray(g, np.float32))
 
         z = lambda *shape, dtype=wp.float32: wp.zeros(shape, dtype=dtype, device=dev)  # noqa: E731
         # reset staging
@@ -272,10 +274,6 @@ class Simulator:
         vfull = self.variant.numpy().copy()
         vfull[idx] = var
         self.variant.assign(vfull.astype(np.int32))
-        if self.cfg.gravity_compensation:  # gravity on the object only (see SimConfig)
-            xfrc = np.zeros((n, self.mjm.nbody, 6), np.float32)
-            xfrc[:, self.scene.object_body, :3] = self._var_mass[vfull][:, None] * np.asarray(self.mjm.opt.gravity, np.float32)
-            self.d.xfrc_applied.assign(xfrc)
         # perturbations
         pt = self.perturb_time.numpy().copy()
         pdv = self.perturb_dv.numpy().copy()
@@ -301,8 +299,9 @@ class Simulator:
                 K.reset_worlds, dim=self.nworld,
                 inputs=[self._mask, self._r_pos, self._r_quat, self._r_lin, self._r_ang, self._r_hold,
                         self._robot_qadr, self._robot_qval, self._robot_act, self._robot_actval,
-                        sc.object_qpos, sc.object_dof, self.mjm.nv],
-                outputs=[d.qpos, d.qvel, d.ctrl, d.qacc_warmstart, d.time, self.hold, self.hold_pos, self.hold_quat],
+                        sc.object_qpos, sc.object_dof, self.mjm.nv,
+                        self.variant, self._var_mass_dev, sc.object_body, self._object_gravity],
+                outputs=[d.xfrc_applied, d.qpos, d.qvel, d.ctrl, d.qacc_warmstart, d.time, self.hold, self.hold_pos, self.hold_quat],
             )
             if sc.nvariant > 1:
                 wp.launch(

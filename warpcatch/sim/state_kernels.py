@@ -39,7 +39,13 @@ def reset_worlds(
     obj_qadr: int,
     obj_dadr: int,
     nv: int,
+    # gravity on the object alone (SimConfig.gravity_compensation): mass of each world's variant
+    variant: wp.array(dtype=wp.int32),
+    variant_mass: wp.array(dtype=wp.float32),
+    obj_body: int,
+    object_gravity: wp.vec3,  # zero when the model keeps its own gravity
     # outputs
+    xfrc_applied: wp.array2d(dtype=wp.spatial_vector),
     qpos: wp.array2d(dtype=wp.float32),
     qvel: wp.array2d(dtype=wp.float32),
     ctrl: wp.array2d(dtype=wp.float32),
@@ -65,6 +71,8 @@ def reset_worlds(
         qpos[w, obj_qadr + i] = p[i]
     for i in range(4):
         qpos[w, obj_qadr + 3 + i] = q[i]
+    f = variant_mass[variant[w]] * object_gravity
+    xfrc_applied[w, obj_body] = wp.spatial_vector(f[0], f[1], f[2], 0.0, 0.0, 0.0)
     held = hold[w]
     hold_out[w] = held
     hold_pos[w] = p
