@@ -33,7 +33,7 @@ def test_defaults_follow_the_paper(task):
     assert task.max_episode_steps == 75 and task.success_steps == 50
     assert (cfg.max_linear_speed, cfg.max_angular_speed) == (1.7, 2.5)
     assert cfg.reward_weights == (1.0, 1.0, 1.0)
-    assert task.obs_dim == 10 and task.act_dim == 6
+    assert task.obs_dim == 19 and task.act_dim == 6
 
 
 def test_targets_on_reachable_throw_points(task):
@@ -48,6 +48,42 @@ def test_targets_on_reachable_throw_points(task):
         task.step(np.zeros((N, 6)))
     assert np.allclose(task.sim.views["obj_pos"], p, atol=1e-4)
     assert (task.target_vel[:, 0] < 0).all()
+
+
+def test_targets_inside_the_arm_workspace(task):
+    from warpcatch.sim.arm_kinematics import ArmKinematics
+
+    cfg = task.cfg
+    task.reset(seed=7)
+    first = task.target_pos.copy()
+    # every target's ideal pre-catch pose solves from the start configuration within the margins
+    va = eq.approach_vector(task.target_vel, task.target_axis, task.target_has_axis)
+    axis = np.where(task.target_has_axis[:, None], task.target_axis, 0.0)
+    sol = ArmKinematics(task.sim.scene).solve(task.sim.scene.arm_start, task.keypoint_median_local, task.target_pos,
+                                              -va, axis, iters=cfg.workspace_iters, limit_margin=cfg.workspace_limit_margin)
+    assert (sol.position_error < cfg.workspace_position_tol).all()
+    assert (sol.normal_dot > cfg.workspace_orientation).all() and (sol.axis_dot > cfg.workspace_orientation).all()
+    assert (sol.manipulability > cfg.workspace_manipulability).all()
+    # in time: the slowest joint's travel at the speed its servo sustains fits the limit
+    speed = task.sim.arm_sustained_speed()
+    assert ((np.abs(sol.q - task.sim.scene.arm_start) / speed).max(axis=1) <= cfg.workspace_travel_time + 1e-6).all()
+    # the check rejects part of the throw points (it does something) and keeps a fair share
+    for variant in (0, 3):  # a cylinder, the ball
+        tg = task.sampler.candidates(np.random.default_rng(variant), 256, variant)
+        assert 0.1 < tg["ok"].mean() < 0.9
+        assert (tg["travel_time"][tg["ok"]] <= cfg.workspace_travel_time).all()
+        assert (tg["travel_time"] > cfg.workspace_travel_time).any()
+    # the same seed gives the same targets
+    task.reset(seed=7)
+    assert np.array_equal(first, task.target_pos)
+
+
+def test_sustained_joint_speed_is_the_servo_limit(task):
+    sim = task.sim
+    m, sc = sim.mjm, sim.scene
+    speed = sim.arm_sustained_speed()
+    expect = np.minimum(sim.arm_vel_limit, sim.cfg.ik_lead_torque_share * sim.arm_torque_limit / m.dof_damping[sc.arm_dof])
+    assert np.allclose(speed, expect) and (speed > 0.5).all() and (speed <= sim.arm_vel_limit + 1e-6).all()
 
 
 def test_ballistic_closed_form_matches_integration():
@@ -111,6 +147,20 @@ def test_approach_vector_in_observations(task):
     assert np.allclose(np.einsum("nji,nj->ni", rot, va), obs[:, 7:10], atol=1e-5)
     assert np.allclose(np.einsum("nji,nj->ni", rot, task.target_pos - task.sim.views["palm_pos"]), obs[:, :3], atol=1e-5)
     assert (obs[:, 3] >= 0).all() and np.allclose(np.linalg.norm(obs[:, 3:7], axis=1), 1.0, atol=1e-5)
+
+
+def test_rotation_matrix_observation():
+    t = make_task("reach", 4, seed=3, observe_rotation_matrix=True)
+    obs = t.reset(seed=1)
+    assert obs.shape == (4, 19) and t.obs_dim == 19 and t.obs_low.shape == (19,)
+    rot = obs[:, 10:19].reshape(4, 3, 3).astype(np.float64)
+    q = obs[:, 3:7].astype(np.float64)
+    assert np.allclose(rot, R._quat_to_mat(q), atol=1e-5)
+    assert np.allclose(rot @ rot.transpose(0, 2, 1), np.eye(3), atol=1e-5)
+    # it is the target's rotation in the palm frame: palm rotation times it gives the target's
+    palm = R._quat_to_mat(t.sim.views["palm_quat"])
+    assert np.allclose(palm @ rot, R._quat_to_mat(t.target_quat), atol=1e-4)
+    t.close()
 
 
 def test_actions_scaled_to_franka_limits_in_palm_frame(task):
@@ -195,7 +245,7 @@ def test_train_interrupt_resume_and_eval_json(tmp_path, capsys):
     steps = [int(line.split(",")[0]) for line in (out / "curve.csv").read_text().splitlines()[1:]]
     assert steps == sorted(steps) and steps[-1] == 2048
     pol = load_policy(out)
-    act = pol(np.zeros((3, 10), np.float32))
+    act = pol(np.zeros((3, 19), np.float32))
     assert act.shape == (3, 6) and (np.abs(act) <= 1).all()
     # eval --json on the tiny checkpoint
     assert main(["eval", "reach", "--episodes", "6", "--checkpoint", str(out), "--json"]) == 0

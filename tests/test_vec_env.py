@@ -28,11 +28,11 @@ def test_is_an_sb3_vecenv_with_boxes(venv):
 
     assert isinstance(venv, VecEnv)
     assert venv.num_envs == N
-    assert venv.observation_space.shape == (10,)
+    assert venv.observation_space.shape == (19,)
     assert venv.action_space.shape == (6,)
     assert np.all(venv.action_space.low == -1) and np.all(venv.action_space.high == 1)
     obs = venv.reset()
-    assert obs.shape == (N, 10) and obs.dtype == np.float32
+    assert obs.shape == (N, 19) and obs.dtype == np.float32
     assert all(venv.observation_space.contains(o) for o in obs)
 
 
@@ -48,7 +48,7 @@ def test_auto_reset_terminal_observation_and_episode_info(venv):
         total += rew
         for i in np.flatnonzero(dones):
             info = infos[i]
-            assert info["terminal_observation"].shape == (10,)
+            assert info["terminal_observation"].shape == (19,)
             assert not np.array_equal(info["terminal_observation"], obs[i])  # obs is the next episode's
             assert set(info["episode"]) == {"r", "l", "t"}
             assert info["episode"]["l"] == t + 1
@@ -95,7 +95,7 @@ def test_seed_makes_reset_reproducible(venv):
 def test_attrs_methods_and_wrapped(venv):
     import gymnasium as gym
 
-    assert venv.get_attr("obs_dim") == [10] * N
+    assert venv.get_attr("obs_dim") == [19] * N
     assert venv.get_attr("num_envs", indices=[0, 1]) == [N, N]
     assert venv.env_is_wrapped(gym.Wrapper) == [False] * N
     venv.set_attr("success_steps", 50)
@@ -117,7 +117,7 @@ def test_works_under_sb3_wrappers(venv):
 
     w = VecCheckNan(VecNormalize(VecMonitor(venv)), raise_exception=True)
     obs = w.reset()
-    assert obs.shape == (N, 10)
+    assert obs.shape == (N, 19)
     seen_episode = False
     for _ in range(12):
         obs, rew, dones, infos = w.step(np.zeros((N, 6), np.float32))
@@ -140,7 +140,7 @@ def test_shards_split_worlds_over_processes():
     try:
         assert v.nshard == 2
         obs = v.reset()
-        assert obs.shape == (4, 10)
+        assert obs.shape == (4, 19)
         assert not np.array_equal(obs[:2], obs[2:])  # each shard has its own seed
         for _ in range(10):
             obs, rew, dones, infos = v.step(np.zeros((4, 6), np.float32))

@@ -50,8 +50,8 @@ class PPOConfig:
 
     total_steps: int = 4_000_000
     n_steps: int = 32  # per world per rollout: 512 worlds -> 16 384 samples a rollout
-    batch_size: int = 4096
-    n_epochs: int = 5
+    batch_size: int = 2048
+    n_epochs: int = 10
     learning_rate: float = 3e-4
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -67,7 +67,8 @@ class PPOConfig:
     normalize_reward: bool = True
     clip_obs: float = 10.0
     checkpoint_every: int = 200_000  # steps
-    torch_threads: int = 1  # measured: 2 threads next to two simulator shards on 2 cores is 4x slower
+    torch_threads: int = 1  # during rollouts: 2 threads next to two busy simulator shards on 2 cores is 4x slower
+    torch_threads_update: int = 2  # during the PPO update, while the shards wait (0: same as torch_threads)
     curve_window: int = 2048  # episodes in the moving success / return averages
 
 
@@ -339,6 +340,9 @@ def train_ppo(
             self.t_roll = time.time()
             self.s_roll = steps0
 
+        def _on_rollout_start(self):
+            torch.set_num_threads(max(1, int(cfg.torch_threads)))
+
         def _on_training_start(self):
             self.bar = tqdm(total=cfg.total_steps, initial=min(steps0, cfg.total_steps), unit="step",
                             unit_scale=True, desc=f"train {task}", disable=not progress, dynamic_ncols=True)
@@ -374,6 +378,7 @@ def train_ppo(
             if self.num_timesteps - self.last_ckpt >= cfg.checkpoint_every:
                 save_last("periodic")
                 self.last_ckpt = self.num_timesteps
+            torch.set_num_threads(max(1, int(cfg.torch_threads_update or cfg.torch_threads)))
 
         def _on_training_end(self):
             if self.bar is not None:

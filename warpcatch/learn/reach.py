@@ -49,6 +49,7 @@ import numpy as np
 from warpcatch.errors import WarpcatchError
 
 EVAL_SEED = 900_001
+DISTANCE_WEIGHT = 10.0  # training weight of eq. 2's distance term (see the module docstring)
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "reach"
 CRITERION_NOTE = (
     "success_rate counts mean key-point distance < keypoint_distance_floor_m + 0.03 m (the 16 key-points "
@@ -76,6 +77,10 @@ def evaluate_reach(policy, episodes: int = 100, seed: int = EVAL_SEED, num_envs:
     cfg = task.cfg
     if getattr(policy, "needs_task", False):
         policy = policy(task)
+    want = (getattr(policy, "extra", None) or {}).get("obs_dim")
+    if want is not None and int(want) != task.obs_dim:
+        raise WarpcatchError(f"eval: the policy takes {want} observations, the reach task gives {task.obs_dim} "
+                             "(trained with other task settings)")
     steps = task.success_steps
     if task.max_episode_steps < steps:
         raise WarpcatchError("eval: episode_time must be at least success_time")
@@ -146,15 +151,11 @@ class ScriptedReach:
 
     needs_task = True  # evaluate_reach builds it from the evaluation task
 
-    def __init__(self, task, gain: float = 1.5):
+    def __init__(self, task, gain: float = 6.0):
         from warpcatch.tasks import reach as R
 
         self.task, self.gain, self._R = task, float(gain), R
-        sim = task.sim
-        rot = R._quat_to_mat(sim.views["palm_quat"][:1])[0]
-        # the start pose is the reset pose: the median's offset in the palm frame is constant
-        c = R.geometric_median(sim.views["kp_pos"][0])
-        self.median_local = rot.T @ (c - sim.views["palm_pos"][0])
+        self.median_local = task.keypoint_median_local
 
     def __call__(self, obs) -> np.ndarray:
         from scipy.spatial.transform import Rotation
@@ -200,6 +201,9 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shards", type=int, default=2, help="simulator processes the worlds are split over (default 2)")
     p.add_argument("--out", default="runs/reach", help="output folder (checkpoints, logs, curve)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--distance-weight", type=float, default=DISTANCE_WEIGHT,
+                   help=f"weight of eq. 2's key-point distance term (default {DISTANCE_WEIGHT:g}; 1 = eq. 2 exactly); "
+                        "a [task] reward_weights in --config overrides it")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--resume", action="store_true", default=None, help="resume from OUT/last.pt (automatic when it exists)")
     g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh even if OUT has a checkpoint")
@@ -223,6 +227,10 @@ def train_main(args) -> int:
     doc = _toml_overrides(args.config) if args.config else {}
     ppo_over = dict(doc.get("ppo", {}))
     task_over = dict(doc.get("task", {}))
+    if "reward_weights" not in task_over:
+        if not (math.isfinite(args.distance_weight) and args.distance_weight > 0):
+            raise WarpcatchError(f"--distance-weight must be a positive number, not {args.distance_weight}")
+        task_over["reward_weights"] = (float(args.distance_weight), 1.0, 1.0)
     ppo_fields = {f.name for f in dataclasses.fields(PPOConfig)}
     bad = sorted(set(ppo_over) - ppo_fields)
     if bad:

@@ -319,6 +319,18 @@ class Simulator:
             wp.launch(K.clear_contacts, dim=(self.nworld, max(self.k, 1)),
                       outputs=[self.kp_contact, self.floor_contact, self.robot_contact])
 
+    def arm_sustained_speed(self) -> np.ndarray:
+        """(narm,) rad/s: the joint speed each arm servo can hold, min(velocity limit,
+        lead share x torque limit / joint damping). The servo's damping (the MJCF joint
+        damping, its D term) opposes every motion, and the IK keeps the P term within
+        ``ik_lead_torque_share`` of the torque limit, so a joint cannot move faster than that
+        share of the torque buys against the damping (~1.0-1.5 rad/s on the Panda's joints,
+        below its 2.2-2.6 rad/s limits)."""
+        sc = self.scene
+        damping = np.maximum(self.mjm.dof_damping[sc.arm_dof], 1e-9)
+        share = self.cfg.ik_lead_torque_share if self.cfg.ik_lead_torque_share > 0 else 1.0
+        return np.minimum(self.arm_vel_limit, share * self.arm_torque_limit / damping).astype(np.float64)
+
     # ------------------------------------------------------------------------------------
     def set_twist(self, twist) -> None:
         """Commanded hand twist (nworld, 6): linear (m/s) then angular (rad/s), world frame."""

@@ -18,6 +18,13 @@ x = 0.5 m at 1.0-1.1 m height, out of reach, so the accepted targets lie mostly 
 x = 0.25-0.5 m. The target orientation is the throw's orientation (the paper's Euler
 ranges); the flight velocity at the chosen point gives the approach vector v_a
 (:func:`warpcatch.equations.approach_vector`, computed by the Warp kernel).
+The paper fixes the object "at a random pose within the workspace of the robot": with
+``workspace_check`` (default) a point is kept only when the arm can take the ideal pre-catch
+pose there (:class:`WorkspaceSampler`: key-point median on the target, palm normal -v_a,
+palm axis along the object's axis, solved by damped least squares from the start pose with
+margins to joint limits and singularities). About 60 % of the throw points pass. Without
+it, a scripted controller with privileged state met the success criterion on 0.79 of the
+poses (gain 6/s; 0.86 with it), most failures orientations the arm could not take.
 
 Observation S_r (10 floats, all in the palm frame): target position relative to the palm
 (3, m), target quaternion relative to the palm (4, w >= 0), approach vector v_a (3).
@@ -26,7 +33,9 @@ Action (6 floats in [-1, 1]): hand linear velocity (x 1.7 m/s) then angular velo
 limit. ``action_frame="palm"`` (default) reads the action in the palm frame, the frame of the
 observation (so the policy does not have to learn the hand's rotation); it is rotated to the
 world frame for ``Simulator.set_twist``.
-Reward: eq. 2 exactly (``launch_reach_reward``), against the target position.
+Reward: eq. 2 (``launch_reach_reward``), against the target position, each term scaled by
+``reward_weights``; the default (1, 1, 1) is eq. 2 exactly. ``warpcatch train reach`` trains
+with the distance term weighted 10 (see :mod:`warpcatch.learn.reach` for why).
 Termination: manipulability below ``manipulability_min`` (near a singularity), an arm joint
 at its position limit or a joint torque at its limit (simulator flags), or a world the
 simulator had to reset (non-finite). Time limit ``episode_time`` (1.5 s = 75 control steps)
@@ -70,12 +79,27 @@ class ReachConfig:
     max_linear_speed: float = FRANKA_MAX_LINEAR_SPEED
     max_angular_speed: float = FRANKA_MAX_ANGULAR_SPEED
     action_frame: str = "palm"  # or "world"
+    # S_r's relative target rotation also as its rotation matrix (9 more floats, row-major):
+    # the same information, continuous where the quaternion's canonical sign flips (w = 0)
+    observe_rotation_matrix: bool = True
     # target sampling on throw trajectories (see module docstring)
     target_x: tuple = (0.25, 0.70)  # m, in front of the robot
     target_min_z: float = 0.25  # m
     reach_radius: float = 0.85  # m from the shoulder
     target_tries: int = 16  # candidate points per throw
     throw: C.ThrowConfig = C.ThrowConfig()
+    # workspace check (see WorkspaceSampler): keep only targets whose pre-catch hand pose the
+    # arm reaches by damped least squares from its start configuration, with these margins
+    workspace_check: bool = True
+    workspace_position_tol: float = 0.01  # m, key-point median to the target
+    workspace_orientation: float = 0.95  # -u_n.v_a and |u_x.v_x| at least (success needs 0.9)
+    workspace_manipulability: float = 0.01  # at least twice the termination threshold
+    workspace_limit_margin: float = 0.1  # rad; solutions stay this far inside the joint ranges
+    workspace_iters: int = 60
+    # ... and that the arm gets there in time: the slowest joint's travel from the start pose
+    # at the speed its servo sustains (Simulator.arm_sustained_speed) at most this many seconds,
+    # leaving the rest of success_time to accelerate and settle (inf: no time check)
+    workspace_travel_time: float = 0.7
     # termination
     # Manipulability sqrt(det(J J^T)) of the arm's 6x7 palm Jacobian: 0.093 at the start
     # pose; over 20 000 uniformly random joint configurations its 5th / 10th / 25th
@@ -204,6 +228,78 @@ def sample_targets(rng: np.random.Generator, n: int, cfg: ReachConfig, shoulder)
     return {k: np.concatenate(v)[:n] for k, v in out.items()}
 
 
+class WorkspaceSampler:
+    """Target poses inside the arm's workspace: the paper's "object fixed at a random pose
+    within the workspace of the robot" (III-C, IV-A), made precise.
+
+    Candidates come from :func:`sample_targets` (points of the paper's throws within
+    ``reach_radius`` of the shoulder). For each, the ideal pre-catch hand pose is solved by
+    :class:`~warpcatch.sim.arm_kinematics.ArmKinematics` (damped least squares from the start
+    configuration, joints ``workspace_limit_margin`` inside their ranges): the open hand's
+    key-point median on the target, the palm normal along -v_a and, for objects with a major
+    axis, the palm's major axis along it. A candidate is kept when that pose is met within
+    ``workspace_position_tol`` and ``workspace_orientation`` at a manipulability of at least
+    ``workspace_manipulability``. Accepted targets are pooled per object and drawn in order,
+    refilled ``chunk`` candidates at a time, so a reset costs no IK solve of its own.
+    """
+
+    def __init__(self, cfg: ReachConfig, kinematics, q_start, tool, shoulder, axes_local, has_axis, joint_speed,
+                 chunk: int = 512):
+        self.cfg, self.kin, self.chunk = cfg, kinematics, int(chunk)
+        self.joint_speed = np.asarray(joint_speed, np.float64)
+        self.q_start = np.asarray(q_start, np.float64)
+        self.tool = np.asarray(tool, np.float64)
+        self.shoulder = np.asarray(shoulder, np.float64)
+        self.axes_local = np.asarray(axes_local, np.float64)
+        self.has_axis = np.asarray(has_axis, bool)
+        self.clear()
+        self.stats = {"candidates": 0, "accepted": 0}
+
+    def clear(self) -> None:
+        self.pool = [None] * len(self.axes_local)
+
+    def candidates(self, rng: np.random.Generator, n: int, variant: int) -> dict:
+        """``n`` candidates for object ``variant`` with their approach vectors and IK check."""
+        from warpcatch.equations import approach_vector
+
+        tg = sample_targets(rng, n, self.cfg, self.shoulder)
+        axis = np.einsum("nij,j->ni", _quat_to_mat(tg["quat"]), self.axes_local[variant])
+        has = np.full(n, self.has_axis[variant])
+        va = approach_vector(tg["linvel"], axis, has.astype(np.int32), gravity=C.GRAVITY)
+        cfg = self.cfg
+        sol = self.kin.solve(self.q_start, self.tool, tg["pos"], -va, np.where(has[:, None], axis, 0.0),
+                             iters=cfg.workspace_iters, limit_margin=cfg.workspace_limit_margin)
+        tg["travel_time"] = (np.abs(sol.q - self.q_start) / self.joint_speed).max(axis=1)
+        tg["ok"] = ((sol.position_error < cfg.workspace_position_tol) & (sol.normal_dot > cfg.workspace_orientation)
+                    & (sol.axis_dot > cfg.workspace_orientation) & (sol.manipulability > cfg.workspace_manipulability)
+                    & (tg["travel_time"] <= cfg.workspace_travel_time))
+        tg["q"] = sol.q
+        return tg
+
+    def sample(self, rng: np.random.Generator, variants: np.ndarray) -> dict:
+        variants = np.asarray(variants)
+        out = {k: np.zeros((variants.size,) + s) for k, s in (("pos", (3,)), ("quat", (4,)), ("linvel", (3,)), ("t", ()))}
+        for v in np.unique(variants):
+            rows = np.flatnonzero(variants == v)
+            need = rows.size
+            for _ in range(200):
+                pool = self.pool[v]
+                if pool is not None and len(pool["t"]) >= need:
+                    break
+                tg = self.candidates(rng, self.chunk, int(v))
+                self.stats["candidates"] += self.chunk
+                self.stats["accepted"] += int(tg["ok"].sum())
+                new = {k: tg[k][tg["ok"]] for k in out}
+                self.pool[v] = new if pool is None else {k: np.concatenate([pool[k], new[k]]) for k in out}
+            else:
+                raise WarpcatchError("reach: too few targets pass the workspace check; loosen the workspace_* options")
+            pool = self.pool[v]
+            for k in out:
+                out[k][rows] = pool[k][:need]
+            self.pool[v] = {k: pool[k][need:] for k in out}
+        return out
+
+
 class ReachTask(BatchedTask):
     """Batched reaching task over one simulator (see the module docstring)."""
 
@@ -215,6 +311,7 @@ class ReachTask(BatchedTask):
         self.cfg = cfg = config
         if cfg.action_frame not in ("palm", "world"):
             raise WarpcatchError(f"reach: action_frame must be 'palm' or 'world', not {cfg.action_frame!r}")
+        self.obs_dim = 19 if cfg.observe_rotation_matrix else 10
         super().__init__(num_envs, seed)
         n = self.num_envs
         self.sim = sim = Simulator(SimConfig(
@@ -232,7 +329,18 @@ class ReachTask(BatchedTask):
         self.object_has_axis = np.linalg.norm(self.object_axes_local, axis=1) > 0.5
         mjm, mjd = sim.to_mujoco(0)
         self.shoulder = np.array(mjd.xanchor[sim.scene.arm_joints[1]], np.float64)
-        self.keypoint_floor = keypoint_distance_floor(sim.views["kp_pos"][0])
+        kp0 = sim.views["kp_pos"][0].astype(np.float64)
+        self.keypoint_floor = keypoint_distance_floor(kp0)
+        # the key-point median in the palm frame (the fingers stay open: a fixed point of the hand)
+        palm_rot0 = _quat_to_mat(sim.views["palm_quat"][:1])[0]
+        self.keypoint_median_local = palm_rot0.T @ (geometric_median(kp0) - sim.views["palm_pos"][0])
+        self.sampler = None
+        if cfg.workspace_check:
+            from warpcatch.sim.arm_kinematics import ArmKinematics
+
+            self.sampler = WorkspaceSampler(cfg, ArmKinematics(sim.scene), sim.scene.arm_start, self.keypoint_median_local,
+                                            self.shoulder, self.object_axes_local, self.object_has_axis,
+                                            sim.arm_sustained_speed())
         self.success_threshold = cfg.success_distance + (self.keypoint_floor if cfg.success_relative_to_floor else 0.0)
         # per-world task state (host copies and device arrays for the kernels)
         self.target_pos = np.zeros((n, 3))
@@ -250,17 +358,25 @@ class ReachTask(BatchedTask):
         self.buf = RewardBuffers(n, d)
         self._succ_literal = np.zeros(n, bool)
         self._min_dist = np.full(n, np.inf)
-        self.obs_low = np.array([-3.0] * 3 + [-1.0] * 7, np.float32)
+        self.obs_low = np.array([-3.0] * 3 + [-1.0] * (self.obs_dim - 3), np.float32)
         self.obs_high = -self.obs_low
         self.reset()
+
+    def seed(self, seed: int) -> None:
+        super().seed(seed)
+        if getattr(self, "sampler", None) is not None:
+            self.sampler.clear()  # the same seed gives the same targets
 
     # ------------------------------------------------------------------------------------
     def _reset_worlds(self, mask: np.ndarray) -> None:
         idx = np.flatnonzero(mask)
         if idx.size == 0:
             return
-        tg = sample_targets(self.rng, idx.size, self.cfg, self.shoulder)
         var = self.rng.integers(0, len(self.cfg.objects), size=idx.size)
+        if self.sampler is not None:
+            tg = self.sampler.sample(self.rng, var)
+        else:
+            tg = sample_targets(self.rng, idx.size, self.cfg, self.shoulder)
         self.target_pos[idx] = tg["pos"]
         self.target_quat[idx] = tg["quat"]
         self.target_vel[idx] = tg["linvel"]
@@ -289,7 +405,10 @@ class ReachTask(BatchedTask):
         p_rel = np.einsum("nij,nj->ni", rt, self.target_pos - v["palm_pos"])
         q_rel = relative_quat(v["palm_quat"], self.target_quat)
         va = np.einsum("nij,nj->ni", rt, self.v_approach.numpy())
-        obs = np.concatenate([p_rel, q_rel, va], axis=1).astype(np.float32)
+        parts = [p_rel, q_rel, va]
+        if self.cfg.observe_rotation_matrix:
+            parts.append(_quat_to_mat(q_rel).reshape(-1, 9))
+        obs = np.concatenate(parts, axis=1).astype(np.float32)
         return np.clip(obs, self.obs_low, self.obs_high)
 
     def twist_from_action(self, action: np.ndarray) -> np.ndarray:
