@@ -127,6 +127,25 @@ def test_reward_is_equation_2(task):
     assert np.all(r.info["reward_terms"][ball & live, 2] == 0.0)
 
 
+def test_weighted_reward_and_termination_penalty():
+    t = make_task("reach", 8, seed=4, reward_weights=(10.0, 1.0, 2.0), termination_penalty=50.0)
+    t.reset(seed=4)
+    r = t.step(np.zeros((8, 6)))
+    v = t.sim.views
+    _, terms = eq.reach_reward(v["kp_pos"], t.target_pos, v["palm_normal"], t.v_approach.numpy(), v["palm_major"],
+                               t.target_axis, t.target_has_axis)
+    live = ~r.done
+    assert np.allclose(r.reward[live], (terms @ np.array([10.0, 1.0, 2.0]))[live], atol=1e-4)
+    assert np.allclose(r.info["reward_terms"][live], terms[live], atol=1e-5)  # the terms stay eq. 2's
+    t.close()
+    # a terminating step pays the penalty on top of its weighted terms
+    t = make_task("reach", 4, seed=0, manipulability_min=10.0, termination_penalty=50.0)  # every pose "singular"
+    r = t.step(np.zeros((4, 6)))
+    assert r.terminated.all()
+    assert np.allclose(r.reward, r.info["reward_terms"].sum(axis=1) - 50.0, atol=1e-4)
+    t.close()
+
+
 def test_approach_vector_in_observations(task):
     task.reset(seed=5)
     va = task.v_approach.numpy().astype(np.float64)
@@ -198,7 +217,7 @@ def test_scripted_reference_meets_the_floor_criterion():
     from warpcatch.learn.reach import ScriptedReach, evaluate_reach
 
     res = evaluate_reach(ScriptedReach, episodes=8, num_envs=8)
-    assert res["success_rate"] > 0.0  # the criterion is attainable with this arm and IK
+    assert res["success_rate"] >= 0.75  # the criterion is attainable for the task's targets with this arm and IK
     assert res["success_rate_literal"] == 0.0  # the literal 3 cm never is
 
 
@@ -260,3 +279,24 @@ def test_checkpoint_that_does_not_fit_is_a_clear_error(tmp_path):
     from warpcatch.cli import main
 
     assert main(["eval", "reach", "--checkpoint", str(tmp_path / "nothing"), "--json"]) == 2
+
+
+@pytest.mark.parametrize("weights", ["1,2", "a,b,c", "-1,1,1", "0,0,0", "nan,1,1"])
+def test_bad_reward_weights_are_a_clear_error(tmp_path, capsys, weights):
+    from warpcatch.cli import main
+
+    out = tmp_path / "r"
+    assert main(["train", "reach", f"--reward-weights={weights}", "--out", str(out), *TINY]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--reward-weights" in err[0]
+    assert not out.exists()
+
+
+def test_eval_task_settings(capsys):
+    from warpcatch.cli import main
+
+    assert main(["eval", "reach", "--scripted", "--episodes", "4", "--json", "--task", "workspace_travel_time=inf"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["task_settings"] == {"workspace_travel_time": float("inf")} and res["episodes"] == 4
+    assert main(["eval", "reach", "--scripted", "--task", "no_such_option=1"]) == 2
+    assert "unknown option" in capsys.readouterr().err

@@ -116,6 +116,30 @@ def test_ik_moves_palm_along_commanded_twist(sim):
     sim.set_twist(np.zeros((N, 6)))
 
 
+def test_ik_nullspace_term_is_the_damped_projection():
+    s = Simulator(SimConfig(nworld=4, objects=("cylinder0", "ball"), seed=3, ik_nullspace_gain=2.0))
+    s.reset(hold=True)
+    rng = np.random.default_rng(0)
+    for _ in range(5):  # away from the start posture
+        s.set_twist(rng.uniform(-0.4, 0.4, (4, 6)).astype(np.float32))
+        s.step()
+    q = s.views["arm_q"].astype(np.float64)
+    jac = s._jac.numpy().astype(np.float64)
+    twist = rng.uniform(-0.3, 0.3, (4, 6))
+    s.set_twist(twist.astype(np.float32))
+    s.step()
+    lam, k = s.cfg.ik_damping, s.cfg.ik_nullspace_gain
+    r = k * (s.scene.arm_start - q)
+    a = jac @ jac.transpose(0, 2, 1) + lam * lam * np.eye(6)
+    rhs = twist - np.einsum("nij,nj->ni", jac, r)
+    dq = np.einsum("nji,nj->ni", jac, np.linalg.solve(a, rhs[:, :, None])[:, :, 0]) + r
+    scale = np.minimum(1.0, (s.arm_vel_limit / np.maximum(np.abs(dq), 1e-12)).min(axis=1))
+    assert np.allclose(s.ik_dq.numpy(), dq * scale[:, None], atol=2e-4 * np.abs(dq).max())
+    # the null-space part does not move the hand: J (I - J^+ J) r is ~0 (up to the damping)
+    jn = np.einsum("nij,nj->ni", jac, r - np.einsum("nji,nj->ni", jac, np.linalg.solve(a, np.einsum("nij,nj->ni", jac, r)[:, :, None])[:, :, 0]))
+    assert (np.linalg.norm(jn, axis=1) < 0.05 * np.linalg.norm(r, axis=1)).all()
+
+
 def test_bad_actions_are_rejected(sim):
     with pytest.raises(WarpcatchError, match="NaN"):
         sim.set_twist(np.full((N, 6), np.nan))

@@ -53,6 +53,7 @@ class PPOConfig:
     batch_size: int = 2048
     n_epochs: int = 10
     learning_rate: float = 3e-4
+    lr_schedule: str = "linear"  # "linear": decays to 0 at total_steps (across resumes); "constant"
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
@@ -280,8 +281,13 @@ def train_ppo(
     venv = VecNormalize(raw, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, clip_obs=cfg.clip_obs,
                         gamma=cfg.gamma)
     n_env = raw.num_envs
+    if cfg.lr_schedule not in ("linear", "constant"):
+        raise WarpcatchError(f"lr_schedule must be 'linear' or 'constant', not {cfg.lr_schedule!r}")
+    lr0 = float(cfg.learning_rate)
+    # SB3 passes the remaining progress, 1 - steps / total (the total includes resumed steps)
+    learning_rate = (lambda progress: lr0 * max(float(progress), 0.0)) if cfg.lr_schedule == "linear" else lr0
     model = PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
-                learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
+                learning_rate=learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
                 ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm, target_kl=cfg.target_kl,
                 policy_kwargs=_policy_kwargs(cfg), seed=seed, device="cpu", verbose=0)
     model.set_logger(configure(str(out / "tb"), ["tensorboard"]))

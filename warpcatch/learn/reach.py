@@ -16,24 +16,51 @@ hand's 16 key-points spread over palm and fingers and cannot all be within 3 cm 
 * ``success_rate_literal``: the paper's criterion read literally, mean distance < 3 cm,
   which no policy can meet with this hand (it stays 0).
 
-Training set-up and why (measured on the 2-core development machine):
+Training set-up and why (measured on the 2-core development machine; the runs named are
+in the closing note of issue 4):
 
-* 512 worlds in 2 simulator shards (one process per core) give ~1.8-2.3 k env steps/s of
-  simulation; PPO with ``n_steps=32`` (16 384 samples a rollout), minibatches of 4096 and
-  5 epochs adds ~2.5 s of updates per rollout, ~1.3-2.1 k steps/s overall (4 M steps in
-  ~35-50 min, depending on what else runs). Torch runs one thread: two threads next to two
-  busy shard processes made both the rollouts and the update ~4x slower.
-* Exploration noise: ``log_std_init=-0.5`` (std 0.6). Arm torques saturate (a termination,
-  paper III-C) for commanded rotations of ~2 rad/s and translations above ~0.5 m/s, so a
-  smaller noise looked attractive; a run with ``log_std_init=-1.5`` (std 0.22) reached a
-  higher return (~82 against ~77 at 1.5 M steps) by turning the palm and aligning it, but
-  stopped ~0.2 m short of the targets and had no successes, while std 0.6 had ~5 %.
+* 512 worlds in 2 simulator shards (one process per core); PPO with ``n_steps=32`` (16 384
+  samples a rollout), minibatches of 2048 and 10 epochs (80 gradient steps a rollout: with
+  5 epochs of 4096, 20 a rollout, 4 M steps are only ~5 000 gradient steps). Torch runs one
+  thread while the shards step and two during the update, when the shards wait (two threads
+  next to two busy shards made both ~4x slower). ~3.5-4.3 k steps/s overall.
+* Reward: eq. 2 with its terms weighted ``REWARD_WEIGHTS`` = (10, 1, 2) and
+  ``TERMINATION_PENALTY`` = 50 subtracted on a terminating step (``--reward-weights``,
+  ``--termination-penalty``; 1,1,1 and 0 are eq. 2 exactly). Why, in the order found:
+
+  - eq. 2's plain sum: the distance (metres) is small beside the two unit-range orientation
+    terms. On the poses before the time check, the scripted reference below scores ~105
+    return per episode at gain 6/s (0.86 success) and ~105 at gain 1.5/s (0.48 success), so
+    the return hardly tells a reach from a near miss; PPO learnt to turn the palm and stop ~0.1 m short (success 0.00 after
+    0.65 M steps, return 87).
+  - distance weighted 10: success rose from the first 0.2 M steps; the failures left were
+    cylinders aligned to 0.8-0.9 (criterion 0.9) with the key-points within 3 mm of their
+    floor. With the alignment weighted 2 it was no longer the main fault (33 % of the
+    failures, against 93 %); (10, 3, 3) instead let the ball's distance slip (ball 0.81).
+  - With the distance weighted, a step's reward is negative until the hand is near the
+    target, so ending the episode early pays: the share of episodes ended by a singularity
+    grew during training (to 19 %) and training success fell after its peak (0.95 at 1.5 M
+    steps to 0.89 at 1.9 M). The penalty makes a termination cost more than any remaining episode
+    could lose. (A constant per-step bonus instead made the value depend on the unobserved
+    time left: success 0.2.)
+* The IK's null-space posture term (``ik_nullspace_gain`` = 2/s, a task setting): the
+  arm's redundant joint motion, which the policy cannot see, drifted towards singularities
+  while the hand hovered; the term halves those terminations for a policy trained without
+  it (19 % -> 10.5 %). The shipped run is the first with both the penalty and this term;
+  each was not trained alone.
+* Learning rate 3e-4 decaying linearly to 0 (``lr_schedule``): at a constant rate the
+  training success peaked at 0.93 at 1.4 M steps and fell to 0.87 by 1.9 M.
+* Observation: S_r, with the relative target rotation given both as the paper's quaternion
+  and as its rotation matrix (``observe_rotation_matrix``, 19 floats). The quaternion's sign
+  is canonical (w >= 0), so targets turned ~180 deg from the palm sit on both sides of a jump,
+  and the palm axis to align with is quadratic in it; with the matrix the cylinders'
+  alignment is linear in the input. At 1.5 M steps training success 0.82 against 0.61 without
+  (both before the time check of the targets and with the distance weighted 10 alone).
+* Exploration noise: ``log_std_init=-0.5`` (std 0.6).
 * A scripted proportional controller towards the geometrically ideal pre-catch pose (key-point
-  median on the target, palm normal -v_a, palm axis along the object's axis) reaches the
-  floor-relative success criterion in about half of the poses at gain 1.5/s (most failures:
-  torque-limit terminations while turning fast at the start), so the criterion is attainable
-  with this arm, IK and termination rules: ``warpcatch eval reach --scripted`` measures it
-  (:class:`ScriptedReach`, which reads the task's privileged state; a reference, not a policy).
+  median on the target, palm normal -v_a, palm axis along the object's axis; gain 6/s)
+  is the feasibility reference: ``warpcatch eval reach --scripted`` (:class:`ScriptedReach`,
+  which reads the task's privileged state; a reference, not a policy).
 """
 
 from __future__ import annotations
@@ -49,7 +76,9 @@ import numpy as np
 from warpcatch.errors import WarpcatchError
 
 EVAL_SEED = 900_001
-DISTANCE_WEIGHT = 10.0  # training weight of eq. 2's distance term (see the module docstring)
+# training weights of eq. 2's distance, orientation and alignment terms (see the module docstring)
+REWARD_WEIGHTS = (10.0, 1.0, 2.0)
+TERMINATION_PENALTY = 50.0  # on the step that terminates (singularity, joint position/torque limit)
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "reach"
 CRITERION_NOTE = (
     "success_rate counts mean key-point distance < keypoint_distance_floor_m + 0.03 m (the 16 key-points "
@@ -201,9 +230,13 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shards", type=int, default=2, help="simulator processes the worlds are split over (default 2)")
     p.add_argument("--out", default="runs/reach", help="output folder (checkpoints, logs, curve)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--distance-weight", type=float, default=DISTANCE_WEIGHT,
-                   help=f"weight of eq. 2's key-point distance term (default {DISTANCE_WEIGHT:g}; 1 = eq. 2 exactly); "
+    p.add_argument("--reward-weights", default=",".join(f"{w:g}" for w in REWARD_WEIGHTS), metavar="D,O,A",
+                   help="weights of eq. 2's distance, orientation and alignment terms (default "
+                        f"{','.join(f'{w:g}' for w in REWARD_WEIGHTS)}; 1,1,1 = eq. 2 exactly); "
                         "a [task] reward_weights in --config overrides it")
+    p.add_argument("--termination-penalty", type=float, default=TERMINATION_PENALTY, metavar="P",
+                   help=f"subtracted from the reward of a step that terminates (default {TERMINATION_PENALTY:g}; "
+                        "0 = eq. 2 exactly); a [task] termination_penalty in --config overrides it")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--resume", action="store_true", default=None, help="resume from OUT/last.pt (automatic when it exists)")
     g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh even if OUT has a checkpoint")
@@ -219,6 +252,16 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def _reward_weights(text: str) -> tuple:
+    try:
+        w = tuple(float(x) for x in str(text).split(","))
+    except ValueError:
+        w = ()
+    if len(w) != 3 or not all(math.isfinite(x) and x >= 0 for x in w) or not any(w):
+        raise WarpcatchError(f"--reward-weights {text!r}: expected three non-negative numbers D,O,A, e.g. 10,3,3")
+    return w
+
+
 def train_main(args) -> int:
     from warpcatch.learn.ppo import PPOConfig, train_ppo
     from warpcatch.tasks.registry import make_config
@@ -228,9 +271,11 @@ def train_main(args) -> int:
     ppo_over = dict(doc.get("ppo", {}))
     task_over = dict(doc.get("task", {}))
     if "reward_weights" not in task_over:
-        if not (math.isfinite(args.distance_weight) and args.distance_weight > 0):
-            raise WarpcatchError(f"--distance-weight must be a positive number, not {args.distance_weight}")
-        task_over["reward_weights"] = (float(args.distance_weight), 1.0, 1.0)
+        task_over["reward_weights"] = _reward_weights(args.reward_weights)
+    if "termination_penalty" not in task_over:
+        if not (math.isfinite(args.termination_penalty) and args.termination_penalty >= 0):
+            raise WarpcatchError(f"--termination-penalty must be a finite number >= 0, not {args.termination_penalty}")
+        task_over["termination_penalty"] = float(args.termination_penalty)
     ppo_fields = {f.name for f in dataclasses.fields(PPOConfig)}
     bad = sorted(set(ppo_over) - ppo_fields)
     if bad:
@@ -268,14 +313,36 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--scripted", action="store_true",
                    help="evaluate the scripted reference controller (privileged state) instead of a checkpoint")
+    p.add_argument("--task", action="append", default=[], metavar="KEY=VALUE",
+                   help="a reach task setting for this evaluation, VALUE in TOML syntax "
+                        "(e.g. --task workspace_travel_time=inf); repeatable")
+
+
+def _task_settings(items) -> dict:
+    import tomllib
+
+    from warpcatch.tasks.registry import make_config
+
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise WarpcatchError(f"--task {item!r}: expected KEY=VALUE")
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise WarpcatchError(f"--task {item!r}: {value!r} is not a TOML value (quote strings)") from None
+    make_config("reach", **out)  # unknown keys: one clear error now
+    return out
 
 
 def eval_main(args) -> int:
     from warpcatch.learn.ppo import load_policy
 
+    settings = _task_settings(args.task)
     if args.scripted:
         res = evaluate_reach(ScriptedReach, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
-                             progress=not args.json)
+                             progress=not args.json, **settings)
         res["checkpoint"], res["checkpoint_steps"] = None, None
         res["policy"] = "scripted reference (privileged state)"
         label = "scripted reference controller"
@@ -290,11 +357,13 @@ def eval_main(args) -> int:
         fields = {f.name for f in dataclasses.fields(ReachConfig)}
         # evaluate under the task settings the policy was trained with (not the sampler's throw)
         opts = {k: (tuple(v) if isinstance(v, list) else v) for k, v in task_cfg.items() if k in fields and k != "throw"}
+        opts.update(settings)
         res = evaluate_reach(policy, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
                              progress=not args.json, **opts)
         res["checkpoint"] = str(policy.path)
         res["checkpoint_steps"] = policy.manifest.get("steps")
         label = f"reach policy {policy.path} ({res['checkpoint_steps']} steps)"
+    res["task_settings"] = settings
     if args.json:
         print(json.dumps(res, default=str))
         return 0

@@ -63,6 +63,9 @@ class SimConfig:
     # so tracking a commanded twist never saturates an actuator (a torque-limit hit is an
     # early termination in the tasks, paper III-C); 0 disables the torque cap
     ik_lead_torque_share: float = 0.8
+    # null-space posture term of the IK (1/s): redundant joint motion is pulled back towards
+    # the arm's start configuration; 0 disables it
+    ik_nullspace_gain: float = 0.0
     nconmax: int = 24  # contacts per world (averaged over worlds: naconmax = nworld * nconmax)
     njmax: int = 96  # constraint rows per world
     kp_contact_radius: float = 0.03  # m
@@ -156,6 +159,7 @@ class Simulator:
             self.arm_lo = self.arm_hi = self.arm_vel_limit = self.arm_torque_limit = np.zeros(0, np.float32)
             self.hand_lo = self.hand_hi = np.zeros(0, np.float32)
         self._q_lo, self._q_hi = _f32(self.arm_lo, dev), _f32(self.arm_hi, dev)
+        self._posture = _f32(sc.arm_start if robot else np.zeros(0), dev)
         self._vel_limit, self._torque_limit = _f32(self.arm_vel_limit, dev), _f32(self.arm_torque_limit, dev)
         lead = np.full(len(self.arm_torque_limit), cfg.ik_max_lead, np.float32)
         if robot and cfg.ik_lead_torque_share > 0:
@@ -348,6 +352,7 @@ class Simulator:
                 K.ik_twist_to_targets, dim=self.nworld,
                 inputs=[self.twist, self.active, cfg.ik_damping, self.control_dt, self._max_lead, sc.palm_site, self._arm_jnt,
                         self._arm_qadr, self._arm_act, self._vel_limit, self._q_lo, self._q_hi,
+                        self._posture, float(cfg.ik_nullspace_gain),
                         d.site_xpos, d.xaxis, d.xanchor, d.qpos, self._jac],
                 outputs=[d.ctrl, self.ik_dq],
             )

@@ -236,6 +236,8 @@ def ik_twist_to_targets(
     vel_limit: wp.array(dtype=wp.float32),
     q_lo: wp.array(dtype=wp.float32),
     q_hi: wp.array(dtype=wp.float32),
+    posture: wp.array(dtype=wp.float32),  # per arm joint: the null-space term pulls towards it
+    nullspace_gain: float,
     site_xpos: wp.array2d(dtype=wp.vec3),
     xaxis: wp.array2d(dtype=wp.vec3),
     xanchor: wp.array2d(dtype=wp.vec3),
@@ -246,9 +248,12 @@ def ik_twist_to_targets(
 ):
     """Batched damped-least-squares IK: hand twist -> arm joint position targets.
 
-    dq = J^T (J J^T + lambda^2 I)^-1 twist, scaled down uniformly so that no joint exceeds its
-    velocity limit; target = previous target + dq * dt, within ``max_lead[j]`` of the measured
-    joint position and clipped to the joint range.
+    dq = J^T (J J^T + lambda^2 I)^-1 twist + (I - J^+ J) k (posture - q), with J^+ the damped
+    pseudo-inverse and k = ``nullspace_gain`` (1/s; 0: no null-space term): the arm's
+    redundant joint motion is pulled towards ``posture`` without moving the hand (up to the
+    damping), so it cannot drift towards singularities and limits. dq is scaled down
+    uniformly so that no joint exceeds its velocity limit; target = previous target + dq * dt,
+    within ``max_lead[j]`` of the measured joint position and clipped to the joint range.
     """
     w = wp.tid()
     if active[w] == 0:
@@ -268,12 +273,25 @@ def ik_twist_to_targets(
     for r in range(6):
         b[r] = twist[w, r]
     y = solve66_spd(a, b)
+    # null space: (I - J^T A^-1 J) r with r = k (posture - q), one more solve
+    rn = vec7()
+    jr = vec6()
+    if nullspace_gain > 0.0:
+        for j in range(NARM):
+            rn[j] = nullspace_gain * (posture[j] - qpos[w, arm_qadr[j]])
+        for r in range(6):
+            s = float(0.0)
+            for j in range(NARM):
+                s = s + jac[w, r, j] * rn[j]
+            jr[r] = s
+        jr = solve66_spd(a, jr)
     scale = float(1.0)
     dq = vec7()
     for j in range(NARM):
         s = float(0.0)
         for r in range(6):
-            s = s + jac[w, r, j] * y[r]
+            s = s + jac[w, r, j] * (y[r] - jr[r])
+        s = s + rn[j]
         dq[j] = s
         lim = vel_limit[j]
         if wp.abs(s) > lim:

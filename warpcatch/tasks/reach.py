@@ -20,22 +20,29 @@ ranges); the flight velocity at the chosen point gives the approach vector v_a
 (:func:`warpcatch.equations.approach_vector`, computed by the Warp kernel).
 The paper fixes the object "at a random pose within the workspace of the robot": with
 ``workspace_check`` (default) a point is kept only when the arm can take the ideal pre-catch
-pose there (:class:`WorkspaceSampler`: key-point median on the target, palm normal -v_a,
-palm axis along the object's axis, solved by damped least squares from the start pose with
-margins to joint limits and singularities). About 60 % of the throw points pass. Without
-it, a scripted controller with privileged state met the success criterion on 0.79 of the
-poses (gain 6/s; 0.86 with it), most failures orientations the arm could not take.
+pose there in time (:class:`WorkspaceSampler`: key-point median on the target, palm normal
+-v_a, palm axis along the object's axis, solved by damped least squares from the start pose
+with margins to joint limits and singularities; the slowest joint's travel at the speed its
+servo sustains within ``workspace_travel_time`` = 0.7 s). On the paper's throws about 60 %
+of the points within ``reach_radius`` pass the pose check and about a third both checks. The
+scripted reference controller (privileged state, gain 6/s) meets the success criterion on
+0.79 of the points without the checks, 0.86 with the pose check and 0.996 with both; its
+failures were orientations the arm could not take, then wrist turns too long for 1 s.
 
-Observation S_r (10 floats, all in the palm frame): target position relative to the palm
-(3, m), target quaternion relative to the palm (4, w >= 0), approach vector v_a (3).
+Observation S_r (all in the palm frame): target position relative to the palm (3, m),
+target quaternion relative to the palm (4, w >= 0), approach vector v_a (3): 10 floats; with
+``observe_rotation_matrix`` (default) the same relative rotation follows as its 3 x 3 matrix,
+row-major (9 more, 19 in all), which is continuous where the quaternion's sign flips.
 Action (6 floats in [-1, 1]): hand linear velocity (x 1.7 m/s) then angular velocity
 (x 2.5 rad/s), Franka's published Cartesian limits; each 3-vector's norm is clipped to its
 limit. ``action_frame="palm"`` (default) reads the action in the palm frame, the frame of the
 observation (so the policy does not have to learn the hand's rotation); it is rotated to the
 world frame for ``Simulator.set_twist``.
 Reward: eq. 2 (``launch_reach_reward``), against the target position, each term scaled by
-``reward_weights``; the default (1, 1, 1) is eq. 2 exactly. ``warpcatch train reach`` trains
-with the distance term weighted 10 (see :mod:`warpcatch.learn.reach` for why).
+``reward_weights``, less ``termination_penalty`` on a step that terminates; the defaults
+(1, 1, 1) and 0 are eq. 2 exactly. ``warpcatch train reach`` trains with other values (see :mod:`warpcatch.learn.reach`).
+The simulator's IK runs with a null-space posture term (``ik_nullspace_gain``), so the arm's
+redundant joint, which the policy cannot observe, stays near its start configuration.
 Termination: manipulability below ``manipulability_min`` (near a singularity), an arm joint
 at its position limit or a joint torque at its limit (simulator flags), or a world the
 simulator had to reset (non-finite). Time limit ``episode_time`` (1.5 s = 75 control steps)
@@ -107,8 +114,11 @@ class ReachConfig:
     # where DLS with lambda = 0.05 is damping several directions) counts as near-singular.
     manipulability_min: float = 0.005
     terminate_flags: int = SK.FLAG_POS_LIMIT | SK.FLAG_TORQUE_LIMIT
-    # reward eq. 2 term weights (the paper's plain sum)
+    # reward: eq. 2's term weights (the paper's plain sum) and a penalty subtracted from the
+    # reward of a step that terminates (0: eq. 2 exactly; see warpcatch.learn.reach for the
+    # training values and why)
     reward_weights: tuple = (1.0, 1.0, 1.0)
+    termination_penalty: float = 0.0
     # success
     success_time: float = 1.0  # s
     success_distance: float = 0.03  # m
@@ -116,6 +126,7 @@ class ReachConfig:
     success_alignment: float = 0.9  # |u_x . v_x| >, objects with a major axis
     success_relative_to_floor: bool = True
     # simulator
+    ik_nullspace_gain: float = 2.0  # 1/s, SimConfig.ik_nullspace_gain (keeps the redundant joint near the start pose)
     graph: bool = True
     nconmax: int = 24
     njmax: int = 96
@@ -316,7 +327,8 @@ class ReachTask(BatchedTask):
         n = self.num_envs
         self.sim = sim = Simulator(SimConfig(
             nworld=n, device=device, objects=tuple(cfg.objects), object_contacts=False, seed=seed,
-            graph=cfg.graph, nconmax=cfg.nconmax, njmax=cfg.njmax, on_overflow="reset"))
+            graph=cfg.graph, nconmax=cfg.nconmax, njmax=cfg.njmax, on_overflow="reset",
+            ik_nullspace_gain=cfg.ik_nullspace_gain))
         self.device = sim.device
         self.max_episode_steps = max(1, int(round(cfg.episode_time / sim.control_dt)))
         self.success_steps = int(round(cfg.success_time / sim.control_dt))
@@ -451,6 +463,8 @@ class ReachTask(BatchedTask):
         terminated = ((flags & int(cfg.terminate_flags)) != 0) | (v["manipulability"] < cfg.manipulability_min)
         if "reset_worlds" in fault:  # the simulator reset these (non-finite): end their episode
             terminated[fault["reset_worlds"]] = True
+        if cfg.termination_penalty:
+            reward = reward - np.float32(cfg.termination_penalty) * terminated
         in_time = (self._ep_length + 1) <= self.success_steps
         succ = self.success_now(terms, self.success_threshold) & in_time
         self._succ_literal |= self.success_now(terms, cfg.success_distance) & in_time
