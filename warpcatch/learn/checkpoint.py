@@ -111,8 +111,12 @@ def command_line(argv=None) -> str:
 
 
 def make_manifest(*, command: str | None = None, config=None, seed=None, steps=None,
-                  wall_time_s=None, evaluation=None, **extra) -> dict:
-    """A manifest dict with the fields DESIGN.md asks for, plus anything in ``extra``."""
+                  wall_time_s=None, evaluation=None, commit: str | None = None, **extra) -> dict:
+    """A manifest dict with the fields DESIGN.md asks for, plus anything in ``extra``.
+
+    ``commit``: the source commit the run started from (take :func:`git_commit` when the run
+    starts: edits made while it runs do not change the code it runs); None reads it now.
+    """
     import torch
 
     m = {
@@ -121,7 +125,7 @@ def make_manifest(*, command: str | None = None, config=None, seed=None, steps=N
         "command": command if command is not None else command_line(),
         "config": _plain(config),
         "seed": _plain(seed),
-        "commit": git_commit(),
+        "commit": commit if commit is not None else git_commit(),
         "steps": _plain(steps),
         "wall_time_s": _plain(wall_time_s),
         "evaluation": _plain(evaluation),

@@ -252,13 +252,14 @@ def train_ppo(
     from stable_baselines3.common.vec_env import VecNormalize
     from tqdm import tqdm
 
-    from warpcatch.learn.checkpoint import (_plain, command_line, load_checkpoint, make_manifest,
+    from warpcatch.learn.checkpoint import (_plain, command_line, git_commit, load_checkpoint, make_manifest,
                                             save_checkpoint, update_manifest)
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     last = out / LAST_NAME
     command = command or command_line()
+    commit = git_commit()  # the code this run runs (edits made while it trains do not change it)
     if resume is True and not last.is_file():
         raise WarpcatchError(f"{last}: no checkpoint to resume from")
     resuming = last.is_file() and resume is not False
@@ -329,7 +330,7 @@ def train_ppo(
         extra = dict(policy_extra, num_timesteps=int(model.num_timesteps), wall_time_s=wall(), curve=curve,
                      n_updates=int(model._n_updates), reason=reason,
                      episode_window=[list(map(float, e)) for e in loop.window])
-        man = make_manifest(command=command, config=config_doc, seed=seed, steps=int(model.num_timesteps),
+        man = make_manifest(command=command, commit=commit, config=config_doc, seed=seed, steps=int(model.num_timesteps),
                             wall_time_s=wall(), evaluation=None, checkpoint_reason=reason)
         save_checkpoint(last, sd, man, extra=extra)
         write_curve(out, curve, title=f"PPO {task}")
@@ -413,7 +414,7 @@ def train_ppo(
     sd = {f"policy.{k}": v for k, v in model.policy.state_dict().items()}
     if cfg.normalize_obs:
         sd.update(_rms_tensors("obs_rms", venv.obs_rms))
-    man = make_manifest(command=command, config=config_doc, seed=seed, steps=int(model.num_timesteps),
+    man = make_manifest(command=command, commit=commit, config=config_doc, seed=seed, steps=int(model.num_timesteps),
                         wall_time_s=wall(), evaluation=None, steps_per_s=summary.get("steps_per_s"),
                         training_curve_final=curve[-1] if curve else None)
     model_path = save_checkpoint(out / MODEL_NAME, sd, man, extra=dict(policy_extra, num_timesteps=int(model.num_timesteps)))
