@@ -23,8 +23,8 @@ The paper fixes the object "at a random pose within the workspace of the robot":
 pose there in time (:class:`WorkspaceSampler`: key-point median on the target, palm normal
 -v_a, palm axis along the object's axis, solved by damped least squares from the start pose
 with margins to joint limits and singularities; the slowest joint's travel at the speed its
-servo sustains within ``workspace_travel_time`` = 0.7 s). On the paper's throws about 60 %
-of the points within ``reach_radius`` pass the pose check and about a third both checks. The
+servo sustains within ``workspace_travel_time`` = 0.7 s). On the paper's throws about 62 %
+of the points within ``reach_radius`` pass the pose check and 38-46 % both checks. The
 scripted reference controller (privileged state, gain 6/s) meets the success criterion on
 0.79 of the points without the checks, 0.86 with the pose check and 0.996 with both; its
 failures were orientations the arm could not take, then wrist turns too long for 1 s.
