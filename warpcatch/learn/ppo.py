@@ -255,6 +255,8 @@ def train_ppo(
     from warpcatch.learn.checkpoint import (_plain, command_line, git_commit, load_checkpoint, make_manifest,
                                             save_checkpoint, update_manifest)
 
+    if cfg.lr_schedule not in ("linear", "constant"):
+        raise WarpcatchError(f"lr_schedule must be 'linear' or 'constant', not {cfg.lr_schedule!r}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     last = out / LAST_NAME
@@ -282,8 +284,6 @@ def train_ppo(
     venv = VecNormalize(raw, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, clip_obs=cfg.clip_obs,
                         gamma=cfg.gamma)
     n_env = raw.num_envs
-    if cfg.lr_schedule not in ("linear", "constant"):
-        raise WarpcatchError(f"lr_schedule must be 'linear' or 'constant', not {cfg.lr_schedule!r}")
     lr0 = float(cfg.learning_rate)
     # SB3 passes the remaining progress, 1 - steps / total (the total includes resumed steps)
     learning_rate = (lambda progress: lr0 * max(float(progress), 0.0)) if cfg.lr_schedule == "linear" else lr0

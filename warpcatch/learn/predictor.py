@@ -311,9 +311,10 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
     from tqdm import tqdm
 
     from warpcatch.io_util import write_json_atomic
-    from warpcatch.learn.checkpoint import make_manifest, resolve_path, update_manifest
+    from warpcatch.learn.checkpoint import git_commit, make_manifest, resolve_path, update_manifest
 
     t0 = time.time()
+    commit = git_commit()  # the code this run runs (edits made while it trains do not change it)
     torch.manual_seed(cfg.seed)
     data = Path(data)
     train_ds, test_ds = FlightDataset(data, "train"), FlightDataset(data, "test")
@@ -386,7 +387,7 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
             if tl < best:
                 best, best_epoch, bad_epochs = tl, epoch + 1, 0
                 best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-                model.save(ckpt, make_manifest(command=command, config=cfg, seed=cfg.seed, steps=steps,
+                model.save(ckpt, make_manifest(command=command, commit=commit, config=cfg, seed=cfg.seed, steps=steps,
                                                wall_time_s=round(time.time() - t0, 2),
                                                evaluation={"test_loss": tl, "epoch": epoch + 1},
                                                data=str(data)))

@@ -16,16 +16,8 @@ import dataclasses
 import mujoco
 import numpy as np
 
+from warpcatch.assets.objects import quat_to_mat
 from warpcatch.errors import WarpcatchError
-
-
-def _quat_mat(q) -> np.ndarray:
-    w, x, y, z = (float(v) for v in np.asarray(q, np.float64) / np.linalg.norm(q))
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -74,13 +66,13 @@ class ArmKinematics:
                     raise WarpcatchError(f"arm kinematics: joint {j} on the palm's chain is not an arm hinge")
                 joints.append((col[j], m.jnt_axis[j].astype(np.float64), m.jnt_pos[j].astype(np.float64),
                                float(m.qpos0[m.jnt_qposadr[j]])))
-            links.append(_Link(m.body_pos[b].astype(np.float64), _quat_mat(m.body_quat[b]), joints))
+            links.append(_Link(m.body_pos[b].astype(np.float64), quat_to_mat(m.body_quat[b]), joints))
         if sorted(c for lk in links for c, *_ in lk.joints) != list(range(len(arm))):
             raise WarpcatchError("arm kinematics: not every arm joint moves the palm")
         self.links = links
         self.narm = len(arm)
         self.site_pos = m.site_pos[scene.palm_site].astype(np.float64)
-        self.site_rot = _quat_mat(m.site_quat[scene.palm_site])
+        self.site_rot = quat_to_mat(m.site_quat[scene.palm_site])
         self.palm_normal = np.asarray(scene.palm_normal, np.float64)
         self.palm_major = np.asarray(scene.palm_major, np.float64)
         rng = m.jnt_range[arm].astype(np.float64)
