@@ -26,7 +26,8 @@ with margins to joint limits and singularities; the slowest joint's travel at th
 servo sustains within ``workspace_travel_time`` = 0.7 s). On the paper's throws about 62 %
 of the points within ``reach_radius`` pass the pose check and 38-46 % both checks. The
 scripted reference controller (privileged state, gain 6/s) meets the success criterion on
-0.79 of the points without the checks, 0.86 with the pose check and 0.996 with both; its
+0.78 of the points without the checks, 0.88 with the pose check and 0.998 with both
+(``warpcatch eval reach --scripted --episodes 1000 [--task ...]``); its
 failures were orientations the arm could not take, then wrist turns too long for 1 s.
 
 Observation S_r (all in the palm frame): target position relative to the palm (3, m),
@@ -250,7 +251,9 @@ class WorkspaceSampler:
     key-point median on the target, the palm normal along -v_a and, for objects with a major
     axis, the palm's major axis along it. A candidate is kept when that pose is met within
     ``workspace_position_tol`` and ``workspace_orientation`` at a manipulability of at least
-    ``workspace_manipulability``. Accepted targets are pooled per object and drawn in order,
+    ``workspace_manipulability``, and the slowest joint's travel there from the start pose at
+    ``joint_speed`` (the servos' sustained speeds) takes at most ``workspace_travel_time``.
+    Accepted targets are pooled per object and drawn in order,
     refilled ``chunk`` candidates at a time, so a reset costs no IK solve of its own.
     """
 
