@@ -46,8 +46,9 @@ in the closing note of issue 4):
 * The IK's null-space posture term (``ik_nullspace_gain`` = 2/s, a task setting): the
   arm's redundant joint motion, which the policy cannot see, drifted towards singularities
   while the hand hovered; the term halves those terminations for a policy trained without
-  it (19 % -> 10.5 %). The shipped run is the first with both the penalty and this term;
-  each was not trained alone.
+  it (19 % -> 10.5 %). With this term and no penalty (``--termination-penalty 0``) a run
+  reached 0.995 on 1,000 held-out poses at 2.1 M steps but 0.978 at 4 M (ball 0.94), against
+  0.995 at 4 M for the shipped run with both.
 * Learning rate 3e-4 decaying linearly to 0 (``lr_schedule``): at a constant rate the
   training success peaked at 0.93 at 1.4 M steps and fell to 0.87 by 1.9 M.
 * Observation: S_r, with the relative target rotation given both as the paper's quaternion
