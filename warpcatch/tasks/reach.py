@@ -267,7 +267,6 @@ class WorkspaceSampler:
         self.axes_local = np.asarray(axes_local, np.float64)
         self.has_axis = np.asarray(has_axis, bool)
         self.clear()
-        self.stats = {"candidates": 0, "accepted": 0}
 
     def clear(self) -> None:
         self.pool = [None] * len(self.axes_local)
@@ -287,7 +286,6 @@ class WorkspaceSampler:
         tg["ok"] = ((sol.position_error < cfg.workspace_position_tol) & (sol.normal_dot > cfg.workspace_orientation)
                     & (sol.axis_dot > cfg.workspace_orientation) & (sol.manipulability > cfg.workspace_manipulability)
                     & (tg["travel_time"] <= cfg.workspace_travel_time))
-        tg["q"] = sol.q
         return tg
 
     def sample(self, rng: np.random.Generator, variants: np.ndarray) -> dict:
@@ -301,8 +299,6 @@ class WorkspaceSampler:
                 if pool is not None and len(pool["t"]) >= need:
                     break
                 tg = self.candidates(rng, self.chunk, int(v))
-                self.stats["candidates"] += self.chunk
-                self.stats["accepted"] += int(tg["ok"].sum())
                 new = {k: tg[k][tg["ok"]] for k in out}
                 self.pool[v] = new if pool is None else {k: np.concatenate([pool[k], new[k]]) for k in out}
             else:
