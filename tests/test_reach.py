@@ -236,7 +236,7 @@ TINY = ["--num-envs", "16", "--shards", "1", "--n-steps", "16", "--batch-size", 
 
 def test_train_interrupt_resume_and_eval_json(tmp_path, capsys):
     from warpcatch.cli import main
-    from warpcatch.learn.ppo import load_policy
+    from warpcatch.policies import load_policy
 
     out = tmp_path / "reach"
     # 1 s episodes (50 steps, the shortest the evaluation accepts), so episodes finish within the
@@ -281,14 +281,14 @@ def test_checkpoint_that_does_not_fit_is_a_clear_error(tmp_path):
     assert main(["eval", "reach", "--checkpoint", str(tmp_path / "nothing"), "--json"]) == 2
 
 
-@pytest.mark.parametrize("weights", ["1,2", "a,b,c", "-1,1,1", "0,0,0", "nan,1,1"])
+@pytest.mark.parametrize("weights", ["[1,2]", '["a","b","c"]', "[-1,1,1]", "[0,0,0]", "[nan,1,1]"])
 def test_bad_reward_weights_are_a_clear_error(tmp_path, capsys, weights):
     from warpcatch.cli import main
 
     out = tmp_path / "r"
-    assert main(["train", "reach", f"--reward-weights={weights}", "--out", str(out), *TINY]) == 2
+    assert main(["train", "reach", "--task", f"reward_weights={weights}", "--out", str(out), *TINY]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--reward-weights" in err[0]
+    assert len(err) == 1 and "--task reward_weights=" in err[0]
     assert not out.exists()
 
 
@@ -297,6 +297,7 @@ def test_eval_task_settings(capsys):
 
     assert main(["eval", "reach", "--scripted", "--episodes", "4", "--json", "--task", "workspace_travel_time=inf"]) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["task_settings"] == {"workspace_travel_time": float("inf")} and res["episodes"] == 4
+    # strict JSON: infinity is written as the string "inf", as configs read it back
+    assert res["task_settings"] == {"workspace_travel_time": "inf"} and res["episodes"] == 4
     assert main(["eval", "reach", "--scripted", "--task", "no_such_option=1"]) == 2
-    assert "unknown option" in capsys.readouterr().err
+    assert "unknown ReachConfig option(s) no_such_option" in capsys.readouterr().err

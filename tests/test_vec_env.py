@@ -169,5 +169,5 @@ def test_gym_view_passes_env_checker():
 def test_unknown_task_and_option_are_clear_errors():
     with pytest.raises(WarpcatchError, match="unknown task"):
         warpcatch.make_vec_env("juggle", 2)
-    with pytest.raises(WarpcatchError, match="unknown option"):
+    with pytest.raises(WarpcatchError, match=r"unknown ReachConfig option\(s\) colour"):
         warpcatch.make_task("reach", 2, colour="red")

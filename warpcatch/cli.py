@@ -5,6 +5,14 @@ does not pay for importing torch or compiling Warp kernels). A command module ex
 ``add_arguments(parser)`` and ``main(args) -> int``. ``train`` and ``eval`` dispatch one level
 further, on the module name (``warpcatch train reach``), to ``add_train_arguments``/``train_main``
 and ``add_eval_arguments``/``eval_main``.
+
+Bad input is handled here, once, for every command (docs/architecture.md, "Bad input"):
+argparse errors, :class:`~warpcatch.errors.WarpcatchError` (configs that check themselves,
+files that do not fit) and OS errors on user paths become one line on stderr and exit code
+2; whatever the command created through :func:`warpcatch.io_util.prepare_dir` and friends is
+removed again (:func:`warpcatch.io_util.command_outputs`). Engine chatter (MuJoCo warnings,
+which MuJoCo would also write to ``MUJOCO_LOG.TXT`` in the current folder) is counted and
+summarised in one line at the end.
 """
 
 from __future__ import annotations
@@ -14,6 +22,13 @@ import importlib
 import sys
 
 from warpcatch.errors import WarpcatchError
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``warpcatch train reach: error: ...``), exit code 2."""
+
+    def error(self, message):  # noqa: D401 - argparse API
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} -h)\n")
 
 COMMANDS = {
     "convert": ("warpcatch.assets.convert", "convert a URDF (+ sidecar spec) to MJCF"),
@@ -38,7 +53,7 @@ def _learner_parsers(sub, verb: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="warpcatch", description=__doc__.splitlines()[0])
+    parser = Parser(prog="warpcatch", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (modname, help_) in COMMANDS.items():
         p = sub.add_parser(name, help=help_)
@@ -56,9 +71,15 @@ def main(argv: list[str] | None = None) -> int:
     # sees only the leading words.
     head = argv[:2] if argv[:1] in (["train"], ["eval"]) else argv[:1]
     if not head or any(a.startswith("-") for a in head):
-        parser.parse_args(argv)  # prints help or the usage error
+        try:
+            parser.parse_args(argv)  # prints help or the usage error
+        except SystemExit as e:
+            return int(e.code or 0)
         return 2
-    ns = parser.parse_args(head)
+    try:
+        ns = parser.parse_args(head)
+    except SystemExit as e:  # -h or a usage error (already printed as one line)
+        return int(e.code or 0)
     try:
         mod = importlib.import_module(ns._module)
     except ModuleNotFoundError as e:
@@ -68,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         raise
     # Rebuild the leaf parser with the module's arguments.
     depth = 1 if ns._verb is None else 2
-    full = argparse.ArgumentParser(prog=" ".join(["warpcatch", *argv[:depth]]))
+    full = Parser(prog=" ".join(["warpcatch", *argv[:depth]]))
     if ns._verb is None:
         mod.add_arguments(full)
         rest = argv[1:]
@@ -77,20 +98,65 @@ def main(argv: list[str] | None = None) -> int:
         getattr(mod, f"add_{ns._verb}_arguments")(full)
         rest = argv[2:]
         run = getattr(mod, f"{ns._verb}_main")
-    args = full.parse_args(rest)
     try:
-        return int(run(args) or 0)
+        args = full.parse_args(rest)
+    except SystemExit as e:
+        return int(e.code or 0)
+    return run_command(run, args)
+
+
+def run_command(run, args) -> int:
+    """Run one command under the shared bad-input handling (see the module docstring)."""
+    from warpcatch.io_util import command_outputs
+
+    warnings = _count_mujoco_warnings()
+    try:
+        with command_outputs():
+            return int(run(args) or 0)
     except WarpcatchError as e:
-        print(f"warpcatch: error: {e}", file=sys.stderr)
-        return 2
+        return _fail(str(e))
+    except OSError as e:
+        if isinstance(e, BrokenPipeError):  # `warpcatch objects list | head`
+            import os
+
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
+        if e.filename is None:
+            raise
+        where = e.filename if e.filename2 is None else f"{e.filename} -> {e.filename2}"
+        return _fail(f"{where}: {e.strerror or e}")
+    except MemoryError:
+        return _fail("out of memory (ask for less: fewer worlds, flights or episodes)")
     except KeyboardInterrupt:
         print("warpcatch: interrupted", file=sys.stderr)
         return 130
-    except BrokenPipeError:  # `warpcatch objects list | head`
-        import os
+    finally:
+        if warnings["count"]:
+            first = warnings["first"].strip().splitlines()[0] if warnings["first"] else ""
+            print(f"warpcatch: note: MuJoCo warned {warnings['count']} time(s) (first: {first})", file=sys.stderr)
 
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
+
+def _fail(message: str) -> int:
+    line = " ".join(str(message).split())  # one line, whatever the message held
+    print(f"warpcatch: error: {line}", file=sys.stderr)
+    return 2
+
+
+def _count_mujoco_warnings() -> dict:
+    """Route MuJoCo C's warnings into a count (instead of stderr and ``MUJOCO_LOG.TXT``)."""
+    state = {"count": 0, "first": None}
+    try:
+        import mujoco
+    except ImportError:  # pragma: no cover - mujoco is a dependency
+        return state
+
+    def handler(msg):
+        state["count"] += 1
+        if state["first"] is None:
+            state["first"] = msg if isinstance(msg, str) else msg.decode(errors="replace")
+
+    mujoco.set_mju_user_warning(handler)
+    return state
 
 
 if __name__ == "__main__":

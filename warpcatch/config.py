@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from warpcatch.configs import Config, spec
+
 # --- rates -------------------------------------------------------------------------------
 PHYSICS_DT = 0.002  # s; 500 Hz physics (see warpcatch/assets/scene.py for why)
 CONTROL_HZ = 50  # reaching, grasping, gating policies (paper III)
@@ -28,17 +30,22 @@ GRAVITY = (0.0, 0.0, -9.81)
 
 
 @dataclasses.dataclass(frozen=True)
-class ThrowConfig:
-    """Throw ranges, centre ± half-width per axis (paper IV-B)."""
+class ThrowConfig(Config):
+    """Throw ranges, centre ± half-width per axis (paper IV-B).
 
-    pos_center: tuple = (2.75, -0.50, 0.80)  # m
-    pos_half: tuple = (0.25, 0.10, 0.10)
-    euler_center: tuple = (0.0, 0.0, 0.0)  # rad, extrinsic x-y-z (roll, pitch, yaw)
-    euler_half: tuple = (math.pi / 4, math.pi, math.pi / 4)
-    linvel_center: tuple = (-4.5, 0.0, 3.0)  # m/s
-    linvel_half: tuple = (0.5, 0.0, 0.5)
-    angvel_center: tuple = (0.0, 0.0, 0.0)  # rad/s, world frame
-    angvel_half: tuple = (2.0, 10.0, 0.0)
+    The bounds are ours, so a config cannot throw from beyond the scene or faster than
+    anything the paper considers by an order of magnitude.
+    """
+
+    pos_center: tuple = spec((2.75, -0.50, 0.80), lo=-10.0, hi=10.0, length=3, help="m")
+    pos_half: tuple = spec((0.25, 0.10, 0.10), lo=0.0, hi=5.0, length=3)
+    euler_center: tuple = spec((0.0, 0.0, 0.0), lo=-2 * math.pi, hi=2 * math.pi, length=3,
+                               help="rad, extrinsic x-y-z (roll, pitch, yaw)")
+    euler_half: tuple = spec((math.pi / 4, math.pi, math.pi / 4), lo=0.0, hi=math.pi, length=3)
+    linvel_center: tuple = spec((-4.5, 0.0, 3.0), lo=-50.0, hi=50.0, length=3, help="m/s")
+    linvel_half: tuple = spec((0.5, 0.0, 0.5), lo=0.0, hi=20.0, length=3)
+    angvel_center: tuple = spec((0.0, 0.0, 0.0), lo=-100.0, hi=100.0, length=3, help="rad/s, world frame")
+    angvel_half: tuple = spec((2.0, 10.0, 0.0), lo=0.0, hi=100.0, length=3)
 
     def sample(self, rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
         """Draw ``n`` throws uniformly in the ranges: pos, quat (w, x, y, z), linvel, angvel."""

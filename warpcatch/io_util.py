@@ -1,12 +1,160 @@
-"""Atomic file output: nothing half-written is ever left behind."""
+"""Files out and in: outputs checked before work starts, written atomically, removed on failure.
+
+* :func:`prepare_dir` / :func:`prepare_file` check an output path *before* a command does its
+  work (an existing file where a folder is meant, a folder that cannot be created or
+  written) and create the folder. Inside :func:`command_outputs` (the CLI wraps every
+  command in it) whatever they created is removed again if the command fails, unless the
+  command has called :func:`keep_outputs` (e.g. a training run once it has trained).
+* :func:`atomic_path` writes a file beside its destination and renames it on success, so
+  nothing half-written is ever left; temporary files of killed runs are swept by the next.
+* :func:`load_toml` / :func:`read_input_bytes`: a user's input file, or a one-line error.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
+
+from warpcatch.errors import fail
+
+
+# --- output paths: checked first, removed again when the command fails ------------------------
+class _Outputs:
+    """What one command created: new folders and files, and new entries in existing folders."""
+
+    def __init__(self):
+        self.created: list[Path] = []  # removed (newest first) on rollback
+        self.kept = False
+
+    def add(self, path: Path) -> None:
+        if path not in self.created:
+            self.created.append(path)
+
+    def rollback(self) -> None:
+        if self.kept:
+            return
+        for p in reversed(self.created):
+            with contextlib.suppress(OSError):
+                if p.is_dir() and not p.is_symlink():
+                    shutil.rmtree(p)
+                elif p.exists() or p.is_symlink():
+                    p.unlink()
+
+
+_STACK: list[_Outputs] = []
+
+
+@contextlib.contextmanager
+def command_outputs():
+    """Scope of one command: outputs prepared inside it go again if it raises before :func:`keep_outputs`."""
+    tx = _Outputs()
+    _STACK.append(tx)
+    try:
+        yield tx
+    except BaseException:
+        tx.rollback()
+        raise
+    finally:
+        _STACK.pop()
+
+
+def keep_outputs() -> None:
+    """The command's outputs are worth keeping from now on, even if it fails later."""
+    if _STACK:
+        _STACK[-1].kept = True
+
+
+def _track(path: Path) -> None:
+    if _STACK:
+        _STACK[-1].add(path)
+
+
+def _first_existing(p: Path) -> Path:
+    q = p
+    while not q.exists() and q != q.parent:
+        q = q.parent
+    return q
+
+
+def prepare_dir(path, what: str = "output folder") -> Path:
+    """Make sure ``path`` is a folder this command can write into, creating it (and its parents).
+
+    A one-line error names the path when it is a file, lies under a file, or cannot be
+    created or written. Folders and (with :func:`track_new_entries`) files it creates are
+    removed again if the command fails (see :func:`command_outputs`).
+    """
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise fail(p, f"{what} exists and is not a folder")
+    anchor = _first_existing(p.absolute())
+    if not anchor.is_dir():
+        raise fail(p, f"cannot create the {what}: {anchor} is not a folder")
+    if not os.access(anchor, os.W_OK | os.X_OK):
+        raise fail(p, f"cannot write the {what}: {anchor} is not writable")
+    if not p.exists():
+        top = p.absolute()
+        while not top.parent.exists():
+            top = top.parent
+        try:
+            p.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise fail(p, f"cannot create the {what} ({e.strerror or e})") from None
+        _track(top)
+    return p
+
+
+def prepare_file(path, what: str = "output file") -> Path:
+    """Make sure ``path`` can be written as a file (its folder is prepared); see :func:`prepare_dir`."""
+    p = Path(path)
+    if p.is_dir():
+        raise fail(p, f"{what} is a folder")
+    prepare_dir(p.parent if str(p.parent) else Path("."), f"folder of the {what}")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise fail(p, f"cannot overwrite the {what}: not writable")
+    if not p.exists():
+        _track(p.absolute())
+    return p
+
+
+def track_new_entries(folder, names) -> None:
+    """Entries ``names`` of an existing ``folder`` that did not exist go again if the command fails."""
+    folder = Path(folder)
+    for name in names:
+        q = folder / name
+        if not q.exists():
+            _track(q.absolute())
+
+
+# --- atomic writes --------------------------------------------------------------------------
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def sweep_stale_temporaries(folder, name: str) -> None:
+    """Remove ``.NAME.PID.*.tmp`` files/folders in ``folder`` left by killed processes."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return
+    for q in folder.glob(f".{name}.*.tmp"):
+        parts = q.name[len(name) + 2:].split(".")
+        if parts and parts[0].isdigit() and not _pid_alive(int(parts[0])):
+            with contextlib.suppress(OSError):
+                shutil.rmtree(q) if q.is_dir() else q.unlink()
+
+
+def temp_prefix(path: Path) -> str:
+    """The prefix of this process's temporary files for ``path`` (swept when the process is gone)."""
+    return f".{path.name}.{os.getpid()}."
 
 
 @contextlib.contextmanager
@@ -16,8 +164,11 @@ def atomic_path(path: str | os.PathLike):
     On any exception the temporary file is removed and ``path`` is left untouched.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    prepare_dir(path.parent if str(path.parent) else Path("."), "output folder")
+    sweep_stale_temporaries(path.parent, path.name)
+    if not path.exists():
+        _track(path.absolute())
+    fd, tmp = tempfile.mkstemp(prefix=temp_prefix(path), suffix=".tmp", dir=path.parent)
     os.close(fd)
     umask = os.umask(0)
     os.umask(umask)
@@ -32,20 +183,46 @@ def atomic_path(path: str | os.PathLike):
         raise
 
 
+def json_text(obj, indent: int | None = 2) -> str:
+    """Strict JSON: no NaN/Infinity tokens (infinity becomes the string "inf" as in configs, NaN null)."""
+    return json.dumps(_finite(obj), indent=indent, sort_keys=indent is not None, default=str, allow_nan=False)
+
+
+def _finite(obj):
+    import math
+
+    if isinstance(obj, float):
+        if math.isfinite(obj):
+            return obj
+        return None if math.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    try:
+        import numpy as np
+
+        if isinstance(obj, np.generic):
+            return _finite(obj.item())
+        if isinstance(obj, np.ndarray):
+            return _finite(obj.tolist())
+    except ImportError:  # pragma: no cover
+        pass
+    return obj
+
+
 def write_text_atomic(path, text: str) -> None:
     with atomic_path(path) as tmp:
         Path(tmp).write_text(text)
 
 
 def write_json_atomic(path, obj) -> None:
-    write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, default=str) + "\n")
+    write_text_atomic(path, json_text(obj) + "\n")
 
 
 def load_toml(path) -> dict:
     """Read a TOML file; a missing/unreadable file or bad TOML is a one-line WarpcatchError."""
     import tomllib
-
-    from warpcatch.errors import fail
 
     try:
         with open(path, "rb") as f:
@@ -58,8 +235,6 @@ def load_toml(path) -> dict:
 
 def read_input_bytes(path, what: str) -> bytes:
     """The bytes of a user's input file; a missing/unreadable one is a one-line error naming it."""
-    from warpcatch.errors import fail
-
     try:
         return Path(path).read_bytes()
     except FileNotFoundError:

@@ -1,4 +1,4 @@
-"""The Stable-Baselines3 VecEnv adapter over a batched task (DESIGN.md: ``vec_env`` sits on top).
+"""The Stable-Baselines3 VecEnv adapter over a batched task (``vec_env`` sits on top of tasks).
 
 ::
 
@@ -167,9 +167,8 @@ class TaskVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         a = np.asarray(actions, dtype=np.float32)
-        if a.size != self.num_envs * self.act_dim:
+        if a.shape != (self.num_envs, self.act_dim):  # not even a flat array of the right size
             raise WarpcatchError(f"actions must have shape ({self.num_envs}, {self.act_dim}), got {a.shape}")
-        a = a.reshape(self.num_envs, self.act_dim)
         if not np.isfinite(a).all():
             bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
             raise WarpcatchError(f"{self.task_name}: NaN or infinity in actions of env(s) {bad[:8].tolist()}"

@@ -1,4 +1,4 @@
-"""Torch checkpoints with a JSON manifest, written atomically (DESIGN.md, Conventions).
+"""Torch checkpoints with a JSON manifest, written atomically (docs/architecture.md, Conventions).
 
 A checkpoint is two files side by side::
 
@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import datetime
 import json
+import math
 import os
 import platform
 import shlex
@@ -88,6 +89,8 @@ def _plain(obj):
         return [_plain(v) for v in obj]
     if obj is None:
         return None
+    if isinstance(obj, float) and not math.isfinite(obj):  # strict JSON; configs.from_dict reads "inf" back
+        return "inf" if obj > 0 else ("-inf" if obj < 0 else None)
     for t in (bool, int, float, str):  # numpy float64 is a float subclass: make it plain
         if isinstance(obj, t):
             return t(obj)

@@ -58,6 +58,7 @@ import mujoco
 import numpy as np
 
 from warpcatch import config as C
+from warpcatch.configs import Config, spec
 from warpcatch.errors import WarpcatchError, fail
 from warpcatch.io_util import load_toml, write_json_atomic
 
@@ -171,17 +172,19 @@ def finite_difference_states(pos, quat, dt: float = DT) -> np.ndarray:
 
 # --- configuration --------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
-class FlightsConfig:
-    n: int = 10000  # flights (paper IV-A)
-    objects: str = "train"  # catalog split: train | test | all
-    nworld: int = 512  # worlds simulated at once
-    seed: int = 0
-    device: str = "cpu"  # Warp device
-    test_fraction: float = 0.1  # paper: 90 % train, 10 % test, by flight
-    stop_x: float = -0.3  # m: the object has passed the robot
-    floor_clearance: float = 0.02  # m above the object's bounding radius: about to hit the floor
-    max_time: float = 1.5  # s
-    throw: C.ThrowConfig = dataclasses.field(default_factory=C.ThrowConfig)
+class FlightsConfig(Config):
+    # at most 100 x the paper's 10,000 flights: ~1.6 GB of records (our bound, so a typo does
+    # not ask for terabytes)
+    n: int = spec(10000, lo=1, hi=1_000_000, help="number of flights (paper IV-A: 10,000)")
+    objects: str = spec("train", choices=("train", "test", "all"), help="catalog split of the thrown objects")
+    nworld: int = spec(512, lo=1, hi=65536, help="worlds simulated at once")
+    seed: int = spec(0, lo=0, help="random seed")
+    device: str = spec("cpu", help="Warp device")
+    test_fraction: float = spec(0.1, lo=0.0, hi=1.0, hi_open=True, help="share of flights held out (paper: 10 %)")
+    stop_x: float = spec(-0.3, lo=-5.0, hi=5.0, help="m: the object has passed the robot")
+    floor_clearance: float = spec(0.02, lo=0.0, hi=1.0, help="m above the bounding radius: about to hit the floor")
+    max_time: float = spec(1.5, lo=0.0, lo_open=True, hi=10.0, help="s")
+    throw: C.ThrowConfig = spec(default_factory=C.ThrowConfig)
 
 
 def default_out(objects: str) -> Path:

@@ -5,7 +5,8 @@ DummyVecEnv) under ``VecNormalize``, and around it does what every training run 
 
 * a progress bar (tqdm) over environment steps;
 * TensorBoard logs under ``OUT/tb`` (SB3's own scalars plus ``episode/success_rate``,
-  ``episode/success_literal``, ``episode/return``, ``episode/length``);
+  ``episode/success_literal``, ``episode/return``, ``episode/length`` and, per reward term of
+  the task, ``reward/<term>``: its mean episode sum over the rollout);
 * ``OUT/config.json`` (the task + PPO config, seed, command) written before training;
 * periodic checkpoints ``OUT/last.pt`` (+ ``last.json``): policy, optimizer, normalisation
   statistics, step count and the learning curve, written atomically every
@@ -17,9 +18,8 @@ DummyVecEnv) under ``VecNormalize``, and around it does what every training run 
   observation normalisation) with the manifest (command, config, seed, commit, steps, wall
   time, evaluation).
 
-:func:`load_policy` reads ``model.pt`` (or ``last.pt``) back into a callable
-``obs (n, obs_dim) -> actions (n, act_dim)`` (deterministic, observation normalisation
-included) that needs neither SB3's VecEnv nor the training run.
+:func:`warpcatch.policies.load_policy` reads ``model.pt`` (or ``last.pt``) back into a
+callable ``obs (n, obs_dim) -> actions (n, act_dim)`` without this trainer.
 """
 
 from __future__ import annotations
@@ -35,56 +35,53 @@ from typing import Callable
 
 import numpy as np
 
+from warpcatch.configs import Config, spec
 from warpcatch.errors import WarpcatchError
 from warpcatch.io_util import atomic_path, write_json_atomic, write_text_atomic
+from warpcatch.policies import LAST_NAME, MODEL_NAME, PolicyRunner, activation_class, load_policy
 
-MODEL_NAME = "model.pt"
-LAST_NAME = "last.pt"
 CURVE_FIELDS = ("steps", "wall_time_s", "episodes", "return_mean", "length_mean", "success_rate",
                 "success_literal", "steps_per_s")
 
 
 @dataclasses.dataclass(frozen=True)
-class PPOConfig:
-    """PPO hyperparameters; network 2x256 and 4 M steps are the paper's (III-C)."""
+class PPOConfig(Config):
+    """PPO hyperparameters; network 2x256 and 4 M steps are the paper's (III-C).
 
-    total_steps: int = 4_000_000
-    n_steps: int = 32  # per world per rollout: 512 worlds -> 16 384 samples a rollout
-    batch_size: int = 2048
-    n_epochs: int = 10
-    learning_rate: float = 3e-4
-    lr_schedule: str = "linear"  # "linear": decays to 0 at total_steps (across resumes); "constant"
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    target_kl: float | None = None
-    net_arch: tuple = (256, 256)
-    activation: str = "tanh"  # or "relu", "elu"
-    log_std_init: float = -0.5  # std 0.6; -1.5 (std 0.22) got a higher return but never approached (see learn/reach.py)
+    The other values are ours, chosen for the reaching policy on a 2-core machine (the
+    reasons: :mod:`warpcatch.learn.recipes` and ``docs/reach.md``).
+    """
+
+    total_steps: int = spec(4_000_000, lo=1, help="total environment steps (paper: 4M)")
+    n_steps: int = spec(32, lo=1, help="rollout steps per world")  # 512 worlds -> 16 384 samples a rollout
+    batch_size: int = spec(2048, lo=2, help="minibatch size")
+    n_epochs: int = spec(10, lo=1, help="epochs per rollout")
+    learning_rate: float = spec(3e-4, lo=0.0, lo_open=True, hi=1.0, help="initial learning rate")
+    lr_schedule: str = spec("linear", choices=("linear", "constant"),
+                            help="linear: decays to 0 at total_steps (across resumes)")
+    gamma: float = spec(0.99, lo=0.0, hi=1.0)
+    gae_lambda: float = spec(0.95, lo=0.0, hi=1.0)
+    clip_range: float = spec(0.2, lo=0.0, lo_open=True)
+    ent_coef: float = spec(0.0, lo=0.0)
+    vf_coef: float = spec(0.5, lo=0.0)
+    max_grad_norm: float = spec(0.5, lo=0.0, lo_open=True)
+    target_kl: float | None = spec(None, lo=0.0, lo_open=True)
+    net_arch: tuple = spec((256, 256), lo=1, hi=65536, help="hidden layer sizes (paper: 256,256)")
+    activation: str = spec("tanh", choices=("tanh", "relu", "elu"))
+    log_std_init: float = spec(-0.5, lo=-20.0, hi=5.0, help="initial log std of the action noise")  # std 0.6
     normalize_obs: bool = True
     normalize_reward: bool = True
-    clip_obs: float = 10.0
-    checkpoint_every: int = 200_000  # steps
-    torch_threads: int = 1  # during rollouts: 2 threads next to two busy simulator shards on 2 cores is 4x slower
-    torch_threads_update: int = 2  # during the PPO update, while the shards wait (0: same as torch_threads)
-    curve_window: int = 2048  # episodes in the moving success / return averages
-
-
-def _activation(name: str):
-    import torch.nn as nn
-
-    acts = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
-    if name not in acts:
-        raise WarpcatchError(f"PPO activation must be one of {', '.join(acts)}, not {name!r}")
-    return acts[name]
+    clip_obs: float = spec(10.0, lo=0.0, lo_open=True)
+    checkpoint_every: int = spec(200_000, lo=1, help="steps between checkpoints")
+    # during rollouts: 2 threads next to two busy simulator shards on 2 cores is 4x slower
+    torch_threads: int = spec(1, lo=1, hi=1024, help="torch threads while the simulator steps")
+    torch_threads_update: int = spec(2, lo=0, hi=1024, help="torch threads in the update (0: as torch_threads)")
+    curve_window: int = spec(2048, lo=1, help="episodes in the moving success / return averages")
 
 
 def _policy_kwargs(cfg: PPOConfig) -> dict:
     arch = [int(x) for x in cfg.net_arch]
-    return {"net_arch": {"pi": arch, "vf": list(arch)}, "activation_fn": _activation(cfg.activation),
+    return {"net_arch": {"pi": arch, "vf": list(arch)}, "activation_fn": activation_class(cfg.activation),
             "log_std_init": float(cfg.log_std_init)}
 
 
@@ -125,66 +122,6 @@ def _policy_extra(cfg: PPOConfig, venv, obs_dim: int, act_dim: int, task: str, t
         "clip_obs": float(cfg.clip_obs),
         "norm_epsilon": 1e-8,
     }
-
-
-class PolicyRunner:
-    """A trained policy as a plain callable: ``actions = runner(obs)`` (deterministic)."""
-
-    def __init__(self, policy, obs_mean, obs_var, normalize: bool, clip_obs: float, eps: float, manifest: dict,
-                 extra: dict, path: Path):
-        self.policy = policy
-        self.obs_mean = np.asarray(obs_mean, np.float32)
-        self.obs_var = np.asarray(obs_var, np.float32)
-        self.normalize = normalize
-        self.clip_obs = clip_obs
-        self.eps = eps
-        self.manifest = manifest
-        self.extra = extra
-        self.path = path
-
-    def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
-        obs = np.asarray(obs, np.float32)
-        if not self.normalize:
-            return obs
-        return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.eps), -self.clip_obs, self.clip_obs)
-
-    def __call__(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
-        import torch
-
-        with torch.no_grad():
-            x = torch.as_tensor(self.normalize_obs(obs))
-            act = self.policy._predict(x, deterministic=deterministic).cpu().numpy()
-        low = np.asarray(self.extra["act_low"], np.float32)
-        high = np.asarray(self.extra["act_high"], np.float32)
-        return np.clip(act, low, high)
-
-
-def load_policy(path, default_name: str = MODEL_NAME) -> PolicyRunner:
-    """Load a PPO policy checkpoint (``model.pt`` or ``last.pt``, or a folder holding one)."""
-    import gymnasium as gym
-    from stable_baselines3.common.policies import ActorCriticPolicy
-
-    from warpcatch.learn.checkpoint import load_checkpoint, load_state_into, resolve_path
-
-    p = resolve_path(path, default_name)
-    if not p.is_file() and p.name == MODEL_NAME and (p.parent / LAST_NAME).is_file():
-        p = p.parent / LAST_NAME  # a run that has not finished yet: its last checkpoint
-    ck = load_checkpoint(p, default_name)
-    ex = ck.extra
-    if ex.get("kind") != "ppo-policy":
-        raise WarpcatchError(f"{ck.path}: not a PPO policy checkpoint")
-    obs_space = gym.spaces.Box(np.asarray(ex["obs_low"], np.float32), np.asarray(ex["obs_high"], np.float32), dtype=np.float32)
-    act_space = gym.spaces.Box(np.asarray(ex["act_low"], np.float32), np.asarray(ex["act_high"], np.float32), dtype=np.float32)
-    arch = list(ex["net_arch"])
-    policy = ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, net_arch={"pi": arch, "vf": list(arch)},
-                               activation_fn=_activation(ex["activation"]), log_std_init=ex["log_std_init"])
-    sd = {k[len("policy."):]: v for k, v in ck.state_dict.items() if k.startswith("policy.")}
-    load_state_into(policy, sd, ck.path)
-    policy.eval()
-    mean = ck.state_dict["obs_rms.mean"].numpy() if "obs_rms.mean" in ck.state_dict else np.zeros(ex["obs_dim"])
-    var = ck.state_dict["obs_rms.var"].numpy() if "obs_rms.var" in ck.state_dict else np.ones(ex["obs_dim"])
-    return PolicyRunner(policy, mean, var, bool(ex.get("normalize_obs", True)), float(ex.get("clip_obs", 10.0)),
-                        float(ex.get("norm_epsilon", 1e-8)), ck.manifest, ex, ck.path)
 
 
 # --- learning curve -----------------------------------------------------------------------
@@ -255,15 +192,15 @@ def train_ppo(
     from warpcatch.learn.checkpoint import (_plain, command_line, git_commit, load_checkpoint, make_manifest,
                                             save_checkpoint, update_manifest)
 
-    if cfg.lr_schedule not in ("linear", "constant"):
-        raise WarpcatchError(f"lr_schedule must be 'linear' or 'constant', not {cfg.lr_schedule!r}")
+    from warpcatch.io_util import keep_outputs, prepare_dir
+
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     last = out / LAST_NAME
-    command = command or command_line()
-    commit = git_commit()  # the code this run runs (edits made while it trains do not change it)
     if resume is True and not last.is_file():
         raise WarpcatchError(f"{last}: no checkpoint to resume from")
+    prepare_dir(out, "training output folder")  # removed again if the run fails before it trains
+    command = command or command_line()
+    commit = git_commit()  # the code this run runs (edits made while it trains do not change it)
     resuming = last.is_file() and resume is not False
     state = None
     if resuming:
@@ -278,9 +215,9 @@ def train_ppo(
 
     config_doc = {"task": task, "task_config": _plain(task_config), "ppo": _plain(cfg), "seed": seed,
                   "command": command, **(_plain(run_info or {}))}
-    write_json_atomic(out / "config.json", config_doc)
 
     raw = make_env()
+    write_json_atomic(out / "config.json", config_doc)
     venv = VecNormalize(raw, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, clip_obs=cfg.clip_obs,
                         gamma=cfg.gamma)
     n_env = raw.num_envs
@@ -311,7 +248,6 @@ def train_ppo(
         wall0 = float(state.extra.get("wall_time_s", 0.0))
         curve = list(state.extra.get("curve", []))
         model.num_timesteps = steps0
-        model._n_updates = int(state.extra.get("n_updates", 0))
 
     t_start = time.time()
 
@@ -328,7 +264,7 @@ def train_ppo(
         if cfg.normalize_reward:
             sd.update(_rms_tensors("ret_rms", venv.ret_rms))
         extra = dict(policy_extra, num_timesteps=int(model.num_timesteps), wall_time_s=wall(), curve=curve,
-                     n_updates=int(model._n_updates), reason=reason,
+                     reason=reason,
                      episode_window=[list(map(float, e)) for e in loop.window])
         man = make_manifest(command=command, commit=commit, config=config_doc, seed=seed, steps=int(model.num_timesteps),
                             wall_time_s=wall(), evaluation=None, checkpoint_reason=reason)
@@ -342,6 +278,7 @@ def train_ppo(
             if state is not None:  # the moving averages go on where the interrupted run left them
                 self.window.extend(tuple(e) for e in state.extra.get("episode_window", []))
             self.last_ckpt = steps0
+            self.terms = collections.defaultdict(list)  # reward/<term> -> episode sums this rollout
             self.stopped = False
             self.bar = None
             self.t_roll = time.time()
@@ -360,6 +297,9 @@ def train_ppo(
                 if ep is not None:
                     self.window.append((ep["r"], ep["l"], float(info.get("is_success", False)),
                                         float(info.get("success_literal", False))))
+                    for k, v in info.items():  # each reward term's episode sum, logged apart
+                        if k.startswith("reward/"):
+                            self.terms[k].append(float(v))
             self.bar.update(n_env)
             if stop_after_steps is not None and self.num_timesteps >= stop_after_steps:
                 self.stopped = True
@@ -381,7 +321,12 @@ def train_ppo(
                     self.logger.record(f"episode/{k}", row[k])
                 self.bar.set_postfix(success=f"{row['success_rate']:.2f}", ret=f"{row['return_mean']:.1f}",
                                      sps=f"{sps:.0f}")
+            for k, v in self.terms.items():
+                if v:
+                    self.logger.record(k, float(np.mean(v)))
+            self.terms.clear()
             self.logger.record("time/steps_per_s", sps)
+            keep_outputs()  # the run has trained: what it wrote stays, whatever happens next
             if self.num_timesteps - self.last_ckpt >= cfg.checkpoint_every:
                 save_last("periodic")
                 self.last_ckpt = self.num_timesteps
@@ -423,14 +368,6 @@ def train_ppo(
         update_manifest(model_path, evaluation=ev)
         summary["evaluation"] = ev
     return summary
-
-
-def read_manifest(path) -> dict:
-    p = Path(path)
-    try:
-        return json.loads(p.read_text())
-    except (OSError, ValueError) as e:
-        raise WarpcatchError(f"{p}: manifest is not readable JSON ({e})") from None
 
 
 __all__ = ["PPOConfig", "PolicyRunner", "load_policy", "train_ppo", "write_curve", "MODEL_NAME", "LAST_NAME"]

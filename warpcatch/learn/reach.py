@@ -75,12 +75,10 @@ from pathlib import Path
 import numpy as np
 
 from warpcatch.errors import WarpcatchError
+from warpcatch.paths import shipped_checkpoint
 
 EVAL_SEED = 900_001
-# training weights of eq. 2's distance, orientation and alignment terms (see the module docstring)
-REWARD_WEIGHTS = (10.0, 1.0, 2.0)
-TERMINATION_PENALTY = 50.0  # on the step that terminates (singularity, joint position/torque limit)
-DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "reach"
+DEFAULT_CHECKPOINT = shipped_checkpoint("reach")
 CRITERION_NOTE = (
     "success_rate counts mean key-point distance < keypoint_distance_floor_m + 0.03 m (the 16 key-points "
     "spread over palm and fingers, so no pose brings their mean distance to one point below the floor); "
@@ -211,97 +209,41 @@ class ScriptedReach:
 
 
 # --- CLI: train ---------------------------------------------------------------------------
-def _toml_overrides(path) -> dict:
-    from warpcatch.io_util import load_toml
-
-    p = Path(path)
-    doc = load_toml(p)
-    bad = sorted(set(doc) - {"ppo", "task"})
-    if bad:
-        raise WarpcatchError(f"{p}: unknown section(s) {', '.join(bad)}; use [ppo] and [task]")
-    return doc
-
-
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
-    from warpcatch.learn.ppo import PPOConfig
+    from warpcatch.learn.recipes import add_training_flags, get_recipe
 
-    d = PPOConfig()
-    p.add_argument("--steps", type=int, default=d.total_steps, help="total environment steps (default 4M, paper)")
-    p.add_argument("--num-envs", type=int, default=512, help="worlds in all (default 512)")
-    p.add_argument("--shards", type=int, default=2, help="simulator processes the worlds are split over (default 2)")
-    p.add_argument("--out", default="runs/reach", help="output folder (checkpoints, logs, curve)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--reward-weights", default=",".join(f"{w:g}" for w in REWARD_WEIGHTS), metavar="D,O,A",
-                   help="weights of eq. 2's distance, orientation and alignment terms (default "
-                        f"{','.join(f'{w:g}' for w in REWARD_WEIGHTS)}; 1,1,1 = eq. 2 exactly); "
-                        "a [task] reward_weights in --config overrides it")
-    p.add_argument("--termination-penalty", type=float, default=TERMINATION_PENALTY, metavar="P",
-                   help=f"subtracted from the reward of a step that terminates (default {TERMINATION_PENALTY:g}; "
-                        "0 = eq. 2 exactly); a [task] termination_penalty in --config overrides it")
+    p.description = "Train the reaching policy with its recipe (warpcatch/learn/recipes.py); flags and --config override it."
+    add_training_flags(p, get_recipe("reach"))
+    p.add_argument("--out", default="runs/reach", help="output folder (checkpoints, logs, curve; default runs/reach)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--resume", action="store_true", default=None, help="resume from OUT/last.pt (automatic when it exists)")
     g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh even if OUT has a checkpoint")
-    p.add_argument("--n-steps", type=int, default=d.n_steps, help="rollout steps per world")
-    p.add_argument("--batch-size", type=int, default=d.batch_size)
-    p.add_argument("--epochs", type=int, default=d.n_epochs)
-    p.add_argument("--lr", type=float, default=d.learning_rate)
-    p.add_argument("--checkpoint-every", type=int, default=d.checkpoint_every, help="steps between checkpoints")
-    p.add_argument("--torch-threads", type=int, default=d.torch_threads)
-    p.add_argument("--eval-episodes", type=int, default=200, help="final evaluation episodes (0: none)")
-    p.add_argument("--config", help="TOML file with [ppo] and [task] tables overriding the defaults")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)  # simulate an interruption
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _reward_weights(text: str) -> tuple:
-    try:
-        w = tuple(float(x) for x in str(text).split(","))
-    except ValueError:
-        w = ()
-    if len(w) != 3 or not all(math.isfinite(x) and x >= 0 for x in w) or not any(w):
-        raise WarpcatchError(f"--reward-weights {text!r}: expected three non-negative numbers D,O,A, e.g. 10,3,3")
-    return w
-
-
 def train_main(args) -> int:
-    from warpcatch.learn.ppo import PPOConfig, train_ppo
-    from warpcatch.tasks.registry import make_config
+    from warpcatch.io_util import json_text
+    from warpcatch.learn.ppo import train_ppo
+    from warpcatch.learn.recipes import get_recipe, resolve_training
     from warpcatch.vec_env import make_vec_env
 
-    doc = _toml_overrides(args.config) if args.config else {}
-    ppo_over = dict(doc.get("ppo", {}))
-    task_over = dict(doc.get("task", {}))
-    if "reward_weights" not in task_over:
-        task_over["reward_weights"] = _reward_weights(args.reward_weights)
-    if "termination_penalty" not in task_over:
-        if not (math.isfinite(args.termination_penalty) and args.termination_penalty >= 0):
-            raise WarpcatchError(f"--termination-penalty must be a finite number >= 0, not {args.termination_penalty}")
-        task_over["termination_penalty"] = float(args.termination_penalty)
-    ppo_fields = {f.name for f in dataclasses.fields(PPOConfig)}
-    bad = sorted(set(ppo_over) - ppo_fields)
-    if bad:
-        raise WarpcatchError(f"{args.config}: unknown [ppo] option(s) {', '.join(bad)}")
-    ppo_over.update(total_steps=args.steps, n_steps=args.n_steps, batch_size=args.batch_size, n_epochs=args.epochs,
-                    learning_rate=args.lr, checkpoint_every=args.checkpoint_every, torch_threads=args.torch_threads)
-    ppo_over = {k: tuple(v) if isinstance(v, list) else v for k, v in ppo_over.items()}
-    cfg = dataclasses.replace(PPOConfig(), **ppo_over)
-    task_cfg = make_config("reach", **task_over)
-    if args.num_envs < 1 or args.shards < 1:
-        raise WarpcatchError("--num-envs and --shards must be >= 1")
-    if (args.n_steps * args.num_envs) % args.batch_size and args.batch_size > args.n_steps * args.num_envs:
-        raise WarpcatchError(f"--batch-size {args.batch_size} is larger than a rollout ({args.n_steps * args.num_envs})")
+    recipe = get_recipe("reach")
+    tr = resolve_training(recipe, args)
+    run = tr.run
 
     def make_env():
-        return make_vec_env("reach", args.num_envs, seed=args.seed, shards=args.shards, **task_over)
+        return make_vec_env("reach", run.num_envs, seed=run.seed, shards=run.shards, **tr.task_options)
 
     def evaluate(policy):
-        return evaluate_reach(policy, episodes=args.eval_episodes, **task_over)
+        return evaluate_reach(policy, episodes=run.eval_episodes, **tr.task_options)
 
-    summary = train_ppo(make_env=make_env, cfg=cfg, out_dir=args.out, task="reach", task_config=task_cfg,
-                        seed=args.seed, resume=args.resume, stop_after_steps=args.stop_after,
-                        evaluate=evaluate if args.eval_episodes > 0 else None, progress=not args.no_progress,
-                        run_info={"num_envs": args.num_envs, "shards": args.shards})
-    print(json.dumps(summary, indent=2, default=str))
+    summary = train_ppo(make_env=make_env, cfg=tr.ppo, out_dir=args.out, task="reach", task_config=tr.task_config,
+                        seed=run.seed, resume=args.resume, stop_after_steps=args.stop_after,
+                        evaluate=evaluate if run.eval_episodes > 0 else None, progress=not args.no_progress,
+                        run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,
+                                  "recipe": recipe.describe()})
+    print(json_text(summary))
     return 0
 
 
@@ -320,25 +262,17 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _task_settings(items) -> dict:
-    import tomllib
-
+    from warpcatch.configs import parse_assignments
     from warpcatch.tasks.registry import make_config
 
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise WarpcatchError(f"--task {item!r}: expected KEY=VALUE")
-        try:
-            out[key.strip()] = tomllib.loads(f"v = {value.strip()}")["v"]
-        except tomllib.TOMLDecodeError:
-            raise WarpcatchError(f"--task {item!r}: {value!r} is not a TOML value (quote strings)") from None
-    make_config("reach", **out)  # unknown keys: one clear error now
+    out = parse_assignments(items, "--task")
+    make_config("reach", **out)  # unknown keys and values the task does not accept: one clear error now
     return out
 
 
 def eval_main(args) -> int:
-    from warpcatch.learn.ppo import load_policy
+    from warpcatch.io_util import json_text
+    from warpcatch.policies import load_policy
 
     settings = _task_settings(args.task)
     if args.scripted:
@@ -352,12 +286,8 @@ def eval_main(args) -> int:
         policy = load_policy(path)
         if policy.extra.get("task") != "reach":
             raise WarpcatchError(f"{policy.path}: a policy for task {policy.extra.get('task')!r}, not 'reach'")
-        task_cfg = dict(policy.extra.get("task_config") or {})
-        from warpcatch.tasks.reach import ReachConfig
-
-        fields = {f.name for f in dataclasses.fields(ReachConfig)}
-        # evaluate under the task settings the policy was trained with (not the sampler's throw)
-        opts = {k: (tuple(v) if isinstance(v, list) else v) for k, v in task_cfg.items() if k in fields and k != "throw"}
+        # evaluate under the task settings the policy was trained with (its manifest's, in full)
+        opts = dict(policy.extra.get("task_config") or {})
         opts.update(settings)
         res = evaluate_reach(policy, episodes=args.episodes, seed=args.seed, num_envs=args.num_envs,
                              progress=not args.json, **opts)
@@ -366,7 +296,7 @@ def eval_main(args) -> int:
         label = f"reach policy {policy.path} ({res['checkpoint_steps']} steps)"
     res["task_settings"] = settings
     if args.json:
-        print(json.dumps(res, default=str))
+        print(json_text(res, indent=None))
         return 0
     print(f"{label}, {res['episodes']} fixed poses, seed {res['eval_seed']}")
     print(f"  success rate (mean key-point distance < floor {res['keypoint_distance_floor_m'] * 100:.1f} cm + 3 cm, "

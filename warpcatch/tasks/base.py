@@ -17,11 +17,18 @@ worlds in Python):
   ``truncated``: it ran out of time (``max_episode_steps``) and was not terminated.
 * ``episode_return`` / ``episode_length`` / ``success``: the finished episode's undiscounted
   return, length in control steps and success flag; meaningful where ``done``.
-* ``info``: extra per-world arrays (e.g. reward terms), each (num_envs, ...).
+* ``info``: extra per-world arrays (e.g. reward terms), each (num_envs, ...). At episode end
+  ``info["reward/<term>"]`` holds the finished episode's sum of each reward term (the task's
+  :attr:`BatchedTask.reward_term_names`), which the trainer logs one by one.
+
+A task implements three methods (:class:`BatchedTask`): ``_reset_worlds(mask)``,
+``_observe()`` and ``_apply_and_step(action) -> Transition``. Its module docstring states,
+as ManiSkill's task files do, the task, its randomisations and its success condition.
 """
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 import time
 from typing import Any
@@ -48,20 +55,30 @@ class StepResult:
         return self.terminated | self.truncated
 
 
-class BatchedTask:
+@dataclasses.dataclass
+class Transition:
+    """What a task's :meth:`BatchedTask._apply_and_step` returns for one control step."""
+
+    reward: np.ndarray  # (n,) the total reward
+    terminated: np.ndarray  # (n,) bool: the episode ends by the task's rule
+    success: np.ndarray  # (n,) bool: the success condition holds now (success is sticky per episode)
+    reward_terms: dict  # name -> (n,) each term's contribution to ``reward`` (they sum to it)
+    info: dict = dataclasses.field(default_factory=dict)  # extra per-world arrays
+
+
+class BatchedTask(abc.ABC):
     """Base class: episode bookkeeping and action checking shared by every task.
 
     Subclasses set ``obs_dim``, ``act_dim``, ``max_episode_steps``, ``obs_low``/``obs_high``
-    (observation bounds, may be infinite) and implement :meth:`_reset_worlds` (mask -> None;
-    reset those worlds and their task state), :meth:`_observe` (-> (n, obs_dim) float32) and
-    :meth:`_apply_and_step` (clipped action -> reward (n,), terminated (n,), success-now (n,),
-    info dict).
+    (observation bounds, may be infinite), ``reward_term_names`` and implement
+    :meth:`_reset_worlds`, :meth:`_observe` and :meth:`_apply_and_step`.
     """
 
     name = "task"
     obs_dim: int
     act_dim: int
     max_episode_steps: int
+    reward_term_names: tuple = ()
 
     def __init__(self, num_envs: int, seed: int = 0):
         if int(num_envs) < 1:
@@ -74,18 +91,22 @@ class BatchedTask:
         self._ep_return = np.zeros(n, np.float64)
         self._ep_length = np.zeros(n, np.int32)
         self._ep_success = np.zeros(n, bool)
+        self._ep_terms = {k: np.zeros(n, np.float64) for k in self.reward_term_names}
         self.total_steps = 0
         self.episodes = 0
 
     # -- to implement ---------------------------------------------------------------------
-    def _reset_worlds(self, mask: np.ndarray) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def _reset_worlds(self, mask: np.ndarray) -> None:
+        """Reset the worlds in ``mask`` (bool (n,)) and their task state."""
 
-    def _observe(self) -> np.ndarray:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def _observe(self) -> np.ndarray:
+        """The observations of all worlds, (n, obs_dim) float32."""
 
-    def _apply_and_step(self, action: np.ndarray):  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abc.abstractmethod
+    def _apply_and_step(self, action: np.ndarray) -> Transition:
+        """Apply the (checked, clipped) actions, step the simulator, score the step."""
 
     # -- public ---------------------------------------------------------------------------
     def seed(self, seed: int) -> None:
@@ -101,15 +122,14 @@ class BatchedTask:
         self._ep_return[m] = 0.0
         self._ep_length[m] = 0
         self._ep_success[m] = False
+        for v in self._ep_terms.values():
+            v[m] = 0.0
         return self._observe()
 
     def check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float32)
-        if a.shape != (self.num_envs, self.act_dim):
-            if a.size == self.num_envs * self.act_dim:
-                a = a.reshape(self.num_envs, self.act_dim)
-            else:
-                raise WarpcatchError(f"{self.name}: actions must have shape ({self.num_envs}, {self.act_dim}), got {a.shape}")
+        if a.shape != (self.num_envs, self.act_dim):  # a flat array of the right size is a caller's bug too
+            raise WarpcatchError(f"{self.name}: actions must have shape ({self.num_envs}, {self.act_dim}), got {a.shape}")
         if not np.isfinite(a).all():
             bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
             raise WarpcatchError(f"{self.name}: NaN or infinity in actions of world(s) {bad[:8].tolist()}"
@@ -118,12 +138,16 @@ class BatchedTask:
 
     def step(self, action) -> StepResult:
         a = self.check_action(action)
-        reward, terminated, success_now, info = self._apply_and_step(a)
-        reward = np.asarray(reward, np.float32)
-        terminated = np.asarray(terminated, bool)
+        tr = self._apply_and_step(a)
+        reward = np.asarray(tr.reward, np.float32)
+        terminated = np.asarray(tr.terminated, bool)
+        info = dict(tr.info)
         self._ep_return += reward
         self._ep_length += 1
-        self._ep_success |= np.asarray(success_now, bool)
+        self._ep_success |= np.asarray(tr.success, bool)
+        for k, v in tr.reward_terms.items():
+            self._ep_terms[k] += v
+            info[f"reward/{k}"] = self._ep_terms[k].copy()  # the episode's sum so far (read where done)
         truncated = (self._ep_length >= self.max_episode_steps) & ~terminated
         done = terminated | truncated
         obs = self._observe()

@@ -68,11 +68,12 @@ import warp as wp
 
 from warpcatch import config as C
 from warpcatch.assets.objects import load_catalog
+from warpcatch.configs import Config, spec
 from warpcatch.errors import WarpcatchError
 from warpcatch.sim import kernels as RK
 from warpcatch.sim import state_kernels as SK
 from warpcatch.sim.simulator import SimConfig, Simulator
-from warpcatch.tasks.base import BatchedTask
+from warpcatch.tasks.base import BatchedTask, Transition
 from warpcatch.tasks.common import RewardBuffers
 
 TRAINING_OBJECTS = ("cylinder0", "cylinder1", "cylinder2", "ball")
@@ -81,56 +82,74 @@ FRANKA_MAX_ANGULAR_SPEED = 2.5  # rad/s
 
 
 @dataclasses.dataclass(frozen=True)
-class ReachConfig:
-    objects: tuple = TRAINING_OBJECTS
-    episode_time: float = 1.5  # s; time limit -> truncation
-    max_linear_speed: float = FRANKA_MAX_LINEAR_SPEED
-    max_angular_speed: float = FRANKA_MAX_ANGULAR_SPEED
-    action_frame: str = "palm"  # or "world"
+class ReachConfig(Config):
+    """The reaching task's settings; the defaults are eq. 2 exactly, ranges and thresholds ours.
+
+    ``warpcatch train reach`` trains with the overrides of its recipe
+    (:mod:`warpcatch.learn.recipes`).
+    """
+
+    objects: tuple = spec(TRAINING_OBJECTS, help="catalog objects, mixed over the worlds")
+    episode_time: float = spec(1.5, lo=0.0, lo_open=True, hi=60.0, help="s; time limit -> truncation")
+    max_linear_speed: float = spec(FRANKA_MAX_LINEAR_SPEED, lo=0.0, lo_open=True, hi=10.0)
+    max_angular_speed: float = spec(FRANKA_MAX_ANGULAR_SPEED, lo=0.0, lo_open=True, hi=20.0)
+    action_frame: str = spec("palm", choices=("palm", "world"))
     # S_r's relative target rotation also as its rotation matrix (9 more floats, row-major):
     # the same information, continuous where the quaternion's canonical sign flips (w = 0)
     observe_rotation_matrix: bool = True
     # target sampling on throw trajectories (see module docstring)
-    target_x: tuple = (0.25, 0.70)  # m, in front of the robot
+    target_x: tuple = spec((0.25, 0.70), lo=-5.0, hi=5.0, length=2, help="m, in front of the robot")
     target_min_z: float = 0.25  # m
-    reach_radius: float = 0.85  # m from the shoulder
-    target_tries: int = 16  # candidate points per throw
+    reach_radius: float = spec(0.85, lo=0.0, lo_open=True, hi=5.0, help="m from the shoulder")
+    target_tries: int = spec(16, lo=1, hi=10_000, help="candidate points per throw")
     throw: C.ThrowConfig = C.ThrowConfig()
     # workspace check (see WorkspaceSampler): keep only targets whose pre-catch hand pose the
     # arm reaches by damped least squares from its start configuration, with these margins
     workspace_check: bool = True
-    workspace_position_tol: float = 0.01  # m, key-point median to the target
-    workspace_orientation: float = 0.95  # -u_n.v_a and |u_x.v_x| at least (success needs 0.9)
-    workspace_manipulability: float = 0.01  # at least twice the termination threshold
-    workspace_limit_margin: float = 0.1  # rad; solutions stay this far inside the joint ranges
-    workspace_iters: int = 60
+    workspace_position_tol: float = spec(0.01, lo=0.0, lo_open=True, help="m, key-point median to the target")
+    # -u_n.v_a and |u_x.v_x| at least (success needs 0.9)
+    workspace_orientation: float = spec(0.95, lo=-1.0, hi=1.0)
+    workspace_manipulability: float = spec(0.01, lo=0.0)  # at least twice the termination threshold
+    workspace_limit_margin: float = spec(0.1, lo=0.0, hi=1.0)  # rad; solutions stay this far inside the joint ranges
+    workspace_iters: int = spec(60, lo=1, hi=10_000)
     # ... and that the arm gets there in time: the slowest joint's travel from the start pose
     # at the speed its servo sustains (Simulator.arm_sustained_speed) at most this many seconds,
     # leaving the rest of success_time to accelerate and settle (inf: no time check)
-    workspace_travel_time: float = 0.7
+    workspace_travel_time: float = spec(0.7, lo=0.0, lo_open=True, allow_inf=True, help="s (inf: no time check)")
     # termination
     # Manipulability sqrt(det(J J^T)) of the arm's 6x7 palm Jacobian: 0.093 at the start
     # pose; over 20 000 uniformly random joint configurations its 5th / 10th / 25th
     # percentiles are 0.0024 / 0.0049 / 0.014. Below 0.005 (about 5 % of the start value,
     # where DLS with lambda = 0.05 is damping several directions) counts as near-singular.
-    manipulability_min: float = 0.005
-    terminate_flags: int = SK.FLAG_POS_LIMIT | SK.FLAG_TORQUE_LIMIT
+    manipulability_min: float = spec(0.005, lo=0.0)
+    terminate_flags: int = spec(SK.FLAG_POS_LIMIT | SK.FLAG_TORQUE_LIMIT, lo=0)
     # reward: eq. 2's term weights (the paper's plain sum) and a penalty subtracted from the
     # reward of a step that terminates (0: eq. 2 exactly; see warpcatch.learn.reach for the
     # training values and why)
-    reward_weights: tuple = (1.0, 1.0, 1.0)
-    termination_penalty: float = 0.0
-    # success
-    success_time: float = 1.0  # s
-    success_distance: float = 0.03  # m
-    success_orientation: float = 0.9  # -u_n . v_a >
-    success_alignment: float = 0.9  # |u_x . v_x| >, objects with a major axis
+    reward_weights: tuple = spec((1.0, 1.0, 1.0), lo=0.0, hi=1e6, length=3,
+                                 help="weights of eq. 2's distance, orientation and alignment terms")
+    termination_penalty: float = spec(0.0, lo=0.0, hi=1e6, help="subtracted on a terminating step")
+    # success (our thresholds: the paper gives none; docs/architecture.md)
+    success_time: float = spec(1.0, lo=0.0, lo_open=True, hi=60.0, help="s")
+    success_distance: float = spec(0.03, lo=0.0, lo_open=True, help="m")
+    success_orientation: float = spec(0.9, lo=-1.0, hi=1.0)  # -u_n . v_a >
+    success_alignment: float = spec(0.9, lo=-1.0, hi=1.0)  # |u_x . v_x| >, objects with a major axis
     success_relative_to_floor: bool = True
-    # simulator
-    ik_nullspace_gain: float = 2.0  # 1/s, SimConfig.ik_nullspace_gain (keeps the redundant joint near the start pose)
+    # simulator: the IK's null-space posture term (1/s, SimConfig.ik_nullspace_gain); 0 = the
+    # paper's plain IK. The training recipe turns it on (learn/recipes.py says why).
+    ik_nullspace_gain: float = spec(0.0, lo=0.0, hi=100.0)
     graph: bool = True
-    nconmax: int = 24
-    njmax: int = 96
+    nconmax: int = spec(24, lo=1, hi=10_000)
+    njmax: int = spec(96, lo=1, hi=100_000)
+
+    def check(self):
+        if not any(self.reward_weights):
+            return "reward_weights", "at least one weight must be > 0"
+        if self.target_x[0] > self.target_x[1]:
+            return "target_x", "expected (low, high)"
+        if not self.objects:
+            return "objects", "at least one object"
+        return None
 
 
 def _quat_to_mat(q: np.ndarray) -> np.ndarray:
@@ -316,6 +335,8 @@ class ReachTask(BatchedTask):
     name = "reach"
     obs_dim = 10
     act_dim = 6
+    # eq. 2's three terms as weighted by reward_weights, and the termination penalty
+    reward_term_names = ("distance", "orientation", "alignment", "termination_penalty")
 
     def __init__(self, num_envs: int = 64, device: str = "cpu", seed: int = 0, config: ReachConfig = ReachConfig()):
         self.cfg = cfg = config
@@ -462,8 +483,10 @@ class ReachTask(BatchedTask):
         terminated = ((flags & int(cfg.terminate_flags)) != 0) | (v["manipulability"] < cfg.manipulability_min)
         if "reset_worlds" in fault:  # the simulator reset these (non-finite): end their episode
             terminated[fault["reset_worlds"]] = True
+        w = np.asarray(cfg.reward_weights, np.float32)
+        penalty = -np.float32(cfg.termination_penalty) * terminated
         if cfg.termination_penalty:
-            reward = reward - np.float32(cfg.termination_penalty) * terminated
+            reward = reward + penalty
         in_time = (self._ep_length + 1) <= self.success_steps
         succ = self.success_now(terms, self.success_threshold) & in_time
         self._succ_literal |= self.success_now(terms, cfg.success_distance) & in_time
@@ -476,7 +499,9 @@ class ReachTask(BatchedTask):
             "terminated_singular": v["manipulability"] < cfg.manipulability_min,
             "terminated_flags": (flags & int(cfg.terminate_flags)).copy(),
         }
-        return reward, terminated, succ, info
+        contributions = {name: w[i] * terms[:, i] for i, name in enumerate(self.reward_term_names[:3])}
+        contributions["termination_penalty"] = penalty.astype(np.float32)
+        return Transition(reward=reward, terminated=terminated, success=succ, reward_terms=contributions, info=info)
 
     # ------------------------------------------------------------------------------------
     def render(self, world: int = 0, width: int = 320, height: int = 240):

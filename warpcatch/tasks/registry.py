@@ -11,7 +11,6 @@ Options are the config dataclass's fields; an unknown option is a clear error.
 
 from __future__ import annotations
 
-import dataclasses
 import importlib
 
 from warpcatch.errors import WarpcatchError
@@ -51,15 +50,13 @@ def config_class(name: str):
 
 
 def make_config(name: str, **options):
-    """The task's config: paper defaults with ``options`` (field=value) replaced."""
-    cls = config_class(name)
-    fields = {f.name for f in dataclasses.fields(cls)}
-    bad = sorted(set(options) - fields)
-    if bad:
-        raise WarpcatchError(f"task {name!r}: unknown option(s) {', '.join(bad)}; "
-                             f"options are {', '.join(sorted(fields))}")
-    opts = {k: tuple(v) if isinstance(v, list) else v for k, v in options.items()}
-    return dataclasses.replace(cls(), **opts)
+    """The task's config: paper defaults with ``options`` (field=value, plain data or typed) replaced.
+
+    Unknown options and values the config does not accept are one-line errors.
+    """
+    from warpcatch.configs import from_dict
+
+    return from_dict(config_class(name), options, source=f"task {name!r}")
 
 
 def make_task(name: str, num_envs: int, device: str = "cpu", seed: int = 0, config=None, **options):
@@ -71,5 +68,7 @@ def make_task(name: str, num_envs: int, device: str = "cpu", seed: int = 0, conf
     if config is None:
         config = make_config(name, **options)
     elif options:
-        config = dataclasses.replace(config, **options)
+        from warpcatch.configs import from_dict
+
+        config = from_dict(type(config), options, base=config, source=f"task {name!r}")
     return task_class(name)(num_envs=num_envs, device=device, seed=seed, config=config)

@@ -1,0 +1,153 @@
+"""Training recipes: how each trainable module is trained, as registered objects.
+
+A task's config holds the paper's defaults (``make_task("reach")`` is eq. 2 exactly); a
+recipe says what ``warpcatch train TASK`` changes and why: the PPO settings, the run (worlds,
+shards, seed, final evaluation) and each task override with the reason it was measured to be
+needed. The checkpoint's manifest records the recipe in full beside the resolved configs.
+
+Values are layered, each layer winning over the one before: the config defaults, the recipe,
+the ``--config`` TOML file (tables ``[ppo]``, ``[run]``, ``[task]``), then the flags typed on
+the command line (:func:`resolve_training`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from warpcatch.configs import Config, flag_layer, from_dict, parse_assignments, resolve, spec, to_dict, toml_tables
+from warpcatch.errors import WarpcatchError
+from warpcatch.learn.ppo import PPOConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig(Config):
+    """What a training run needs besides PPO and the task: worlds, shards, seed, evaluation."""
+
+    num_envs: int = spec(512, lo=1, hi=65536, help="worlds in all")
+    shards: int = spec(2, lo=1, hi=64, help="simulator processes the worlds are split over")
+    seed: int = spec(0, lo=0, help="training seed")
+    eval_episodes: int = spec(200, lo=0, hi=100_000, help="final evaluation episodes (0: none)")
+
+    def check(self):
+        if self.num_envs % self.shards:
+            return "num_envs", f"must split evenly over {self.shards} shards"
+        return None
+
+
+@dataclasses.dataclass(frozen=True)
+class Override:
+    """One task setting a recipe changes from the paper's default, and why."""
+
+    key: str
+    value: Any
+    reason: str
+
+
+@dataclasses.dataclass(frozen=True)
+class PPORecipe:
+    """PPO settings + run + task overrides of one trainable task."""
+
+    task: str
+    ppo: PPOConfig
+    run: RunConfig
+    task_overrides: tuple[Override, ...]
+    notes: str  # where the history of the choices lives
+
+    def task_options(self) -> dict:
+        return {o.key: o.value for o in self.task_overrides}
+
+    def describe(self) -> dict:
+        """The recipe as plain data, for the manifest."""
+        return {"task": self.task, "ppo": to_dict(self.ppo), "run": to_dict(self.run),
+                "task_overrides": [{"key": o.key, "value": to_dict_value(o.value), "reason": o.reason}
+                                   for o in self.task_overrides],
+                "notes": self.notes}
+
+
+def to_dict_value(v):
+    return list(v) if isinstance(v, tuple) else v
+
+
+REACH = PPORecipe(
+    task="reach",
+    ppo=PPOConfig(total_steps=4_000_000, n_steps=32, batch_size=2048, n_epochs=10, learning_rate=3e-4,
+                  lr_schedule="linear", net_arch=(256, 256), log_std_init=-0.5, torch_threads=1,
+                  torch_threads_update=2),
+    run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=200),
+    task_overrides=(
+        Override("reward_weights", (10.0, 1.0, 2.0),
+                 "eq. 2's plain sum let PPO turn the palm and stop ~0.1 m short (success 0.00 after 0.65M "
+                 "steps): the distance in metres is small beside the two unit-range orientation terms; "
+                 "distance x10 made success rise from 0.2M steps, alignment x2 fixed cylinders aligned to "
+                 "only 0.8-0.9"),
+        Override("termination_penalty", 50.0,
+                 "with the distance weighted a step's reward is negative until the hand is near, so ending "
+                 "the episode at a singularity paid (19 % of episodes, success falling from 0.95 to 0.89); "
+                 "the penalty makes a termination cost more than any remaining episode could lose"),
+        Override("ik_nullspace_gain", 2.0,
+                 "the arm's redundant joint, which the policy cannot observe, drifted towards singularities "
+                 "while the hand hovered; the null-space posture term halves those terminations "
+                 "(19 % -> 10.5 %)"),
+    ),
+    notes="docs/reach.md: what was tried, measured and kept (shipped: success 0.995 on 1,000 held-out poses)",
+)
+
+RECIPES: dict[str, PPORecipe] = {"reach": REACH}
+
+
+def get_recipe(name: str) -> PPORecipe:
+    if name not in RECIPES:
+        raise WarpcatchError(f"no training recipe for {name!r}; recipes: {', '.join(sorted(RECIPES))}")
+    return RECIPES[name]
+
+
+# --- flags and layering, shared by every PPO training command --------------------------------
+PPO_FLAGS = {"total_steps": "steps", "n_steps": "n-steps", "batch_size": "batch-size", "n_epochs": "epochs",
+             "learning_rate": "lr", "checkpoint_every": "checkpoint-every", "torch_threads": "torch-threads"}
+RUN_FLAGS = ("num_envs", "shards", "seed", "eval_episodes")
+CONFIG_TABLES = ("ppo", "run", "task")
+
+
+def add_training_flags(p, recipe: PPORecipe) -> None:
+    """The flags of ``warpcatch train TASK``: PPO, run, ``--task KEY=VALUE`` and ``--config``."""
+    from warpcatch.configs import add_flags
+
+    add_flags(p, PPOConfig, PPO_FLAGS, prefix="ppo", defaults=recipe.ppo)
+    add_flags(p, RunConfig, RUN_FLAGS, prefix="run", defaults=recipe.run)
+    p.add_argument("--task", action="append", default=[], metavar="KEY=VALUE",
+                   help=f"a {recipe.task} task setting, VALUE in TOML syntax (repeatable; recipe: "
+                        + ", ".join(f"{o.key}={to_dict_value(o.value)}" for o in recipe.task_overrides) + ")")
+    p.add_argument("--config", help="TOML file with [ppo], [run] and [task] tables (over the recipe, under flags)")
+
+
+@dataclasses.dataclass(frozen=True)
+class Training:
+    """A resolved training set-up: what the run uses, and the task options that make its config."""
+
+    ppo: PPOConfig
+    run: RunConfig
+    task_config: Any
+    task_options: dict
+
+
+def resolve_training(recipe: PPORecipe, args) -> Training:
+    """Recipe < ``--config`` TOML < flags, for PPO, run and task settings (one-line errors)."""
+    from warpcatch.tasks.registry import config_class
+
+    doc = toml_tables(args.config, CONFIG_TABLES) if getattr(args, "config", None) else {}
+    src = f"{args.config}: " if getattr(args, "config", None) else ""
+    ppo = resolve(PPOConfig, base=recipe.ppo, layers=[(f"{src}[ppo]", doc.get("ppo")),
+                                                      flag_layer(args, PPOConfig, PPO_FLAGS, prefix="ppo")])
+    run = resolve(RunConfig, base=recipe.run, layers=[(f"{src}[run]", doc.get("run")),
+                                                      flag_layer(args, RunConfig, RUN_FLAGS, prefix="run")])
+    flags = parse_assignments(getattr(args, "task", []), "--task")
+    cls = config_class(recipe.task)
+    task_cfg = resolve(cls, base=from_dict(cls, recipe.task_options(), source=f"recipe {recipe.task!r}"),
+                       layers=[(f"{src}[task]", doc.get("task")), (lambda k: f"--task {k}=", flags)])
+    rollout = ppo.n_steps * run.num_envs
+    if ppo.batch_size > rollout:
+        raise WarpcatchError(f"--batch-size {ppo.batch_size} is larger than a rollout of {rollout} samples "
+                             f"(--n-steps {ppo.n_steps} x --num-envs {run.num_envs})")
+    # plain data (crosses the shard processes' boundary; make_config reads it back exactly)
+    return Training(ppo=ppo, run=run, task_config=task_cfg, task_options=to_dict(task_cfg))
