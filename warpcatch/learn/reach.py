@@ -1,67 +1,26 @@
 """Train and evaluate the reaching policy (paper III-C): ``warpcatch train|eval reach``.
 
-Training: PPO (:mod:`warpcatch.learn.ppo`) on the reaching task over
-``warpcatch.make_vec_env("reach", ...)``, 2x256 policy and value networks, 4 M steps.
+Training: PPO (:mod:`warpcatch.learn.ppo`, 2x256 policy and value networks, 4 M steps, as in
+the paper) over ``warpcatch.make_vec_env("reach", ...)``, 512 worlds in 2 shards by default.
+The reward is eq. 2 with its terms weighted ``REWARD_WEIGHTS`` = (10, 1, 2) and
+``TERMINATION_PENALTY`` = 50 subtracted on a terminating step: our training recipe, not the
+paper's (``--reward-weights 1,1,1 --termination-penalty 0`` is eq. 2 exactly).
 
-Evaluation: success rate over N fixed object poses drawn with :data:`EVAL_SEED` (training
-tasks are seeded from the training seed, 0 by default, plus per-shard offsets, so the
-continuous evaluation poses are not training poses). An episode succeeds when, at some
-control step within 1.0 s, the mean key-point distance, -u_n.v_a > 0.9 and (with a major
-axis) |u_x.v_x| > 0.9 all hold at once. The distance part is reported two ways, because the
-hand's 16 key-points spread over palm and fingers and cannot all be within 3 cm of one point:
+Evaluation: success rate over N fixed object poses drawn with :data:`EVAL_SEED` (training tasks
+are seeded from the training seed, 0 by default, plus per-shard offsets, so evaluation poses
+are not training poses). An episode succeeds when, at some control step within 1.0 s, the
+distance criterion below, -u_n.v_a > 0.9 and (with a major axis) |u_x.v_x| > 0.9 all hold at
+once (our criterion; the paper gives none). The distance part is reported two ways, because the
+hand's 16 key-points cannot all be within 3 cm of one point: ``success_rate`` counts mean
+distance < floor + 3 cm (``keypoint_distance_floor_m``, ~8.6 cm: the open hand's smallest mean
+distance to any one point), ``success_rate_literal`` mean distance < 3 cm (it stays 0).
 
-* ``success_rate``: mean key-point distance < floor + 3 cm, where the floor
-  (``keypoint_distance_floor_m``, ~8.6 cm) is the smallest mean distance of the open hand's
-  key-points to any single point (their geometric median, Weiszfeld's algorithm);
-* ``success_rate_literal``: the paper's criterion read literally, mean distance < 3 cm,
-  which no policy can meet with this hand (it stays 0).
+:class:`ScriptedReach` (``warpcatch eval reach --scripted``) is the feasibility reference: a
+proportional controller on the task's privileged state, not a policy.
 
-Training set-up and why (measured on the 2-core development machine; the runs named are
-in the closing note of issue 4):
-
-* 512 worlds in 2 simulator shards (one process per core); PPO with ``n_steps=32`` (16 384
-  samples a rollout), minibatches of 2048 and 10 epochs (80 gradient steps a rollout: with
-  5 epochs of 4096, 20 a rollout, 4 M steps are only ~5 000 gradient steps). Torch runs one
-  thread while the shards step and two during the update, when the shards wait (two threads
-  next to two busy shards made both ~4x slower). ~3.5-4.3 k steps/s overall.
-* Reward: eq. 2 with its terms weighted ``REWARD_WEIGHTS`` = (10, 1, 2) and
-  ``TERMINATION_PENALTY`` = 50 subtracted on a terminating step (``--reward-weights``,
-  ``--termination-penalty``; 1,1,1 and 0 are eq. 2 exactly). Why, in the order found:
-
-  - eq. 2's plain sum: the distance (metres) is small beside the two unit-range orientation
-    terms. On the poses before the time check, the scripted reference below scores ~105
-    return per episode at gain 6/s (0.86 success) and ~105 at gain 1.5/s (0.48 success), so
-    the return hardly tells a reach from a near miss; PPO learnt to turn the palm and stop ~0.1 m short (success 0.00 after
-    0.65 M steps, return 87).
-  - distance weighted 10: success rose from the first 0.2 M steps; the failures left were
-    cylinders aligned to 0.8-0.9 (criterion 0.9) with the key-points within 3 mm of their
-    floor. With the alignment weighted 2 it was no longer the main fault (33 % of the
-    failures, against 93 %); (10, 3, 3) instead let the ball's distance slip (ball 0.81).
-  - With the distance weighted, a step's reward is negative until the hand is near the
-    target, so ending the episode early pays: the share of episodes ended by a singularity
-    grew during training (to 19 %) and training success fell after its peak (0.95 at 1.5 M
-    steps to 0.89 at 1.9 M). The penalty makes a termination cost more than any remaining episode
-    could lose. (A constant per-step bonus instead made the value depend on the unobserved
-    time left: success 0.2.)
-* The IK's null-space posture term (``ik_nullspace_gain`` = 2/s, a task setting): the
-  arm's redundant joint motion, which the policy cannot see, drifted towards singularities
-  while the hand hovered; the term halves those terminations for a policy trained without
-  it (19 % -> 10.5 %). With this term and no penalty (``--termination-penalty 0``) a run
-  reached 0.995 on 1,000 held-out poses at 2.1 M steps but 0.978 at 4 M (ball 0.94), against
-  0.995 at 4 M for the shipped run with both.
-* Learning rate 3e-4 decaying linearly to 0 (``lr_schedule``): at a constant rate the
-  training success peaked at 0.93 at 1.4 M steps and fell to 0.87 by 1.9 M.
-* Observation: S_r, with the relative target rotation given both as the paper's quaternion
-  and as its rotation matrix (``observe_rotation_matrix``, 19 floats). The quaternion's sign
-  is canonical (w >= 0), so targets turned ~180 deg from the palm sit on both sides of a jump,
-  and the palm axis to align with is quadratic in it; with the matrix the cylinders'
-  alignment is linear in the input. At 1.5 M steps training success 0.82 against 0.61 without
-  (both before the time check of the targets and with the distance weighted 10 alone).
-* Exploration noise: ``log_std_init=-0.5`` (std 0.6).
-* A scripted proportional controller towards the geometrically ideal pre-catch pose (key-point
-  median on the target, palm normal -v_a, palm axis along the object's axis; gain 6/s)
-  is the feasibility reference: ``warpcatch eval reach --scripted`` (:class:`ScriptedReach`,
-  which reads the task's privileged state; a reference, not a policy).
+What was tried, measured and kept, and why (the weights, the penalty, the null-space IK term,
+the learning-rate schedule, the rotation-matrix observation, the PPO batch sizes):
+``docs/reach.md``.
 """
 
 from __future__ import annotations
@@ -77,7 +36,7 @@ import numpy as np
 from warpcatch.errors import WarpcatchError
 
 EVAL_SEED = 900_001
-# training weights of eq. 2's distance, orientation and alignment terms (see the module docstring)
+# training weights of eq. 2's distance, orientation and alignment terms (why: docs/reach.md)
 REWARD_WEIGHTS = (10.0, 1.0, 2.0)
 TERMINATION_PENALTY = 50.0  # on the step that terminates (singularity, joint position/torque limit)
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[2] / "checkpoints" / "reach"
