@@ -1,61 +1,52 @@
 """Reaching task (paper III-C): move the open hand to the pre-catch pose of a fixed object.
 
-Every world holds one object pinned (``hold=True``) at a target pose; robot-object contacts
-are off (``SimConfig(object_contacts=False)``, as in the paper); the objects mix the four
-training objects. The policy commands the hand's linear and angular velocity; the simulator's
-batched damped-least-squares IK turns it into arm joint targets; the fingers stay open.
+Task: every world holds one object pinned (``hold=True``) at a target pose, one of the four
+training objects; robot-object contacts are off (``SimConfig(object_contacts=False)``, as in
+the paper). The policy commands the hand's linear and angular velocity; the simulator's
+batched damped-least-squares IK turns it into arm joint targets (with a null-space posture
+term, ``ik_nullspace_gain``, so the redundant joint, which the policy cannot observe, stays
+near its start configuration); the fingers stay open.
 
-Target poses (:func:`sample_targets`): a throw is drawn from the paper's ranges
-(``ThrowConfig.sample``), its ballistic flight with the simulator's linear damping is
-integrated in closed form, and a point of the flight in front of the robot,
-``x in target_x`` (0.25-0.7 m), is picked at random among those that are reachable:
-height at least ``target_min_z`` and at most ``reach_radius`` from the shoulder (joint 2's
-anchor). ``reach_radius`` = 0.85 m: over 20 000 uniformly random arm configurations the point
-the key-points' mean distance is measured from (their geometric median) reached at most
-0.99 m from the shoulder (99th percentile 0.98 m); 0.85 m leaves room to also turn the palm
-to the approach direction. Throws with no reachable point are redrawn. Most throws cross
-x = 0.5 m at 1.0-1.1 m height, out of reach, so the accepted targets lie mostly at
-x = 0.25-0.5 m. The target orientation is the throw's orientation (the paper's Euler
-ranges); the flight velocity at the chosen point gives the approach vector v_a
-(:func:`warpcatch.equations.approach_vector`, computed by the Warp kernel).
-The paper fixes the object "at a random pose within the workspace of the robot": with
+Randomisation (:func:`sample_targets`, :class:`WorkspaceSampler`): a throw is drawn from the
+paper's ranges (``ThrowConfig.sample``), its flight with the simulator's linear damping is
+integrated in closed form, and a point of it in front of the robot (``x in target_x``) is
+picked at random among those at least ``target_min_z`` high and at most ``reach_radius`` from
+the shoulder (joint 2's anchor); throws with no such point are redrawn. With
 ``workspace_check`` (default) a point is kept only when the arm can take the ideal pre-catch
-pose there in time (:class:`WorkspaceSampler`: key-point median on the target, palm normal
--v_a, palm axis along the object's axis, solved by damped least squares from the start pose
-with margins to joint limits and singularities; the slowest joint's travel at the speed its
-servo sustains within ``workspace_travel_time`` = 0.7 s). On the paper's throws about 62 %
-of the points within ``reach_radius`` pass the pose check and 38-46 % both checks. The
-scripted reference controller (privileged state, gain 6/s) meets the success criterion on
-0.78 of the points without the checks, 0.88 with the pose check and 0.998 with both
-(``warpcatch eval reach --scripted --episodes 1000 [--task ...]``); its
-failures were orientations the arm could not take, then wrist turns too long for 1 s.
+pose there (key-point median on the target, palm normal -v_a, palm axis along the object's
+axis; damped least squares from the start pose with margins to joint limits and singularities)
+and its slowest joint gets there within ``workspace_travel_time`` at the speed its servo
+sustains: our reading of the paper's "random pose within the workspace of the robot". The
+target orientation is the throw's; the flight velocity at the point gives the approach vector
+v_a (:func:`warpcatch.equations.approach_vector`, computed by the Warp kernel). Why these
+ranges and checks, with what they accept: ``docs/reach.md``.
 
 Observation S_r (all in the palm frame): target position relative to the palm (3, m),
 target quaternion relative to the palm (4, w >= 0), approach vector v_a (3): 10 floats; with
-``observe_rotation_matrix`` (default) the same relative rotation follows as its 3 x 3 matrix,
-row-major (9 more, 19 in all), which is continuous where the quaternion's sign flips.
+``observe_rotation_matrix`` (default, ours) the same relative rotation follows as its 3 x 3
+matrix, row-major (9 more, 19 in all), which is continuous where the quaternion's sign flips.
 Action (6 floats in [-1, 1]): hand linear velocity (x 1.7 m/s) then angular velocity
 (x 2.5 rad/s), Franka's published Cartesian limits; each 3-vector's norm is clipped to its
 limit. ``action_frame="palm"`` (default) reads the action in the palm frame, the frame of the
 observation (so the policy does not have to learn the hand's rotation); it is rotated to the
 world frame for ``Simulator.set_twist``.
+
 Reward: eq. 2 (``launch_reach_reward``), against the target position, each term scaled by
 ``reward_weights``, less ``termination_penalty`` on a step that terminates; the defaults
-(1, 1, 1) and 0 are eq. 2 exactly. ``warpcatch train reach`` trains with other values (see :mod:`warpcatch.learn.reach`).
-The simulator's IK runs with a null-space posture term (``ik_nullspace_gain``), so the arm's
-redundant joint, which the policy cannot observe, stays near its start configuration.
+(1, 1, 1) and 0 are eq. 2 exactly. ``warpcatch train reach`` trains with other values
+(:mod:`warpcatch.learn.reach`; why: ``docs/reach.md``).
 Termination: manipulability below ``manipulability_min`` (near a singularity), an arm joint
 at its position limit or a joint torque at its limit (simulator flags), or a world the
 simulator had to reset (non-finite). Time limit ``episode_time`` (1.5 s = 75 control steps)
 -> truncation.
 
-Success (paper criterion, checked at every step within ``success_time`` = 1.0 s): mean
-key-point distance < ``success_distance`` (3 cm), -u_n.v_a > 0.9 and, with a major axis,
-|u_x.v_x| > 0.9. The 16 key-points of this hand spread over palm and fingers: the smallest
-possible mean distance of the open hand's key-points to any single point is
-:attr:`ReachTask.keypoint_floor` (~8.6 cm, measured at construction by Weiszfeld's
-algorithm), so the literal 3 cm criterion can never hold. The task reports both: ``success``
-uses "mean key-point distance within ``success_distance`` of that floor"
+Success (ours: the paper gives no criterion for reaching), checked at every step within
+``success_time`` = 1.0 s: mean key-point distance < ``success_distance`` (3 cm),
+-u_n.v_a > 0.9 and, with a major axis, |u_x.v_x| > 0.9. The 16 key-points of this hand spread
+over palm and fingers: the smallest possible mean distance of the open hand's key-points to
+any single point is :attr:`ReachTask.keypoint_floor` (~8.6 cm, computed at construction by
+Weiszfeld's algorithm), so the literal 3 cm criterion can never hold. The task reports both:
+``success`` uses "mean key-point distance within ``success_distance`` of that floor"
 (``success_relative_to_floor=True``), ``info["success_literal"]`` the literal criterion.
 """
 
