@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 # --- rates -------------------------------------------------------------------------------
-PHYSICS_DT = 0.002  # s; 500 Hz physics (see warpcatch/assets/scene.py for why)
+PHYSICS_DT = 0.002  # s; 500 Hz physics (ours; why: docs/architecture.md)
 CONTROL_HZ = 50  # reaching, grasping, gating policies (paper III)
 ESTIMATOR_HZ = 100  # object state predictor and pose quality network (paper III)
 CONTROL_DECIMATION = round(1.0 / (CONTROL_HZ * PHYSICS_DT))  # physics steps per control step
@@ -33,11 +33,11 @@ class ThrowConfig:
 
     pos_center: tuple = (2.75, -0.50, 0.80)  # m
     pos_half: tuple = (0.25, 0.10, 0.10)
-    euler_center: tuple = (0.0, 0.0, 0.0)  # rad, extrinsic x-y-z (roll, pitch, yaw)
+    euler_center: tuple = (0.0, 0.0, 0.0)  # rad, extrinsic x-y-z (roll, pitch, yaw; the convention is ours)
     euler_half: tuple = (math.pi / 4, math.pi, math.pi / 4)
     linvel_center: tuple = (-4.5, 0.0, 3.0)  # m/s
     linvel_half: tuple = (0.5, 0.0, 0.5)
-    angvel_center: tuple = (0.0, 0.0, 0.0)  # rad/s, world frame
+    angvel_center: tuple = (0.0, 0.0, 0.0)  # rad/s, world frame (the frame is ours)
     angvel_half: tuple = (2.0, 10.0, 0.0)
 
     def sample(self, rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:

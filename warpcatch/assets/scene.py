@@ -21,13 +21,11 @@ so robot–robot and robot–floor pairs are never even tested. With ``object_co
 (the reaching task, paper III-C) the object collides with nothing.
 
 Physics step 2 ms, contact time constant 4 ms (``solref = 2·dt``, MuJoCo's stiffest stable
-choice) on every colliding geom. What lets a fast object pass through a thin finger is not the
-step but the contact's softness: a contact that penetrates deeper than the object's radius plus
-half the finger's thickness flips its normal and pushes the object through. Measured in MuJoCo
-(``tests/test_scene.py``): the thinnest training cylinder (r 2.5 cm) at 5.5 m/s, the fastest
-throw, into a 1 cm plate penetrates 2.1 cm with solref 4 ms at dt 2 ms and stops; with
-MuJoCo's default solref (20 ms) it passes through at dt 2 ms and 1 ms alike; at dt 1 ms with
-solref 2 ms it penetrates 1.85 cm, hardly better, for twice the cost. So 2 ms it is.
+choice) on every colliding geom (both ours). What lets a fast object pass through a thin finger
+is not the step but the contact's softness: a contact that penetrates deeper than the object's
+radius plus half the finger's thickness flips its normal and pushes the object through
+(``tests/test_scene.py`` checks that the fastest throw stops at a 1 cm plate; the
+measurements behind both numbers are in ``docs/architecture.md``).
 """
 
 from __future__ import annotations
@@ -63,7 +61,7 @@ class SceneConfig:
     angular_damping_rate: float = C.ANGULAR_DAMPING_RATE
     urdf: str = str(ROBOT_URDF)
     spec: str = str(ROBOT_SPEC)
-    solver: str = "CG"  # measured faster than Newton on the cpu device (tools/bench: bench sim)
+    solver: str = "CG"  # measured faster than Newton on the cpu device (warpcatch bench sim)
     solver_iterations: int = 8
     ls_iterations: int = 8
     integrator: str = "Euler"  # joint damping implicit; stable with the arm and finger gains at 2 ms

@@ -63,7 +63,7 @@ class PPOConfig:
     target_kl: float | None = None
     net_arch: tuple = (256, 256)
     activation: str = "tanh"  # or "relu", "elu"
-    log_std_init: float = -0.5  # std 0.6; -1.5 (std 0.22) got a higher return but never approached (see learn/reach.py)
+    log_std_init: float = -0.5  # std 0.6 (what else was tried: docs/reach.md)
     normalize_obs: bool = True
     normalize_reward: bool = True
     clip_obs: float = 10.0

@@ -1,7 +1,7 @@
 """The object state predictor (paper III-A, IV-A, Fig. 8): an LSTM over the last n states.
 
-Network (paper III-A): one LSTM layer of 100 hidden features, one fully connected hidden layer
-of 100 (ReLU), a linear output. Input: the last ``window`` states X^o (19 each, layout in
+Network: one LSTM layer of 100 hidden features and one fully connected hidden layer of 100
+(paper III-A), ReLU, a linear output. Input: the last ``window`` states X^o (19 each, layout in
 :mod:`warpcatch.learn.flights`), as 21 features per step: position relative to the window's
 last position (3; flight physics is translation-invariant), the first two columns of the
 rotation matrix (6; continuous and blind to the quaternion's sign), linear/angular velocity
@@ -16,10 +16,11 @@ training-set statistics kept as buffers, so they travel in the checkpoint.
 back as the newest state of a sliding window, for all worlds at once, at 100 Hz;
 ``predict_trajectory`` stops once every world's object has passed the robot (x < stop_x).
 
-Window ``n = 10`` (0.1 s) by default: the throws reach the robot about 0.6-0.7 s after
-release, and the first prediction needs n + 2 poses (two for the finite differences), so a
-longer window leaves less of the flight to act on (n = 20: 0.22 s gone), while n = 5 gives
-the LSTM too little of the curve to see the drag; see ``warpcatch eval predictor``.
+Window ``n = 10`` (0.1 s) by default (ours; the paper leaves n open): the throws reach the
+robot about 0.6-0.7 s after release, and the first prediction needs n + 2 poses (two for the
+finite differences), so a longer window leaves less of the flight to act on (n = 20: 0.22 s
+gone), while n = 5 gives the LSTM too little of the curve to see the drag; see
+``warpcatch eval predictor``.
 """
 
 from __future__ import annotations
