@@ -2,7 +2,8 @@
 
 These are the reference twins of the Warp kernels in :mod:`warpcatch.sim.kernels`; the
 kernels are tested against them. Every function is named after its equation and gives the
-equation number of ``paper/in-flight-catching.tex`` in its docstring.
+paper's equation number in its docstring; ``docs/architecture.md`` states each equation and
+where its kernel and tests are.
 
 Shapes: ``n`` worlds, ``k`` hand key-points. Vectors are ``(n, 3)``, key-points
 ``(n, k, 3)``, joint vectors ``(n, J)``. Everything is computed in float64.
@@ -196,7 +197,7 @@ def grasp_reward(keypoints, p_object, contact, p_hand, v_hand, v_object,
 
 # --- section IV-B: noise and Butterworth filter ------------------------------------------------
 def butterworth_lowpass_coeffs(cutoff_hz=20.0, fs_hz=100.0, order=2):
-    """Digital Butterworth low-pass (paper IV-B: 2nd order, 20 Hz, on 100 Hz samples).
+    """Digital Butterworth low-pass (paper IV-B: 2nd order, 20 Hz; 100 Hz samples: ours).
 
     Bilinear transform with pre-warping: the analog prototype of cutoff
     ``w_c = 2 fs tan(pi fc / fs)`` has poles ``w_c exp(i pi (2m + order - 1) / (2 order))``,

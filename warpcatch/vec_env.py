@@ -1,4 +1,4 @@
-"""The Stable-Baselines3 VecEnv adapter over a batched task (DESIGN.md: ``vec_env`` sits on top).
+"""The Stable-Baselines3 VecEnv adapter over a batched task (the layer above ``tasks``).
 
 ::
 

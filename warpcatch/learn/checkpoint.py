@@ -1,4 +1,4 @@
-"""Torch checkpoints with a JSON manifest, written atomically (DESIGN.md, Conventions).
+"""Torch checkpoints with a JSON manifest, written atomically (docs/architecture.md, Conventions).
 
 A checkpoint is two files side by side::
 
@@ -112,7 +112,7 @@ def command_line(argv=None) -> str:
 
 def make_manifest(*, command: str | None = None, config=None, seed=None, steps=None,
                   wall_time_s=None, evaluation=None, commit: str | None = None, **extra) -> dict:
-    """A manifest dict with the fields DESIGN.md asks for, plus anything in ``extra``.
+    """A manifest dict with the fields docs/architecture.md lists, plus anything in ``extra``.
 
     ``commit``: the source commit the run started from (take :func:`git_commit` when the run
     starts: edits made while it runs do not change the code it runs); None reads it now.

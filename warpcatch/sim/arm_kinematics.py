@@ -1,6 +1,6 @@
 """Batched forward kinematics and pose IK of the arm in numpy, on the host.
 
-The simulator's own IK (``state_kernels.ik_targets``) turns twists into joint targets inside
+The simulator's own IK (``state_kernels.ik_twist_to_targets``) turns twists into joint targets inside
 the step; this module answers a different question, before any step: *is a hand pose
 reachable at all?* It walks the scene's kinematic chain from the world to the palm body
 (the arm's hinge joints; the fingers do not move the palm), so ``fk`` reproduces MuJoCo's
