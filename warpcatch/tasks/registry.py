@@ -1,6 +1,6 @@
 """The one place where tasks register by name.
 
-Each entry names the task class and its config dataclass (paper defaults) as
+Each entry names the task class and its config dataclass (its defaults) as
 ``"module:attribute"`` strings, imported on first use, so listing tasks costs nothing and a
 shard process can build a task from plain, picklable arguments::
 
@@ -51,7 +51,7 @@ def config_class(name: str):
 
 
 def make_config(name: str, **options):
-    """The task's config: paper defaults with ``options`` (field=value) replaced."""
+    """The task's config: its defaults with ``options`` (field=value) replaced."""
     cls = config_class(name)
     fields = {f.name for f in dataclasses.fields(cls)}
     bad = sorted(set(options) - fields)
@@ -66,7 +66,8 @@ def make_task(name: str, num_envs: int, device: str = "cpu", seed: int = 0, conf
     """Build task ``name`` over ``num_envs`` worlds on ``device``.
 
     ``config`` (the task's config dataclass) or ``options`` (its fields) set the task up;
-    without either it has the paper's defaults.
+    without either it has the config's defaults (the paper's values where the paper gives
+    one, ours elsewhere: docs/architecture.md).
     """
     if config is None:
         config = make_config(name, **options)
