@@ -13,7 +13,7 @@ import numpy as np
 from warpcatch.configs import Config, spec
 
 # --- rates -------------------------------------------------------------------------------
-PHYSICS_DT = 0.002  # s; 500 Hz physics (see warpcatch/assets/scene.py for why)
+PHYSICS_DT = 0.002  # s; 500 Hz physics (ours; why: docs/architecture.md)
 CONTROL_HZ = 50  # reaching, grasping, gating policies (paper III)
 ESTIMATOR_HZ = 100  # object state predictor and pose quality network (paper III)
 CONTROL_DECIMATION = round(1.0 / (CONTROL_HZ * PHYSICS_DT))  # physics steps per control step
@@ -40,11 +40,11 @@ class ThrowConfig(Config):
     pos_center: tuple = spec((2.75, -0.50, 0.80), lo=-10.0, hi=10.0, length=3, help="m")
     pos_half: tuple = spec((0.25, 0.10, 0.10), lo=0.0, hi=5.0, length=3)
     euler_center: tuple = spec((0.0, 0.0, 0.0), lo=-2 * math.pi, hi=2 * math.pi, length=3,
-                               help="rad, extrinsic x-y-z (roll, pitch, yaw)")
+                               help="rad, extrinsic x-y-z (roll, pitch, yaw; the convention is ours)")
     euler_half: tuple = spec((math.pi / 4, math.pi, math.pi / 4), lo=0.0, hi=math.pi, length=3)
     linvel_center: tuple = spec((-4.5, 0.0, 3.0), lo=-50.0, hi=50.0, length=3, help="m/s")
     linvel_half: tuple = spec((0.5, 0.0, 0.5), lo=0.0, hi=20.0, length=3)
-    angvel_center: tuple = spec((0.0, 0.0, 0.0), lo=-100.0, hi=100.0, length=3, help="rad/s, world frame")
+    angvel_center: tuple = spec((0.0, 0.0, 0.0), lo=-100.0, hi=100.0, length=3, help="rad/s, world frame (the frame is ours)")
     angvel_half: tuple = spec((2.0, 10.0, 0.0), lo=0.0, hi=100.0, length=3)
 
     def sample(self, rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:
