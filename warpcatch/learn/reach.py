@@ -1,10 +1,11 @@
 """Train and evaluate the reaching policy (paper III-C): ``warpcatch train|eval reach``.
 
 Training: PPO (:mod:`warpcatch.learn.ppo`, 2x256 policy and value networks, 4 M steps, as in
-the paper) over ``warpcatch.make_vec_env("reach", ...)``, 512 worlds in 2 shards by default.
-The reward is eq. 2 with its terms weighted ``REWARD_WEIGHTS`` = (10, 1, 2) and
-``TERMINATION_PENALTY`` = 50 subtracted on a terminating step: our training recipe, not the
-paper's (``--reward-weights 1,1,1 --termination-penalty 0`` is eq. 2 exactly).
+the paper) over ``warpcatch.make_vec_env("reach", ...)`` with the reach recipe
+(:data:`warpcatch.learn.recipes.REACH`: 512 worlds in 2 shards, eq. 2's terms weighted
+(10, 1, 2), 50 subtracted on a terminating step, the IK's null-space term on): our training
+recipe, not the paper's (``--task reward_weights=[1,1,1] --task termination_penalty=0 --task
+ik_nullspace_gain=0`` is eq. 2 and the plain IK exactly).
 
 Evaluation: success rate over N fixed object poses drawn with :data:`EVAL_SEED` (training tasks
 are seeded from the training seed, 0 by default, plus per-shard offsets, so evaluation poses
