@@ -1,10 +1,15 @@
-"""Batched Warp kernels: the paper's rewards (eqs. 1-4), the approach vector, and the noisy,
-Butterworth-filtered observations of section IV-B.
+"""Batched Warp kernels of the paper's equations: the rewards (eqs. 1-4), the approach vector
+and the noisy, Butterworth-filtered observations of section IV-B.
+
+This module holds the equations and nothing of the simulator's state; the kernels that read
+and write that state (resets, key-points, palm frame, contacts, flags) live in
+:mod:`warpcatch.sim.state_kernels`.
 
 Each kernel has a plain-numpy twin in :mod:`warpcatch.equations` (same formulas, same
 conventions; see there for the sign of the approach vector and the degenerate cases) and
 a thin launch wrapper here. The wrappers take ``wp.array`` s already on a device, launch on
-that device and copy nothing to the host.
+that device and copy nothing to the host; their arguments are named after the quantities
+(no suffixes), and callers pass them by keyword.
 
 Common arguments
 ----------------
@@ -17,7 +22,12 @@ Common arguments
 * Key-points: ``wp.array2d(dtype=wp.vec3)`` of shape (nworld, k); per-world vectors
   ``wp.array(dtype=wp.vec3)`` (nworld,); flags and masks int32.
 
-All kernels live in this one module, so Warp compiles them together, once.
+Kernel signatures (both kernel modules, after mujoco_warp's): parameters come in two groups
+under ``# In:`` and ``# Out:`` comment headers; an array a kernel only reads ends in ``_in``,
+an array it writes (or reads and writes) ends in ``_out``; scalars carry no suffix. Every
+launch passes ``inputs=[...]`` and ``outputs=[...]`` in the signature's order.
+
+The equation kernels live in this one module, so Warp compiles them together, once.
 """
 
 from __future__ import annotations
@@ -45,18 +55,18 @@ RESET_STEADY = wp.constant(1)  # reset mode: steady state at the next (first) sa
 
 # --- functions -----------------------------------------------------------------------------
 @wp.func
-def _is_active(active: wp.array(dtype=wp.int32), use_active: int, w: int):
+def _is_active(active_in: wp.array(dtype=wp.int32), use_active: int, w: int):
     if use_active == 0:
         return True
-    return active[w] != 0
+    return active_in[w] != 0
 
 
 @wp.func
-def _mean_keypoint_distance(keypoints: wp.array2d(dtype=wp.vec3), w: int, p: wp.vec3):
-    k = keypoints.shape[1]
+def _mean_keypoint_distance(keypoints_in: wp.array2d(dtype=wp.vec3), w: int, p: wp.vec3):
+    k = keypoints_in.shape[1]
     s = float(0.0)
     for i in range(k):
-        s += wp.length(keypoints[w, i] - p)
+        s += wp.length(keypoints_in[w, i] - p)
     return s / float(k)
 
 
@@ -106,159 +116,169 @@ def _wrap_angle(x: float):
 # --- kernels -------------------------------------------------------------------------------
 @wp.kernel
 def approach_vector_kernel(
-    v_object: wp.array(dtype=wp.vec3),
-    object_axis: wp.array(dtype=wp.vec3),
-    has_axis: wp.array(dtype=wp.int32),
+    # In:
+    v_object_in: wp.array(dtype=wp.vec3),
+    object_axis_in: wp.array(dtype=wp.vec3),
+    has_axis_in: wp.array(dtype=wp.int32),
     gravity: wp.vec3,
-    active: wp.array(dtype=wp.int32),
+    active_in: wp.array(dtype=wp.int32),
     use_active: int,
-    v_approach: wp.array(dtype=wp.vec3),
+    # Out:
+    v_approach_out: wp.array(dtype=wp.vec3),
 ):
     w = wp.tid()
-    if not _is_active(active, use_active, w):
+    if not _is_active(active_in, use_active, w):
         return
-    v_approach[w] = approach_vector(v_object[w], object_axis[w], has_axis[w], gravity)
+    v_approach_out[w] = approach_vector(v_object_in[w], object_axis_in[w], has_axis_in[w], gravity)
 
 
 @wp.kernel
 def catch_pose_score_kernel(
-    j_desired: wp.array2d(dtype=float),
-    j_now: wp.array2d(dtype=float),
-    p_hand_desired: wp.array(dtype=wp.vec3),
-    p_object: wp.array(dtype=wp.vec3),
-    palm_normal: wp.array(dtype=wp.vec3),
-    v_object: wp.array(dtype=wp.vec3),
-    active: wp.array(dtype=wp.int32),
+    # In:
+    j_desired_in: wp.array2d(dtype=float),
+    j_now_in: wp.array2d(dtype=float),
+    p_hand_desired_in: wp.array(dtype=wp.vec3),
+    p_object_in: wp.array(dtype=wp.vec3),
+    palm_normal_in: wp.array(dtype=wp.vec3),
+    v_object_in: wp.array(dtype=wp.vec3),
+    active_in: wp.array(dtype=wp.int32),
     use_active: int,
-    factors: wp.array2d(dtype=float),
     write_factors: int,
-    score: wp.array(dtype=float),
+    # Out:
+    factors_out: wp.array2d(dtype=float),
+    score_out: wp.array(dtype=float),
 ):
     w = wp.tid()
-    if not _is_active(active, use_active, w):
+    if not _is_active(active_in, use_active, w):
         return
     sq = float(0.0)
-    for j in range(j_desired.shape[1]):
-        dj = j_desired[w, j] - j_now[w, j]
+    for j in range(j_desired_in.shape[1]):
+        dj = j_desired_in[w, j] - j_now_in[w, j]
         sq += dj * dj
     f_joint = wp.exp(-wp.sqrt(sq))
-    f_dist = wp.exp(-wp.length(p_hand_desired[w] - p_object[w]))
-    v = v_object[w]
+    f_dist = wp.exp(-wp.length(p_hand_desired_in[w] - p_object_in[w]))
+    v = v_object_in[w]
     vn = wp.length(v)
     vhat = wp.vec3(0.0)
     if vn > _EPS:
         vhat = v / vn
-    f_orient = 1.0 - wp.dot(palm_normal[w], vhat)
-    score[w] = f_joint * f_dist * f_orient
+    f_orient = 1.0 - wp.dot(palm_normal_in[w], vhat)
+    score_out[w] = f_joint * f_dist * f_orient
     if write_factors != 0:
-        factors[w, 0] = f_joint
-        factors[w, 1] = f_dist
-        factors[w, 2] = f_orient
+        factors_out[w, 0] = f_joint
+        factors_out[w, 1] = f_dist
+        factors_out[w, 2] = f_orient
 
 
 @wp.kernel
 def reach_reward_kernel(
-    keypoints: wp.array2d(dtype=wp.vec3),
-    p_object: wp.array(dtype=wp.vec3),
-    palm_normal: wp.array(dtype=wp.vec3),
-    v_approach: wp.array(dtype=wp.vec3),
-    hand_axis: wp.array(dtype=wp.vec3),
-    object_axis: wp.array(dtype=wp.vec3),
-    has_axis: wp.array(dtype=wp.int32),
+    # In:
+    keypoints_in: wp.array2d(dtype=wp.vec3),
+    p_object_in: wp.array(dtype=wp.vec3),
+    palm_normal_in: wp.array(dtype=wp.vec3),
+    v_approach_in: wp.array(dtype=wp.vec3),
+    hand_axis_in: wp.array(dtype=wp.vec3),
+    object_axis_in: wp.array(dtype=wp.vec3),
+    has_axis_in: wp.array(dtype=wp.int32),
     w_dist: float,
     w_orient: float,
     w_align: float,
-    active: wp.array(dtype=wp.int32),
+    active_in: wp.array(dtype=wp.int32),
     use_active: int,
-    terms: wp.array2d(dtype=float),
     write_terms: int,
-    reward: wp.array(dtype=float),
+    # Out:
+    terms_out: wp.array2d(dtype=float),
+    reward_out: wp.array(dtype=float),
 ):
     w = wp.tid()
-    if not _is_active(active, use_active, w):
+    if not _is_active(active_in, use_active, w):
         return
-    t_dist = -_mean_keypoint_distance(keypoints, w, p_object[w])
-    t_orient = -wp.dot(palm_normal[w], v_approach[w])
+    t_dist = -_mean_keypoint_distance(keypoints_in, w, p_object_in[w])
+    t_orient = -wp.dot(palm_normal_in[w], v_approach_in[w])
     t_align = float(0.0)
-    if has_axis[w] != 0:
-        t_align = wp.abs(wp.dot(hand_axis[w], object_axis[w]))
-    reward[w] = w_dist * t_dist + w_orient * t_orient + w_align * t_align
+    if has_axis_in[w] != 0:
+        t_align = wp.abs(wp.dot(hand_axis_in[w], object_axis_in[w]))
+    reward_out[w] = w_dist * t_dist + w_orient * t_orient + w_align * t_align
     if write_terms != 0:
-        terms[w, 0] = t_dist
-        terms[w, 1] = t_orient
-        terms[w, 2] = t_align
+        terms_out[w, 0] = t_dist
+        terms_out[w, 1] = t_orient
+        terms_out[w, 2] = t_align
 
 
 @wp.kernel
 def grasp_reward_kernel(
-    keypoints: wp.array2d(dtype=wp.vec3),
-    p_object: wp.array(dtype=wp.vec3),
-    contact: wp.array2d(dtype=wp.int32),
-    p_hand: wp.array(dtype=wp.vec3),
-    v_hand: wp.array(dtype=wp.vec3),
-    v_object: wp.array(dtype=wp.vec3),
+    # In:
+    keypoints_in: wp.array2d(dtype=wp.vec3),
+    p_object_in: wp.array(dtype=wp.vec3),
+    contact_in: wp.array2d(dtype=wp.int32),
+    p_hand_in: wp.array(dtype=wp.vec3),
+    v_hand_in: wp.array(dtype=wp.vec3),
+    v_object_in: wp.array(dtype=wp.vec3),
     w_dist: float,
     w_contact: float,
     w_soft: float,
-    active: wp.array(dtype=wp.int32),
+    active_in: wp.array(dtype=wp.int32),
     use_active: int,
-    terms: wp.array2d(dtype=float),
     write_terms: int,
-    reward: wp.array(dtype=float),
+    # Out:
+    terms_out: wp.array2d(dtype=float),
+    reward_out: wp.array(dtype=float),
 ):
     w = wp.tid()
-    if not _is_active(active, use_active, w):
+    if not _is_active(active_in, use_active, w):
         return
-    po = p_object[w]
-    k = keypoints.shape[1]
+    po = p_object_in[w]
+    k = keypoints_in.shape[1]
     n_c = int(0)
     for i in range(k):
-        if contact[w, i] != 0:
+        if contact_in[w, i] != 0:
             n_c += 1
-    t_dist = -_mean_keypoint_distance(keypoints, w, po)
+    t_dist = -_mean_keypoint_distance(keypoints_in, w, po)
     t_contact = float(n_c) / float(k)
-    vh = v_hand[w]
+    vh = v_hand_in[w]
     t_soft = float(0.0)
     if n_c > 0:
         t_soft = wp.exp(-wp.length(vh))  # eq. 4, in contact: keep still
     else:
-        t_soft = wp.exp(-wp.length(p_hand[w] - po)) * wp.dot(vh, v_object[w])  # eq. 4, free
-    reward[w] = w_dist * t_dist + w_contact * t_contact + w_soft * t_soft
+        t_soft = wp.exp(-wp.length(p_hand_in[w] - po)) * wp.dot(vh, v_object_in[w])  # eq. 4, free
+    reward_out[w] = w_dist * t_dist + w_contact * t_contact + w_soft * t_soft
     if write_terms != 0:
-        terms[w, 0] = t_dist
-        terms[w, 1] = t_contact
-        terms[w, 2] = t_soft
+        terms_out[w, 0] = t_dist
+        terms_out[w, 1] = t_contact
+        terms_out[w, 2] = t_soft
 
 
 @wp.kernel
 def noisy_filter_step_kernel(
-    obs: wp.array2d(dtype=float),
-    sigma: wp.array2d(dtype=float),
-    seed: wp.array(dtype=wp.int32),
-    counter: wp.array(dtype=wp.int32),
+    # In:
+    obs_in: wp.array2d(dtype=float),
+    sigma_in: wp.array2d(dtype=float),
+    seed_in: wp.array(dtype=wp.int32),
     angle_start: int,
     b0: float,
     b1: float,
     b2: float,
     a1: float,
     a2: float,
-    state: wp.array3d(dtype=float),
-    initialized: wp.array(dtype=wp.int32),
-    active: wp.array(dtype=wp.int32),
+    active_in: wp.array(dtype=wp.int32),
     use_active: int,
-    noisy: wp.array2d(dtype=float),
     write_noisy: int,
-    out: wp.array2d(dtype=float),
+    # Out:
+    counter_out: wp.array(dtype=wp.int32),  # read and advanced
+    state_out: wp.array3d(dtype=float),  # read and written
+    initialized_out: wp.array(dtype=wp.int32),  # read and written
+    noisy_out: wp.array2d(dtype=float),
+    filtered_out: wp.array2d(dtype=float),
 ):
     w = wp.tid()
-    if not _is_active(active, use_active, w):
+    if not _is_active(active_in, use_active, w):
         return
-    C = obs.shape[1]
-    G = sigma.shape[1]
-    rng = wp.rand_init(seed[w], counter[w])
-    counter[w] = counter[w] + 1
-    first = initialized[w] == 0
-    initialized[w] = 1
+    C = obs_in.shape[1]
+    G = sigma_in.shape[1]
+    rng = wp.rand_init(seed_in[w], counter_out[w])
+    counter_out[w] = counter_out[w] + 1
+    first = initialized_out[w] == 0
+    initialized_out[w] = 1
     nv = wp.vec3(0.0)
     for c in range(C):
         g = c // 3
@@ -269,54 +289,56 @@ def noisy_filter_step_kernel(
                 # paper IV-B: uniform direction, norm ~ N(0, sigma) (its sign flips the
                 # direction, which keeps it uniform)
                 direction = wp.sample_unit_sphere_surface(rng)
-                nv = (wp.randn(rng) * sigma[w, g]) * direction
-        x = obs[w, c] + nv[j]
+                nv = (wp.randn(rng) * sigma_in[w, g]) * direction
+        x = obs_in[w, c] + nv[j]
         if write_noisy != 0:
-            noisy[w, c] = x
+            noisy_out[w, c] = x
         is_angle = c >= angle_start
         y = x
         if first:
             for s in range(4):
-                state[w, s, c] = x
+                state_out[w, s, c] = x
         else:
-            x1 = state[w, X1, c]
+            x1 = state_out[w, X1, c]
             if is_angle:
                 x = x1 + _wrap_angle(x - x1)
-            y = (b0 * x + b1 * x1 + b2 * state[w, X2, c]
-                 - a1 * state[w, Y1, c] - a2 * state[w, Y2, c])
-            state[w, X2, c] = x1
-            state[w, X1, c] = x
-            state[w, Y2, c] = state[w, Y1, c]
-            state[w, Y1, c] = y
+            y = (b0 * x + b1 * x1 + b2 * state_out[w, X2, c]
+                 - a1 * state_out[w, Y1, c] - a2 * state_out[w, Y2, c])
+            state_out[w, X2, c] = x1
+            state_out[w, X1, c] = x
+            state_out[w, Y2, c] = state_out[w, Y1, c]
+            state_out[w, Y1, c] = y
         if is_angle:
             # keep the angle state near [-pi, pi): a constant shift of all past inputs and
             # outputs shifts the output by the same amount (unit DC gain)
-            shift = _TWO_PI * wp.floor((state[w, X1, c] + _PI) / _TWO_PI)
+            shift = _TWO_PI * wp.floor((state_out[w, X1, c] + _PI) / _TWO_PI)
             if shift != 0.0:
                 for s in range(4):
-                    state[w, s, c] = state[w, s, c] - shift
+                    state_out[w, s, c] = state_out[w, s, c] - shift
             y = _wrap_angle(y)
-        out[w, c] = y
+        filtered_out[w, c] = y
 
 
 @wp.kernel
 def filter_reset_kernel(
-    mask: wp.array(dtype=wp.int32),
+    # In:
+    mask_in: wp.array(dtype=wp.int32),
     use_mask: int,
     mode: int,
-    state: wp.array3d(dtype=float),
-    initialized: wp.array(dtype=wp.int32),
+    # Out:
+    state_out: wp.array3d(dtype=float),
+    initialized_out: wp.array(dtype=wp.int32),
 ):
     w = wp.tid()
-    if not _is_active(mask, use_mask, w):
+    if not _is_active(mask_in, use_mask, w):
         return
     if mode == RESET_ZERO:
         for s in range(4):
-            for c in range(state.shape[2]):
-                state[w, s, c] = 0.0
-        initialized[w] = 1
+            for c in range(state_out.shape[2]):
+                state_out[w, s, c] = 0.0
+        initialized_out[w] = 1
     else:
-        initialized[w] = 0  # the next step sets the state to its (noisy) first sample
+        initialized_out[w] = 0  # the next step sets the state to its (noisy) first sample
 
 
 # --- launch wrappers -----------------------------------------------------------------------
@@ -337,7 +359,8 @@ def launch_approach_vector(v_object, object_axis, has_axis, v_approach,
     """v_approach[w] = approach vector (paper III-C) of each (active) world."""
     act, use = _mask(active)
     wp.launch(approach_vector_kernel, dim=v_object.shape[0],
-              inputs=[v_object, object_axis, has_axis, wp.vec3(*gravity), act, use],
+              inputs=[v_object, object_axis, has_axis, wp.vec3(*gravity),
+                      act, use],  # active mask
               outputs=[v_approach], device=v_object.device)
 
 
@@ -347,8 +370,10 @@ def launch_catch_pose_score(j_desired, j_now, p_hand_desired, p_object, palm_nor
     act, use = _mask(active)
     f, wf = _opt(factors)
     wp.launch(catch_pose_score_kernel, dim=score.shape[0],
-              inputs=[j_desired, j_now, p_hand_desired, p_object, palm_normal, v_object, act, use],
-              outputs=[f, wf, score], device=score.device)
+              inputs=[j_desired, j_now, p_hand_desired, p_object, palm_normal, v_object,
+                      act, use,  # active mask
+                      wf],  # write_factors
+              outputs=[f, score], device=score.device)
 
 
 def launch_reach_reward(keypoints, p_object, palm_normal, v_approach, hand_axis, object_axis,
@@ -358,9 +383,11 @@ def launch_reach_reward(keypoints, p_object, palm_normal, v_approach, hand_axis,
     act, use = _mask(active)
     t, wt = _opt(terms)
     wp.launch(reach_reward_kernel, dim=reward.shape[0],
-              inputs=[keypoints, p_object, palm_normal, v_approach, hand_axis, object_axis,
-                      has_axis, float(weights[0]), float(weights[1]), float(weights[2]), act, use],
-              outputs=[t, wt, reward], device=reward.device)
+              inputs=[keypoints, p_object, palm_normal, v_approach, hand_axis, object_axis, has_axis,
+                      float(weights[0]), float(weights[1]), float(weights[2]),  # w_dist, w_orient, w_align
+                      act, use,  # active mask
+                      wt],  # write_terms
+              outputs=[t, reward], device=reward.device)
 
 
 def launch_grasp_reward(keypoints, p_object, contact, p_hand, v_hand, v_object, reward,
@@ -371,8 +398,10 @@ def launch_grasp_reward(keypoints, p_object, contact, p_hand, v_hand, v_object, 
     t, wt = _opt(terms)
     wp.launch(grasp_reward_kernel, dim=reward.shape[0],
               inputs=[keypoints, p_object, contact, p_hand, v_hand, v_object,
-                      float(weights[0]), float(weights[1]), float(weights[2]), act, use],
-              outputs=[t, wt, reward], device=reward.device)
+                      float(weights[0]), float(weights[1]), float(weights[2]),  # w_dist, w_contact, w_soft
+                      act, use,  # active mask
+                      wt],  # write_terms
+              outputs=[t, reward], device=reward.device)
 
 
 class NoisyLowpassFilter:
@@ -428,9 +457,11 @@ class NoisyLowpassFilter:
         act, use = _mask(active)
         nz, wn = _opt(noisy)
         wp.launch(noisy_filter_step_kernel, dim=self.nworld,
-                  inputs=[obs, self.sigma, self.seed, self.counter, self.angle_start,
-                          *self.coeffs, self.state, self.initialized, act, use],
-                  outputs=[nz, wn, out], device=self.device)
+                  inputs=[obs, self.sigma, self.seed, self.angle_start,
+                          *self.coeffs,  # b0, b1, b2, a1, a2
+                          act, use,  # active mask
+                          wn],  # write_noisy
+                  outputs=[self.counter, self.state, self.initialized, nz, out], device=self.device)
 
     def reset(self, mask=None, mode="steady"):
         """Re-initialise the filter of the worlds in ``mask`` (int32, None = all)."""
@@ -439,5 +470,5 @@ class NoisyLowpassFilter:
             raise ValueError(f"reset mode must be 'zero' or 'steady', got {mode!r}")
         m, use = _mask(mask)
         wp.launch(filter_reset_kernel, dim=self.nworld,
-                  inputs=[m, use, modes[mode], self.state, self.initialized],
-                  device=self.device)
+                  inputs=[m, use, modes[mode]],
+                  outputs=[self.state, self.initialized], device=self.device)
