@@ -18,7 +18,8 @@ class RewardBuffers:
 def grasp_reward_batch(sim, buf: RewardBuffers, weights=(1.0, 1.0, 1.0), active=None) -> wp.array:
     """Eq. (3)-(4) over all worlds against the live object, into ``buf``; returns ``buf.reward``."""
     RK.launch_grasp_reward(
-        sim.kp_pos, sim.obj_pos, sim.kp_contact, sim.palm_pos, sim.palm_linvel, sim.obj_linvel,
-        buf.reward, terms=buf.terms, weights=weights, active=active,
+        keypoints=sim.kp_pos, p_object=sim.obj_pos, contact=sim.kp_contact, p_hand=sim.palm_pos,
+        v_hand=sim.palm_linvel, v_object=sim.obj_linvel,
+        reward=buf.reward, terms=buf.terms, weights=weights, active=active,
     )
     return buf.reward

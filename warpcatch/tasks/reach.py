@@ -404,8 +404,8 @@ class ReachTask(BatchedTask):
         self._wp_vel.assign(self.target_vel.astype(np.float32))
         self._wp_axis.assign(self.target_axis.astype(np.float32))
         self._wp_has_axis.assign(self.target_has_axis.astype(np.int32))
-        RK.launch_approach_vector(self._wp_vel, self._wp_axis, self._wp_has_axis, self.v_approach,
-                                  gravity=C.GRAVITY)
+        RK.launch_approach_vector(v_object=self._wp_vel, object_axis=self._wp_axis, has_axis=self._wp_has_axis,
+                                  v_approach=self.v_approach, gravity=C.GRAVITY)
 
     def _palm_rot(self) -> np.ndarray:
         return _quat_to_mat(self.sim.views["palm_quat"])
@@ -439,8 +439,9 @@ class ReachTask(BatchedTask):
     def compute_reward(self) -> np.ndarray:
         """Eq. 2 over all worlds on the device; returns the (n,) reward (terms in self.buf)."""
         s = self.sim
-        RK.launch_reach_reward(s.kp_pos, self._wp_target, s.palm_normal, self.v_approach, s.palm_major,
-                               self._wp_axis, self._wp_has_axis, self.buf.reward, terms=self.buf.terms,
+        RK.launch_reach_reward(keypoints=s.kp_pos, p_object=self._wp_target, palm_normal=s.palm_normal,
+                               v_approach=self.v_approach, hand_axis=s.palm_major, object_axis=self._wp_axis,
+                               has_axis=self._wp_has_axis, reward=self.buf.reward, terms=self.buf.terms,
                                weights=self.cfg.reward_weights)
         return self.buf.reward.numpy().copy()
 
