@@ -299,29 +299,35 @@ class Simulator:
     def _apply_reset(self):
         sc, m, d = self.scene, self.m, self.d
         with wp.ScopedDevice(self.device):
-            wp.launch(
-                K.reset_worlds, dim=self.nworld,
-                inputs=[self._mask, self._r_pos, self._r_quat, self._r_lin, self._r_ang, self._r_hold,
-                        self._robot_qadr, self._robot_qval, self._robot_act, self._robot_actval,
-                        sc.object_qpos, sc.object_dof, self.mjm.nv,
-                        self.variant, self._var_mass_dev, sc.object_body, self._object_gravity],
-                outputs=[d.xfrc_applied, d.qpos, d.qvel, d.ctrl, d.qacc_warmstart, d.time, self.hold, self.hold_pos, self.hold_quat],
+            K.launch_reset_worlds(
+                mask_in=self._mask, obj_pos_in=self._r_pos, obj_quat_in=self._r_quat, obj_linvel_in=self._r_lin,
+                obj_angvel_in=self._r_ang, hold_in=self._r_hold,
+                robot_qpos_adr_in=self._robot_qadr, robot_qpos_val_in=self._robot_qval,
+                robot_act_in=self._robot_act, robot_act_val_in=self._robot_actval,
+                obj_qadr=sc.object_qpos, obj_dadr=sc.object_dof, nv=self.mjm.nv,
+                variant_in=self.variant, variant_mass_in=self._var_mass_dev, obj_body=sc.object_body,
+                object_gravity=self._object_gravity,
+                xfrc_applied_out=d.xfrc_applied, qpos_out=d.qpos, qvel_out=d.qvel, ctrl_out=d.ctrl,
+                qacc_warmstart_out=d.qacc_warmstart, time_out=d.time,
+                hold_out=self.hold, hold_pos_out=self.hold_pos, hold_quat_out=self.hold_quat,
             )
             if sc.nvariant > 1:
-                wp.launch(
-                    K.set_variants, dim=(self.nworld, self._var_geoms.shape[0]),
-                    inputs=[self._mask, self.variant, self._var_geoms, self._var_of_geom, self._var_base,
-                            self._var_size, self._var_rbound, INACTIVE_SIZE, self._var_inertial, self._var_mass_dev,
-                            sc.object_body],
-                    outputs=[m.geom_pos, m.geom_size, m.geom_rbound, m.body_mass, m.body_ipos, m.body_iquat, m.body_inertia],
+                K.launch_set_variants(
+                    mask_in=self._mask, variant_in=self.variant, geom_ids_in=self._var_geoms,
+                    geom_variant_in=self._var_of_geom, geom_base_pos_in=self._var_base,
+                    geom_base_size_in=self._var_size, geom_base_rbound_in=self._var_rbound,
+                    inactive_size=INACTIVE_SIZE, inertial_in=self._var_inertial, mass_in=self._var_mass_dev,
+                    body=sc.object_body,
+                    geom_pos_out=m.geom_pos, geom_size_out=m.geom_size, geom_rbound_out=m.geom_rbound,
+                    body_mass_out=m.body_mass, body_ipos_out=m.body_ipos, body_iquat_out=m.body_iquat,
+                    body_inertia_out=m.body_inertia,
                 )
             if self.cfg.robot:
                 self.finger_targets.assign(_rows_where(self.finger_targets.numpy(), self._mask.numpy(), sc.hand_open))
             self.twist.assign(_rows_where(self.twist.numpy(), self._mask.numpy(), np.zeros(6)))
             self._mjw.forward(m, d)
             self._observe()
-            wp.launch(K.clear_contacts, dim=(self.nworld, max(self.k, 1)),
-                      outputs=[self.kp_contact, self.floor_contact, self.robot_contact])
+            self._clear_contacts()
 
     def arm_sustained_speed(self) -> np.ndarray:
         """(narm,) rad/s: the joint speed each arm servo can hold, min(velocity limit,
@@ -348,58 +354,74 @@ class Simulator:
     def _control_step_body(self):
         sc, m, d, cfg = self.scene, self.m, self.d, self.cfg
         if cfg.robot:
-            wp.launch(
-                K.ik_twist_to_targets, dim=self.nworld,
-                inputs=[self.twist, self.active, cfg.ik_damping, self.control_dt, self._max_lead, sc.palm_site, self._arm_jnt,
-                        self._arm_qadr, self._arm_act, self._vel_limit, self._q_lo, self._q_hi,
-                        self._posture, float(cfg.ik_nullspace_gain),
-                        d.site_xpos, d.xaxis, d.xanchor, d.qpos, self._jac],
-                outputs=[d.ctrl, self.ik_dq],
+            K.launch_ik_twist_to_targets(
+                twist_in=self.twist, active_in=self.active, damping=cfg.ik_damping, dt=self.control_dt,
+                max_lead_in=self._max_lead, palm_site=sc.palm_site, arm_jnt_in=self._arm_jnt,
+                arm_qadr_in=self._arm_qadr, arm_act_in=self._arm_act, vel_limit_in=self._vel_limit,
+                q_lo_in=self._q_lo, q_hi_in=self._q_hi, posture_in=self._posture,
+                nullspace_gain=float(cfg.ik_nullspace_gain),
+                site_xpos_in=d.site_xpos, xaxis_in=d.xaxis, xanchor_in=d.xanchor, qpos_in=d.qpos,
+                jac_out=self._jac, ctrl_out=d.ctrl, dq_out=self.ik_dq,
             )
-            wp.launch(
-                K.set_finger_targets, dim=(self.nworld, self.nhand),
-                inputs=[self.finger_targets, self.active, self._hand_act, self._hand_lo, self._hand_hi],
-                outputs=[d.ctrl],
+            K.launch_set_finger_targets(
+                targets_in=self.finger_targets, active_in=self.active, hand_act_in=self._hand_act,
+                lo_in=self._hand_lo, hi_in=self._hand_hi,
+                ctrl_out=d.ctrl,
             )
-        wp.launch(K.clear_contacts, dim=(self.nworld, max(self.k, 1)),
-                  outputs=[self.kp_contact, self.floor_contact, self.robot_contact])
+        self._clear_contacts()
         for _ in range(cfg.decimation):
             self._mjw.step(m, d)
-            wp.launch(
-                K.hold_and_perturb, dim=self.nworld,
-                inputs=[self.hold, self.hold_pos, self.hold_quat, self.perturb_time, self.perturb_dv,
-                        self.perturb_done, d.time, sc.object_qpos, sc.object_dof],
-                outputs=[d.qpos, d.qvel],
+            K.launch_hold_and_perturb(
+                hold_in=self.hold, hold_pos_in=self.hold_pos, hold_quat_in=self.hold_quat,
+                perturb_time_in=self.perturb_time, perturb_dv_in=self.perturb_dv, time_in=d.time,
+                obj_qadr=sc.object_qpos, obj_dadr=sc.object_dof,
+                perturb_done_out=self.perturb_done, qpos_out=d.qpos, qvel_out=d.qvel,
             )
             self._contacts()
         # positions after the last integration (mj_step leaves xpos at the pre-step qpos)
         self._mjw.fwd_kinematics(m, d)
         self._observe()
 
+    def _clear_contacts(self):
+        K.launch_clear_contacts(kp_contact_out=self.kp_contact, floor_contact_out=self.floor_contact,
+                                robot_contact_out=self.robot_contact)
+
     def _contacts(self):
         sc, d = self.scene, self.d
-        wp.launch(
-            K.contact_flags, dim=d.naconmax,
-            inputs=[d.nacon, d.contact.geom, d.contact.worldid, d.contact.pos, d.contact.dist, self.m.geom_bodyid,
-                    sc.object_body, sc.floor_geom, self._kp_sites, self._kp_bodies, self.cfg.kp_contact_radius,
-                    d.site_xpos],
-            outputs=[self.kp_contact, self.floor_contact, self.robot_contact],
+        K.launch_contact_flags(
+            naconmax=d.naconmax,
+            nacon_in=d.nacon, contact_geom_in=d.contact.geom, contact_worldid_in=d.contact.worldid,
+            contact_pos_in=d.contact.pos, contact_dist_in=d.contact.dist, geom_bodyid_in=self.m.geom_bodyid,
+            obj_body=sc.object_body, floor_geom=sc.floor_geom, kp_sites_in=self._kp_sites,
+            kp_bodies_in=self._kp_bodies, kp_radius=self.cfg.kp_contact_radius, site_xpos_in=d.site_xpos,
+            kp_contact_out=self.kp_contact, floor_contact_out=self.floor_contact,
+            robot_contact_out=self.robot_contact,
         )
 
     def _observe(self):
         sc, d = self.scene, self.d
-        wp.launch(
-            K.observe, dim=self.nworld,
-            inputs=[sc.object_body, sc.object_qpos, sc.object_dof, max(sc.palm_site, 0), self._kp_sites,
-                    self._arm_jnt, self._arm_qadr, self._arm_dadr, self._arm_act, self._hand_qadr,
-                    self._q_lo, self._q_hi, self._vel_limit, self._torque_limit, self.cfg.joint_limit_margin,
-                    self.cfg.diverge_speed, wp.vec3(*sc.palm_normal), wp.vec3(*sc.palm_major),
-                    self.mjm.nq, self.mjm.nv,
-                    d.qpos, d.qvel, d.qacc, d.xquat, d.site_xpos, d.site_xmat, d.xaxis, d.xanchor, d.actuator_force],
-            outputs=[self._jac, self.obj_pos, self.obj_quat, self.obj_linvel, self.obj_angvel, self.obj_linacc,
-                     self.obj_angacc, self.palm_pos, self.palm_quat, self.palm_linvel, self.palm_angvel,
-                     self.palm_normal, self.palm_major, self.kp_pos, self.finger_q, self.arm_q,
-                     self.manipulability, self.flags],
+        K.launch_observe(
+            # scene layout
+            obj_body=sc.object_body, obj_qadr=sc.object_qpos, obj_dadr=sc.object_dof,
+            palm_site=max(sc.palm_site, 0), kp_sites_in=self._kp_sites, arm_jnt_in=self._arm_jnt,
+            arm_qadr_in=self._arm_qadr, arm_dadr_in=self._arm_dadr, arm_act_in=self._arm_act,
+            hand_qadr_in=self._hand_qadr, q_lo_in=self._q_lo, q_hi_in=self._q_hi,
+            vel_limit_in=self._vel_limit, torque_limit_in=self._torque_limit,
+            pos_margin=self.cfg.joint_limit_margin, diverge_speed=self.cfg.diverge_speed,
+            palm_normal_local=wp.vec3(*sc.palm_normal), palm_major_local=wp.vec3(*sc.palm_major),
+            nq=self.mjm.nq, nv=self.mjm.nv,
+            # mujoco_warp Data
+            qpos_in=d.qpos, qvel_in=d.qvel, qacc_in=d.qacc, xquat_in=d.xquat, site_xpos_in=d.site_xpos,
+            site_xmat_in=d.site_xmat, xaxis_in=d.xaxis, xanchor_in=d.xanchor,
+            actuator_force_in=d.actuator_force,
+            # outputs
+            jac_out=self._jac, obj_pos_out=self.obj_pos, obj_quat_out=self.obj_quat,
+            obj_linvel_out=self.obj_linvel, obj_angvel_out=self.obj_angvel, obj_linacc_out=self.obj_linacc,
+            obj_angacc_out=self.obj_angacc, palm_pos_out=self.palm_pos, palm_quat_out=self.palm_quat,
+            palm_linvel_out=self.palm_linvel, palm_angvel_out=self.palm_angvel,
+            palm_normal_out=self.palm_normal, palm_major_out=self.palm_major, kp_pos_out=self.kp_pos,
+            finger_q_out=self.finger_q, arm_q_out=self.arm_q, manipulability_out=self.manipulability,
+            flags_out=self.flags,
         )
 
     def step(self) -> dict:

@@ -1,7 +1,17 @@
 """Warp kernels the simulator runs over all worlds: resets, holding, perturbation, IK, state.
 
+This module holds the kernels that read and write the simulator's state (resets, key-points,
+palm frame, contacts, flags) and none of the paper's equations, whose kernels (rewards,
+approach vector, noisy filtered observations) live in :mod:`warpcatch.sim.kernels`.
+
 These know the scene's layout (indices passed in as arrays) and nothing of tasks. Every kernel
 takes a per-world mask or runs over every world; none loops over worlds on the host.
+
+Signatures follow :mod:`warpcatch.sim.kernels`' convention (after mujoco_warp's): ``# In:``
+then ``# Out:`` groups, ``_in`` on arrays only read, ``_out`` on arrays written (or read and
+written), no suffix on scalars. Each kernel has a ``launch_<kernel>`` wrapper whose keyword-only
+arguments are the kernel's parameters by name, passed on as ``inputs=[...]`` and
+``outputs=[...]`` in the signature's order; the launch dimension follows from the arrays.
 """
 
 from __future__ import annotations
@@ -24,166 +34,174 @@ FLAG_DIVERGED = 16
 
 @wp.kernel
 def reset_worlds(
-    mask: wp.array(dtype=wp.int32),
-    # per-world reset values (host-sampled, uploaded)
-    obj_pos: wp.array(dtype=wp.vec3),
-    obj_quat: wp.array(dtype=wp.vec4),  # w x y z
-    obj_linvel: wp.array(dtype=wp.vec3),
-    obj_angvel: wp.array(dtype=wp.vec3),  # world frame
-    hold: wp.array(dtype=wp.int32),
-    # robot layout
-    robot_qpos_adr: wp.array(dtype=wp.int32),
-    robot_qpos_val: wp.array(dtype=wp.float32),
-    robot_act: wp.array(dtype=wp.int32),
-    robot_act_val: wp.array(dtype=wp.float32),
+    # In:
+    mask_in: wp.array(dtype=wp.int32),
+    #   per-world reset values (host-sampled, uploaded)
+    obj_pos_in: wp.array(dtype=wp.vec3),
+    obj_quat_in: wp.array(dtype=wp.vec4),  # w x y z
+    obj_linvel_in: wp.array(dtype=wp.vec3),
+    obj_angvel_in: wp.array(dtype=wp.vec3),  # world frame
+    hold_in: wp.array(dtype=wp.int32),
+    #   robot layout
+    robot_qpos_adr_in: wp.array(dtype=wp.int32),
+    robot_qpos_val_in: wp.array(dtype=wp.float32),
+    robot_act_in: wp.array(dtype=wp.int32),
+    robot_act_val_in: wp.array(dtype=wp.float32),
     obj_qadr: int,
     obj_dadr: int,
     nv: int,
-    # gravity on the object alone (SimConfig.gravity_compensation): mass of each world's variant
-    variant: wp.array(dtype=wp.int32),
-    variant_mass: wp.array(dtype=wp.float32),
+    #   gravity on the object alone (SimConfig.gravity_compensation): mass of each world's variant
+    variant_in: wp.array(dtype=wp.int32),
+    variant_mass_in: wp.array(dtype=wp.float32),
     obj_body: int,
     object_gravity: wp.vec3,  # zero when the model keeps its own gravity
-    # outputs
-    xfrc_applied: wp.array2d(dtype=wp.spatial_vector),
-    qpos: wp.array2d(dtype=wp.float32),
-    qvel: wp.array2d(dtype=wp.float32),
-    ctrl: wp.array2d(dtype=wp.float32),
-    qacc_warmstart: wp.array2d(dtype=wp.float32),
-    time: wp.array(dtype=wp.float32),
+    # Out:
+    xfrc_applied_out: wp.array2d(dtype=wp.spatial_vector),
+    qpos_out: wp.array2d(dtype=wp.float32),
+    qvel_out: wp.array2d(dtype=wp.float32),
+    ctrl_out: wp.array2d(dtype=wp.float32),
+    qacc_warmstart_out: wp.array2d(dtype=wp.float32),
+    time_out: wp.array(dtype=wp.float32),
     hold_out: wp.array(dtype=wp.int32),
-    hold_pos: wp.array(dtype=wp.vec3),
-    hold_quat: wp.array(dtype=wp.vec4),
+    hold_pos_out: wp.array(dtype=wp.vec3),
+    hold_quat_out: wp.array(dtype=wp.vec4),
 ):
     w = wp.tid()
-    if mask[w] == 0:
+    if mask_in[w] == 0:
         return
-    for i in range(robot_qpos_adr.shape[0]):
-        qpos[w, robot_qpos_adr[i]] = robot_qpos_val[i]
-    for i in range(robot_act.shape[0]):
-        ctrl[w, robot_act[i]] = robot_act_val[i]
+    for i in range(robot_qpos_adr_in.shape[0]):
+        qpos_out[w, robot_qpos_adr_in[i]] = robot_qpos_val_in[i]
+    for i in range(robot_act_in.shape[0]):
+        ctrl_out[w, robot_act_in[i]] = robot_act_val_in[i]
     for i in range(nv):
-        qvel[w, i] = 0.0
-        qacc_warmstart[w, i] = 0.0
-    p = obj_pos[w]
-    q = obj_quat[w]
+        qvel_out[w, i] = 0.0
+        qacc_warmstart_out[w, i] = 0.0
+    p = obj_pos_in[w]
+    q = obj_quat_in[w]
     for i in range(3):
-        qpos[w, obj_qadr + i] = p[i]
+        qpos_out[w, obj_qadr + i] = p[i]
     for i in range(4):
-        qpos[w, obj_qadr + 3 + i] = q[i]
-    f = variant_mass[variant[w]] * object_gravity
-    xfrc_applied[w, obj_body] = wp.spatial_vector(f[0], f[1], f[2], 0.0, 0.0, 0.0)
-    held = hold[w]
+        qpos_out[w, obj_qadr + 3 + i] = q[i]
+    f = variant_mass_in[variant_in[w]] * object_gravity
+    xfrc_applied_out[w, obj_body] = wp.spatial_vector(f[0], f[1], f[2], 0.0, 0.0, 0.0)
+    held = hold_in[w]
     hold_out[w] = held
-    hold_pos[w] = p
-    hold_quat[w] = q
+    hold_pos_out[w] = p
+    hold_quat_out[w] = q
     if held == 0:
-        v = obj_linvel[w]
+        v = obj_linvel_in[w]
         # free-joint angular velocity is in the body frame: w_local = R^T w_world
         rot = wp.quat(q[1], q[2], q[3], q[0])
-        wl = wp.quat_rotate_inv(rot, obj_angvel[w])
+        wl = wp.quat_rotate_inv(rot, obj_angvel_in[w])
         for i in range(3):
-            qvel[w, obj_dadr + i] = v[i]
-            qvel[w, obj_dadr + 3 + i] = wl[i]
-    time[w] = 0.0
+            qvel_out[w, obj_dadr + i] = v[i]
+            qvel_out[w, obj_dadr + 3 + i] = wl[i]
+    time_out[w] = 0.0
 
 
 @wp.kernel
 def set_variants(
-    mask: wp.array(dtype=wp.int32),
-    variant: wp.array(dtype=wp.int32),
-    geom_ids: wp.array(dtype=wp.int32),
-    geom_variant: wp.array(dtype=wp.int32),
-    geom_base_pos: wp.array(dtype=wp.vec3),
-    geom_base_size: wp.array(dtype=wp.vec3),
-    geom_base_rbound: wp.array(dtype=wp.float32),
+    # In:
+    mask_in: wp.array(dtype=wp.int32),
+    variant_in: wp.array(dtype=wp.int32),
+    geom_ids_in: wp.array(dtype=wp.int32),
+    geom_variant_in: wp.array(dtype=wp.int32),
+    geom_base_pos_in: wp.array(dtype=wp.vec3),
+    geom_base_size_in: wp.array(dtype=wp.vec3),
+    geom_base_rbound_in: wp.array(dtype=wp.float32),
     inactive_size: float,
-    inertial: wp.array2d(dtype=wp.float32),  # (nvariant, 10): ipos iquat inertia
-    mass: wp.array(dtype=wp.float32),  # (nvariant,)
+    inertial_in: wp.array2d(dtype=wp.float32),  # (nvariant, 10): ipos iquat inertia
+    mass_in: wp.array(dtype=wp.float32),  # (nvariant,)
     body: int,
-    geom_pos: wp.array2d(dtype=wp.vec3),
-    geom_size: wp.array2d(dtype=wp.vec3),
-    geom_rbound: wp.array2d(dtype=wp.float32),
-    body_mass: wp.array2d(dtype=wp.float32),
-    body_ipos: wp.array2d(dtype=wp.vec3),
-    body_iquat: wp.array2d(dtype=wp.quat),
-    body_inertia: wp.array2d(dtype=wp.vec3),
+    # Out:
+    #   mujoco_warp Model
+    geom_pos_out: wp.array2d(dtype=wp.vec3),
+    geom_size_out: wp.array2d(dtype=wp.vec3),
+    geom_rbound_out: wp.array2d(dtype=wp.float32),
+    body_mass_out: wp.array2d(dtype=wp.float32),
+    body_ipos_out: wp.array2d(dtype=wp.vec3),
+    body_iquat_out: wp.array2d(dtype=wp.quat),
+    body_inertia_out: wp.array2d(dtype=wp.vec3),
 ):
     """Pick each reset world's object: its geoms at full size, the other variants' geoms
     shrunk to a point at the body origin (inside the active object, so they never touch
     anything), and the body's inertial frame set to the active object's."""
     w, j = wp.tid()
-    if mask[w] == 0:
+    if mask_in[w] == 0:
         return
-    v = variant[w]
-    g = geom_ids[j]
-    if geom_variant[j] == v:
-        geom_pos[w, g] = geom_base_pos[j]
-        geom_size[w, g] = geom_base_size[j]
-        geom_rbound[w, g] = geom_base_rbound[j]
+    v = variant_in[w]
+    g = geom_ids_in[j]
+    if geom_variant_in[j] == v:
+        geom_pos_out[w, g] = geom_base_pos_in[j]
+        geom_size_out[w, g] = geom_base_size_in[j]
+        geom_rbound_out[w, g] = geom_base_rbound_in[j]
     else:
-        geom_pos[w, g] = wp.vec3(0.0)
-        geom_size[w, g] = wp.vec3(inactive_size)
-        geom_rbound[w, g] = inactive_size
+        geom_pos_out[w, g] = wp.vec3(0.0)
+        geom_size_out[w, g] = wp.vec3(inactive_size)
+        geom_rbound_out[w, g] = inactive_size
     if j == 0:
-        body_mass[w, body] = mass[v]
-        body_ipos[w, body] = wp.vec3(inertial[v, 0], inertial[v, 1], inertial[v, 2])
+        body_mass_out[w, body] = mass_in[v]
+        body_ipos_out[w, body] = wp.vec3(inertial_in[v, 0], inertial_in[v, 1], inertial_in[v, 2])
         # mujoco_warp keeps MuJoCo's w-first order inside wp.quat
-        body_iquat[w, body] = wp.quat(inertial[v, 3], inertial[v, 4], inertial[v, 5], inertial[v, 6])
-        body_inertia[w, body] = wp.vec3(inertial[v, 7], inertial[v, 8], inertial[v, 9])
+        body_iquat_out[w, body] = wp.quat(inertial_in[v, 3], inertial_in[v, 4], inertial_in[v, 5], inertial_in[v, 6])
+        body_inertia_out[w, body] = wp.vec3(inertial_in[v, 7], inertial_in[v, 8], inertial_in[v, 9])
 
 
 @wp.kernel
 def hold_and_perturb(
-    hold: wp.array(dtype=wp.int32),
-    hold_pos: wp.array(dtype=wp.vec3),
-    hold_quat: wp.array(dtype=wp.vec4),
-    perturb_time: wp.array(dtype=wp.float32),  # < 0: none
-    perturb_dv: wp.array(dtype=wp.vec3),
-    perturb_done: wp.array(dtype=wp.int32),
-    time: wp.array(dtype=wp.float32),
+    # In:
+    hold_in: wp.array(dtype=wp.int32),
+    hold_pos_in: wp.array(dtype=wp.vec3),
+    hold_quat_in: wp.array(dtype=wp.vec4),
+    perturb_time_in: wp.array(dtype=wp.float32),  # < 0: none
+    perturb_dv_in: wp.array(dtype=wp.vec3),
+    time_in: wp.array(dtype=wp.float32),
     obj_qadr: int,
     obj_dadr: int,
-    qpos: wp.array2d(dtype=wp.float32),
-    qvel: wp.array2d(dtype=wp.float32),
+    # Out:
+    perturb_done_out: wp.array(dtype=wp.int32),  # read and written
+    qpos_out: wp.array2d(dtype=wp.float32),
+    qvel_out: wp.array2d(dtype=wp.float32),  # read and written
 ):
     """Runs after every physics step: pins held objects, applies due velocity perturbations."""
     w = wp.tid()
-    if hold[w] != 0:
-        p = hold_pos[w]
-        q = hold_quat[w]
+    if hold_in[w] != 0:
+        p = hold_pos_in[w]
+        q = hold_quat_in[w]
         for i in range(3):
-            qpos[w, obj_qadr + i] = p[i]
+            qpos_out[w, obj_qadr + i] = p[i]
         for i in range(4):
-            qpos[w, obj_qadr + 3 + i] = q[i]
+            qpos_out[w, obj_qadr + 3 + i] = q[i]
         for i in range(6):
-            qvel[w, obj_dadr + i] = 0.0
+            qvel_out[w, obj_dadr + i] = 0.0
         return
-    t = perturb_time[w]
-    if t >= 0.0 and perturb_done[w] == 0 and time[w] >= t:
-        dv = perturb_dv[w]
+    t = perturb_time_in[w]
+    if t >= 0.0 and perturb_done_out[w] == 0 and time_in[w] >= t:
+        dv = perturb_dv_in[w]
         for i in range(3):
-            qvel[w, obj_dadr + i] = qvel[w, obj_dadr + i] + dv[i]
-        perturb_done[w] = 1
+            qvel_out[w, obj_dadr + i] = qvel_out[w, obj_dadr + i] + dv[i]
+        perturb_done_out[w] = 1
 
 
 @wp.func
 def palm_jacobian(
     w: int,
     p: wp.vec3,
-    arm_jnt: wp.array(dtype=wp.int32),
-    xaxis: wp.array2d(dtype=wp.vec3),
-    xanchor: wp.array2d(dtype=wp.vec3),
-    jac: wp.array3d(dtype=wp.float32),
+    # In:
+    arm_jnt_in: wp.array(dtype=wp.int32),
+    xaxis_in: wp.array2d(dtype=wp.vec3),
+    xanchor_in: wp.array2d(dtype=wp.vec3),
+    # Out:
+    jac_out: wp.array3d(dtype=wp.float32),
 ):
-    """Write the 6x7 Jacobian (rows: linear xyz, angular xyz) of point p into jac[w]."""
+    """Write the 6x7 Jacobian (rows: linear xyz, angular xyz) of point p into jac_out[w]."""
     for j in range(NARM):
-        jid = arm_jnt[j]
-        a = xaxis[w, jid]
-        lin = wp.cross(a, p - xanchor[w, jid])
+        jid = arm_jnt_in[j]
+        a = xaxis_in[w, jid]
+        lin = wp.cross(a, p - xanchor_in[w, jid])
         for r in range(3):
-            jac[w, r, j] = lin[r]
-            jac[w, 3 + r, j] = a[r]
+            jac_out[w, r, j] = lin[r]
+            jac_out[w, 3 + r, j] = a[r]
 
 
 @wp.func
@@ -224,65 +242,67 @@ def solve66_spd(a: mat66, b: vec6) -> vec6:
 
 @wp.kernel
 def ik_twist_to_targets(
-    twist: wp.array2d(dtype=wp.float32),  # (nworld, 6): linear xyz, angular xyz (world frame)
-    active: wp.array(dtype=wp.int32),
+    # In:
+    twist_in: wp.array2d(dtype=wp.float32),  # (nworld, 6): linear xyz, angular xyz (world frame)
+    active_in: wp.array(dtype=wp.int32),
     damping: float,
     dt: float,
-    max_lead: wp.array(dtype=wp.float32),  # per arm joint
+    max_lead_in: wp.array(dtype=wp.float32),  # per arm joint
     palm_site: int,
-    arm_jnt: wp.array(dtype=wp.int32),
-    arm_qadr: wp.array(dtype=wp.int32),
-    arm_act: wp.array(dtype=wp.int32),
-    vel_limit: wp.array(dtype=wp.float32),
-    q_lo: wp.array(dtype=wp.float32),
-    q_hi: wp.array(dtype=wp.float32),
-    posture: wp.array(dtype=wp.float32),  # per arm joint: the null-space term pulls towards it
+    arm_jnt_in: wp.array(dtype=wp.int32),
+    arm_qadr_in: wp.array(dtype=wp.int32),
+    arm_act_in: wp.array(dtype=wp.int32),
+    vel_limit_in: wp.array(dtype=wp.float32),
+    q_lo_in: wp.array(dtype=wp.float32),
+    q_hi_in: wp.array(dtype=wp.float32),
+    posture_in: wp.array(dtype=wp.float32),  # per arm joint: the null-space term pulls towards it
     nullspace_gain: float,
-    site_xpos: wp.array2d(dtype=wp.vec3),
-    xaxis: wp.array2d(dtype=wp.vec3),
-    xanchor: wp.array2d(dtype=wp.vec3),
-    qpos: wp.array2d(dtype=wp.float32),
-    jac: wp.array3d(dtype=wp.float32),
-    ctrl: wp.array2d(dtype=wp.float32),
+    site_xpos_in: wp.array2d(dtype=wp.vec3),
+    xaxis_in: wp.array2d(dtype=wp.vec3),
+    xanchor_in: wp.array2d(dtype=wp.vec3),
+    qpos_in: wp.array2d(dtype=wp.float32),
+    # Out:
+    jac_out: wp.array3d(dtype=wp.float32),  # scratch: written, then read
+    ctrl_out: wp.array2d(dtype=wp.float32),  # read (previous targets) and written
     dq_out: wp.array2d(dtype=wp.float32),
 ):
     """Batched damped-least-squares IK: hand twist -> arm joint position targets.
 
     dq = J^T (J J^T + lambda^2 I)^-1 twist + (I - J^+ J) k (posture - q), with J^+ the damped
     pseudo-inverse and k = ``nullspace_gain`` (1/s; 0: no null-space term): the arm's
-    redundant joint motion is pulled towards ``posture`` without moving the hand (up to the
+    redundant joint motion is pulled towards ``posture_in`` without moving the hand (up to the
     damping), so it cannot drift towards singularities and limits. dq is scaled down
     uniformly so that no joint exceeds its velocity limit; target = previous target + dq * dt,
-    within ``max_lead[j]`` of the measured joint position and clipped to the joint range.
+    within ``max_lead_in[j]`` of the measured joint position and clipped to the joint range.
     """
     w = wp.tid()
-    if active[w] == 0:
+    if active_in[w] == 0:
         return
-    p = site_xpos[w, palm_site]
-    palm_jacobian(w, p, arm_jnt, xaxis, xanchor, jac)
+    p = site_xpos_in[w, palm_site]
+    palm_jacobian(w, p, arm_jnt_in, xaxis_in, xanchor_in, jac_out)
     a = mat66()
     for r in range(6):
         for c in range(6):
             s = float(0.0)
             for j in range(NARM):
-                s = s + jac[w, r, j] * jac[w, c, j]
+                s = s + jac_out[w, r, j] * jac_out[w, c, j]
             if r == c:
                 s = s + damping * damping
             a[r, c] = s
     b = vec6()
     for r in range(6):
-        b[r] = twist[w, r]
+        b[r] = twist_in[w, r]
     y = solve66_spd(a, b)
     # null space: (I - J^T A^-1 J) r with r = k (posture - q), one more solve
     rn = vec7()
     jr = vec6()
     if nullspace_gain > 0.0:
         for j in range(NARM):
-            rn[j] = nullspace_gain * (posture[j] - qpos[w, arm_qadr[j]])
+            rn[j] = nullspace_gain * (posture_in[j] - qpos_in[w, arm_qadr_in[j]])
         for r in range(6):
             s = float(0.0)
             for j in range(NARM):
-                s = s + jac[w, r, j] * rn[j]
+                s = s + jac_out[w, r, j] * rn[j]
             jr[r] = s
         jr = solve66_spd(a, jr)
     scale = float(1.0)
@@ -290,10 +310,10 @@ def ik_twist_to_targets(
     for j in range(NARM):
         s = float(0.0)
         for r in range(6):
-            s = s + jac[w, r, j] * (y[r] - jr[r])
+            s = s + jac_out[w, r, j] * (y[r] - jr[r])
         s = s + rn[j]
         dq[j] = s
-        lim = vel_limit[j]
+        lim = vel_limit_in[j]
         if wp.abs(s) > lim:
             scale = wp.min(scale, lim / wp.abs(s))
     for j in range(NARM):
@@ -301,177 +321,188 @@ def ik_twist_to_targets(
         dq_out[w, j] = v
         # integrate the previous target (not the measured q, whose tracking error would
         # compound), kept within max_lead of the measured q so it cannot wind up
-        q = qpos[w, arm_qadr[j]]
-        target = wp.clamp(ctrl[w, arm_act[j]] + v * dt, q - max_lead[j], q + max_lead[j])
-        ctrl[w, arm_act[j]] = wp.clamp(target, q_lo[j], q_hi[j])
+        q = qpos_in[w, arm_qadr_in[j]]
+        target = wp.clamp(ctrl_out[w, arm_act_in[j]] + v * dt, q - max_lead_in[j], q + max_lead_in[j])
+        ctrl_out[w, arm_act_in[j]] = wp.clamp(target, q_lo_in[j], q_hi_in[j])
 
 
 @wp.kernel
 def set_finger_targets(
-    targets: wp.array2d(dtype=wp.float32),  # (nworld, nhand)
-    active: wp.array(dtype=wp.int32),
-    hand_act: wp.array(dtype=wp.int32),
-    lo: wp.array(dtype=wp.float32),
-    hi: wp.array(dtype=wp.float32),
-    ctrl: wp.array2d(dtype=wp.float32),
+    # In:
+    targets_in: wp.array2d(dtype=wp.float32),  # (nworld, nhand)
+    active_in: wp.array(dtype=wp.int32),
+    hand_act_in: wp.array(dtype=wp.int32),
+    lo_in: wp.array(dtype=wp.float32),
+    hi_in: wp.array(dtype=wp.float32),
+    # Out:
+    ctrl_out: wp.array2d(dtype=wp.float32),
 ):
     w, j = wp.tid()
-    if active[w] == 0:
+    if active_in[w] == 0:
         return
-    ctrl[w, hand_act[j]] = wp.clamp(targets[w, j], lo[j], hi[j])
+    ctrl_out[w, hand_act_in[j]] = wp.clamp(targets_in[w, j], lo_in[j], hi_in[j])
 
 
 @wp.kernel
 def observe(
-    # layout
+    # In:
+    #   scene layout
     obj_body: int,
     obj_qadr: int,
     obj_dadr: int,
     palm_site: int,
-    kp_sites: wp.array(dtype=wp.int32),
-    arm_jnt: wp.array(dtype=wp.int32),
-    arm_qadr: wp.array(dtype=wp.int32),
-    arm_dadr: wp.array(dtype=wp.int32),
-    arm_act: wp.array(dtype=wp.int32),
-    hand_qadr: wp.array(dtype=wp.int32),
-    q_lo: wp.array(dtype=wp.float32),
-    q_hi: wp.array(dtype=wp.float32),
-    vel_limit: wp.array(dtype=wp.float32),
-    torque_limit: wp.array(dtype=wp.float32),
+    kp_sites_in: wp.array(dtype=wp.int32),
+    arm_jnt_in: wp.array(dtype=wp.int32),
+    arm_qadr_in: wp.array(dtype=wp.int32),
+    arm_dadr_in: wp.array(dtype=wp.int32),
+    arm_act_in: wp.array(dtype=wp.int32),
+    hand_qadr_in: wp.array(dtype=wp.int32),
+    q_lo_in: wp.array(dtype=wp.float32),
+    q_hi_in: wp.array(dtype=wp.float32),
+    vel_limit_in: wp.array(dtype=wp.float32),
+    torque_limit_in: wp.array(dtype=wp.float32),
     pos_margin: float,
     diverge_speed: float,
     palm_normal_local: wp.vec3,
     palm_major_local: wp.vec3,
     nq: int,
     nv: int,
-    # mujoco_warp data
-    qpos: wp.array2d(dtype=wp.float32),
-    qvel: wp.array2d(dtype=wp.float32),
-    qacc: wp.array2d(dtype=wp.float32),
-    xquat: wp.array2d(dtype=wp.quat),
-    site_xpos: wp.array2d(dtype=wp.vec3),
-    site_xmat: wp.array2d(dtype=wp.mat33),
-    xaxis: wp.array2d(dtype=wp.vec3),
-    xanchor: wp.array2d(dtype=wp.vec3),
-    actuator_force: wp.array2d(dtype=wp.float32),
-    # outputs
-    jac: wp.array3d(dtype=wp.float32),
-    obj_pos: wp.array(dtype=wp.vec3),
-    obj_quat: wp.array(dtype=wp.vec4),
-    obj_linvel: wp.array(dtype=wp.vec3),
-    obj_angvel: wp.array(dtype=wp.vec3),
-    obj_linacc: wp.array(dtype=wp.vec3),
-    obj_angacc: wp.array(dtype=wp.vec3),
-    palm_pos: wp.array(dtype=wp.vec3),
-    palm_quat: wp.array(dtype=wp.vec4),
-    palm_linvel: wp.array(dtype=wp.vec3),
-    palm_angvel: wp.array(dtype=wp.vec3),
-    palm_normal: wp.array(dtype=wp.vec3),
-    palm_major: wp.array(dtype=wp.vec3),
-    kp_pos: wp.array2d(dtype=wp.vec3),
-    finger_q: wp.array2d(dtype=wp.float32),
-    arm_q: wp.array2d(dtype=wp.float32),
-    manipulability: wp.array(dtype=wp.float32),
-    flags: wp.array(dtype=wp.int32),
+    #   mujoco_warp Data
+    qpos_in: wp.array2d(dtype=wp.float32),
+    qvel_in: wp.array2d(dtype=wp.float32),
+    qacc_in: wp.array2d(dtype=wp.float32),
+    xquat_in: wp.array2d(dtype=wp.quat),
+    site_xpos_in: wp.array2d(dtype=wp.vec3),
+    site_xmat_in: wp.array2d(dtype=wp.mat33),
+    xaxis_in: wp.array2d(dtype=wp.vec3),
+    xanchor_in: wp.array2d(dtype=wp.vec3),
+    actuator_force_in: wp.array2d(dtype=wp.float32),
+    # Out:
+    jac_out: wp.array3d(dtype=wp.float32),  # written, then read
+    obj_pos_out: wp.array(dtype=wp.vec3),
+    obj_quat_out: wp.array(dtype=wp.vec4),
+    obj_linvel_out: wp.array(dtype=wp.vec3),
+    obj_angvel_out: wp.array(dtype=wp.vec3),
+    obj_linacc_out: wp.array(dtype=wp.vec3),
+    obj_angacc_out: wp.array(dtype=wp.vec3),
+    palm_pos_out: wp.array(dtype=wp.vec3),
+    palm_quat_out: wp.array(dtype=wp.vec4),
+    palm_linvel_out: wp.array(dtype=wp.vec3),
+    palm_angvel_out: wp.array(dtype=wp.vec3),
+    palm_normal_out: wp.array(dtype=wp.vec3),
+    palm_major_out: wp.array(dtype=wp.vec3),
+    kp_pos_out: wp.array2d(dtype=wp.vec3),
+    finger_q_out: wp.array2d(dtype=wp.float32),
+    arm_q_out: wp.array2d(dtype=wp.float32),
+    manipulability_out: wp.array(dtype=wp.float32),
+    flags_out: wp.array(dtype=wp.int32),
 ):
     w = wp.tid()
     # object state (free joint: linear in world frame, angular in body frame)
-    xq = xquat[w, obj_body]  # w-first (mujoco_warp convention)
+    xq = xquat_in[w, obj_body]  # w-first (mujoco_warp convention)
     oq = wp.quat(xq[1], xq[2], xq[3], xq[0])  # warp's x, y, z, w
-    obj_pos[w] = wp.vec3(qpos[w, obj_qadr], qpos[w, obj_qadr + 1], qpos[w, obj_qadr + 2])
-    obj_quat[w] = wp.vec4(qpos[w, obj_qadr + 3], qpos[w, obj_qadr + 4], qpos[w, obj_qadr + 5], qpos[w, obj_qadr + 6])
-    obj_linvel[w] = wp.vec3(qvel[w, obj_dadr], qvel[w, obj_dadr + 1], qvel[w, obj_dadr + 2])
-    obj_angvel[w] = wp.quat_rotate(oq, wp.vec3(qvel[w, obj_dadr + 3], qvel[w, obj_dadr + 4], qvel[w, obj_dadr + 5]))
-    obj_linacc[w] = wp.vec3(qacc[w, obj_dadr], qacc[w, obj_dadr + 1], qacc[w, obj_dadr + 2])
-    obj_angacc[w] = wp.quat_rotate(oq, wp.vec3(qacc[w, obj_dadr + 3], qacc[w, obj_dadr + 4], qacc[w, obj_dadr + 5]))
+    obj_pos_out[w] = wp.vec3(qpos_in[w, obj_qadr], qpos_in[w, obj_qadr + 1], qpos_in[w, obj_qadr + 2])
+    obj_quat_out[w] = wp.vec4(qpos_in[w, obj_qadr + 3], qpos_in[w, obj_qadr + 4], qpos_in[w, obj_qadr + 5], qpos_in[w, obj_qadr + 6])
+    obj_linvel_out[w] = wp.vec3(qvel_in[w, obj_dadr], qvel_in[w, obj_dadr + 1], qvel_in[w, obj_dadr + 2])
+    obj_angvel_out[w] = wp.quat_rotate(oq, wp.vec3(qvel_in[w, obj_dadr + 3], qvel_in[w, obj_dadr + 4], qvel_in[w, obj_dadr + 5]))
+    obj_linacc_out[w] = wp.vec3(qacc_in[w, obj_dadr], qacc_in[w, obj_dadr + 1], qacc_in[w, obj_dadr + 2])
+    obj_angacc_out[w] = wp.quat_rotate(oq, wp.vec3(qacc_in[w, obj_dadr + 3], qacc_in[w, obj_dadr + 4], qacc_in[w, obj_dadr + 5]))
 
     flag = int(0)
     for i in range(nq):
-        if not wp.isfinite(qpos[w, i]):
+        if not wp.isfinite(qpos_in[w, i]):
             flag = flag | 8
     for i in range(nv):
-        v = qvel[w, i]
+        v = qvel_in[w, i]
         if not wp.isfinite(v):
             flag = flag | 8
         elif wp.abs(v) > diverge_speed:
             flag = flag | 16
 
-    nk = kp_sites.shape[0]
+    nk = kp_sites_in.shape[0]
     for i in range(nk):
-        kp_pos[w, i] = site_xpos[w, kp_sites[i]]
-    for i in range(hand_qadr.shape[0]):
-        finger_q[w, i] = qpos[w, hand_qadr[i]]
+        kp_pos_out[w, i] = site_xpos_in[w, kp_sites_in[i]]
+    for i in range(hand_qadr_in.shape[0]):
+        finger_q_out[w, i] = qpos_in[w, hand_qadr_in[i]]
 
-    if arm_jnt.shape[0] > 0:
-        p = site_xpos[w, palm_site]
-        rm = site_xmat[w, palm_site]
-        palm_pos[w] = p
+    if arm_jnt_in.shape[0] > 0:
+        p = site_xpos_in[w, palm_site]
+        rm = site_xmat_in[w, palm_site]
+        palm_pos_out[w] = p
         pq = wp.quat_from_matrix(rm)
-        palm_quat[w] = wp.vec4(pq[3], pq[0], pq[1], pq[2])
-        palm_normal[w] = rm * palm_normal_local
-        palm_major[w] = rm * palm_major_local
-        palm_jacobian(w, p, arm_jnt, xaxis, xanchor, jac)
+        palm_quat_out[w] = wp.vec4(pq[3], pq[0], pq[1], pq[2])
+        palm_normal_out[w] = rm * palm_normal_local
+        palm_major_out[w] = rm * palm_major_local
+        palm_jacobian(w, p, arm_jnt_in, xaxis_in, xanchor_in, jac_out)
         lv = wp.vec3(0.0)
         av = wp.vec3(0.0)
         for j in range(NARM):
-            qd = qvel[w, arm_dadr[j]]
-            q = qpos[w, arm_qadr[j]]
-            arm_q[w, j] = q
+            qd = qvel_in[w, arm_dadr_in[j]]
+            q = qpos_in[w, arm_qadr_in[j]]
+            arm_q_out[w, j] = q
             for r in range(3):
-                lv[r] = lv[r] + jac[w, r, j] * qd
-                av[r] = av[r] + jac[w, 3 + r, j] * qd
-            if q < q_lo[j] + pos_margin or q > q_hi[j] - pos_margin:
+                lv[r] = lv[r] + jac_out[w, r, j] * qd
+                av[r] = av[r] + jac_out[w, 3 + r, j] * qd
+            if q < q_lo_in[j] + pos_margin or q > q_hi_in[j] - pos_margin:
                 flag = flag | 1
-            if wp.abs(qd) > vel_limit[j]:
+            if wp.abs(qd) > vel_limit_in[j]:
                 flag = flag | 2
-            if wp.abs(actuator_force[w, arm_act[j]]) >= 0.999 * torque_limit[j]:
+            if wp.abs(actuator_force_in[w, arm_act_in[j]]) >= 0.999 * torque_limit_in[j]:
                 flag = flag | 4
-        palm_linvel[w] = lv
-        palm_angvel[w] = av
+        palm_linvel_out[w] = lv
+        palm_angvel_out[w] = av
         # manipulability sqrt(det(J J^T)) of the 6x7 Jacobian, via Cholesky of J J^T
         a = mat66()
         for r in range(6):
             for c in range(6):
                 s = float(0.0)
                 for j in range(NARM):
-                    s = s + jac[w, r, j] * jac[w, c, j]
+                    s = s + jac_out[w, r, j] * jac_out[w, c, j]
                 a[r, c] = s
         # sqrt(det(J J^T)) = product of the Cholesky factor's diagonal
         l = cholesky66(a)
         m = float(1.0)
         for i in range(6):
             m = m * l[i, i]
-        manipulability[w] = m
-    flags[w] = flag
+        manipulability_out[w] = m
+    flags_out[w] = flag
 
 
 @wp.kernel
-def clear_contacts(kp_contact: wp.array2d(dtype=wp.int32), floor_contact: wp.array(dtype=wp.int32),
-                   robot_contact: wp.array(dtype=wp.int32)):
+def clear_contacts(
+    # Out:
+    kp_contact_out: wp.array2d(dtype=wp.int32),
+    floor_contact_out: wp.array(dtype=wp.int32),
+    robot_contact_out: wp.array(dtype=wp.int32),
+):
     w, i = wp.tid()
-    kp_contact[w, i] = 0
+    kp_contact_out[w, i] = 0
     if i == 0:
-        floor_contact[w] = 0
-        robot_contact[w] = 0
+        floor_contact_out[w] = 0
+        robot_contact_out[w] = 0
 
 
 @wp.kernel
 def contact_flags(
-    nacon: wp.array(dtype=wp.int32),
-    con_geom: wp.array(dtype=wp.vec2i),
-    con_world: wp.array(dtype=wp.int32),
-    con_pos: wp.array(dtype=wp.vec3),
-    con_dist: wp.array(dtype=wp.float32),
-    geom_bodyid: wp.array(dtype=wp.int32),
+    # In:
+    #   mujoco_warp Data / Model
+    nacon_in: wp.array(dtype=wp.int32),
+    contact_geom_in: wp.array(dtype=wp.vec2i),
+    contact_worldid_in: wp.array(dtype=wp.int32),
+    contact_pos_in: wp.array(dtype=wp.vec3),
+    contact_dist_in: wp.array(dtype=wp.float32),
+    geom_bodyid_in: wp.array(dtype=wp.int32),
+    #   scene layout
     obj_body: int,
     floor_geom: int,
-    kp_sites: wp.array(dtype=wp.int32),
-    kp_bodies: wp.array(dtype=wp.int32),
+    kp_sites_in: wp.array(dtype=wp.int32),
+    kp_bodies_in: wp.array(dtype=wp.int32),
     kp_radius: float,
-    site_xpos: wp.array2d(dtype=wp.vec3),
-    kp_contact: wp.array2d(dtype=wp.int32),
-    floor_contact: wp.array(dtype=wp.int32),
-    robot_contact: wp.array(dtype=wp.int32),
+    site_xpos_in: wp.array2d(dtype=wp.vec3),
+    # Out:
+    kp_contact_out: wp.array2d(dtype=wp.int32),
+    floor_contact_out: wp.array(dtype=wp.int32),
+    robot_contact_out: wp.array(dtype=wp.int32),
 ):
     """Per contact: object–floor, object–robot, and which key-points it touches (n_c).
 
@@ -479,16 +510,16 @@ def contact_flags(
     link lies within ``kp_radius`` of the key-point.
     """
     c = wp.tid()
-    if c >= nacon[0]:
+    if c >= nacon_in[0]:
         return
-    if con_dist[c] > 0.0:
+    if contact_dist_in[c] > 0.0:
         return
-    g0 = con_geom[c][0]
-    g1 = con_geom[c][1]
+    g0 = contact_geom_in[c][0]
+    g1 = contact_geom_in[c][1]
     if g0 < 0 or g1 < 0:
         return
-    b0 = geom_bodyid[g0]
-    b1 = geom_bodyid[g1]
+    b0 = geom_bodyid_in[g0]
+    b1 = geom_bodyid_in[g1]
     other = int(-1)
     og = int(-1)
     if b0 == obj_body:
@@ -499,13 +530,163 @@ def contact_flags(
         og = g0
     else:
         return
-    w = con_world[c]
+    w = contact_worldid_in[c]
     if og == floor_geom:
-        floor_contact[w] = 1
+        floor_contact_out[w] = 1
         return
-    robot_contact[w] = 1
-    p = con_pos[c]
-    for i in range(kp_sites.shape[0]):
-        if kp_bodies[i] == other:
-            if wp.length(site_xpos[w, kp_sites[i]] - p) < kp_radius:
-                kp_contact[w, i] = 1
+    robot_contact_out[w] = 1
+    p = contact_pos_in[c]
+    for i in range(kp_sites_in.shape[0]):
+        if kp_bodies_in[i] == other:
+            if wp.length(site_xpos_in[w, kp_sites_in[i]] - p) < kp_radius:
+                kp_contact_out[w, i] = 1
+
+
+# --- launch wrappers -----------------------------------------------------------------------
+# Keyword-only, named as the kernels' parameters; launched on the current (scoped) device.
+def launch_reset_worlds(
+    *,
+    # In:
+    mask_in, obj_pos_in, obj_quat_in, obj_linvel_in, obj_angvel_in, hold_in,
+    robot_qpos_adr_in, robot_qpos_val_in, robot_act_in, robot_act_val_in, obj_qadr, obj_dadr, nv,
+    variant_in, variant_mass_in, obj_body, object_gravity,
+    # Out:
+    xfrc_applied_out, qpos_out, qvel_out, ctrl_out, qacc_warmstart_out, time_out,
+    hold_out, hold_pos_out, hold_quat_out,
+):
+    """One thread per world (``mask_in``'s length)."""
+    wp.launch(
+        reset_worlds, dim=mask_in.shape[0],
+        inputs=[mask_in, obj_pos_in, obj_quat_in, obj_linvel_in, obj_angvel_in, hold_in,
+                robot_qpos_adr_in, robot_qpos_val_in, robot_act_in, robot_act_val_in, obj_qadr, obj_dadr, nv,
+                variant_in, variant_mass_in, obj_body, object_gravity],
+        outputs=[xfrc_applied_out, qpos_out, qvel_out, ctrl_out, qacc_warmstart_out, time_out,
+                 hold_out, hold_pos_out, hold_quat_out],
+    )
+
+
+def launch_set_variants(
+    *,
+    # In:
+    mask_in, variant_in, geom_ids_in, geom_variant_in, geom_base_pos_in, geom_base_size_in,
+    geom_base_rbound_in, inactive_size, inertial_in, mass_in, body,
+    # Out:
+    geom_pos_out, geom_size_out, geom_rbound_out, body_mass_out, body_ipos_out, body_iquat_out,
+    body_inertia_out,
+):
+    """One thread per (world, variant geom)."""
+    wp.launch(
+        set_variants, dim=(mask_in.shape[0], geom_ids_in.shape[0]),
+        inputs=[mask_in, variant_in, geom_ids_in, geom_variant_in, geom_base_pos_in, geom_base_size_in,
+                geom_base_rbound_in, inactive_size, inertial_in, mass_in, body],
+        outputs=[geom_pos_out, geom_size_out, geom_rbound_out, body_mass_out, body_ipos_out, body_iquat_out,
+                 body_inertia_out],
+    )
+
+
+def launch_hold_and_perturb(
+    *,
+    # In:
+    hold_in, hold_pos_in, hold_quat_in, perturb_time_in, perturb_dv_in, time_in, obj_qadr, obj_dadr,
+    # Out:
+    perturb_done_out, qpos_out, qvel_out,
+):
+    """One thread per world (``hold_in``'s length)."""
+    wp.launch(
+        hold_and_perturb, dim=hold_in.shape[0],
+        inputs=[hold_in, hold_pos_in, hold_quat_in, perturb_time_in, perturb_dv_in, time_in, obj_qadr, obj_dadr],
+        outputs=[perturb_done_out, qpos_out, qvel_out],
+    )
+
+
+def launch_ik_twist_to_targets(
+    *,
+    # In:
+    twist_in, active_in, damping, dt, max_lead_in, palm_site, arm_jnt_in, arm_qadr_in, arm_act_in,
+    vel_limit_in, q_lo_in, q_hi_in, posture_in, nullspace_gain,
+    site_xpos_in, xaxis_in, xanchor_in, qpos_in,
+    # Out:
+    jac_out, ctrl_out, dq_out,
+):
+    """One thread per world (``active_in``'s length)."""
+    wp.launch(
+        ik_twist_to_targets, dim=active_in.shape[0],
+        inputs=[twist_in, active_in, damping, dt, max_lead_in, palm_site, arm_jnt_in, arm_qadr_in, arm_act_in,
+                vel_limit_in, q_lo_in, q_hi_in, posture_in, nullspace_gain,
+                site_xpos_in, xaxis_in, xanchor_in, qpos_in],
+        outputs=[jac_out, ctrl_out, dq_out],
+    )
+
+
+def launch_set_finger_targets(
+    *,
+    # In:
+    targets_in, active_in, hand_act_in, lo_in, hi_in,
+    # Out:
+    ctrl_out,
+):
+    """One thread per (world, hand joint): ``targets_in``'s shape."""
+    wp.launch(
+        set_finger_targets, dim=targets_in.shape,
+        inputs=[targets_in, active_in, hand_act_in, lo_in, hi_in],
+        outputs=[ctrl_out],
+    )
+
+
+def launch_observe(
+    *,
+    # In:
+    #   scene layout
+    obj_body, obj_qadr, obj_dadr, palm_site, kp_sites_in, arm_jnt_in, arm_qadr_in, arm_dadr_in,
+    arm_act_in, hand_qadr_in, q_lo_in, q_hi_in, vel_limit_in, torque_limit_in, pos_margin,
+    diverge_speed, palm_normal_local, palm_major_local, nq, nv,
+    #   mujoco_warp Data
+    qpos_in, qvel_in, qacc_in, xquat_in, site_xpos_in, site_xmat_in, xaxis_in, xanchor_in,
+    actuator_force_in,
+    # Out:
+    jac_out, obj_pos_out, obj_quat_out, obj_linvel_out, obj_angvel_out, obj_linacc_out, obj_angacc_out,
+    palm_pos_out, palm_quat_out, palm_linvel_out, palm_angvel_out, palm_normal_out, palm_major_out,
+    kp_pos_out, finger_q_out, arm_q_out, manipulability_out, flags_out,
+):
+    """One thread per world (``flags_out``'s length)."""
+    wp.launch(
+        observe, dim=flags_out.shape[0],
+        inputs=[
+            # scene layout
+            obj_body, obj_qadr, obj_dadr, palm_site, kp_sites_in, arm_jnt_in, arm_qadr_in, arm_dadr_in,
+            arm_act_in, hand_qadr_in, q_lo_in, q_hi_in, vel_limit_in, torque_limit_in, pos_margin,
+            diverge_speed, palm_normal_local, palm_major_local, nq, nv,
+            # mujoco_warp Data
+            qpos_in, qvel_in, qacc_in, xquat_in, site_xpos_in, site_xmat_in, xaxis_in, xanchor_in,
+            actuator_force_in,
+        ],
+        outputs=[jac_out, obj_pos_out, obj_quat_out, obj_linvel_out, obj_angvel_out, obj_linacc_out, obj_angacc_out,
+                 palm_pos_out, palm_quat_out, palm_linvel_out, palm_angvel_out, palm_normal_out, palm_major_out,
+                 kp_pos_out, finger_q_out, arm_q_out, manipulability_out, flags_out],
+    )
+
+
+def launch_clear_contacts(*, kp_contact_out, floor_contact_out, robot_contact_out):
+    """One thread per (world, key-point): ``kp_contact_out``'s shape."""
+    wp.launch(
+        clear_contacts, dim=kp_contact_out.shape,
+        outputs=[kp_contact_out, floor_contact_out, robot_contact_out],
+    )
+
+
+def launch_contact_flags(
+    *,
+    naconmax,
+    # In:
+    nacon_in, contact_geom_in, contact_worldid_in, contact_pos_in, contact_dist_in, geom_bodyid_in,
+    obj_body, floor_geom, kp_sites_in, kp_bodies_in, kp_radius, site_xpos_in,
+    # Out:
+    kp_contact_out, floor_contact_out, robot_contact_out,
+):
+    """One thread per contact slot (``naconmax``, mujoco_warp's contact buffer size)."""
+    wp.launch(
+        contact_flags, dim=naconmax,
+        inputs=[nacon_in, contact_geom_in, contact_worldid_in, contact_pos_in, contact_dist_in, geom_bodyid_in,
+                obj_body, floor_geom, kp_sites_in, kp_bodies_in, kp_radius, site_xpos_in],
+        outputs=[kp_contact_out, floor_contact_out, robot_contact_out],
+    )
