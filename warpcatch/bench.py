@@ -14,21 +14,30 @@ given as control-steps/s (50 Hz steps × worlds per second).
 
 from __future__ import annotations
 
-import json
+import dataclasses
 import os
 import time
 
 import numpy as np
 
 from warpcatch import config as C
+from warpcatch.configs import Config, add_flags, flag_layer, resolve, spec
+
+
+@dataclasses.dataclass(frozen=True)
+class BenchConfig(Config):
+    nworld: int = spec(256, lo=1, hi=65536, help="worlds per shard")
+    seconds: float = spec(5.0, lo=0.0, lo_open=True, hi=3600.0, help="measuring time per figure, s")
+    shards: int = spec(os.cpu_count() or 1, lo=1, hi=64, help="processes for the sharded figure")
+    object: str = spec("cylinder0", help="catalog object thrown in the benchmark scene")
+
+
+FLAGS = ("nworld", "seconds", "shards", "object")
 
 
 def add_arguments(p) -> None:
     p.add_argument("what", choices=["sim"], help="what to benchmark")
-    p.add_argument("--nworld", type=int, default=256, help="worlds per shard")
-    p.add_argument("--seconds", type=float, default=5.0, help="measuring time per figure")
-    p.add_argument("--shards", type=int, default=os.cpu_count() or 1, help="processes for the sharded figure")
-    p.add_argument("--object", default="cylinder0")
+    add_flags(p, BenchConfig, FLAGS, prefix="bench")
     p.add_argument("--no-pybullet", action="store_true")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -235,10 +244,15 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
 
 
 def main(args) -> int:
+    from warpcatch.assets.objects import load_catalog
+    from warpcatch.io_util import json_text
+
+    bc = resolve(BenchConfig, layers=[flag_layer(args, BenchConfig, FLAGS, prefix="bench")])
+    load_catalog().check_names([bc.object], "--object")
     log = (lambda *a, **k: None) if args.json else print
-    res = run_sim_bench(args.nworld, args.seconds, args.shards, args.object, pybullet=not args.no_pybullet, log=log)
+    res = run_sim_bench(bc.nworld, bc.seconds, bc.shards, bc.object, pybullet=not args.no_pybullet, log=log)
     if args.json:
-        print(json.dumps(res))
+        print(json_text(res, indent=None))
         return 0
     print("ratios (same run):")
     for k in ("task_overhead_fraction", "ratio_sharded_to_one_shard", "ratio_sharded_physics_to_one_shard",

@@ -392,6 +392,22 @@ def flag_layer(args, cls, fields: Sequence[str] | Mapping[str, str], *, prefix: 
     return source, data
 
 
+def int_flag(lo: int = 1, hi: int | None = None):
+    """An argparse type for a plain integer flag outside any config: ``lo`` <= value <= ``hi``."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if v < lo or (hi is not None and v > hi):
+            raise argparse.ArgumentTypeError(f"must be >= {lo}" + (f" and <= {hi}" if hi is not None else "")
+                                             + f", got {v}")
+        return v
+
+    return parse
+
+
 def parse_assignments(items: Sequence[str], flag: str) -> dict:
     """``KEY=VALUE`` strings (VALUE in TOML syntax) -> dict; a malformed one is a one-line error."""
     import tomllib

@@ -7,47 +7,60 @@ where it ended.
 
 from __future__ import annotations
 
-import json
+import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
 
+from warpcatch.configs import Config, add_flags, flag_layer, resolve, spec
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoConfig(Config):
+    objects: tuple = spec(("cylinder0", "ball"), help="catalog objects, comma-separated")
+    throws: int = spec(4, lo=1, hi=4096, help="worlds, one throw each")
+    seconds: float = spec(1.0, lo=0.0, lo_open=True, hi=60.0, help="simulated time per throw, s")
+    seed: int = spec(0, lo=0, help="random seed")
+    device: str = spec("cpu", help="Warp device (cpu, cuda:0, ...)")
+
+
+FLAGS = ("objects", "throws", "seconds", "seed", "device")
 
 
 def add_arguments(p) -> None:
-    p.add_argument("--objects", default="cylinder0,ball", help="comma-separated catalog names")
-    p.add_argument("--throws", type=int, default=4, help="worlds, one throw each")
-    p.add_argument("--seconds", type=float, default=1.0, help="simulated time per throw")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--device", default="cpu")
+    add_flags(p, DemoConfig, FLAGS, prefix="demo")
     p.add_argument("--out", default="out/demo", help="folder for the converted MJCF and the report")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def main(args) -> int:
     from warpcatch.assets import scene as S
+    from warpcatch.assets.objects import load_catalog
     from warpcatch.assets.urdf import convert_urdf
-    from warpcatch.io_util import write_json_atomic
+    from warpcatch.io_util import json_text, prepare_dir, write_json_atomic
+    from warpcatch.sim import check_device
     from warpcatch.sim.simulator import SimConfig, Simulator
 
-    out = Path(args.out)
+    dc = resolve(DemoConfig, layers=[flag_layer(args, DemoConfig, FLAGS, prefix="demo")])
+    objects = load_catalog().check_names(dc.objects, "--objects")
+    check_device(dc.device)
+    out = prepare_dir(args.out)  # checked (and created) before any work; removed again on failure
     t0 = time.perf_counter()
     mjcf = out / "panda_allegro.xml"
     convert_urdf(S.ROBOT_URDF, spec_path=S.ROBOT_SPEC, out_path=mjcf)
-    objects = tuple(o.strip() for o in args.objects.split(",") if o.strip())
-    cfg = SimConfig(nworld=args.throws, objects=objects, seed=args.seed, device=args.device, on_overflow="reset")
+    cfg = SimConfig(nworld=dc.throws, objects=objects, seed=dc.seed, device=dc.device, on_overflow="reset")
     sim = Simulator(cfg)
     n = sim.nworld
     # the mean throw first, then random ones
-    th = cfg.throw.sample(np.random.default_rng(args.seed), n)
+    th = cfg.throw.sample(np.random.default_rng(dc.seed), n)
     mean = cfg.throw.mean()
     for k in th:
         th[k][0] = mean[k][0]
     sim.reset(throws=th, variants=np.arange(n) % len(objects))
     t_build = time.perf_counter() - t0
     v = sim.views
-    steps = int(round(args.seconds / sim.control_dt))
+    steps = max(1, int(round(dc.seconds / sim.control_dt)))
     min_dist = np.full(n, np.inf)
     touched = np.zeros(n, bool)
     floor_t = np.full(n, np.nan)
@@ -74,7 +87,7 @@ def main(args) -> int:
     report = {
         "mjcf": str(mjcf),
         "throws": rows,
-        "sim_seconds": args.seconds,
+        "sim_seconds": dc.seconds,
         "control_steps": steps,
         "wall_build_s": round(t_build, 2),
         "wall_sim_s": round(t_sim, 2),
@@ -82,7 +95,7 @@ def main(args) -> int:
     }
     write_json_atomic(out / "report.json", report)
     if args.json:
-        print(json.dumps(report))
+        print(json_text(report, indent=None))
         return 0
     print(f"robot converted -> {mjcf}")
     print(f"scene: {len(objects)} object variant(s), {n} world(s), dt {sim.mjm.opt.timestep*1e3:.1f} ms, "

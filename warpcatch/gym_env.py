@@ -36,14 +36,21 @@ class TaskGymEnv(gym.Env):
         self.action_space = gym.spaces.Box(t.action_low, t.action_high, dtype=np.float32)
         self.render_mode = render_mode
         self._needs_reset = True
+        self._closed = False
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise WarpcatchError("this environment is closed; make a new one")
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._check_open()
         super().reset(seed=seed)
         obs = self.task.reset(seed=seed)
         self._needs_reset = False
         return obs[0].copy(), {}
 
     def step(self, action):
+        self._check_open()
         a = np.asarray(action, dtype=np.float32).reshape(1, -1)
         r = self.task.step(a)
         term, trunc = bool(r.terminated[0]), bool(r.truncated[0])
@@ -62,4 +69,6 @@ class TaskGymEnv(gym.Env):
         return self.task.render(0)
 
     def close(self):
-        self.task.close()
+        if not self._closed:
+            self.task.close()
+            self._closed = True

@@ -34,7 +34,10 @@ def parse_package_dirs(items) -> dict[str, Path]:
 def main(args) -> int:
     from warpcatch.assets.urdf import convert_urdf
 
+    from warpcatch.io_util import prepare_file
+
     pkgs = parse_package_dirs(args.package_dir)
+    prepare_file(args.output, "MJCF output")  # a folder, or a folder that cannot be written: fail first
     text = convert_urdf(args.urdf, spec_path=args.spec, out_path=args.output, package_dirs=pkgs)
     n_bodies = text.count("<body ")
     n_act = text.count("<position ")

@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from warpcatch.errors import WarpcatchError, fail
+from warpcatch.io_util import command_outputs, prepare_dir
 
 SPLITS = ("train", "test")
 PRIMITIVES = {"sphere": 1, "cylinder": 2, "box": 3, "capsule": 2, "ellipsoid": 3}  # size arity
@@ -169,6 +170,18 @@ class Catalog:
                 f"unknown object '{name}'; valid: {', '.join(self._objects)}"
             ) from None
 
+    def check_names(self, names, flag: str) -> tuple:
+        """``names`` (a sequence or a comma-separated string) if all are in the catalog, else one line."""
+        if isinstance(names, str):
+            names = [n.strip() for n in names.split(",")]
+        names = tuple(n for n in names if n)
+        if not names:
+            raise WarpcatchError(f"{flag}: name at least one object")
+        bad = [n for n in names if n not in self._objects]
+        if bad:
+            raise WarpcatchError(f"{flag}: unknown object(s) {', '.join(bad)}; valid: {', '.join(self._objects)}")
+        return names
+
     def __contains__(self, name) -> bool:
         return name in self._objects
 
@@ -279,11 +292,7 @@ def _parse_entry(e, path: Path, k: int) -> ObjectSpec:
     label = e.get("label", name)
     if not isinstance(label, str) or not label:
         raise fail(path, f"{where}: label must be a non-empty string")
-    mass = e.get("mass")
-    if not isinstance(mass, (int, float)) or isinstance(mass, bool) or not (
-        math.isfinite(mass) and mass > 0
-    ):
-        raise fail(path, f"{where}: mass must be a positive number of kg")
+    mass = check_mass(e.get("mass"), f"{path}: {where}")
     axis = e.get("major_axis")
     if axis is not None:
         a = np.asarray(_floats(axis, 3, f"{where}: major_axis", path))
@@ -324,6 +333,9 @@ def _parse_entry(e, path: Path, k: int) -> ObjectSpec:
             size = _floats(p.get("size"), PRIMITIVES[t], f"{pw}: size ({t})", path)
             if min(size) <= 0:
                 raise fail(path, f"{pw}: size must be positive")
+            if 2 * max(size) > MAX_OBJECT_EXTENT:
+                raise fail(path, f"{pw}: size {max(size):.3g} m (half length) is more than an object of "
+                                 f"{MAX_OBJECT_EXTENT:g} m across")
             parts.append(Part(t, size, pos, quat, None))
     return ObjectSpec(
         name=name,
@@ -691,6 +703,19 @@ def mesh_obj_text(mesh, title: str) -> str:
 IMPORT_EXTENSIONS = (".obj", ".stl")
 MAX_OBJECT_EXTENT = 1.0  # m; larger is almost surely a unit mistake (mm or cm meshes)
 MIN_OBJECT_EXTENT = 0.005  # m
+# Our bounds on a catchable object's mass (the paper's objects are all 0.3 kg): a 1e30 kg
+# object falls through the floor, a milligram one makes the solver stiff; both are mistakes.
+MIN_OBJECT_MASS = 0.001  # kg
+MAX_OBJECT_MASS = 10.0  # kg
+
+
+def check_mass(mass, where: str) -> float:
+    """``mass`` in kg within our bounds, else a one-line error naming ``where``."""
+    if not isinstance(mass, (int, float)) or isinstance(mass, bool) or not math.isfinite(mass) or \
+            not (MIN_OBJECT_MASS <= mass <= MAX_OBJECT_MASS):
+        raise WarpcatchError(f"{where}: mass must be a number of kg in [{MIN_OBJECT_MASS:g}, {MAX_OBJECT_MASS:g}], "
+                             f"got {mass!r}")
+    return float(mass)
 
 
 def load_user_mesh(path, scale: float = 1.0):
@@ -706,14 +731,16 @@ def load_user_mesh(path, scale: float = 1.0):
         raise fail(path, f"unsupported mesh format '{path.suffix}'; use {' or '.join(IMPORT_EXTENSIONS)}")
     if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
         raise fail(path, f"scale must be a positive number, got {scale!r}")
-    try:
-        mesh = trimesh.load(str(path), file_type=path.suffix[1:].lower(), force="mesh", process=True)
+    try:  # unprocessed first: processing drops NaN vertices, and the fault would read "empty"
+        mesh = trimesh.load(str(path), file_type=path.suffix[1:].lower(), force="mesh", process=False)
     except Exception as e:  # trimesh raises many types on bad files
         raise fail(path, f"cannot read mesh ({type(e).__name__}: {e})".replace("\n", " ")) from None
+    if isinstance(mesh, trimesh.Trimesh) and len(mesh.vertices) and not np.isfinite(mesh.vertices).all():
+        raise fail(path, "mesh has non-finite (NaN or infinite) vertex coordinates")
+    if isinstance(mesh, trimesh.Trimesh):
+        mesh.process()
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0 or len(mesh.vertices) < 4:
         raise fail(path, "mesh is empty (no triangles)")
-    if not np.isfinite(mesh.vertices).all():
-        raise fail(path, "mesh has non-finite vertex coordinates")
     mesh = mesh.copy()
     mesh.update_faces(mesh.nondegenerate_faces())
     mesh.update_faces(mesh.unique_faces())
@@ -763,8 +790,7 @@ def import_mesh(
         raise WarpcatchError(f"object name {name!r} must match {NAME_RE.pattern}")
     if split not in SPLITS:
         raise WarpcatchError(f"split {split!r} must be one of {', '.join(SPLITS)}")
-    if not (isinstance(mass, (int, float)) and math.isfinite(mass) and mass > 0):
-        raise WarpcatchError(f"mass must be a positive number of kg, got {mass!r}")
+    mass = check_mass(mass, "--mass")
     target = Path(catalog) if catalog is not None else default_user_catalog_path()
     if target.suffix.lower() != ".toml":
         raise fail(target, "a catalog must be a .toml file")
@@ -790,23 +816,16 @@ def import_mesh(
         "# User objects, added by `warpcatch objects import`; merged after objects/catalog.toml.\n"
         "version = 1\n")
     text = old.rstrip("\n") + "\n\n" + entry_toml(entry, f"{name}: {entry['note']}")
-    written: list[Path] = []
-    new_dir = not mesh_dir.exists()
-    try:
-        mesh_dir.mkdir(parents=True, exist_ok=True)
-        write_file_atomic(base / rels[0], mesh_obj_text(mesh, f"{name}: solid (mass properties)"))
-        written.append(base / rels[0])
-        for i, p in enumerate(parts):
-            write_file_atomic(base / rels[i + 1], mesh_obj_text(p, f"{name}: convex part {i}"))
-            written.append(base / rels[i + 1])
+    # Every file and folder the import creates is removed again if any step fails (the
+    # shipped catalog and an existing user catalog stay as they were).
+    with command_outputs():
+        prepare_dir(mesh_dir, "catalog mesh folder")
+        for i, r in enumerate(rels):
+            write_file_atomic(base / r, mesh_obj_text(mesh if i == 0 else parts[i - 1],
+                                                     f"{name}: solid (mass properties)" if i == 0
+                                                     else f"{name}: convex part {i - 1}"))
         specs = parse_catalog(tomllib.loads(text), target)  # validate before replacing
         spec = next(s for s in specs if s.name == name)
         spec.inertial()
         write_file_atomic(target, text)
-    except BaseException:
-        for w in written:
-            w.unlink(missing_ok=True)
-        if new_dir and mesh_dir.exists() and not any(mesh_dir.iterdir()):
-            mesh_dir.rmdir()
-        raise
     return spec

@@ -358,7 +358,10 @@ def write_dataset(out, records: np.ndarray, index: np.ndarray, objects: Sequence
     if out.exists() and not (out / "header.json").is_file() and any(out.iterdir()):
         raise fail(out, "exists and is not a flights dataset; refusing to replace it")
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent))
+    from warpcatch.io_util import sweep_stale_temporaries, temp_prefix
+
+    sweep_stale_temporaries(out.parent, out.name)  # folders of killed runs
+    tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(out), suffix=".tmp", dir=out.parent))
     old = None
     try:
         np.save(tmp / "records.npy", records)
@@ -516,35 +519,42 @@ class FlightDataset:
 
 
 # --- the command --------------------------------------------------------------------------
+FLAGS = ("n", "objects", "seed", "nworld", "device")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from warpcatch.configs import add_flags
+
     sub = parser.add_subparsers(dest="data_command", required=True, metavar="DATASET")
     p = sub.add_parser("flights", help="record flights of thrown objects (predictor data)")
-    d = FlightsConfig()
-    p.add_argument("--n", type=int, default=None, help=f"number of flights (default {d.n})")
-    p.add_argument("--objects", choices=["train", "test", "all"], default=None,
-                   help=f"catalog split of the thrown objects (default {d.objects})")
+    add_flags(p, FlightsConfig, FLAGS, prefix="flights")
     p.add_argument("--out", type=Path, default=None, help="dataset folder (default runs/flights/OBJECTS)")
-    p.add_argument("--seed", type=int, default=None, help=f"random seed (default {d.seed})")
-    p.add_argument("--nworld", type=int, default=None, help=f"worlds simulated at once (default {d.nworld})")
-    p.add_argument("--device", default=None, help="Warp device (default cpu)")
-    p.add_argument("--config", type=Path, default=None, help="TOML file with FlightsConfig fields")
+    p.add_argument("--config", type=Path, default=None, help="TOML file with FlightsConfig fields (flags win)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def config_from_args(args) -> FlightsConfig:
-    cfg = FlightsConfig()
-    fields = {f.name for f in dataclasses.fields(FlightsConfig)} - {"throw"}
+    """Defaults < ``--config`` TOML < flags (one-line errors naming the file or the flag)."""
+    from warpcatch.configs import flag_layer, resolve
+
+    layers = []
     if getattr(args, "config", None):
-        data = load_toml(args.config)
-        bad = set(data) - fields
-        if bad:
-            raise fail(args.config, f"unknown FlightsConfig field(s): {', '.join(sorted(bad))}")
-        cfg = dataclasses.replace(cfg, **data)
-    over = {k: getattr(args, k) for k in ("n", "objects", "seed", "nworld", "device") if getattr(args, k, None) is not None}
-    cfg = dataclasses.replace(cfg, **over)
-    if cfg.n < 1 or cfg.nworld < 1:
-        raise WarpcatchError("--n and --nworld must be positive")
-    return cfg
+        layers.append((str(args.config), load_toml(args.config)))
+    layers.append(flag_layer(args, FlightsConfig, FLAGS, prefix="flights"))
+    return resolve(FlightsConfig, layers=layers)
+
+
+def check_dataset_out(out) -> Path:
+    """Before recording: ``out`` can become a dataset (its folder writable, not another kind of folder)."""
+    from warpcatch.io_util import prepare_dir
+
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise fail(out, "exists and is not a folder")
+    if out.is_dir() and not (out / "header.json").is_file() and any(out.iterdir()):
+        raise fail(out, "exists and is not a flights dataset; refusing to replace it")
+    prepare_dir(out.parent if str(out.parent) else Path("."), "folder of the dataset")
+    return out
 
 
 def main(args) -> int:
@@ -553,7 +563,10 @@ def main(args) -> int:
     from warpcatch.learn.checkpoint import _plain, command_line, git_commit
 
     cfg = config_from_args(args)
-    out = args.out or default_out(cfg.objects)
+    from warpcatch.sim import check_device
+
+    check_device(cfg.device)
+    out = check_dataset_out(args.out or default_out(cfg.objects))  # before the work, not after it
     t0 = time.time()
     data = record_flights(cfg, show_progress=not args.quiet)
     meta = {"config": _plain(cfg), "seed": cfg.seed, "object_set": cfg.objects, "command": command_line(),

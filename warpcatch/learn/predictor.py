@@ -35,35 +35,39 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from warpcatch.io_util import load_toml
+from warpcatch.configs import Config, spec
 from warpcatch.errors import WarpcatchError, fail
+from warpcatch.io_util import keep_outputs, load_toml
 from warpcatch.learn import baselines as B
+from warpcatch.paths import shipped_checkpoint
 from warpcatch.learn.flights import DT, STATE_DIM, FlightDataset, default_out, quat_angle_deg
 
 N_IN = 21
 N_OUT = 18
 CHECKPOINT_NAME = "predictor.pt"
-DEFAULT_CHECKPOINT = Path("checkpoints") / "predictor"
+DEFAULT_CHECKPOINT = shipped_checkpoint("predictor")  # read from the package location, any folder
+DEFAULT_TRAIN_OUT = Path("runs") / "predictor"  # training never writes into checkpoints/ unless told to
 REMAINING_STEPS = (1, 5, 10, 15, 20, 25, 30, 35, 40, 45, 50)  # 100 Hz records before the target
 
 
 @dataclasses.dataclass(frozen=True)
-class PredictorConfig:
-    window: int = 10  # n past states (0.1 s)
-    hidden: int = 100  # LSTM features (paper)
-    fc: int = 100  # fully connected hidden layer (paper)
-    target: str = "residual"  # "residual" (beyond a constant-acceleration step) or "delta"
-    epochs: int = 30
-    batch_size: int = 512
-    lr: float = 1e-3
-    weight_decay: float = 0.0
-    grad_clip: float = 1.0
-    patience: int = 5  # epochs without a better test loss before stopping
-    max_batches_per_epoch: int = 0  # 0: every training window once per epoch
-    test_windows: int = 50000  # test windows per early-stopping evaluation (random, fixed)
-    seed: int = 0
-    stop_x: float = -0.3  # m: the object has passed the robot
-    max_horizon: int = 100  # records (1 s)
+class PredictorConfig(Config):
+    window: int = spec(10, lo=1, hi=100, help="past states n (0.1 s)")
+    hidden: int = spec(100, lo=1, hi=4096, help="LSTM features (paper: 100)")
+    fc: int = spec(100, lo=1, hi=4096, help="fully connected features (paper: 100)")
+    target: str = spec("residual", choices=("residual", "delta"),
+                       help="residual: beyond a constant-acceleration step; delta: plain differences")
+    epochs: int = spec(30, lo=1, hi=10_000, help="max epochs")
+    batch_size: int = spec(512, lo=1, hi=1_000_000)
+    lr: float = spec(1e-3, lo=0.0, lo_open=True, hi=1.0)
+    weight_decay: float = spec(0.0, lo=0.0)
+    grad_clip: float = spec(1.0, lo=0.0, lo_open=True)
+    patience: int = spec(5, lo=1, help="epochs without a better test loss before stopping")
+    max_batches_per_epoch: int = spec(0, lo=0, help="0: every training window once per epoch")
+    test_windows: int = spec(50000, lo=1, help="test windows per early-stopping evaluation (random, fixed)")
+    seed: int = spec(0, lo=0)
+    stop_x: float = spec(-0.3, lo=-5.0, hi=5.0, help="m: the object has passed the robot")
+    max_horizon: int = spec(100, lo=1, hi=10_000, help="records (1 s)")
 
 
 # --- torch quaternion helpers (w, x, y, z) ----------------------------------------------------
@@ -263,14 +267,9 @@ class Predictor(torch.nn.Module):
 
 
 def _config_from_dict(d: dict, path=None) -> PredictorConfig:
-    names = {f.name for f in dataclasses.fields(PredictorConfig)}
-    bad = set(d) - names
-    if bad:
-        raise fail(path, f"unknown PredictorConfig field(s): {', '.join(sorted(bad))}")
-    try:
-        return PredictorConfig(**d)
-    except TypeError as e:
-        raise fail(path, f"bad predictor config ({e})") from None
+    from warpcatch.configs import from_dict
+
+    return from_dict(PredictorConfig, d, source=str(path) if path else "")
 
 
 # --- training -----------------------------------------------------------------------------
@@ -392,6 +391,7 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
                                                wall_time_s=round(time.time() - t0, 2),
                                                evaluation={"test_loss": tl, "epoch": epoch + 1},
                                                data=str(data)))
+                keep_outputs()  # a trained checkpoint stays, whatever happens later in the run
             else:
                 bad_epochs += 1
                 if bad_epochs >= cfg.patience:
@@ -566,41 +566,40 @@ def _table(result: dict) -> tuple[str, str]:
 
 
 # --- commands -----------------------------------------------------------------------------
+TRAIN_FLAGS = ("epochs", "seed", "window", "batch_size", "lr", "patience", "hidden", "fc", "target",
+               "max_batches_per_epoch")
+
+
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
-    d = PredictorConfig()
+    from warpcatch.configs import add_flags, int_flag
+
     p.add_argument("--data", type=Path, default=None, help="flights dataset (default runs/flights/train)")
-    p.add_argument("--epochs", type=int, default=None, help=f"max epochs (default {d.epochs})")
-    p.add_argument("--out", type=Path, default=DEFAULT_CHECKPOINT, help="checkpoint folder (default checkpoints/predictor)")
-    p.add_argument("--seed", type=int, default=None, help=f"seed (default {d.seed})")
-    p.add_argument("--window", type=int, default=None, help=f"past states n (default {d.window})")
-    p.add_argument("--batch-size", type=int, default=None)
-    p.add_argument("--lr", type=float, default=None)
-    p.add_argument("--patience", type=int, default=None)
-    p.add_argument("--hidden", type=int, default=None, help="LSTM features (paper: 100)")
-    p.add_argument("--fc", type=int, default=None, help="fully connected features (paper: 100)")
-    p.add_argument("--target", choices=["residual", "delta"], default=None)
-    p.add_argument("--max-batches-per-epoch", type=int, default=None)
-    p.add_argument("--config", type=Path, default=None, help="TOML file with PredictorConfig fields")
+    p.add_argument("--out", type=Path, default=DEFAULT_TRAIN_OUT,
+                   help=f"checkpoint folder (default {DEFAULT_TRAIN_OUT}; the shipped one is {DEFAULT_CHECKPOINT})")
+    add_flags(p, PredictorConfig, TRAIN_FLAGS, prefix="predictor")
+    p.add_argument("--config", type=Path, default=None, help="TOML file with PredictorConfig fields (flags win)")
     p.add_argument("--logdir", type=Path, default=None, help="TensorBoard folder (default runs/tb/predictor-TIME)")
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    p.add_argument("--threads", type=int_flag(1, 1_000_000), default=None, help="torch CPU threads")
     p.add_argument("--quiet", action="store_true")
 
 
 def train_main(args) -> int:
     import torch
 
+    from warpcatch.configs import flag_layer, resolve
+    from warpcatch.io_util import prepare_dir
     from warpcatch.learn.checkpoint import command_line
 
+    layers = [(str(args.config), load_toml(args.config))] if args.config else []
+    layers.append(flag_layer(args, PredictorConfig, TRAIN_FLAGS, prefix="predictor"))
+    cfg = resolve(PredictorConfig, layers=layers)
+    data = args.data or default_out("train")
+    FlightDataset(data)  # a missing or broken dataset fails now, before anything is written
+    prepare_dir(args.out, "checkpoint folder")
+    logdir = args.logdir or Path("runs") / "tb" / f"predictor-{time.strftime('%Y%m%d-%H%M%S')}"
+    prepare_dir(logdir, "TensorBoard folder")
     if args.threads:
         torch.set_num_threads(args.threads)
-    cfg = PredictorConfig()
-    if args.config:
-        cfg = _config_from_dict(load_toml(args.config), args.config)
-    over = {k: getattr(args, k) for k in ("epochs", "seed", "window", "batch_size", "lr", "patience", "hidden",
-                                          "fc", "target", "max_batches_per_epoch") if getattr(args, k, None) is not None}
-    cfg = dataclasses.replace(cfg, **over)
-    data = args.data or default_out("train")
-    logdir = args.logdir or Path("runs") / "tb" / f"predictor-{time.strftime('%Y%m%d-%H%M%S')}"
     model, summary = train(cfg, data, args.out, logdir=logdir, show_progress=not args.quiet, command=command_line())
     ev = summary["evaluation"]
     print(f"wrote {summary['checkpoint']}: {summary['steps']} steps, best test loss {ev['test_loss']:.4g} "
@@ -613,22 +612,24 @@ def train_main(args) -> int:
 
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
+    from warpcatch.configs import int_flag
+
     p.add_argument("--objects", choices=["train", "test"], default="train",
                    help="train: held-out flights of the training objects; test: household objects never trained on")
-    p.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT)
+    p.add_argument("--checkpoint", type=Path, default=DEFAULT_CHECKPOINT, help=f"default {DEFAULT_CHECKPOINT}")
     p.add_argument("--data", type=Path, default=None, help="flights dataset (default runs/flights/OBJECTS)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", type=Path, default=Path("runs") / "eval" / "predictor", help="folder for PNG/CSV/MD/JSON")
-    p.add_argument("--max-flights", type=int, default=200)
+    p.add_argument("--max-flights", type=int_flag(1, 1_000_000), default=200, help="flights evaluated (default 200)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-latency", action="store_true", help="skip the latency measurement")
-    p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    p.add_argument("--threads", type=int_flag(1, 1_000_000), default=None, help="torch CPU threads")
 
 
 def eval_main(args) -> int:
     import torch
 
-    from warpcatch.io_util import write_json_atomic, write_text_atomic
+    from warpcatch.io_util import json_text, prepare_dir, write_json_atomic, write_text_atomic
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -638,13 +639,13 @@ def eval_main(args) -> int:
     ds = FlightDataset(data, "test" if args.objects == "train" else None)
     if len(ds) == 0:
         raise fail(data, "no flights to evaluate")
+    out = prepare_dir(args.out)  # before the evaluation's work
     res = evaluate(model, ds, max_flights=args.max_flights, seed=args.seed)
     res.update({"objects": args.objects, "data": str(data), "checkpoint": str(model.checkpoint_path),
                 "object_names": sorted({ds.object_name(i) for i in range(len(ds))})})
     if not args.no_latency:
         hist = ds[0][None, : model.window] if len(ds[0]) >= model.window else None
         res["latency"] = {str(nw): measure_latency(model, nw, history=hist) for nw in (1, 256)}
-    out = Path(args.out)
     stem = f"predictor_{args.objects}"
     csv, md = _table(res)
     write_json_atomic(out / f"{stem}.json", res)
@@ -653,7 +654,7 @@ def eval_main(args) -> int:
     plot_errors(res, out / f"{stem}.png", title=f"prediction error, {args.objects} objects ({res['n_flights']} flights)")
     res["files"] = [str(out / f"{stem}.{e}") for e in ("json", "csv", "md", "png")]
     if args.json:
-        print(json.dumps(res))
+        print(json_text(res, indent=None))
     else:
         print(md, end="")
         if "latency" in res:

@@ -209,10 +209,12 @@ def train_main(args) -> int:
 
 # --- CLI: eval ----------------------------------------------------------------------------
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--episodes", type=int, default=100, help="fixed object poses (default 100)")
+    from warpcatch.configs import int_flag
+
+    p.add_argument("--episodes", type=int_flag(1, 1_000_000), default=100, help="fixed object poses (default 100)")
     p.add_argument("--checkpoint", default=None, help=f"policy checkpoint or folder (default {DEFAULT_CHECKPOINT})")
     p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"evaluation seed (default {EVAL_SEED}, not a training seed)")
-    p.add_argument("--num-envs", type=int, default=None, help="worlds evaluated at once (default min(episodes, 256))")
+    p.add_argument("--num-envs", type=int_flag(1, 1_000_000), default=None, help="worlds evaluated at once (default min(episodes, 256))")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--scripted", action="store_true",
                    help="evaluate the scripted reference controller (privileged state) instead of a checkpoint")

@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import multiprocessing as mp
 import os
+import sys
 import traceback
 from typing import Any, Sequence
 
@@ -21,6 +22,10 @@ from warpcatch.errors import WarpcatchError
 def _resolve(factory: str):
     mod, _, name = factory.partition(":")
     return getattr(importlib.import_module(mod), name)
+
+
+SPAWN_HINT = ("shards start with multiprocessing's spawn method, which imports your script again in each "
+              "shard: put the code that makes the VecEnv under `if __name__ == \"__main__\":`")
 
 
 def _worker(conn, factory: str, kwargs: dict, env: dict):
@@ -50,6 +55,10 @@ class ShardPool:
     """``len(kwargs_list)`` worker processes, each holding ``factory(**kwargs)``."""
 
     def __init__(self, factory: str, kwargs_list: Sequence[dict], env: dict | None = None):
+        if getattr(mp.current_process(), "_inheriting", False):
+            # a shard process re-importing a script that has no main guard: leave quietly and let
+            # the parent say why in one line (SPAWN_HINT), instead of multiprocessing's traceback
+            sys.exit(3)
         ctx = mp.get_context("spawn")
         self._conns, self._procs = [], []
         # one Warp/torch thread per process: the processes are the parallelism
@@ -60,7 +69,7 @@ class ShardPool:
             p.start()
             self._conns.append(parent)
             self._procs.append(p)
-        errors = [c.recv() for c in self._conns]
+        errors = [self._recv(i, "while starting") for i in range(len(self._conns))]
         bad = [e for s, e in errors if s != "ok"]
         if bad:
             self.close()
@@ -73,12 +82,29 @@ class ShardPool:
     def call(self, method: str, *args, per_shard: Sequence[tuple] | None = None, **kw) -> list[Any]:
         """Call ``method`` on every shard in parallel; ``per_shard`` gives each its own args."""
         for i, c in enumerate(self._conns):
-            c.send((method, tuple(per_shard[i]) if per_shard is not None else args, kw))
-        results = [c.recv() for c in self._conns]
+            try:
+                c.send((method, tuple(per_shard[i]) if per_shard is not None else args, kw))
+            except (BrokenPipeError, ConnectionError, EOFError, OSError):
+                self._died(i, f"before {method}()")
+        results = [self._recv(i, f"in {method}()") for i in range(len(self._conns))]
         for status, val in results:
             if status != "ok":
                 raise WarpcatchError(f"simulator shard: {val}")
         return [v for _, v in results]
+
+    def _recv(self, i: int, when: str):
+        try:
+            return self._conns[i].recv()
+        except (EOFError, ConnectionError, OSError):
+            self._died(i, when)
+
+    def _died(self, i: int, when: str):
+        p = self._procs[i]
+        p.join(timeout=2)
+        code = p.exitcode
+        self.close()
+        hint = f"; {SPAWN_HINT}" if code == 3 else ""
+        raise WarpcatchError(f"simulator shard {i} (pid {p.pid}) died {when} (exit code {code}){hint}")
 
     def close(self) -> None:
         for c in self._conns:
