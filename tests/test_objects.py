@@ -15,6 +15,7 @@ from warpcatch.assets import objects as O
 from warpcatch.assets.objects import load_catalog, object_mjcf, object_model_xml
 from warpcatch.config import OBJECT_MASS
 from warpcatch.errors import WarpcatchError
+from warpcatch.geometry import quat_to_mat
 
 TRAIN = ["cylinder0", "cylinder1", "cylinder2", "ball"]
 TEST = ["yellow_bottle", "blue_can", "red_can", "banana", "white_bottle", "wood_block",
@@ -53,7 +54,7 @@ def test_mass_properties(cat, name):
     assert np.isclose(np.linalg.norm(quat), 1.0)
     # diag and iquat reproduce the full tensor
     _, tensor = s.inertia_tensor()
-    R = O.quat_to_mat(quat)
+    R = quat_to_mat(quat)
     assert np.allclose(R @ np.diag(diag) @ R.T, tensor, atol=1e-12)
 
 

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 import yourdfpy
 
+from warpcatch.geometry import quat_to_mat
+
 ROOT = Path(__file__).resolve().parents[1]
 MODEL_DIR = ROOT / "robots" / "panda_allegro"
 URDF_PATH = MODEL_DIR / "panda_allegro.urdf"
@@ -34,15 +36,6 @@ def spec():
         return tomllib.load(f)
 
 
-def _quat_matrix(q):
-    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
-
-
 @pytest.fixture(scope="module")
 def start_pose(urdf, spec):
     """World frame of every link, the palm site, u_n, u_x and the key-points at the start pose."""
@@ -56,7 +49,7 @@ def start_pose(urdf, spec):
 
     palm = spec["palm"]
     t_link = world(palm["link"])
-    rot = t_link[:3, :3] @ _quat_matrix(palm["quat"])
+    rot = t_link[:3, :3] @ quat_to_mat(palm["quat"])
     pos = t_link[:3, :3] @ np.array(palm["pos"]) + t_link[:3, 3]
     kps = []
     for k in spec["keypoints"]:

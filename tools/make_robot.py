@@ -37,6 +37,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from warpcatch.geometry import euler_xyz_to_mat  # noqa: E402
+
 OUT_DIR = ROOT / "robots" / "panda_allegro"
 URDF_NAME = "panda_allegro.urdf"
 SPEC_NAME = "panda_allegro.toml"
@@ -125,20 +129,6 @@ HAND_ARMATURE = 1e-4  # reflected motor inertia of the geared finger drives, kg 
 # geometry helpers
 
 
-def rot_x(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def rpy_matrix(rpy):
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
-    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return rz @ ry @ rx
-
-
 ALONG_X = (0.0, PI / 2, 0.0)  # rpy turning a cylinder (local z) onto x
 ALONG_Y = (PI / 2, 0.0, 0.0)  # ... onto y
 ALONG_Z = (0.0, 0.0, 0.0)
@@ -182,7 +172,7 @@ def composite_inertia(mass, geoms):
     inertia = np.zeros((3, 3))
     for g, v, i_unit in parts:
         m = mass * v / vtot
-        r = rpy_matrix(g["rpy"])
+        r = euler_xyz_to_mat(g["rpy"])  # URDF rpy: extrinsic x-y-z
         d = np.array(g["xyz"]) - com
         inertia += r @ (i_unit * (m / v)) @ r.T + m * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
     return com, inertia

@@ -10,6 +10,8 @@ import math
 
 import numpy as np
 
+from warpcatch.geometry import euler_xyz_to_quat
+
 # --- rates -------------------------------------------------------------------------------
 PHYSICS_DT = 0.002  # s; 500 Hz physics (see warpcatch/assets/scene.py for why)
 CONTROL_HZ = 50  # reaching, grasping, gating policies (paper III)
@@ -61,11 +63,3 @@ class ThrowConfig:
             "linvel": np.asarray([self.linvel_center], float),
             "angvel": np.asarray([self.angvel_center], float),
         }
-
-
-def euler_xyz_to_quat(euler: np.ndarray) -> np.ndarray:
-    """Extrinsic x-y-z Euler angles (n, 3) -> unit quaternions (n, 4) as (w, x, y, z)."""
-    from scipy.spatial.transform import Rotation
-
-    q = Rotation.from_euler("xyz", np.asarray(euler, float).reshape(-1, 3)).as_quat()  # x y z w
-    return np.concatenate([q[:, 3:4], q[:, :3]], axis=1)

@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from warpcatch.errors import WarpcatchError, fail
+from warpcatch.geometry import mat_to_quat, quat_to_mat
 
 SPLITS = ("train", "test")
 PRIMITIVES = {"sphere": 1, "cylinder": 2, "box": 3, "capsule": 2, "ellipsoid": 3}  # size arity
@@ -341,26 +342,6 @@ def _parse_entry(e, path: Path, k: int) -> ObjectSpec:
 
 # --------------------------------------------------------------------------------------------
 # mass properties
-
-
-def quat_to_mat(q) -> np.ndarray:
-    w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def mat_to_quat(R) -> np.ndarray:
-    """Rotation matrix -> unit quaternion (w, x, y, z), w >= 0."""
-    from scipy.spatial.transform import Rotation
-
-    x, y, z, w = Rotation.from_matrix(np.asarray(R, float)).as_quat()
-    q = np.array([w, x, y, z])
-    return q if w >= 0 else -q
 
 
 @functools.lru_cache(maxsize=256)

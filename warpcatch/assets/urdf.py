@@ -50,6 +50,7 @@ import numpy as np
 from lxml import etree
 
 from warpcatch.errors import WarpcatchError, fail
+from warpcatch.geometry import mat_to_quat
 from warpcatch.io_util import atomic_path, read_input_bytes
 
 DEFAULT_KP = 100.0  # position actuator gain without a spec (N m/rad or N/m)
@@ -337,16 +338,6 @@ def _fs(xs) -> str:
     return " ".join(_f(x) for x in np.ravel(xs))
 
 
-def _mat_to_quat(R) -> np.ndarray:
-    """Rotation matrix -> unit quaternion [w, x, y, z] with w >= 0."""
-    from scipy.spatial.transform import Rotation
-
-    q = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()  # x y z w
-    q = np.array([q[3], q[0], q[1], q[2]])
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0 else q
-
-
 def _set_frame(el, T) -> None:
     """Set pos/quat on ``el`` from a 4x4 transform (omitted when zero/identity)."""
     if T is None:
@@ -356,7 +347,7 @@ def _set_frame(el, T) -> None:
     if np.any(p != 0):
         el.set("pos", _fs(p))
     if not np.allclose(T[:3, :3], np.eye(3), rtol=0, atol=1e-15):
-        el.set("quat", _fs(_mat_to_quat(T[:3, :3])))
+        el.set("quat", _fs(mat_to_quat(T[:3, :3])))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -493,7 +484,7 @@ class _Converter:
         d = np.clip(d, 0.0, None)
         el = etree.SubElement(body, "inertial", pos=_fs(T[:3, 3]), mass=_f(inr.mass))
         el.set("diaginertia", _fs(d))
-        q = _mat_to_quat(V)
+        q = mat_to_quat(V)
         if not np.allclose(q, [1, 0, 0, 0], rtol=0, atol=1e-15):
             el.set("quat", _fs(q))
 
@@ -655,7 +646,7 @@ class _Converter:
             for j in self.joint_order:
                 if j.type == "floating":
                     T = j.origin if j.origin is not None else np.eye(4)
-                    qpos += list(T[:3, 3]) + list(_mat_to_quat(T[:3, :3]))
+                    qpos += list(T[:3, 3]) + list(mat_to_quat(T[:3, :3]))
                     continue
                 v = self.settings.get(j.name, {}).get("pose")
                 if v is None:

@@ -16,15 +16,8 @@ import dataclasses
 import mujoco
 import numpy as np
 
-from warpcatch.assets.objects import quat_to_mat
 from warpcatch.errors import WarpcatchError
-
-
-def _axis_angle(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rodrigues: unit axis (3,), angles (B,) -> rotations (B, 3, 3)."""
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+from warpcatch.geometry import axis_angle_to_mat, quat_to_mat
 
 
 @dataclasses.dataclass
@@ -97,7 +90,7 @@ class ArmKinematics:
                 xa = pos + rot @ anchor
                 axes[:, c] = rot @ axis
                 anchors[:, c] = xa
-                rot = rot @ _axis_angle(axis, q[:, c] - q0)
+                rot = rot @ axis_angle_to_mat(axis, q[:, c] - q0)
                 pos = xa - rot @ anchor
         p = pos + rot @ self.site_pos
         r = rot @ self.site_rot
