@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from warpcatch import geometry as GM
 from warpcatch.errors import WarpcatchError
 from warpcatch.learn import flights as F
 
@@ -23,8 +24,8 @@ def _synthetic(T=30, seed=0):
     axis /= np.linalg.norm(axis)
     w0, al = 6.0, 4.0
     ang = w0 * t + 0.5 * al * t**2
-    q0 = F.rotvec_to_quat(np.array([0.4, -1.0, 0.3]))
-    quat = F.quat_mul(F.rotvec_to_quat(ang[:, None] * axis), q0)
+    q0 = GM.rotvec_to_quat(np.array([0.4, -1.0, 0.3]))
+    quat = GM.quat_mul(GM.rotvec_to_quat(ang[:, None] * axis), q0)
     return t, pos, quat, v0, a, axis, w0, al
 
 
@@ -43,7 +44,7 @@ def test_finite_differences_exact_on_parabola_and_uniform_spin_up():
     # quaternion continuous along the flight, same orientation as the input
     q = S[:, 3:7]
     assert (np.sum(q[1:] * q[:-1], axis=1) > 0).all()
-    assert F.quat_angle_deg(q, quat[2:]).max() < 1e-5
+    assert GM.quat_angle_deg(q, quat[2:]).max() < 1e-5
 
 
 def test_finite_differences_second_order_on_smooth_curve():

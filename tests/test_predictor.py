@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from warpcatch import cli
+from warpcatch import geometry as GM
 from warpcatch.errors import WarpcatchError
 from warpcatch.learn import baselines as B
 from warpcatch.learn import checkpoint as CK
@@ -29,7 +30,7 @@ def _damped_flight(lam, T=40, spin=(0.0, 6.0, 1.0)):
     else:
         vinf = G / lam
         pos = p0 + vinf * t[:, None] + (v0 - vinf) * (1 - np.exp(-lam * t[:, None])) / lam
-    quat = F.quat_mul(F.rotvec_to_quat(np.asarray(spin) * t[:, None]), F.rotvec_to_quat(np.array([0.3, 0.2, -0.1])))
+    quat = GM.quat_mul(GM.rotvec_to_quat(np.asarray(spin) * t[:, None]), GM.rotvec_to_quat(np.array([0.3, 0.2, -0.1])))
     return F.finite_difference_states(pos, quat, DT), pos, t
 
 
@@ -40,7 +41,7 @@ def test_projectile_exact_on_drag_free_parabola():
     truth = S[n : n + H]
     np.testing.assert_allclose(pred[0, :, 0:3], truth[:, 0:3], atol=1e-9)
     np.testing.assert_allclose(pred[0, :, 7:10], truth[:, 7:10], atol=1e-8)
-    assert F.quat_angle_deg(pred[0, :, 3:7], truth[:, 3:7]).max() < 1e-4  # constant spin: exact
+    assert GM.quat_angle_deg(pred[0, :, 3:7], truth[:, 3:7]).max() < 1e-4  # constant spin: exact
 
 
 def test_damped_fit_recovers_lambda_and_matches_analytic_solution():

@@ -14,6 +14,7 @@ import pytest
 
 from warpcatch import config as C
 from warpcatch import equations as eq
+from warpcatch import geometry as GM
 from warpcatch.errors import WarpcatchError
 from warpcatch.tasks import reach as R
 from warpcatch.tasks.registry import make_task
@@ -162,7 +163,7 @@ def test_approach_vector_in_observations(task):
     assert np.allclose(va[~cyl], vel[~cyl] / np.linalg.norm(vel[~cyl], axis=1, keepdims=True), atol=1e-5)
     # observation: palm-frame target position, canonical quaternion, palm-frame v_a
     obs = task._observe()
-    rot = R._quat_to_mat(task.sim.views["palm_quat"])
+    rot = GM.quat_to_mat(task.sim.views["palm_quat"])
     assert np.allclose(np.einsum("nji,nj->ni", rot, va), obs[:, 7:10], atol=1e-5)
     assert np.allclose(np.einsum("nji,nj->ni", rot, task.target_pos - task.sim.views["palm_pos"]), obs[:, :3], atol=1e-5)
     assert (obs[:, 3] >= 0).all() and np.allclose(np.linalg.norm(obs[:, 3:7], axis=1), 1.0, atol=1e-5)
@@ -174,11 +175,11 @@ def test_rotation_matrix_observation():
     assert obs.shape == (4, 19) and t.obs_dim == 19 and t.obs_low.shape == (19,)
     rot = obs[:, 10:19].reshape(4, 3, 3).astype(np.float64)
     q = obs[:, 3:7].astype(np.float64)
-    assert np.allclose(rot, R._quat_to_mat(q), atol=1e-5)
+    assert np.allclose(rot, GM.quat_to_mat(q), atol=1e-5)
     assert np.allclose(rot @ rot.transpose(0, 2, 1), np.eye(3), atol=1e-5)
     # it is the target's rotation in the palm frame: palm rotation times it gives the target's
-    palm = R._quat_to_mat(t.sim.views["palm_quat"])
-    assert np.allclose(palm @ rot, R._quat_to_mat(t.target_quat), atol=1e-4)
+    palm = GM.quat_to_mat(t.sim.views["palm_quat"])
+    assert np.allclose(palm @ rot, GM.quat_to_mat(t.target_quat), atol=1e-4)
     t.close()
 
 

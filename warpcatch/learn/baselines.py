@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from warpcatch import config as C
+from warpcatch.geometry import quat_mul, rotvec_to_quat
 from warpcatch.learn.flights import (
     DT,
     STATE_ANGVEL,
@@ -24,8 +25,6 @@ from warpcatch.learn.flights import (
     STATE_LINVEL,
     STATE_POS,
     STATE_QUAT,
-    quat_mul,
-    rotvec_to_quat,
 )
 
 G = np.asarray(C.GRAVITY, float)

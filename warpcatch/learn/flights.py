@@ -59,6 +59,7 @@ import numpy as np
 
 from warpcatch import config as C
 from warpcatch.errors import WarpcatchError, fail
+from warpcatch.geometry import make_quat_continuous, quat_conj, quat_mul, quat_rotate, quat_to_rotvec
 from warpcatch.io_util import load_toml, write_json_atomic
 
 FORMAT = "warpcatch-flights"
@@ -74,77 +75,6 @@ COLUMNS = {"t": [0, 1], "state": [1, 20], "sim_linvel": [20, 23], "sim_angvel": 
 NCOL = 26
 SPLIT_NAMES = ("train", "test")
 DT = 1.0 / C.ESTIMATOR_HZ
-
-
-# --- quaternions (w, x, y, z), numpy, any leading shape ----------------------------------------
-def quat_mul(a, b):
-    """Hamilton product a ⊗ b."""
-    aw, ax, ay, az = np.moveaxis(np.asarray(a), -1, 0)
-    bw, bx, by, bz = np.moveaxis(np.asarray(b), -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
-def quat_conj(q):
-    q = np.asarray(q)
-    return np.concatenate([q[..., :1], -q[..., 1:]], axis=-1)
-
-
-def quat_to_rotvec(q):
-    """Rotation vector (axis * angle, angle in [0, pi]) of unit quaternions."""
-    q = np.asarray(q, float)
-    q = np.where(q[..., :1] < 0, -q, q)
-    v = q[..., 1:]
-    s = np.linalg.norm(v, axis=-1, keepdims=True)
-    w = q[..., :1]
-    ang = 2.0 * np.arctan2(s, w)
-    scale = np.where(s > 1e-12, ang / np.maximum(s, 1e-300), 2.0 / np.maximum(w, 1e-12))
-    return v * scale
-
-
-def rotvec_to_quat(r):
-    r = np.asarray(r, float)
-    ang = np.linalg.norm(r, axis=-1, keepdims=True)
-    half = 0.5 * ang
-    k = np.where(ang > 1e-12, np.sin(half) / np.maximum(ang, 1e-300), 0.5 - ang**2 / 48.0)
-    return np.concatenate([np.cos(half), r * k], axis=-1)
-
-
-def quat_rotate(q, v):
-    """Rotate vectors ``v`` (..., 3) by unit quaternions ``q`` (..., 4)."""
-    q = np.asarray(q, float)
-    w, u = q[..., :1], q[..., 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
-
-
-def make_quat_continuous(q, axis: int = -2):
-    """Flip signs along ``axis`` (time) so consecutive quaternions have a positive dot product;
-    the first has w >= 0."""
-    q = np.array(q, float, copy=True)
-    q = np.moveaxis(q, axis, 0)
-    q[0] = np.where(q[0][..., :1] < 0, -q[0], q[0])
-    for k in range(1, q.shape[0]):
-        d = np.sum(q[k] * q[k - 1], axis=-1, keepdims=True)
-        q[k] = np.where(d < 0, -q[k], q[k])
-    return np.moveaxis(q, 0, axis)
-
-
-def quat_angle_deg(a, b):
-    """Angle between orientations (degrees), sign-agnostic."""
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
-    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
-    d = np.clip(np.abs(np.sum(a * b, axis=-1)), 0.0, 1.0)
-    return np.degrees(2.0 * np.arccos(d))
 
 
 # --- the state vector ---------------------------------------------------------------------

@@ -36,8 +36,10 @@ import torch
 
 from warpcatch.io_util import load_toml
 from warpcatch.errors import WarpcatchError, fail
+from warpcatch import geometry_torch as GT
+from warpcatch.geometry import quat_angle_deg
 from warpcatch.learn import baselines as B
-from warpcatch.learn.flights import DT, STATE_DIM, FlightDataset, default_out, quat_angle_deg
+from warpcatch.learn.flights import DT, STATE_DIM, FlightDataset, default_out
 
 N_IN = 21
 N_OUT = 18
@@ -65,56 +67,8 @@ class PredictorConfig:
     max_horizon: int = 100  # records (1 s)
 
 
-# --- torch quaternion helpers (w, x, y, z) ----------------------------------------------------
 def _torch():
     return torch
-
-
-def t_quat_mul(a, b):
-    torch = _torch()
-    aw, ax, ay, az = a.unbind(-1)
-    bw, bx, by, bz = b.unbind(-1)
-    return torch.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        -1,
-    )
-
-
-def t_quat_conj(q):
-    return _torch().cat([q[..., :1], -q[..., 1:]], -1)
-
-
-def t_rotvec_to_quat(r):
-    torch = _torch()
-    ang = r.norm(dim=-1, keepdim=True)
-    k = torch.where(ang > 1e-6, torch.sin(0.5 * ang) / ang.clamp_min(1e-12), 0.5 - ang**2 / 48.0)
-    return torch.cat([torch.cos(0.5 * ang), r * k], -1)
-
-
-def t_quat_to_rotvec(q):
-    torch = _torch()
-    q = torch.where(q[..., :1] < 0, -q, q)
-    v, w = q[..., 1:], q[..., :1]
-    s = v.norm(dim=-1, keepdim=True)
-    ang = 2.0 * torch.atan2(s, w)
-    scale = torch.where(s > 1e-6, ang / s.clamp_min(1e-12), 2.0 / w.clamp_min(1e-6))
-    return v * scale
-
-
-def t_quat_to_r6(q):
-    """First two columns of the rotation matrix (..., 6)."""
-    torch = _torch()
-    w, x, y, z = q.unbind(-1)
-    return torch.stack(
-        [1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y),
-         2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)],
-        -1,
-    )
 
 
 # --- the network --------------------------------------------------------------------------
@@ -146,7 +100,7 @@ class Predictor(torch.nn.Module):
     def features(self, states):
         torch = _torch()
         p = states[..., 0:3] - states[..., -1:, 0:3]
-        return torch.cat([p, t_quat_to_r6(states[..., 3:7]), states[..., 7:19]], -1)
+        return torch.cat([p, GT.quat_to_r6(states[..., 3:7]), states[..., 7:19]], -1)
 
     def _base(self, last):
         """Constant-acceleration step from ``last`` (B, 19): (p, rotvec, v, w, a, al)."""
@@ -159,7 +113,7 @@ class Predictor(torch.nn.Module):
         """The (un-normalised) target deltas (B, 18) that take ``last`` to ``nxt``."""
         torch = _torch()
         pb, rb, vb, wb, ab, alb = self._base(last)
-        r = t_quat_to_rotvec(t_quat_mul(nxt[:, 3:7], t_quat_conj(last[:, 3:7])))
+        r = GT.quat_to_rotvec(GT.quat_mul(nxt[:, 3:7], GT.quat_conj(last[:, 3:7])))
         return torch.cat([nxt[:, 0:3] - pb, r - rb, nxt[:, 7:10] - vb, nxt[:, 10:13] - wb,
                           nxt[:, 13:16] - ab, nxt[:, 16:19] - alb], -1)
 
@@ -167,7 +121,7 @@ class Predictor(torch.nn.Module):
         """Apply deltas (B, 18) to ``last`` (B, 19) -> next state (B, 19)."""
         torch = _torch()
         pb, rb, vb, wb, ab, alb = self._base(last)
-        q = t_quat_mul(t_rotvec_to_quat(rb + d[:, 3:6]), last[:, 3:7])
+        q = GT.quat_mul(GT.rotvec_to_quat(rb + d[:, 3:6]), last[:, 3:7])
         q = q / q.norm(dim=-1, keepdim=True)
         return torch.cat([pb + d[:, 0:3], q, vb + d[:, 6:9], wb + d[:, 9:12], ab + d[:, 12:15],
                           alb + d[:, 15:18]], -1)

@@ -75,6 +75,7 @@ from pathlib import Path
 import numpy as np
 
 from warpcatch.errors import WarpcatchError
+from warpcatch.geometry import mat_to_rotvec, quat_to_mat
 
 EVAL_SEED = 900_001
 # training weights of eq. 2's distance, orientation and alignment terms (see the module docstring)
@@ -182,17 +183,13 @@ class ScriptedReach:
     needs_task = True  # evaluate_reach builds it from the evaluation task
 
     def __init__(self, task, gain: float = 6.0):
-        from warpcatch.tasks import reach as R
-
-        self.task, self.gain, self._R = task, float(gain), R
+        self.task, self.gain = task, float(gain)
         self.median_local = task.keypoint_median_local
 
     def __call__(self, obs) -> np.ndarray:
-        from scipy.spatial.transform import Rotation
-
-        t, R = self.task, self._R
+        t = self.task
         v = t.sim.views
-        rp = R._quat_to_mat(v["palm_quat"])
+        rp = quat_to_mat(v["palm_quat"])
         z = -t.v_approach.numpy().astype(np.float64)
         ax = t.target_axis.copy()
         cur_x = rp[:, :, 0]
@@ -204,7 +201,7 @@ class ScriptedReach:
         rd = np.stack([x, np.cross(z, x), z], axis=2)
         p_des = t.target_pos - np.einsum("nij,j->ni", rd, self.median_local)
         lin = self.gain * (p_des - v["palm_pos"])
-        ang = self.gain * Rotation.from_matrix(np.einsum("nij,nkj->nik", rd, rp)).as_rotvec()
+        ang = self.gain * mat_to_rotvec(np.einsum("nij,nkj->nik", rd, rp))
         a = np.concatenate([np.einsum("nji,nj->ni", rp, lin) / t.cfg.max_linear_speed,
                             np.einsum("nji,nj->ni", rp, ang) / t.cfg.max_angular_speed], axis=1)
         return np.clip(a, -1.0, 1.0).astype(np.float32)

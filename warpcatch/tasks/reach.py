@@ -69,6 +69,7 @@ import warp as wp
 from warpcatch import config as C
 from warpcatch.assets.objects import load_catalog
 from warpcatch.errors import WarpcatchError
+from warpcatch.geometry import quat_to_mat, relative_quat
 from warpcatch.sim import kernels as RK
 from warpcatch.sim import state_kernels as SK
 from warpcatch.sim.simulator import SimConfig, Simulator
@@ -131,37 +132,6 @@ class ReachConfig:
     graph: bool = True
     nconmax: int = 24
     njmax: int = 96
-
-
-def _quat_to_mat(q: np.ndarray) -> np.ndarray:
-    """(n, 4) w-first unit quaternions -> (n, 3, 3) rotation matrices."""
-    q = np.asarray(q, np.float64)
-    q = q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-12)
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], 1)
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
-    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
-    return np.stack([
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    ], 1)
-
-
-def relative_quat(q_hand: np.ndarray, q_target: np.ndarray) -> np.ndarray:
-    """conj(q_hand) * q_target (w-first), canonical sign w >= 0."""
-    conj = q_hand * np.array([1.0, -1.0, -1.0, -1.0])
-    r = _quat_mul(conj, q_target)
-    r = r / np.maximum(np.linalg.norm(r, axis=1, keepdims=True), 1e-12)
-    return np.where(r[:, :1] < 0.0, -r, r)
 
 
 def geometric_median(points: np.ndarray, iters: int = 500, tol: float = 1e-10) -> np.ndarray:
@@ -276,7 +246,7 @@ class WorkspaceSampler:
         from warpcatch.equations import approach_vector
 
         tg = sample_targets(rng, n, self.cfg, self.shoulder)
-        axis = np.einsum("nij,j->ni", _quat_to_mat(tg["quat"]), self.axes_local[variant])
+        axis = np.einsum("nij,j->ni", quat_to_mat(tg["quat"]), self.axes_local[variant])
         has = np.full(n, self.has_axis[variant])
         va = approach_vector(tg["linvel"], axis, has.astype(np.int32), gravity=C.GRAVITY)
         cfg = self.cfg
@@ -343,7 +313,7 @@ class ReachTask(BatchedTask):
         kp0 = sim.views["kp_pos"][0].astype(np.float64)
         self.keypoint_floor = keypoint_distance_floor(kp0)
         # the key-point median in the palm frame (the fingers stay open: a fixed point of the hand)
-        palm_rot0 = _quat_to_mat(sim.views["palm_quat"][:1])[0]
+        palm_rot0 = quat_to_mat(sim.views["palm_quat"][:1])[0]
         self.keypoint_median_local = palm_rot0.T @ (geometric_median(kp0) - sim.views["palm_pos"][0])
         self.sampler = None
         if cfg.workspace_check:
@@ -392,7 +362,7 @@ class ReachTask(BatchedTask):
         self.target_quat[idx] = tg["quat"]
         self.target_vel[idx] = tg["linvel"]
         self.variant[idx] = var
-        rot = _quat_to_mat(tg["quat"])
+        rot = quat_to_mat(tg["quat"])
         self.target_axis[idx] = np.einsum("nij,nj->ni", rot, self.object_axes_local[var])
         self.target_has_axis[idx] = self.object_has_axis[var]
         self._succ_literal[idx] = False
@@ -408,7 +378,7 @@ class ReachTask(BatchedTask):
                                   gravity=C.GRAVITY)
 
     def _palm_rot(self) -> np.ndarray:
-        return _quat_to_mat(self.sim.views["palm_quat"])
+        return quat_to_mat(self.sim.views["palm_quat"])
 
     def _observe(self) -> np.ndarray:
         v = self.sim.views
@@ -418,7 +388,7 @@ class ReachTask(BatchedTask):
         va = np.einsum("nij,nj->ni", rt, self.v_approach.numpy())
         parts = [p_rel, q_rel, va]
         if self.cfg.observe_rotation_matrix:
-            parts.append(_quat_to_mat(q_rel).reshape(-1, 9))
+            parts.append(quat_to_mat(q_rel).reshape(-1, 9))
         obs = np.concatenate(parts, axis=1).astype(np.float32)
         return np.clip(obs, self.obs_low, self.obs_high)
 
