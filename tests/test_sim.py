@@ -140,6 +140,30 @@ def test_ik_nullspace_term_is_the_damped_projection():
     assert (np.linalg.norm(jn, axis=1) < 0.05 * np.linalg.norm(r, axis=1)).all()
 
 
+def test_physics_step_advances_the_physics_alone(sim):
+    sim.reset()
+    t0 = sim.d.time.numpy().copy()
+    q0 = sim.d.qpos.numpy().copy()
+    v0 = sim.d.qvel.numpy().copy()
+    views0 = {k: np.array(sim.views[k], copy=True) for k in ("obj_pos", "palm_pos")}
+    sim.physics_step(3)
+    dt = sim.mjm.opt.timestep
+    assert np.allclose(sim.d.time.numpy(), t0 + 3 * dt, atol=1e-6)
+    a, dof = sim.scene.object_qpos, sim.scene.object_dof
+    # the objects fly: position moved along their velocity, gravity (applied to them alone) slowed z
+    dp = sim.d.qpos.numpy()[:, a : a + 3] - q0[:, a : a + 3]
+    assert np.allclose(dp, v0[:, dof : dof + 3] * 3 * dt, atol=5e-4)
+    dvz = sim.d.qvel.numpy()[:, dof + 2] - v0[:, dof + 2]
+    assert np.allclose(dvz, -9.81 * 3 * dt, atol=2e-3)
+    # nothing but the physics: the state views still show the reset
+    for k, v in views0.items():
+        assert np.array_equal(sim.views[k], v), k
+    sim.physics_step()  # one control step's decimation, its own captured graph
+    assert np.allclose(sim.d.time.numpy(), t0 + (3 + sim.cfg.decimation) * dt, atol=1e-6)
+    with pytest.raises(WarpcatchError, match="nstep"):
+        sim.physics_step(0)
+
+
 def test_bad_actions_are_rejected(sim):
     with pytest.raises(WarpcatchError, match="NaN"):
         sim.set_twist(np.full((N, 6), np.nan))

@@ -41,22 +41,11 @@ class BenchWorker:
 
         self.sim = Simulator(SimConfig(nworld=nworld, objects=(obj,), seed=seed, on_overflow="reset"))
         self.rng = np.random.default_rng(seed)
-        self._physics_graph = None
         self._reward = None
 
-    # physics only: CONTROL_DECIMATION mujoco_warp steps, captured
     def _physics(self):
-        import warp as wp
-
-        sim = self.sim
-        with wp.ScopedDevice(sim.device):
-            if self._physics_graph is None:
-                with wp.ScopedCapture() as cap:
-                    for _ in range(sim.cfg.decimation):
-                        sim._mjw.step(sim.m, sim.d)
-                self._physics_graph = cap.graph
-            wp.capture_launch(self._physics_graph)
-            wp.synchronize()
+        """Physics only: CONTROL_DECIMATION mujoco_warp steps, captured."""
+        self.sim.physics_step()
 
     def _task_step(self, t: np.ndarray):
         """The full task step as an RL loop runs it: action in, reward and resets out."""

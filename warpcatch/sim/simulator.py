@@ -17,7 +17,6 @@ Typical use::
 from __future__ import annotations
 
 import dataclasses
-from typing import Sequence
 
 import mujoco
 import numpy as np
@@ -219,6 +218,7 @@ class Simulator:
         self.manipulability = z(n)
         self.flags = z(n, dtype=wp.int32)
         self._graph = None
+        self._physics_graphs: dict[int, object] = {}
         self.views = self._make_views()
         self.stats = {"nonfinite_resets": 0, "overflow_resets": 0, "steps": 0}
         self.reset()
@@ -234,10 +234,6 @@ class Simulator:
         if self.device.is_cpu:
             return {k: getattr(self, k).numpy() for k in names}
         return _LazyViews(self, names)
-
-    def torch_view(self, name: str):
-        """A zero-copy torch tensor on the simulator's device."""
-        return wp.to_torch(getattr(self, name))
 
     # ------------------------------------------------------------------------------------
     def sample_throws(self, count: int) -> dict[str, np.ndarray]:
@@ -421,6 +417,32 @@ class Simulator:
         self.stats["steps"] += 1
         return self._check_faults()
 
+    def physics_step(self, nstep: int | None = None) -> None:
+        """``nstep`` bare MuJoCo Warp physics steps of every world (default: the
+        ``decimation`` of one control step) and nothing else: no IK, object holding,
+        perturbation, contact flags, state views or fault checks (``views`` keep their values
+        from the last :meth:`step` or :meth:`reset`). Captured as one Warp graph per ``nstep``
+        when ``SimConfig.graph``; returns when the device has finished. For measuring the
+        physics alone (``warpcatch bench sim``)."""
+        n = self.cfg.decimation if nstep is None else int(nstep)
+        if n < 1:
+            raise WarpcatchError(f"physics_step: nstep must be >= 1, got {nstep}")
+        with wp.ScopedDevice(self.device):
+            if self.cfg.graph:
+                graph = self._physics_graphs.get(n)
+                if graph is None:
+                    with wp.ScopedCapture() as cap:
+                        self._physics_body(n)
+                    graph = self._physics_graphs[n] = cap.graph
+                wp.capture_launch(graph)
+            else:
+                self._physics_body(n)
+            wp.synchronize_device(self.device)
+
+    def _physics_body(self, n: int) -> None:
+        for _ in range(n):
+            self._mjw.step(self.m, self.d)
+
     def _check_faults(self) -> dict:
         raw = self.d.overflow.numpy()
         overflow = raw & BUFFER_OVERFLOWS
@@ -529,9 +551,6 @@ def _model_for_variant(scene: Scene, v: int) -> mujoco.MjModel:
     mjm.body_mass[b] = scene.objects[v].mass
     return mjm
 
-
-def make_simulator(nworld: int = 64, objects: Sequence[str] = ("cylinder0",), device: str = "cpu", **kw) -> Simulator:
-    return Simulator(SimConfig(nworld=nworld, objects=tuple(objects), device=device, **kw))
 
 
 def start_state_batch(scene: Scene, nworld: int, seed: int = 0, throw: C.ThrowConfig = C.ThrowConfig()) -> np.ndarray:
