@@ -31,25 +31,64 @@ def test_views_have_batched_shapes(sim):
     assert np.allclose(np.linalg.norm(v["palm_normal"], axis=1), 1.0, atol=1e-5)
 
 
+def _euler_in_ranges(quat, center, half, tol):
+    """Extrinsic x-y-z Euler angles (n, 3) of w-first quaternions, each row the triple within
+    ``center`` +- ``half`` (+ ``tol``) where one exists, and whether one does. A rotation has
+    two such triples, (a, b, c) and (a + pi, pi - b, c + pi); scipy returns the one with
+    |b| <= pi/2, and the ranges let the pitch run over +-pi."""
+    from scipy.spatial.transform import Rotation
+
+    e = Rotation.from_quat(np.asarray(quat, float)[:, [1, 2, 3, 0]]).as_euler("xyz")
+    alt = np.stack([e[:, 0] + np.pi, np.pi - e[:, 1], e[:, 2] + np.pi], axis=1)
+    c, h = np.asarray(center, float), np.asarray(half, float)
+
+    def inside(E):
+        return (np.abs((E - c + np.pi) % (2 * np.pi) - np.pi) <= h + tol).all(axis=1)
+
+    ok_e, ok_alt = inside(e), inside(alt)
+    out = np.where(ok_e[:, None], e, alt)
+    return c + (out - c + np.pi) % (2 * np.pi) - np.pi, ok_e | ok_alt
+
+
 def test_reset_samples_throws_in_paper_ranges(sim):
-    sim.reset()
-    v = sim.views
+    """Every sampled quantity of a reset (position, Euler orientation, linear and angular
+    velocity, all three axes each) lies in the paper's centre +- half and spreads over it."""
     tc = C.ThrowConfig()
-    lo = np.subtract(tc.pos_center, tc.pos_half) - 1e-5
-    hi = np.add(tc.pos_center, tc.pos_half) + 1e-5
-    assert ((v["obj_pos"] >= lo) & (v["obj_pos"] <= hi)).all()
-    lin = v["obj_linvel"]
-    assert ((lin[:, 0] >= -5.0 - 1e-4) & (lin[:, 0] <= -4.0 + 1e-4)).all()
-    assert np.allclose(lin[:, 1], 0.0, atol=1e-6)
-    # arm at the start configuration
-    assert np.allclose(v["arm_q"], sim.scene.arm_start, atol=1e-5)
+    got = {k: [] for k in ("pos", "euler", "linvel", "angvel")}
+    for _ in range(25):  # 200 throws
+        sim.reset()
+        v = sim.views
+        assert np.allclose(v["arm_q"], sim.scene.arm_start, atol=1e-5)  # arm at the start configuration
+        assert np.allclose(np.linalg.norm(v["obj_quat"], axis=1), 1.0, atol=1e-5)
+        # float32 quaternions: within 1e-4 rad even a few milliradians from gimbal lock
+        euler, ok = _euler_in_ranges(v["obj_quat"], tc.euler_center, tc.euler_half, tol=1e-4)
+        assert ok.all(), v["obj_quat"][~ok]
+        got["pos"].append(v["obj_pos"].copy())
+        got["euler"].append(euler)
+        got["linvel"].append(v["obj_linvel"].copy())
+        got["angvel"].append(v["obj_angvel"].copy())
+    ranges = {"pos": (tc.pos_center, tc.pos_half, 1e-5), "euler": (tc.euler_center, tc.euler_half, 1e-4),
+              "linvel": (tc.linvel_center, tc.linvel_half, 1e-4), "angvel": (tc.angvel_center, tc.angvel_half, 1e-4)}
+    for key, (center, half, tol) in ranges.items():
+        x = np.concatenate(got[key])
+        c, h = np.asarray(center, float), np.asarray(half, float)
+        assert (np.abs(x - c) <= h + tol).all(), (key, x.min(0), x.max(0))
+        for axis in range(3):
+            if h[axis] == 0.0:  # a fixed component (linvel y, angvel z): exactly the centre
+                assert np.allclose(x[:, axis], c[axis], atol=tol), (key, axis)
+            else:  # uniform over the range: both outer fifths are reached (200 draws)
+                assert x[:, axis].min() < c[axis] - 0.6 * h[axis], (key, axis)
+                assert x[:, axis].max() > c[axis] + 0.6 * h[axis], (key, axis)
 
 
 def test_same_seed_same_throws():
     a = C.ThrowConfig().sample(np.random.default_rng(7), 5)
     b = C.ThrowConfig().sample(np.random.default_rng(7), 5)
+    c = C.ThrowConfig().sample(np.random.default_rng(8), 5)
     for k in a:
         assert np.array_equal(a[k], b[k])
+    for k in ("pos", "quat"):  # the seed does drive the sampling
+        assert not np.allclose(a[k], c[k])
 
 
 def test_masked_reset_leaves_other_worlds_untouched(sim):
@@ -84,13 +123,31 @@ def test_variants_mix_objects_and_inertia(sim):
 
 
 def test_inactive_variants_make_no_contacts(sim):
-    """Spinning throws far from the robot: no world has any contact (an inactive geom never touches)."""
-    sim.reset()
-    for _ in range(10):
-        sim.step()
-        far = sim.views["obj_pos"][:, 2] > 0.3
-        assert not sim.views["floor_contact"][far].any()
-    assert int(sim.d.nacon.numpy()[0]) == 0 or (sim.views["obj_pos"][:, 2] < 0.3).any()
+    """Objects pinned where one variant's geoms touch the floor and the other's do not: a
+    world has floor contacts exactly when its *active* variant touches; the inactive
+    (shrunk) variant's geoms, though they would reach into the floor, make none."""
+    upright = [1.0, 0.0, 0.0, 0.0]  # cylinder axis vertical: its end 4 cm into the floor, the ball clear
+    lying = [0.7071068, 0.7071068, 0.0, 0.0]  # axis horizontal: the cylinder 5 mm clear, the ball 5 mm in
+    pose = np.array([0, 0, 1, 1] * (N // 4))  # 0 upright at z = 0.06, 1 lying at z = 0.03
+    variants = np.array([0, 1] * (N // 2))  # 0 cylinder0, 1 ball
+    th = {
+        "pos": np.array([[1.5, -0.3 + 0.1 * i, 0.06 if pose[i] == 0 else 0.03] for i in range(N)]),
+        "quat": np.array([upright if p == 0 else lying for p in pose]),
+        "linvel": np.zeros((N, 3)),
+        "angvel": np.zeros((N, 3)),
+    }
+    touches = (pose == 0) & (variants == 0) | (pose == 1) & (variants == 1)
+    assert touches.any() and (~touches).any()
+    sim.reset(throws=th, hold=True, variants=variants)
+    for _ in range(2):
+        info = sim.step()
+        assert info["reset_overflow"] == 0 and info["reset_nonfinite"] == 0
+        assert np.array_equal(sim.views["floor_contact"] != 0, touches)
+        # and no contact of any geom at all in the worlds where only the inactive variant would touch
+        nacon = int(sim.d.nacon.numpy()[0])
+        worlds = sim.d.contact.worldid.numpy()[:nacon]
+        assert set(worlds.tolist()) == set(np.flatnonzero(touches).tolist())
+    assert np.allclose(sim.views["obj_pos"], th["pos"], atol=1e-6)  # held in place throughout
 
 
 def test_hold_keeps_object_fixed(sim):
@@ -124,7 +181,13 @@ def test_ik_nullspace_term_is_the_damped_projection():
         s.set_twist(rng.uniform(-0.4, 0.4, (4, 6)).astype(np.float32))
         s.step()
     q = s.views["arm_q"].astype(np.float64)
-    jac = s._jac.numpy().astype(np.float64)
+    # the palm Jacobian at this state, from MuJoCo C (the IK's own comes from the state kernels)
+    jac = np.zeros((4, 6, len(s.scene.arm_dof)))
+    for w in range(4):
+        mjm, mjd = s.to_mujoco(w)
+        jp, jr = np.zeros((3, mjm.nv)), np.zeros((3, mjm.nv))
+        mujoco.mj_jacSite(mjm, mjd, jp, jr, s.scene.palm_site)
+        jac[w] = np.vstack([jp, jr])[:, s.scene.arm_dof]
     twist = rng.uniform(-0.3, 0.3, (4, 6))
     s.set_twist(twist.astype(np.float32))
     s.step()
@@ -193,6 +256,7 @@ def test_perturbation_changes_velocity_along_101():
     # gravity adds -9.81 * 0.08 in z; the perturbation adds +1/sqrt(2) in x and z
     expect_x = 1 / np.sqrt(2)
     assert np.allclose(dv[:, 0], expect_x, atol=0.05)
+    assert np.allclose(dv[:, 1], 0.0, atol=1e-4)  # nothing across the [1, 0, 1] direction
     assert np.allclose(dv[:, 2], expect_x - 9.81 * 0.08, atol=0.08)
 
 
@@ -231,15 +295,15 @@ def _mat(q):
 
 def test_overflow_raises_naming_the_world():
     s = Simulator(SimConfig(nworld=2, objects=("cylinder0",), seed=0, nconmax=1, njmax=4))
-    # drop the cylinder lying on the floor in both worlds: several contacts each
+    # the cylinder lying on the floor in world 1 (several contacts), in the air in world 0
     th = {
-        "pos": np.array([[1.5, 0.0, 0.02], [1.5, 0.5, 0.02]]),
+        "pos": np.array([[1.5, 0.0, 1.0], [1.5, 0.5, 0.02]]),
         "quat": np.array([[0.7071068, 0.7071068, 0, 0]] * 2),
         "linvel": np.zeros((2, 3)),
         "angvel": np.zeros((2, 3)),
     }
     s.reset(throws=th)
-    with pytest.raises(WarpcatchError, match=r"overflow .* world"):
+    with pytest.raises(WarpcatchError, match=r"overflow .* in world\(s\) \[1\]:"):
         for _ in range(5):
             s.step()
 
