@@ -41,11 +41,13 @@ def test_auto_reset_terminal_observation_and_episode_info(venv):
     steps = venv.get_attr("max_episode_steps")[0]
     assert steps == 10
     total = np.zeros(N)
+    ended = np.zeros(N, int)
     rng = np.random.default_rng(0)
     for t in range(steps):
         obs, rew, dones, infos = venv.step(rng.uniform(-0.3, 0.3, (N, 6)).astype(np.float32))
         assert rew.shape == (N,) and rew.dtype == np.float32
         total += rew
+        ended += dones
         for i in np.flatnonzero(dones):
             info = infos[i]
             assert info["terminal_observation"].shape == (19,)
@@ -59,8 +61,8 @@ def test_auto_reset_terminal_observation_and_episode_info(venv):
             total[i] = 0.0
         for i in np.flatnonzero(~dones):
             assert infos[i] == {}
-    # after the time limit every world has ended once: all were reset
-    assert (np.asarray(venv.get_attr("_ep_length")[0]) == 0).all()
+    # at the time limit every world ended (and was reset): no world is left mid-episode
+    assert dones.all() and (ended >= 1).all()
 
 
 def test_truncation_at_time_limit(venv):
@@ -105,10 +107,17 @@ def test_attrs_methods_and_wrapped(venv):
         venv.get_attr("no_such_attribute")
 
 
-def test_render_rgb_array_or_none(venv):
+def test_render_rgb_array_is_a_frame_of_the_world(venv, gl):
+    venv.reset()
     frame = venv.render("rgb_array")
-    assert frame is None or (frame.ndim == 3 and frame.shape[2] == 3)
-    with pytest.raises(WarpcatchError):
+    assert isinstance(frame, np.ndarray) and frame.dtype == np.uint8 and frame.shape == (240, 320, 3)
+    assert frame.std() > 1.0  # a picture, not a blank
+    other = venv.render_world(1)
+    assert other.shape == frame.shape and not np.array_equal(other, frame)  # each world shows its own state
+
+
+def test_render_other_modes_are_refused(venv):
+    with pytest.raises(WarpcatchError, match="rgb_array"):
         venv.render("human")
 
 
@@ -126,13 +135,17 @@ def test_works_under_sb3_wrappers(venv):
     assert seen_episode
 
 
-def test_ppo_learns_through_it_without_dummyvecenv(venv):
+def test_ppo_trains_through_it_without_dummyvecenv(venv):
+    import torch
     from stable_baselines3 import PPO
 
     model = PPO("MlpPolicy", venv, n_steps=16, batch_size=64, n_epochs=1, device="cpu", seed=0,
                 policy_kwargs={"net_arch": [32, 32]})
+    before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(total_timesteps=256)
     assert model.num_timesteps >= 256
+    # the rollouts it collected were used: gradient updates changed the policy
+    assert any(not torch.equal(a, b) for a, b in zip(before, model.policy.parameters()))
 
 
 def test_shards_split_worlds_over_processes():
@@ -152,17 +165,28 @@ def test_shards_split_worlds_over_processes():
         v.close()
 
 
-def test_gym_view_passes_env_checker():
-    from gymnasium.utils.env_checker import check_env
-
+def test_gym_view_hides_the_auto_reset():
+    """The step that ends an episode returns that episode's last observation and its totals;
+    the next reset starts a new one. (gymnasium's env checker runs in test_task_contract.)"""
     from warpcatch.gym_env import TaskGymEnv
 
     env = TaskGymEnv("reach", seed=0, episode_time=EPISODE_TIME)
-    check_env(env, skip_render_check=True)
     obs, _ = env.reset(seed=3)
+    prev, total = obs, 0.0
     for t in range(10):
         obs, r, term, trunc, info = env.step(np.zeros(6, np.float32))
-    assert trunc and not term and "episode" in info
+        total += r
+        assert (term or trunc) == (t == 9)
+        if t < 9:
+            prev = obs
+    assert trunc and not term
+    assert info["episode"]["l"] == 10 and info["episode"]["r"] == pytest.approx(total, rel=1e-5, abs=1e-5)
+    assert isinstance(info["is_success"], bool)
+    # zero twist: the hand hardly moves, so the last observation continues the episode ...
+    assert np.allclose(obs, prev, atol=1e-2)
+    # ... while the auto-reset world already holds the next episode's target
+    nxt, _ = env.reset()
+    assert not np.allclose(nxt, obs, atol=1e-2)
     env.close()
 
 
