@@ -25,8 +25,12 @@ def mujoco_gl_error() -> str | None:
 
 
 @pytest.fixture(scope="session")
-def gl():
+def gl_error() -> str | None:
+    return mujoco_gl_error()
+
+
+@pytest.fixture(scope="session")
+def gl(gl_error):
     """Skip (naming the reason) where no OpenGL backend exists; rendering tests need one."""
-    err = mujoco_gl_error()
-    if err is not None:
-        pytest.skip(f"no OpenGL backend for MuJoCo's renderer (MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}): {err}")
+    if gl_error is not None:
+        pytest.skip(f"no OpenGL backend for MuJoCo's renderer (MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}): {gl_error}")
