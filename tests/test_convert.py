@@ -101,8 +101,6 @@ def test_fk_fixture(converted):
 
 
 def test_fk_shipped_robot(tmp_path):
-    if not PANDA_URDF.is_file() or not PANDA_SPEC.is_file():
-        pytest.skip(f"shipped robot not there yet ({PANDA_URDF.relative_to(REPO)} + .toml are being written)")
     out = tmp_path / "panda_allegro.xml"
     U.convert_urdf(PANDA_URDF, PANDA_SPEC, out)
     model = mujoco.MjModel.from_xml_path(str(out))

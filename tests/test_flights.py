@@ -146,10 +146,8 @@ def test_tiny_recording_dev_model():
 
 
 def test_tiny_recording_real_scene():
-    try:
-        names = F.object_names("train")[:1]
-    except WarpcatchError as e:
-        pytest.skip(f"object catalog not available yet: {e}")
+    names = F.object_names("train")[:1]  # the shipped catalog: a fault in it fails here, it is no skip
+    assert names == ["cylinder0"]
     cfg, data = _record(F.scene_flight_model, names)
     _check_recording(cfg, data)
 

@@ -124,6 +124,7 @@ def test_reward_is_equation_2(task):
         assert np.allclose(r.info["reward_terms"][live], terms[live], atol=1e-5)
     # objects without a major axis get no alignment term
     ball = task.target_has_axis == 0
+    assert (ball & live).any()
     assert np.all(r.info["reward_terms"][ball & live, 2] == 0.0)
 
 
@@ -147,7 +148,7 @@ def test_weighted_reward_and_termination_penalty():
 
 
 def test_approach_vector_in_observations(task):
-    task.reset(seed=5)
+    obs = task.reset(seed=5)
     va = task.v_approach.numpy().astype(np.float64)
     vel, axis, has = task.target_vel, task.target_axis, task.target_has_axis
     assert np.allclose(np.linalg.norm(va, axis=1), 1.0, atol=1e-5)
@@ -161,7 +162,6 @@ def test_approach_vector_in_observations(task):
     assert (np.einsum("ij,ij->i", va[cyl], vel[cyl]) > 0).all()  # points along the flight
     assert np.allclose(va[~cyl], vel[~cyl] / np.linalg.norm(vel[~cyl], axis=1, keepdims=True), atol=1e-5)
     # observation: palm-frame target position, canonical quaternion, palm-frame v_a
-    obs = task._observe()
     rot = R._quat_to_mat(task.sim.views["palm_quat"])
     assert np.allclose(np.einsum("nji,nj->ni", rot, va), obs[:, 7:10], atol=1e-5)
     assert np.allclose(np.einsum("nji,nj->ni", rot, task.target_pos - task.sim.views["palm_pos"]), obs[:, :3], atol=1e-5)
@@ -275,10 +275,25 @@ def test_train_interrupt_resume_and_eval_json(tmp_path, capsys):
     assert 0.0 <= res["success_rate"] <= 1.0 and res["success_rate_literal"] <= res["success_rate"]
 
 
-def test_checkpoint_that_does_not_fit_is_a_clear_error(tmp_path):
+def test_checkpoint_that_does_not_fit_is_a_clear_error(tmp_path, capsys):
     from warpcatch.cli import main
+    from warpcatch.learn import checkpoint as CK
+    from warpcatch.learn.reach import DEFAULT_CHECKPOINT
 
+    # the shipped policy's weights, but a manifest that names twice its layer widths
+    shipped = CK.load_checkpoint(DEFAULT_CHECKPOINT)
+    extra = dict(shipped.extra, net_arch=[2 * int(w) for w in shipped.extra["net_arch"]])
+    (tmp_path / "bad").mkdir()
+    bad = CK.save_checkpoint(tmp_path / "bad" / "model.pt", shipped.state_dict, shipped.manifest, extra=extra)
+    capsys.readouterr()
+    assert main(["eval", "reach", "--checkpoint", str(bad), "--episodes", "4", "--json"]) == 2
+    cap = capsys.readouterr()
+    err = cap.err.strip().splitlines()
+    assert len(err) == 1 and "does not fit the network" in err[0] and str(bad) in err[0], cap.err
+    assert cap.out == ""
+    # and one that is not there at all
     assert main(["eval", "reach", "--checkpoint", str(tmp_path / "nothing"), "--json"]) == 2
+    assert "no such checkpoint" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("weights", ["1,2", "a,b,c", "-1,1,1", "0,0,0", "nan,1,1"])

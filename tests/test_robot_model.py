@@ -152,8 +152,9 @@ def test_spec_names_only_what_the_urdf_has(urdf, spec):
 
 
 def test_spec_loads_with_the_project_parser(urdf):
-    spec_mod = pytest.importorskip("warpcatch.assets.spec")
-    s = spec_mod.load_spec(SPEC_PATH)
+    from warpcatch.assets.spec import load_spec
+
+    s = load_spec(SPEC_PATH)
     s.check_against([link.name for link in urdf.robot.links], [j.name for j in urdf.robot.joints],
                     [j.name for j in urdf.robot.joints if j.type != "fixed"], URDF_PATH)
     assert len(s.keypoints) == 16
@@ -204,9 +205,7 @@ def test_keypoints_at_start_lie_on_the_grasp_side(start_pose):
 
 
 def test_shipped_files_match_the_generator():
-    gen = ROOT / "tools" / "make_robot.py"
-    if not gen.exists():
-        pytest.skip("no generator")
+    gen = ROOT / "tools" / "make_robot.py"  # shipped with the model: missing is a failure, not a skip
     import importlib.util
 
     mod_spec = importlib.util.spec_from_file_location("make_robot", gen)

@@ -54,9 +54,31 @@ def test_scene_layout(scene):
 
 
 def test_reach_scene_object_collides_with_nothing():
-    s = build_scene(("ball",), object_contacts=False)
-    g = s.variant_geoms[0][0]
-    assert s.mjm.geom_contype[g] == 0 and s.mjm.geom_conaffinity[g] == 0
+    """The reaching task's scene (its four objects, object_contacts=False): no object geom has
+    contact bits, and an object put into the hand or into the floor makes no contact."""
+    from warpcatch.tasks.reach import TRAINING_OBJECTS
+
+    s = build_scene(TRAINING_OBJECTS, object_contacts=False)
+    m = s.mjm
+    geoms = [g for ids in s.variant_geoms for g in ids]
+    assert len(geoms) >= len(TRAINING_OBJECTS)
+    assert all(m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0 for g in geoms)
+    d = mujoco.MjData(m)
+    d.qpos[:] = s.start_qpos()
+    mujoco.mj_kinematics(m, d)
+    a = s.object_qpos
+    for where in (d.site_xpos[s.palm_site].copy(), np.array([1.5, 0.0, 0.0])):  # the palm; the floor
+        d.qpos[a : a + 3] = where
+        mujoco.mj_forward(m, d)
+        assert d.ncon == 0, where
+    # the same placements in the catching scene do make contacts (the check can fail)
+    c = build_scene(TRAINING_OBJECTS)
+    dc = mujoco.MjData(c.mjm)
+    dc.qpos[:] = c.start_qpos()
+    for where in (d.site_xpos[s.palm_site].copy(), np.array([1.5, 0.0, 0.0])):
+        dc.qpos[c.object_qpos : c.object_qpos + 3] = where
+        mujoco.mj_forward(c.mjm, dc)
+        assert dc.ncon > 0, where
 
 
 def test_mesh_objects_do_not_share_a_batch():
