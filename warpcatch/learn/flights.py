@@ -471,10 +471,6 @@ class FlightDataset:
     def times(self, i) -> np.ndarray:
         return np.asarray(self._rows(i)[:, 0])
 
-    def sim_velocity(self, i) -> np.ndarray:
-        """The simulator's (linvel, angvel) (T, 6), world frame, for flight i."""
-        return np.asarray(self._rows(i)[:, 20:26])
-
     def object_name(self, i) -> str:
         return self.objects[int(self.index[i, 2])]
 

@@ -28,7 +28,6 @@ import collections
 import csv
 import dataclasses
 import io
-import json
 import time
 from pathlib import Path
 from typing import Callable
@@ -149,11 +148,7 @@ class PolicyRunner:
         return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.eps), -self.clip_obs, self.clip_obs)
 
     def __call__(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
-        import torch
-
-        with torch.no_grad():
-            x = torch.as_tensor(self.normalize_obs(obs))
-            act = self.policy._predict(x, deterministic=deterministic).cpu().numpy()
+        act, _ = self.policy.predict(self.normalize_obs(obs), deterministic=deterministic)
         low = np.asarray(self.extra["act_low"], np.float32)
         high = np.asarray(self.extra["act_high"], np.float32)
         return np.clip(act, low, high)
@@ -423,14 +418,6 @@ def train_ppo(
         update_manifest(model_path, evaluation=ev)
         summary["evaluation"] = ev
     return summary
-
-
-def read_manifest(path) -> dict:
-    p = Path(path)
-    try:
-        return json.loads(p.read_text())
-    except (OSError, ValueError) as e:
-        raise WarpcatchError(f"{p}: manifest is not readable JSON ({e})") from None
 
 
 __all__ = ["PPOConfig", "PolicyRunner", "load_policy", "train_ppo", "write_curve", "MODEL_NAME", "LAST_NAME"]
