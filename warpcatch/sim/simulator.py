@@ -83,7 +83,7 @@ def _f32(x, device):
 
 
 def _buffer_overflow_bits() -> int:
-    from mujoco_warp._src.types import OverflowType as O
+    from mujoco_warp import OverflowType as O
 
     bits = 0
     for name in ("NEFC", "NJMAX_NNZ", "BROADPHASE", "NARROWPHASE", "CCD", "HFIELD", "NVMAX", "EPA_HORIZON", "TACTILE"):
@@ -122,7 +122,7 @@ class Simulator:
             self.m.opt.warn_overflow = int(BUFFER_OVERFLOWS)
             self.d = mjw.make_data(mjm, nworld=n, nconmax=cfg.nconmax, njmax=cfg.njmax)
             if cfg.gravity_compensation:
-                from mujoco_warp._src.types import DisableBit
+                from mujoco_warp import DisableBit
 
                 self.m.opt.disableflags |= int(DisableBit.GRAVITY)
         self._mjw = mjw
@@ -455,7 +455,7 @@ class Simulator:
         if bad_over.any():
             worlds = np.flatnonzero(bad_over)
             if self.cfg.on_overflow == "raise":
-                from mujoco_warp._src.types import OverflowType
+                from mujoco_warp import OverflowType
 
                 kinds = sorted({t.name for w in worlds for t in OverflowType
                                 if t.value and overflow[w] & t.value and t.name != "ALL" and t.value & BUFFER_OVERFLOWS})
