@@ -28,7 +28,6 @@ import collections
 import csv
 import dataclasses
 import io
-import json
 import time
 from pathlib import Path
 from typing import Callable
