@@ -6,6 +6,7 @@ package and its meshes are generated there with trimesh; nothing binary is commi
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from pathlib import Path
 
@@ -425,5 +426,5 @@ def test_load_spec_fixture():
     assert s.palm.link == "slider" and s.palm.normal == (0.0, 0.0, 1.0)
     assert [k.link for k in s.keypoints] == ["slider", "finger"]
     assert s.exclude == (("base", "finger"),)
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         s.name = "x"  # frozen

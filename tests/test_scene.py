@@ -8,7 +8,12 @@ import pytest
 
 from warpcatch import config as C
 from warpcatch.assets.scene import (
-    FLOOR_CONAFFINITY, FLOOR_CONTYPE, OBJECT_CONAFFINITY, OBJECT_CONTYPE, ROBOT_CONAFFINITY, ROBOT_CONTYPE,
+    FLOOR_CONAFFINITY,
+    FLOOR_CONTYPE,
+    OBJECT_CONAFFINITY,
+    OBJECT_CONTYPE,
+    ROBOT_CONAFFINITY,
+    ROBOT_CONTYPE,
     build_scene,
 )
 from warpcatch.errors import WarpcatchError

@@ -67,7 +67,7 @@ def test_auto_reset_terminal_observation_and_episode_info(venv):
 
 def test_truncation_at_time_limit(venv):
     venv.reset()
-    for t in range(10):
+    for _ in range(10):
         obs, rew, dones, infos = venv.step(np.zeros((N, 6), np.float32))
     assert dones.all()  # zero twist: the arm stays put, nothing terminates; all time out
     assert all(info["TimeLimit.truncated"] for info in infos)

@@ -33,7 +33,8 @@ import dataclasses
 import math
 import types
 import typing
-from typing import Any, Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 from warpcatch.errors import WarpcatchError
 
@@ -229,7 +230,7 @@ def from_dict(cls, data: Mapping, *, base=None, source: Source = "") -> Any:
     names = {f.name for f in dataclasses.fields(cls)}
     bad = sorted(set(data) - names)
     if bad:
-        where = _label(source, bad[0])
+        where = _label(source, bad[0]).rstrip("=")
         sep = " " if where.endswith("]") else ": "
         raise WarpcatchError(f"{where + sep if where else ''}unknown {cls.__name__} option(s) {', '.join(bad)}; "
                              f"options are {', '.join(sorted(names))}")

@@ -22,7 +22,8 @@ every step runs the shards in parallel (one core each). Actions with NaN or infi
 from __future__ import annotations
 
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np

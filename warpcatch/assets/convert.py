@@ -33,7 +33,6 @@ def parse_package_dirs(items) -> dict[str, Path]:
 
 def main(args) -> int:
     from warpcatch.assets.urdf import convert_urdf
-
     from warpcatch.io_util import prepare_file
 
     pkgs = parse_package_dirs(args.package_dir)

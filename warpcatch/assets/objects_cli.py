@@ -95,8 +95,6 @@ def _import(args) -> int:
 
     if not (math.isfinite(args.scale) and args.scale > 0):
         raise WarpcatchError(f"--scale must be a positive number, got {args.scale:g}")
-    if args.mass is not None and not (math.isfinite(args.mass) and args.mass > 0):
-        raise WarpcatchError(f"--mass must be a positive number of kg, got {args.mass:g}")
     spec = import_mesh(
         args.mesh,
         args.name,

@@ -33,8 +33,8 @@ from __future__ import annotations
 import dataclasses
 import functools
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import mujoco
 import numpy as np

@@ -29,8 +29,8 @@ import platform
 import shlex
 import subprocess
 import sys
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
 
 from warpcatch.errors import WarpcatchError, fail
 from warpcatch.io_util import atomic_path, write_json_atomic
@@ -173,10 +173,13 @@ def load_checkpoint(path, default_name: str = "model.pt", map_location="cpu") ->
     p = resolve_path(path, default_name)
     if not p.is_file():
         raise fail(p, "no such checkpoint file")
+    if p.stat().st_size == 0:
+        raise fail(p, "checkpoint file is empty (0 bytes)")
     try:
         payload = torch.load(p, map_location=map_location, weights_only=True)
     except Exception as e:  # torch raises many types for truncated / foreign files
-        raise fail(p, f"not a readable checkpoint ({type(e).__name__}: {str(e).splitlines()[0][:200]})") from None
+        first = (str(e).splitlines() or [""])[0][:200]
+        raise fail(p, f"not a readable checkpoint ({type(e).__name__}: {first})") from None
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         raise fail(p, "not a warpcatch checkpoint (no 'format' tag)")
     if payload.get("version") != CHECKPOINT_VERSION:

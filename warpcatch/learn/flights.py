@@ -51,8 +51,8 @@ import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import Callable, Iterator, Sequence
 
 import mujoco
 import numpy as np
@@ -170,10 +170,10 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
 
     Returns per flight a float64 array (T, 14): t, pos (3), quat (4), sim linvel (3),
     sim angvel (3, world frame), already cut at the flight's end."""
+    import mujoco_warp as mjw
     import warp as wp
 
     import warpcatch.sim  # noqa: F401  (quiets Warp's per-module log)
-    import mujoco_warp as mjw
 
     n = len(throws["pos"])
     out: list[np.ndarray] = []
@@ -390,7 +390,7 @@ class FlightDataset:
     def __len__(self) -> int:
         return len(self.index)
 
-    def subset(self, split: str | None) -> "FlightDataset":
+    def subset(self, split: str | None) -> FlightDataset:
         return FlightDataset(self.path, split)
 
     def _rows(self, i):

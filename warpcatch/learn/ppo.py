@@ -29,8 +29,8 @@ import csv
 import dataclasses
 import io
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -188,10 +188,16 @@ def train_ppo(
     from stable_baselines3.common.vec_env import VecNormalize
     from tqdm import tqdm
 
-    from warpcatch.learn.checkpoint import (_plain, command_line, git_commit, load_checkpoint, make_manifest,
-                                            save_checkpoint, update_manifest)
-
     from warpcatch.io_util import keep_outputs, prepare_dir
+    from warpcatch.learn.checkpoint import (
+        _plain,
+        command_line,
+        git_commit,
+        load_checkpoint,
+        make_manifest,
+        save_checkpoint,
+        update_manifest,
+    )
 
     out = Path(out_dir)
     last = out / LAST_NAME

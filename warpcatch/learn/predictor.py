@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import time
 from pathlib import Path
@@ -35,9 +34,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from warpcatch import geometry_torch as GT
 from warpcatch.configs import Config, spec
 from warpcatch.errors import WarpcatchError, fail
-from warpcatch import geometry_torch as GT
 from warpcatch.geometry import quat_angle_deg
 from warpcatch.io_util import keep_outputs, load_toml
 from warpcatch.learn import baselines as B
@@ -205,7 +204,7 @@ class Predictor(torch.nn.Module):
         return save_checkpoint(path, self, manifest, extra={"kind": "predictor", "config": dataclasses.asdict(self.cfg)})
 
     @classmethod
-    def load(cls, path=DEFAULT_CHECKPOINT, map_location="cpu") -> "Predictor":
+    def load(cls, path=DEFAULT_CHECKPOINT, map_location="cpu") -> Predictor:
         from warpcatch.learn.checkpoint import load_checkpoint, load_state_into
 
         ck = load_checkpoint(path, default_name=CHECKPOINT_NAME, map_location=map_location)
@@ -537,16 +536,22 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true")
 
 
-def train_main(args) -> int:
-    import torch
-
+def config_from_args(args) -> PredictorConfig:
+    """Defaults < ``--config`` TOML < flags (one-line errors naming the file or the flag)."""
     from warpcatch.configs import flag_layer, resolve
-    from warpcatch.io_util import prepare_dir
-    from warpcatch.learn.checkpoint import command_line
 
     layers = [(str(args.config), load_toml(args.config))] if args.config else []
     layers.append(flag_layer(args, PredictorConfig, TRAIN_FLAGS, prefix="predictor"))
-    cfg = resolve(PredictorConfig, layers=layers)
+    return resolve(PredictorConfig, layers=layers)
+
+
+def train_main(args) -> int:
+    import torch
+
+    from warpcatch.io_util import prepare_dir
+    from warpcatch.learn.checkpoint import command_line
+
+    cfg = config_from_args(args)
     data = args.data or default_out("train")
     FlightDataset(data)  # a missing or broken dataset fails now, before anything is written
     prepare_dir(args.out, "checkpoint folder")

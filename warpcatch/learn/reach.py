@@ -27,10 +27,7 @@ the learning-rate schedule, the rotation-matrix observation, the PPO batch sizes
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -221,11 +218,12 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _task_settings(items) -> dict:
-    from warpcatch.configs import parse_assignments
-    from warpcatch.tasks.registry import make_config
+    from warpcatch.configs import from_dict, parse_assignments
+    from warpcatch.tasks.registry import config_class
 
     out = parse_assignments(items, "--task")
-    make_config("reach", **out)  # unknown keys and values the task does not accept: one clear error now
+    # unknown keys and values the task does not accept: one clear error now, naming the flag
+    from_dict(config_class("reach"), out, source=lambda k: f"--task {k}=")
     return out
 
 

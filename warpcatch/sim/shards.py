@@ -14,7 +14,8 @@ import multiprocessing as mp
 import os
 import sys
 import traceback
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from warpcatch.errors import WarpcatchError
 

@@ -22,7 +22,6 @@ import mujoco
 import numpy as np
 import warp as wp
 
-
 from warpcatch import config as C
 from warpcatch.assets.scene import Scene, SceneConfig, build_scene
 from warpcatch.errors import WarpcatchError

@@ -173,8 +173,8 @@ class BatchedTask(abc.ABC):
         """An RGB frame (H, W, 3) uint8 of one world, or None when no renderer is available."""
         return None
 
-    def close(self) -> None:
-        pass
+    def close(self) -> None:  # noqa: B027 - optional hook: a task with nothing to release keeps it
+        """Release the task's resources (nothing by default)."""
 
     def ping(self) -> float:
         return time.time()

@@ -1,0 +1,241 @@
+"""Bad input, tried as a hostile new user would, on every command (docs/architecture.md, "Bad input").
+
+Each case of :data:`CASES` runs ``warpcatch ARGS`` in an empty folder (after writing the
+files the case needs) and asserts: exit code 2, exactly one line on stderr that names the
+fault, no traceback, and nothing new on disk. A new command joins by adding its cases here.
+The layering of config values (a ``--config`` file beats a default and loses to a flag) is
+tested for every command that takes ``--config`` below the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from warpcatch import cli
+
+MESH_OK = "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+# files a case can ask for: name -> content (bytes or text)
+FILES = {
+    "afile": "not a folder\n",
+    "empty.pt": b"",
+    "nan.obj": MESH_OK.replace("v 0.05 0 0", "v nan 0 0"),
+    "huge_sphere.toml": 'version = 1\n[[object]]\nname = "big"\nsplit = "test"\nlabel = "big"\nmass = 0.3\n'
+                        '[[object.part]]\ntype = "sphere"\nsize = [1e300]\n',
+    "n_nan.toml": "n = nan\n",
+    "n_text.toml": 'n = "ten"\n',
+    "n_huge.toml": "n = 1e30\n",
+    "fraction.toml": "test_fraction = 5\n",
+    "flights_unknown.toml": "colour = 1\n",
+    "ppo_text.toml": '[ppo]\nn_steps = "ten"\n',
+    "ppo_nan.toml": "[ppo]\nlearning_rate = nan\n",
+    "task_inf.toml": "[task]\ntermination_penalty = inf\n",
+    "unknown_table.toml": "[optimizer]\nlr = 1\n",
+    "predictor_zero.toml": "hidden = 0\n",
+}
+
+R = ["--num-envs", "16", "--shards", "1", "--n-steps", "16", "--batch-size", "128", "--no-progress"]
+
+# (id, files, argv, text the one error line must contain)
+CASES = [
+    # convert
+    ("convert-output-is-a-folder", ["afile"], ["convert", "robots/x.urdf", "-o", "."], "is a folder"),
+    ("convert-output-under-a-file", ["afile"], ["convert", "X.urdf", "-o", "afile/out.xml"], "is not a folder"),
+    ("convert-output-unwritable", [], ["convert", "X.urdf", "-o", "/sys/warpcatch-test/out.xml"], "cannot"),
+    # objects
+    ("import-mass-huge", [], ["objects", "import", "nan.obj", "--name", "o", "--mass", "1e30", "--catalog", "c/u.toml"],
+     "mass must be"),
+    ("import-mass-nan", [], ["objects", "import", "nan.obj", "--name", "o", "--mass", "nan", "--catalog", "c/u.toml"],
+     "mass must be"),
+    ("import-nan-vertex", ["nan.obj"], ["objects", "import", "nan.obj", "--name", "o", "--catalog", "c/d/u.toml"],
+     "non-finite"),
+    ("import-scale-zero", ["nan.obj"], ["objects", "import", "nan.obj", "--name", "o", "--scale", "0"], "--scale"),
+    ("catalog-huge-sphere", ["huge_sphere.toml"], ["objects", "list", "--catalog", "huge_sphere.toml"], "size"),
+    # demo
+    ("demo-throws-0", [], ["demo", "--throws", "0"], "--throws 0: must be >= 1"),
+    ("demo-seconds-nan", [], ["demo", "--seconds", "nan"], "--seconds nan"),
+    ("demo-seconds-negative", [], ["demo", "--seconds", "-1"], "--seconds -1"),
+    ("demo-unknown-device", [], ["demo", "--device", "gpu9"], "no such Warp device"),
+    ("demo-unknown-object", [], ["demo", "--objects", "cylinder0,teapot"], "teapot"),
+    ("demo-out-is-a-file", ["afile"], ["demo", "--out", "afile"], "is not a folder"),
+    ("demo-throws-text", [], ["demo", "--throws", "four"], "expected an integer"),
+    # bench
+    ("bench-nworld-0", [], ["bench", "sim", "--nworld", "0"], "--nworld 0"),
+    ("bench-seconds-0", [], ["bench", "sim", "--seconds", "0"], "--seconds 0"),
+    ("bench-shards-0", [], ["bench", "sim", "--shards", "0"], "--shards 0"),
+    ("bench-unknown-object", [], ["bench", "sim", "--object", "teapot"], "teapot"),
+    # data flights
+    ("flights-n-0", [], ["data", "flights", "--n", "0"], "--n 0"),
+    ("flights-n-1e12-text", [], ["data", "flights", "--n", "1e12"], "expected an integer"),
+    ("flights-n-too-many", [], ["data", "flights", "--n", "1000000000000"], "must be <= 1e+06"),
+    ("flights-config-nan", ["n_nan.toml"], ["data", "flights", "--config", "n_nan.toml"], "n_nan.toml"),
+    ("flights-config-text", ["n_text.toml"], ["data", "flights", "--config", "n_text.toml"], "expected an integer"),
+    ("flights-config-1e30", ["n_huge.toml"], ["data", "flights", "--config", "n_huge.toml"], "expected an integer"),
+    ("flights-test-fraction-5", ["fraction.toml"], ["data", "flights", "--config", "fraction.toml"], "test_fraction"),
+    ("flights-config-unknown", ["flights_unknown.toml"], ["data", "flights", "--config", "flights_unknown.toml"],
+     "unknown FlightsConfig option"),
+    ("flights-out-is-a-file", ["afile"], ["data", "flights", "--n", "4", "--out", "afile"], "is not a folder"),
+    ("flights-unknown-device", [], ["data", "flights", "--n", "4", "--device", "gpu9", "--out", "f"],
+     "no such Warp device"),
+    ("flights-config-missing", [], ["data", "flights", "--config", "nothere.toml"], "nothere.toml"),
+    # train reach
+    ("reach-steps-0", [], ["train", "reach", "--steps", "0", "--out", "r", *R], "--steps 0"),
+    ("reach-lr-nan", [], ["train", "reach", "--lr", "nan", "--out", "r", *R], "--lr nan"),
+    ("reach-batch-size-0", [], ["train", "reach", *R, "--batch-size", "0", "--out", "r"], "--batch-size 0"),
+    ("reach-batch-over-rollout", [], ["train", "reach", *R, "--batch-size", "4096", "--out", "r"],
+     "larger than a rollout"),
+    ("reach-num-envs-0", [], ["train", "reach", *R, "--num-envs", "0", "--out", "r"], "--num-envs 0"),
+    ("reach-task-nan-weights", [], ["train", "reach", *R, "--task", "reward_weights=[nan,1,1]", "--out", "r"],
+     "reward_weights"),
+    ("reach-task-text", [], ["train", "reach", *R, "--task", 'episode_time="long"', "--out", "r"], "expected a number"),
+    ("reach-task-unknown", [], ["train", "reach", *R, "--task", "colour=1", "--out", "r"], "colour"),
+    ("reach-config-ppo-text", ["ppo_text.toml"], ["train", "reach", *R, "--config", "ppo_text.toml", "--out", "r"],
+     "[ppo] n_steps"),
+    ("reach-config-ppo-nan", ["ppo_nan.toml"], ["train", "reach", *R, "--config", "ppo_nan.toml", "--out", "r"],
+     "learning_rate"),
+    ("reach-config-task-inf", ["task_inf.toml"], ["train", "reach", *R, "--config", "task_inf.toml", "--out", "r"],
+     "termination_penalty"),
+    ("reach-config-unknown-table", ["unknown_table.toml"],
+     ["train", "reach", *R, "--config", "unknown_table.toml", "--out", "r"], "unknown table"),
+    ("reach-out-is-a-file", ["afile"], ["train", "reach", *R, "--out", "afile"], "is not a folder"),
+    ("reach-resume-nothing", [], ["train", "reach", *R, "--out", "r", "--resume"], "no checkpoint to resume"),
+    # eval reach
+    ("eval-reach-empty-checkpoint", ["empty.pt"], ["eval", "reach", "--checkpoint", "empty.pt"], "empty.pt"),
+    ("eval-reach-episodes-0", [], ["eval", "reach", "--episodes", "0"], "--episodes"),
+    ("eval-reach-num-envs-0", [], ["eval", "reach", "--num-envs", "0"], "--num-envs"),
+    ("eval-reach-task-text", [], ["eval", "reach", "--scripted", "--task", 'success_time="soon"'],
+     "expected a number"),
+    # train / eval predictor
+    ("predictor-hidden-0", [], ["train", "predictor", "--hidden", "0", "--out", "p"], "--hidden 0"),
+    ("predictor-epochs-0", [], ["train", "predictor", "--epochs", "0", "--out", "p"], "--epochs 0"),
+    ("predictor-lr-nan", [], ["train", "predictor", "--lr", "nan", "--out", "p"], "--lr nan"),
+    ("predictor-config-zero", ["predictor_zero.toml"], ["train", "predictor", "--config", "predictor_zero.toml"],
+     "hidden"),
+    ("predictor-no-data", [], ["train", "predictor", "--data", "nothere", "--out", "p"], "nothere"),
+    ("eval-predictor-max-flights-negative", [], ["eval", "predictor", "--max-flights", "-3"], "--max-flights"),
+    ("eval-predictor-max-flights-0", [], ["eval", "predictor", "--max-flights", "0"], "--max-flights"),
+    ("eval-predictor-empty-checkpoint", ["empty.pt"], ["eval", "predictor", "--checkpoint", "empty.pt"], "empty.pt"),
+]
+
+
+def _tree(root: Path) -> set[str]:
+    return {str(p.relative_to(root)) for p in root.rglob("*")}
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
+def test_bad_input_is_one_line_exit_2_and_leaves_nothing(case, tmp_path, monkeypatch, capfd):
+    _, files, argv, needle = case
+    monkeypatch.chdir(tmp_path)
+    for name in set(files) | ({"nan.obj"} if "nan.obj" in argv else set()):
+        data = FILES[name]
+        (tmp_path / name).write_bytes(data if isinstance(data, bytes) else data.encode())
+    before = _tree(tmp_path)
+    rc = cli.main(argv)
+    out, err = capfd.readouterr()
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2, (rc, err)
+    assert len(lines) == 1, err
+    assert "Traceback" not in err and lines[0].startswith("warpcatch")
+    assert needle in lines[0], lines[0]
+    assert _tree(tmp_path) == before, f"left behind: {sorted(_tree(tmp_path) - before)}"
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_the_table_covers_every_command():
+    """Every command and learner the CLI offers has at least one bad-input case."""
+    covered = {tuple(c[2][:2]) if c[2][0] in ("train", "eval") else (c[2][0],) for c in CASES}
+    expected = {(name,) for name in cli.COMMANDS}
+    expected |= {(verb, name) for verb in ("train", "eval") for name in cli.LEARNERS}
+    assert expected <= covered, sorted(expected - covered)
+
+
+def test_engine_noise_is_not_printed(tmp_path):
+    """A command that starts Warp prints only its own line (no CUDA-driver warning, no MuJoCo log file)."""
+    r = subprocess.run([sys.executable, "-m", "warpcatch.cli", "demo", "--device", "gpu9"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300,
+                       env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().splitlines() == ["warpcatch: error: --device 'gpu9': no such Warp device here "
+                                             "(available: cpu)"] or "cuda" in r.stderr, r.stderr
+    assert "Warp CUDA warning" not in r.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+class Suicidal:
+    """A shard object whose method kills its process, as a crashed simulator would."""
+
+    def die(self):
+        os._exit(7)
+
+
+def test_a_shard_that_dies_is_a_clear_error():
+    from warpcatch.errors import WarpcatchError
+    from warpcatch.sim.shards import ShardPool
+
+    with ShardPool(f"{__name__}:Suicidal", [{}]) as pool:
+        with pytest.raises(WarpcatchError, match=r"simulator shard 0 \(pid \d+\) died in die\(\) \(exit code 7\)"):
+            pool.call("die")
+
+
+# --- a config file beats a default and loses to a flag, for every command with --config ---------
+def _parse(argv):
+    import importlib
+
+    verb = argv[0] if argv[0] in ("train", "eval") else None
+    mod = importlib.import_module(cli.LEARNERS[argv[1]] if verb else cli.COMMANDS[argv[0]][0])
+    p = cli.Parser(prog="t")
+    (getattr(mod, f"add_{verb}_arguments") if verb else mod.add_arguments)(p)
+    return mod, p.parse_args(argv[2:] if verb else argv[1:])
+
+
+def test_config_layering_train_reach(tmp_path):
+    from warpcatch.learn.recipes import get_recipe, resolve_training
+
+    cfg = tmp_path / "run.toml"
+    cfg.write_text("[ppo]\nn_steps = 8\nbatch_size = 64\nn_epochs = 3\n[run]\nnum_envs = 32\n"
+                   "[task]\nepisode_time = 1.2\ntermination_penalty = 7.0\n")
+    recipe = get_recipe("reach")
+    _, args = _parse(["train", "reach", "--config", str(cfg), "--epochs", "5", "--task", "episode_time=1.1"])
+    tr = resolve_training(recipe, args)
+    assert tr.ppo.n_steps == 8 and tr.ppo.batch_size == 64  # the file beats the recipe
+    assert tr.ppo.n_epochs == 5  # the flag beats the file
+    assert tr.ppo.learning_rate == recipe.ppo.learning_rate and tr.run.shards == recipe.run.shards  # untouched
+    assert tr.run.num_envs == 32
+    assert tr.task_config.termination_penalty == 7.0 and tr.task_config.episode_time == 1.1
+    assert tr.task_config.reward_weights == (10.0, 1.0, 2.0)  # the recipe beats the task default
+    _, args = _parse(["train", "reach"])
+    tr = resolve_training(recipe, args)
+    assert tr.ppo == recipe.ppo and tr.run == recipe.run  # no flags: the recipe exactly
+
+
+def test_config_layering_data_flights(tmp_path):
+    cfg = tmp_path / "f.toml"
+    cfg.write_text("n = 7\nnworld = 3\n[throw]\npos_half = [0.1, 0.1, 0.1]\n")
+    mod, args = _parse(["data", "flights", "--config", str(cfg), "--nworld", "5"])
+    c = mod.config_from_args(args)
+    assert c.n == 7 and c.nworld == 5 and c.seed == 0 and c.throw.pos_half == (0.1, 0.1, 0.1)
+
+
+def test_config_layering_train_predictor(tmp_path):
+    cfg = tmp_path / "p.toml"
+    cfg.write_text("hidden = 12\nfc = 9\n")
+    mod, args = _parse(["train", "predictor", "--config", str(cfg), "--fc", "11"])
+    c = mod.config_from_args(args)
+    assert c.hidden == 12 and c.fc == 11 and c.window == mod.PredictorConfig().window
+
+
+def test_flags_show_the_recipe_defaults():
+    _, args = _parse(["train", "reach"])
+    assert isinstance(args, argparse.Namespace)
+    p = cli.Parser(prog="t")
+    from warpcatch.learn.reach import add_train_arguments
+
+    add_train_arguments(p)
+    text = p.format_help()
+    assert "(default 4e+06)" in text or "(default 4000000)" in text
+    assert "reward_weights=[10.0, 1.0, 2.0]" in text
