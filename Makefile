@@ -20,6 +20,7 @@ demo: $(STAMP)
 	$(BIN)/warpcatch demo
 
 test: $(STAMP)
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q -n 2 --dist loadfile tests
 
 bench: $(STAMP)
