@@ -160,10 +160,17 @@ def test_engine_noise_is_not_printed(tmp_path):
                        capture_output=True, text=True, timeout=300,
                        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
     assert r.returncode == 2, r.stderr
-    assert r.stderr.strip().splitlines() == ["warpcatch: error: --device 'gpu9': no such Warp device here "
-                                             "(available: cpu)"] or "cuda" in r.stderr, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warpcatch: error: --device 'gpu9': no such Warp device"), r.stderr
     assert "Warp CUDA warning" not in r.stderr
     assert list(tmp_path.iterdir()) == []
+    # a command that simulates: nothing on stderr (solver-limit prints are counted instead)
+    r = subprocess.run([sys.executable, "-m", "warpcatch.cli", "data", "flights", "--n", "8", "--nworld", "8",
+                        "--quiet", "--out", "f"], cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                       env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])})
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    assert "solver at its iteration limit in" in r.stdout
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]
 
 
 class Suicidal:

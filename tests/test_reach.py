@@ -317,3 +317,23 @@ def test_eval_task_settings(capsys):
     assert res["task_settings"] == {"workspace_travel_time": "inf"} and res["episodes"] == 4
     assert main(["eval", "reach", "--scripted", "--task", "no_such_option=1"]) == 2
     assert "unknown ReachConfig option(s) no_such_option" in capsys.readouterr().err
+
+
+def test_train_reach_without_flags_is_the_shipped_recipe():
+    """`warpcatch train reach` with no flags resolves to exactly the config the shipped policy was trained with."""
+    from warpcatch import cli, configs
+    from warpcatch.learn.recipes import get_recipe, resolve_training
+    from warpcatch.learn.reach import DEFAULT_CHECKPOINT, add_train_arguments
+
+    p = cli.Parser(prog="t")
+    add_train_arguments(p)
+    tr = resolve_training(get_recipe("reach"), p.parse_args([]))
+    shipped = json.loads((DEFAULT_CHECKPOINT / "model.json").read_text())["config"]
+    assert configs.to_dict(tr.ppo) == shipped["ppo"]
+    assert configs.to_dict(tr.task_config) == shipped["task_config"]
+    assert (tr.run.num_envs, tr.run.shards, tr.run.seed) == (shipped["num_envs"], shipped["shards"], shipped["seed"])
+    # and the task's own defaults stay the paper's eq. 2 and plain IK
+    from warpcatch.tasks.reach import ReachConfig
+
+    d = ReachConfig()
+    assert d.reward_weights == (1.0, 1.0, 1.0) and d.termination_penalty == 0.0 and d.ik_nullspace_gain == 0.0

@@ -165,11 +165,15 @@ def dev_flight_model(name: str):
 # ---------------------------------------------------------------------------------------------
 
 
-def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=None) -> list[np.ndarray]:
+def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=None,
+                     stats: dict | None = None) -> list[np.ndarray]:
     """Fly ``len(throws['pos'])`` throws of one model, ``cfg.nworld`` at a time.
 
     Returns per flight a float64 array (T, 14): t, pos (3), quat (4), sim linvel (3),
-    sim angvel (3, world frame), already cut at the flight's end."""
+    sim angvel (3, world frame), already cut at the flight's end. ``stats["solver_limit_records"]``
+    counts the records (of live flights) in whose physics steps the constraint solver stopped
+    at its iteration limit (mujoco_warp would print a line for each; here they are counted).
+    A contact buffer overflow is an error (the trajectory would be silently wrong)."""
     import mujoco_warp as mjw
     import warp as wp
 
@@ -189,8 +193,13 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
     # the object's bounding radius (every geom but the floor plane belongs to it)
     obj_geoms = [g for g in range(mjm.ngeom) if mjm.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE]
     floor_z = float(max(mjm.geom_rbound[obj_geoms])) + cfg.floor_clearance
+    from warpcatch.sim.simulator import BUFFER_OVERFLOWS, SOLVER_LIMITS
+
+    stats = stats if stats is not None else {}
+    stats.setdefault("solver_limit_records", 0)
     with wp.ScopedDevice(cfg.device):
         m = mjw.put_model(mjm)
+        m.opt.warn_overflow = int(BUFFER_OVERFLOWS)  # solver limits are counted, not printed
         d = mjw.make_data(mjm, nworld=nworld)
         for b0 in range(0, n, nworld):
             idx = np.arange(b0, min(b0 + nworld, n))
@@ -213,6 +222,12 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
                 if k > 0:
                     for _ in range(per_record):
                         mjw.step(m, d)
+                if k > 0:
+                    over = d.overflow.numpy()
+                    if (over & BUFFER_OVERFLOWS).any():
+                        raise WarpcatchError("flight simulation: contact buffer overflow (raise nconmax)")
+                    stats["solver_limit_records"] += int((alive & ((over & SOLVER_LIMITS) != 0)).sum())
+                    d.overflow.zero_()
                 qp = d.qpos.numpy()[:, qadr : qadr + 7].astype(float)
                 qv = d.qvel.numpy()[:, dadr : dadr + 6].astype(float)
                 if not np.isfinite(qp).all() or not np.isfinite(qv).all():
@@ -259,6 +274,7 @@ def record_flights(cfg: FlightsConfig, model_factory: Callable | None = None,
     ntest = int(round(cfg.test_fraction * cfg.n))
     split[rng.permutation(cfg.n)[:ntest]] = 1
     rows: list = [None] * cfg.n
+    stats: dict = {"solver_limit_records": 0}
     with tqdm(total=cfg.n, desc="flights", unit="flight", disable=not show_progress) as bar:
         for oid, name in enumerate(names):
             sel = np.flatnonzero(obj == oid)
@@ -266,7 +282,7 @@ def record_flights(cfg: FlightsConfig, model_factory: Callable | None = None,
                 continue
             mjm, qadr = model_factory(name)
             sub = {k: v[sel] for k, v in throws.items()}
-            for i, raw in zip(sel, simulate_flights(mjm, qadr, sub, cfg, progress=bar)):
+            for i, raw in zip(sel, simulate_flights(mjm, qadr, sub, cfg, progress=bar, stats=stats)):
                 if len(raw) < 3:
                     raise WarpcatchError(f"flight {i} ({name}) is shorter than 3 records")
                 rows[i] = flight_rows(raw)
@@ -274,7 +290,7 @@ def record_flights(cfg: FlightsConfig, model_factory: Callable | None = None,
     offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
     index = np.stack([offsets, lengths, obj.astype(np.int64), split], axis=1)
     records = np.concatenate(rows, axis=0).astype(np.float32)
-    return {"records": records, "index": index, "objects": list(names)}
+    return {"records": records, "index": index, "objects": list(names), **stats}
 
 
 # --- the file format ------------------------------------------------------------------------
@@ -496,11 +512,13 @@ def main(args) -> int:
     t0 = time.time()
     data = record_flights(cfg, show_progress=not args.quiet)
     meta = {"config": _plain(cfg), "seed": cfg.seed, "object_set": cfg.objects, "command": command_line(),
-            "commit": git_commit(), "wall_time_s": round(time.time() - t0, 2)}
+            "commit": git_commit(), "wall_time_s": round(time.time() - t0, 2),
+            "solver_limit_records": data["solver_limit_records"]}
     write_dataset(out, data["records"], data["index"], data["objects"], meta=meta)
     idx = data["index"]
     print(f"wrote {out}: {len(idx)} flights ({int((idx[:, 3] == 0).sum())} train, "
           f"{int((idx[:, 3] == 1).sum())} test), {len(data['records'])} records, "
-          f"objects {', '.join(data['objects'])}, {time.time() - t0:.1f} s")
+          f"objects {', '.join(data['objects'])}, {time.time() - t0:.1f} s; "
+          f"solver at its iteration limit in {data['solver_limit_records']} record(s)")
     return 0
 

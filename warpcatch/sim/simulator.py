@@ -23,6 +23,8 @@ import numpy as np
 import warp as wp
 
 from warpcatch import config as C
+from mujoco_warp import OverflowType as mjw_overflow
+
 from warpcatch.assets.scene import Scene, SceneConfig, build_scene
 from warpcatch.errors import WarpcatchError
 from warpcatch.sim import state_kernels as K
@@ -91,6 +93,7 @@ def _buffer_overflow_bits() -> int:
 
 
 BUFFER_OVERFLOWS = _buffer_overflow_bits()
+SOLVER_LIMITS = int(mjw_overflow.ITERATIONS) | int(mjw_overflow.LS_ITERATIONS)  # counted, not faults
 # model fields batched per world when one batch mixes objects (see set_variants)
 VARIANT_FIELDS = ("geom_pos", "geom_size", "geom_rbound", "body_mass", "body_ipos", "body_iquat", "body_inertia")
 INACTIVE_SIZE = 1e-4  # m: an inactive variant's geoms shrink to this, at the body origin
