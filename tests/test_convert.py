@@ -90,7 +90,8 @@ def fk_agree(urdf_path: Path, model: mujoco.MjModel, n: int = 100, seed: int = 0
             T = u.get_transform(frame_to=link, frame_from=u.base_link)
             b = model.body(link).id
             np.testing.assert_allclose(data.xpos[b], T[:3, 3], atol=1e-6, err_msg=f"position of {link}")
-            np.testing.assert_allclose(data.xmat[b].reshape(3, 3), T[:3, :3], atol=1e-6, err_msg=f"orientation of {link}")
+            np.testing.assert_allclose(data.xmat[b].reshape(3, 3), T[:3, :3], atol=1e-6,
+                                       err_msg=f"orientation of {link}")
             R = np.zeros(9)
             mujoco.mju_quat2Mat(R, data.xquat[b])
             np.testing.assert_allclose(R.reshape(3, 3), T[:3, :3], atol=1e-6, err_msg=f"xquat of {link}")
@@ -284,7 +285,8 @@ def test_root_link_not_world(tmp_path):
 def test_mimic_joint(tmp_path):
     urdf = make_package(tmp_path)
     bad = variant(urdf, '<limit lower="-1" upper="1" effort="10" velocity="1"/>',
-                  '<limit lower="-1" upper="1" effort="10" velocity="1"/><mimic joint="joint1" multiplier="-0.5" offset="0.1"/>',
+                  '<limit lower="-1" upper="1" effort="10" velocity="1"/>'
+                  '<mimic joint="joint1" multiplier="-0.5" offset="0.1"/>',
                   "mimic.urdf")
     m = mujoco.MjModel.from_xml_string(U.convert_urdf(bad))
     assert m.neq == 1 and mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "act_side_joint") == -1
@@ -296,7 +298,8 @@ def test_floating_world_joint(tmp_path):
     (tmp_path / "f.urdf").write_text(
         """<robot name="f"><link name="world"/>
         <joint name="free" type="floating"><parent link="world"/><child link="b"/><origin xyz="0 0 1"/></joint>
-        <link name="b"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+        <link name="b"><inertial><mass value="1"/>"""
+        """<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
         </robot>"""
     )
     m = mujoco.MjModel.from_xml_string(U.convert_urdf(tmp_path / "f.urdf"))
@@ -324,15 +327,19 @@ BAD_URDF = {
     "missing mesh": ("meshes/link1.stl\"/>", "meshes/nothere.stl\"/>", "mesh file not found"),
     "escape relative": ("../meshes/slider.obj", "../../../../../../../../etc/x.stl", "leaves the model's folder"),
     "escape absolute": ("../meshes/slider.obj", "/etc/passwd.stl", "leaves the model's folder"),
-    "escape package": ("package://fixture_pkg/meshes/finger.dae", "package://fixture_pkg/../../x.stl", "leaves package"),
+    "escape package": ("package://fixture_pkg/meshes/finger.dae", "package://fixture_pkg/../../x.stl",
+                       "leaves package"),
     "bad joint type": ('type="prismatic"', 'type="wobbly"', "has type 'wobbly'"),
-    "massless moving link": ('<link name="side">\n    <inertial><mass value="0.4"/><inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial>',
-                             '<link name="side">', "does not compile in MuJoCo: Error: mass and inertia of moving bodies"),
+    "massless moving link": ('<link name="side">\n    <inertial><mass value="0.4"/>'
+                             '<inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial>',
+                             '<link name="side">',
+                             "does not compile in MuJoCo: Error: mass and inertia of moving bodies"),
     "bad number": ('<mass value="0.3"/>', '<mass value="heavy"/>', "malformed URDF"),
 }
 
 BAD_SPEC = {
-    "unknown link": ('link = "slider"\npos  = [0.03', 'link = "palm_link"\npos  = [0.03', "link 'palm_link', which the URDF lacks"),
+    "unknown link": ('link = "slider"\npos  = [0.03', 'link = "palm_link"\npos  = [0.03',
+                     "link 'palm_link', which the URDF lacks"),
     "unknown joint": ('"finger_joint"]', '"thumb_joint"]', "joint 'thumb_joint', which the URDF lacks"),
     "fixed joint": ('"finger_joint"]', '"tip_fixed"]', "not a movable joint"),
     "malformed toml": ("[hand]", "[hand", "malformed TOML"),
@@ -393,7 +400,8 @@ def test_external_entity_is_refused(tmp_path, capsys, where):
         "<robot name=", f'<!DOCTYPE robot [<!ENTITY xxe SYSTEM "file://{secret}">]>\n<robot name=', 1
     )
     if where == "link name":
-        text = text.replace('<link name="side">', '<link name="&xxe;">').replace('<child link="side"/>', '<child link="&xxe;"/>')
+        text = (text.replace('<link name="side">', '<link name="&xxe;">')
+                .replace('<child link="side"/>', '<child link="&xxe;"/>'))
     elif where == "mesh path":
         text = text.replace("package://fixture_pkg/meshes/link1.stl", "&xxe;")
     else:

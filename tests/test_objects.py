@@ -296,10 +296,12 @@ def test_list_table():
 
 
 def test_catalog_validation_errors(tmp_path):
-    p = _write(tmp_path / "c.toml", '[[object]]\nname = "x"\nmass = -1\n[[object.part]]\ntype = "sphere"\nsize = [0.03]\n')
+    p = _write(tmp_path / "c.toml",
+               '[[object]]\nname = "x"\nmass = -1\n[[object.part]]\ntype = "sphere"\nsize = [0.03]\n')
     with pytest.raises(WarpcatchError, match="c.toml: object 'x': mass"):
         load_catalog(p)
-    p = _write(tmp_path / "d.toml", '[[object]]\nname = "x"\nmass = 0.3\n[[object.part]]\ntype = "mesh"\nfile = "../../etc/passwd"\n')
+    p = _write(tmp_path / "d.toml",
+               '[[object]]\nname = "x"\nmass = 0.3\n[[object.part]]\ntype = "mesh"\nfile = "../../etc/passwd"\n')
     with pytest.raises(WarpcatchError, match="leaves the catalog's folder"):
         load_catalog(p)
     p = _write(tmp_path / "e.toml", "[[object]\n")

@@ -61,7 +61,8 @@ def test_targets_inside_the_arm_workspace(task):
     va = eq.approach_vector(task.target_vel, task.target_axis, task.target_has_axis)
     axis = np.where(task.target_has_axis[:, None], task.target_axis, 0.0)
     sol = ArmKinematics(task.sim.scene).solve(task.sim.scene.arm_start, task.keypoint_median_local, task.target_pos,
-                                              -va, axis, iters=cfg.workspace_iters, limit_margin=cfg.workspace_limit_margin)
+                                              -va, axis, iters=cfg.workspace_iters,
+                                              limit_margin=cfg.workspace_limit_margin)
     assert (sol.position_error < cfg.workspace_position_tol).all()
     assert (sol.normal_dot > cfg.workspace_orientation).all() and (sol.axis_dot > cfg.workspace_orientation).all()
     assert (sol.manipulability > cfg.workspace_manipulability).all()
@@ -83,7 +84,8 @@ def test_sustained_joint_speed_is_the_servo_limit(task):
     sim = task.sim
     m, sc = sim.mjm, sim.scene
     speed = sim.arm_sustained_speed()
-    expect = np.minimum(sim.arm_vel_limit, sim.cfg.ik_lead_torque_share * sim.arm_torque_limit / m.dof_damping[sc.arm_dof])
+    expect = np.minimum(sim.arm_vel_limit,
+                        sim.cfg.ik_lead_torque_share * sim.arm_torque_limit / m.dof_damping[sc.arm_dof])
     assert np.allclose(speed, expect) and (speed > 0.5).all() and (speed <= sim.arm_vel_limit + 1e-6).all()
 
 
@@ -165,7 +167,8 @@ def test_approach_vector_in_observations(task):
     # observation: palm-frame target position, canonical quaternion, palm-frame v_a
     rot = GM.quat_to_mat(task.sim.views["palm_quat"])
     assert np.allclose(np.einsum("nji,nj->ni", rot, va), obs[:, 7:10], atol=1e-5)
-    assert np.allclose(np.einsum("nji,nj->ni", rot, task.target_pos - task.sim.views["palm_pos"]), obs[:, :3], atol=1e-5)
+    assert np.allclose(np.einsum("nji,nj->ni", rot, task.target_pos - task.sim.views["palm_pos"]), obs[:, :3],
+                       atol=1e-5)
     assert (obs[:, 3] >= 0).all() and np.allclose(np.linalg.norm(obs[:, 3:7], axis=1), 1.0, atol=1e-5)
 
 
@@ -246,7 +249,8 @@ def test_train_interrupt_resume_and_eval_json(tmp_path, capsys):
     cfg.write_text("[task]\nepisode_time = 1.0\n")
     tiny = [*TINY, "--config", str(cfg)]
     # a run interrupted at 256 steps leaves a resumable checkpoint and no final model
-    assert main(["train", "reach", "--steps", "2048", "--stop-after", "256", "--out", str(out), "--eval-episodes", "4", *tiny]) == 0
+    assert main(["train", "reach", "--steps", "2048", "--stop-after", "256", "--out", str(out),
+                 "--eval-episodes", "4", *tiny]) == 0
     assert (out / "last.pt").is_file() and not (out / "model.pt").exists()
     assert json.loads((out / "last.json").read_text())["steps"] == 256
     assert (out / "config.json").is_file()
@@ -311,7 +315,8 @@ def test_bad_reward_weights_are_a_clear_error(tmp_path, capsys, weights):
 def test_eval_task_settings(capsys):
     from warpcatch.cli import main
 
-    assert main(["eval", "reach", "--scripted", "--episodes", "4", "--json", "--task", "workspace_travel_time=inf"]) == 0
+    assert main(["eval", "reach", "--scripted", "--episodes", "4", "--json",
+                 "--task", "workspace_travel_time=inf"]) == 0
     res = json.loads(capsys.readouterr().out)
     # strict JSON: infinity is written as the string "inf", as configs read it back
     assert res["task_settings"] == {"workspace_travel_time": "inf"} and res["episodes"] == 4

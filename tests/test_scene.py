@@ -135,13 +135,14 @@ def test_mean_throw_passes_through_the_hands_workspace(scene):
 
 
 def _plate_penetration(dt, solref_tc, speed=5.5):
-    xml = f"""
+    xml = (f"""
     <mujoco><option timestep="{dt}" gravity="0 0 0"/>
       <worldbody>
         <geom name="finger" type="box" size="0.005 0.05 0.05" pos="0 0 1" solref="{solref_tc} 1"/>
         <body name="o" pos="0.2 0 1"><freejoint/>
-          <geom type="cylinder" size="0.025 0.1" quat="0.7071068 0.7071068 0 0" mass="0.3" solref="{solref_tc} 1"/></body>
-      </worldbody></mujoco>"""
+          <geom type="cylinder" size="0.025 0.1" quat="0.7071068 0.7071068 0 0" mass="0.3" """
+           f"""solref="{solref_tc} 1"/></body>
+      </worldbody></mujoco>""")
     m = mujoco.MjModel.from_xml_string(xml)
     d = mujoco.MjData(m)
     d.qvel[0] = -speed

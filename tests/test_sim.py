@@ -199,7 +199,8 @@ def test_ik_nullspace_term_is_the_damped_projection():
     scale = np.minimum(1.0, (s.arm_vel_limit / np.maximum(np.abs(dq), 1e-12)).min(axis=1))
     assert np.allclose(s.ik_dq.numpy(), dq * scale[:, None], atol=2e-4 * np.abs(dq).max())
     # the null-space part does not move the hand: J (I - J^+ J) r is ~0 (up to the damping)
-    jn = np.einsum("nij,nj->ni", jac, r - np.einsum("nji,nj->ni", jac, np.linalg.solve(a, np.einsum("nij,nj->ni", jac, r)[:, :, None])[:, :, 0]))
+    jn = np.einsum("nij,nj->ni", jac, r - np.einsum(
+        "nji,nj->ni", jac, np.linalg.solve(a, np.einsum("nij,nj->ni", jac, r)[:, :, None])[:, :, 0]))
     assert (np.linalg.norm(jn, axis=1) < 0.05 * np.linalg.norm(r, axis=1)).all()
 
 

@@ -225,7 +225,8 @@ def finger_chain(finger):
                 xyz, rpy = (0.0, 0.0, lengths[k - 1]), (0.0, 0.0, 0.0)
         links.append((name, masses[k], geoms))
         joints.append({"name": f"{finger}_joint{k}", "type": "revolute", "parent": parent, "child": name,
-                       "xyz": xyz, "rpy": rpy, "axis": axes[k], "limit": (*limits[k], ALLEGRO_EFFORT, ALLEGRO_VELOCITY)})
+                       "xyz": xyz, "rpy": rpy, "axis": axes[k],
+                       "limit": (*limits[k], ALLEGRO_EFFORT, ALLEGRO_VELOCITY)})
         parent = name
     tip = f"{finger}_tip"
     links.append((tip, ALLEGRO_TIP_MASS, [sphere(ALLEGRO_TIP_R)]))

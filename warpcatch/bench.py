@@ -156,12 +156,14 @@ def pybullet_physics(obj: str, seconds: float) -> dict:
         r = ospec.bounding_radius()
         part = ospec.parts[0]
         if part.type == "cylinder":
-            shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=part.size[0], height=2 * part.size[1], physicsClientId=cid)
+            shape = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=part.size[0], height=2 * part.size[1],
+                                            physicsClientId=cid)
         else:
             shape = pb.createCollisionShape(pb.GEOM_SPHERE, radius=r, physicsClientId=cid)
         body = pb.createMultiBody(C.OBJECT_MASS, shape, basePosition=[2.75, -0.5, 0.8], physicsClientId=cid)
         pb.changeDynamics(body, -1, linearDamping=0.04, angularDamping=0.04, physicsClientId=cid)
-        name2j = {pb.getJointInfo(robot, j, physicsClientId=cid)[1].decode(): j for j in range(pb.getNumJoints(robot, physicsClientId=cid))}
+        name2j = {pb.getJointInfo(robot, j, physicsClientId=cid)[1].decode(): j
+                  for j in range(pb.getNumJoints(robot, physicsClientId=cid))}
         joints = [name2j[n] for n in (*spec.arm.joints, *spec.hand.joints)]
         targets = [*spec.arm.pose, *spec.hand.pose]
         for j, q in zip(joints, targets):
@@ -197,7 +199,8 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
     scene = w.sim.scene
     del w
     log(f"starting {shards} shard process(es) ...")
-    with ShardPool("warpcatch.bench:BenchWorker", [{"nworld": nworld, "obj": obj, "seed": i} for i in range(shards)]) as pool:
+    with ShardPool("warpcatch.bench:BenchWorker",
+                   [{"nworld": nworld, "obj": obj, "seed": i} for i in range(shards)]) as pool:
         pool.call("warmup")
         phys = pool.call("run_physics", seconds)
         task = pool.call("run_task", seconds)
@@ -206,7 +209,8 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
         "world_steps_per_s": sum(r["world_steps_per_s"] for r in task),
         "control_steps_per_s": sum(r["control_steps_per_s"] for r in task),
     }
-    log(f"  warp cpu, {shards} shards, physics   {res['warp_sharded_physics']['world_steps_per_s']:10.0f} world-steps/s")
+    log(f"  warp cpu, {shards} shards, physics   "
+        f"{res['warp_sharded_physics']['world_steps_per_s']:10.0f} world-steps/s")
     log(f"  warp cpu, {shards} shards, task step {res['warp_sharded_task']['world_steps_per_s']:10.0f} world-steps/s")
     for nt in (1, 2):
         r = mujoco_c_rollout(scene, nworld, nt, seconds)

@@ -45,7 +45,8 @@ class ThrowConfig(Config):
     euler_half: tuple = spec((math.pi / 4, math.pi, math.pi / 4), lo=0.0, hi=math.pi, length=3)
     linvel_center: tuple = spec((-4.5, 0.0, 3.0), lo=-50.0, hi=50.0, length=3, help="m/s")
     linvel_half: tuple = spec((0.5, 0.0, 0.5), lo=0.0, hi=20.0, length=3)
-    angvel_center: tuple = spec((0.0, 0.0, 0.0), lo=-100.0, hi=100.0, length=3, help="rad/s, world frame (the frame is ours)")
+    angvel_center: tuple = spec((0.0, 0.0, 0.0), lo=-100.0, hi=100.0, length=3,
+                                help="rad/s, world frame (the frame is ours)")
     angvel_half: tuple = spec((2.0, 10.0, 0.0), lo=0.0, hi=100.0, length=3)
 
     def sample(self, rng: np.random.Generator, n: int) -> dict[str, np.ndarray]:

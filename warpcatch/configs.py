@@ -104,7 +104,8 @@ def hints(cls) -> dict:
 def _number(value, meta, *, integer: bool) -> float | int:
     if isinstance(value, bool):
         raise ValueError("expected a number, not true/false")
-    if isinstance(value, str) and not integer and value.strip().lower() in ("inf", "+inf", "-inf", "infinity", "-infinity"):
+    if (isinstance(value, str) and not integer
+            and value.strip().lower() in ("inf", "+inf", "-inf", "infinity", "-infinity")):
         value = float(value)  # how to_dict writes infinity into JSON
     if integer:
         if not isinstance(value, int):

@@ -99,7 +99,8 @@ def main(args) -> int:
     print(f"robot converted -> {mjcf}")
     print(f"scene: {len(objects)} object variant(s), {n} world(s), dt {sim.mjm.opt.timestep*1e3:.1f} ms, "
           f"control {1/sim.control_dt:.0f} Hz   (build {t_build:.1f} s, simulate {t_sim:.1f} s)")
-    print(f"{'world':>5} {'object':<12} {'throw':<7} {'closest to palm':>15} {'touched':>8} {'floor at':>9}  final position")
+    print(f"{'world':>5} {'object':<12} {'throw':<7} {'closest to palm':>15} {'touched':>8} {'floor at':>9}  "
+          "final position")
     for r in rows:
         fl = "-" if r["floor_hit_s"] is None else f"{r['floor_hit_s']:.2f} s"
         print(f"{r['world']:>5} {r['object']:<12} {r['throw']:<7} {r['min_palm_distance_m']*100:>12.1f} cm "

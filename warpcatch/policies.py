@@ -71,8 +71,10 @@ def load_policy(path, default_name: str = MODEL_NAME) -> PolicyRunner:
     ex = ck.extra
     if ex.get("kind") != "ppo-policy":
         raise WarpcatchError(f"{ck.path}: not a PPO policy checkpoint")
-    obs_space = gym.spaces.Box(np.asarray(ex["obs_low"], np.float32), np.asarray(ex["obs_high"], np.float32), dtype=np.float32)
-    act_space = gym.spaces.Box(np.asarray(ex["act_low"], np.float32), np.asarray(ex["act_high"], np.float32), dtype=np.float32)
+    obs_space = gym.spaces.Box(np.asarray(ex["obs_low"], np.float32), np.asarray(ex["obs_high"], np.float32),
+                               dtype=np.float32)
+    act_space = gym.spaces.Box(np.asarray(ex["act_low"], np.float32), np.asarray(ex["act_high"], np.float32),
+                               dtype=np.float32)
     arch = list(ex["net_arch"])
     policy = ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, net_arch={"pi": arch, "vf": list(arch)},
                                activation_fn=activation_class(ex["activation"]), log_std_init=ex["log_std_init"])

@@ -98,7 +98,8 @@ class TaskVecEnv(VecEnv):
                  render_mode: str | None = None, **task_options):
         num_envs, shards = int(num_envs), int(shards)
         if shards < 1 or num_envs < shards:
-            raise WarpcatchError(f"make_vec_env: need 1 <= shards <= num_envs, got shards={shards}, num_envs={num_envs}")
+            raise WarpcatchError("make_vec_env: need 1 <= shards <= num_envs, "
+                                 f"got shards={shards}, num_envs={num_envs}")
         self.task_name = task
         self.task_options = dict(task_options)
         self.nshard = shards
@@ -120,8 +121,10 @@ class TaskVecEnv(VecEnv):
         d = self._call("describe")[0]
         self.obs_dim, self.act_dim = d["obs_dim"], d["act_dim"]
         self.max_episode_steps = d["max_episode_steps"]
-        obs_space = spaces.Box(np.asarray(d["obs_low"], np.float32), np.asarray(d["obs_high"], np.float32), dtype=np.float32)
-        act_space = spaces.Box(np.asarray(d["act_low"], np.float32), np.asarray(d["act_high"], np.float32), dtype=np.float32)
+        obs_space = spaces.Box(np.asarray(d["obs_low"], np.float32), np.asarray(d["obs_high"], np.float32),
+                               dtype=np.float32)
+        act_space = spaces.Box(np.asarray(d["act_low"], np.float32), np.asarray(d["act_high"], np.float32),
+                               dtype=np.float32)
         self._render_mode = render_mode
         super().__init__(num_envs, obs_space, act_space)
         self.render_mode = render_mode
@@ -256,6 +259,7 @@ class TaskVecEnv(VecEnv):
             pass
 
 
-def make_vec_env(task: str, num_envs: int, device: str = "cpu", seed: int = 0, shards: int = 1, **task_options) -> TaskVecEnv:
+def make_vec_env(task: str, num_envs: int, device: str = "cpu", seed: int = 0, shards: int = 1,
+                 **task_options) -> TaskVecEnv:
     """A :class:`TaskVecEnv` over ``num_envs`` worlds of ``task`` (see the module docstring)."""
     return TaskVecEnv(task, num_envs, device=device, seed=seed, shards=shards, **task_options)

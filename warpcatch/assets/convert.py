@@ -13,7 +13,8 @@ from warpcatch.errors import fail
 def add_arguments(parser) -> None:
     parser.description = __doc__.splitlines()[0]
     parser.add_argument("urdf", metavar="ROBOT.urdf", help="the URDF to convert")
-    parser.add_argument("--spec", metavar="SPEC.toml", default=None, help="sidecar spec (palm, key-points, gains, start pose)")
+    parser.add_argument("--spec", metavar="SPEC.toml", default=None,
+                        help="sidecar spec (palm, key-points, gains, start pose)")
     parser.add_argument("-o", "--output", metavar="OUT.xml", required=True, help="the MJCF file to write")
     parser.add_argument(
         "--package-dir", metavar="PKG=PATH", action="append", default=[],

@@ -232,7 +232,8 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
     variant_inertial = []
     for v, spec in enumerate(specs):
         ids = tuple(
-            g for g in range(mjm.ngeom) if (mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(f"object_v{v}_")
+            g for g in range(mjm.ngeom)
+            if (mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(f"object_v{v}_")
         )
         variant_geoms.append(ids)
         com, inertia, iquat = spec.inertial()
@@ -283,7 +284,8 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
         scene.palm_normal = np.asarray(rs.palm.normal, float)
         scene.palm_major = np.asarray(rs.palm.major_axis, float)
         scene.robot_geoms = np.asarray(
-            [g for g in range(mjm.ngeom) if mjm.geom_contype[g] == ROBOT_CONTYPE and mjm.geom_conaffinity[g] == ROBOT_CONAFFINITY
+            [g for g in range(mjm.ngeom) if mjm.geom_contype[g] == ROBOT_CONTYPE
+             and mjm.geom_conaffinity[g] == ROBOT_CONAFFINITY
              and mjm.geom_bodyid[g] != obody]
         )
         for ids in (scene.arm_act, scene.hand_act, scene.kp_sites, scene.arm_joints):

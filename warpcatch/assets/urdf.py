@@ -122,9 +122,11 @@ def _check_tree(root, path) -> None:
                 g = v.find("geometry")
                 shapes = [c for c in g] if g is not None else []
                 if len(shapes) != 1 or shapes[0].tag not in _GEOM_TAGS:
-                    raise fail(path, f"link '{name}' <{kind}> #{i} needs a <geometry> with one of box, cylinder, sphere, mesh")
+                    raise fail(path, f"link '{name}' <{kind}> #{i} needs a <geometry> "
+                                     "with one of box, cylinder, sphere, mesh")
                 s = shapes[0]
-                need = {"box": ["size"], "cylinder": ["radius", "length"], "sphere": ["radius"], "mesh": ["filename"]}[s.tag]
+                need = {"box": ["size"], "cylinder": ["radius", "length"], "sphere": ["radius"],
+                        "mesh": ["filename"]}[s.tag]
                 for a in need:
                     if not s.get(a):
                         raise fail(path, f"link '{name}' <{kind}> #{i}: <{s.tag}> has no '{a}'")
@@ -153,7 +155,8 @@ def _check_tree(root, path) -> None:
         if ends["parent"] == ends["child"]:
             raise fail(path, f"joint '{name}' joins link '{ends['child']}' to itself")
         if ends["child"] in parent_of:
-            raise fail(path, f"link '{ends['child']}' is the child of two joints ('{parent_of[ends['child']][0]}' and '{name}')")
+            raise fail(path, f"link '{ends['child']}' is the child of two joints "
+                             f"('{parent_of[ends['child']][0]}' and '{name}')")
         parent_of[ends["child"]] = (name, ends["parent"])
         if jtype in ("revolute", "prismatic") and el.find("limit") is None:
             raise fail(path, f"{jtype} joint '{name}' has no <limit>")
@@ -616,7 +619,8 @@ class _Converter:
             for j in mimics:
                 etree.SubElement(
                     eq, "joint", name=f"mimic_{j.name}", joint1=j.name, joint2=j.mimic.joint,
-                    polycoef=_fs([j.mimic.offset or 0.0, j.mimic.multiplier if j.mimic.multiplier is not None else 1.0, 0, 0, 0]),
+                    polycoef=_fs([j.mimic.offset or 0.0,
+                                  j.mimic.multiplier if j.mimic.multiplier is not None else 1.0, 0, 0, 0]),
                 )
 
         actuated = [j for j in self.joint_order if j.type != "floating" and j.mimic is None]
@@ -624,7 +628,8 @@ class _Converter:
             act = etree.SubElement(root, "actuator")
             for j in actuated:
                 s = self.settings.get(j.name, {})
-                a = etree.SubElement(act, "position", name=f"act_{j.name}", joint=j.name, kp=_f(s.get("kp", DEFAULT_KP)))
+                a = etree.SubElement(act, "position", name=f"act_{j.name}", joint=j.name,
+                                     kp=_f(s.get("kp", DEFAULT_KP)))
                 if j.type in ("revolute", "prismatic"):
                     a.set("ctrllimited", "true")
                     a.set("ctrlrange", _fs(_range(j)))

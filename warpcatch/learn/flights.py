@@ -382,7 +382,8 @@ class FlightDataset:
         if split is not None and split not in SPLIT_NAMES:
             raise WarpcatchError(f"unknown flight split {split!r}; valid: {', '.join(SPLIT_NAMES)}")
         self.split = split
-        sel = np.ones(len(self._index_all), bool) if split is None else self._index_all[:, 3] == SPLIT_NAMES.index(split)
+        sel = (np.ones(len(self._index_all), bool) if split is None
+               else self._index_all[:, 3] == SPLIT_NAMES.index(split))
         self.flight_ids = np.flatnonzero(sel)
         self.index = self._index_all[sel]
 

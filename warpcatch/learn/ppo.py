@@ -271,7 +271,8 @@ def train_ppo(
         extra = dict(policy_extra, num_timesteps=int(model.num_timesteps), wall_time_s=wall(), curve=curve,
                      reason=reason,
                      episode_window=[list(map(float, e)) for e in loop.window])
-        man = make_manifest(command=command, commit=commit, config=config_doc, seed=seed, steps=int(model.num_timesteps),
+        man = make_manifest(command=command, commit=commit, config=config_doc, seed=seed,
+                            steps=int(model.num_timesteps),
                             wall_time_s=wall(), evaluation=None, checkpoint_reason=reason)
         save_checkpoint(last, sd, man, extra=extra)
         write_curve(out, curve, title=f"PPO {task}")
@@ -367,7 +368,8 @@ def train_ppo(
     man = make_manifest(command=command, commit=commit, config=config_doc, seed=seed, steps=int(model.num_timesteps),
                         wall_time_s=wall(), evaluation=None, steps_per_s=summary.get("steps_per_s"),
                         training_curve_final=curve[-1] if curve else None)
-    model_path = save_checkpoint(out / MODEL_NAME, sd, man, extra=dict(policy_extra, num_timesteps=int(model.num_timesteps)))
+    model_path = save_checkpoint(out / MODEL_NAME, sd, man,
+                                 extra=dict(policy_extra, num_timesteps=int(model.num_timesteps)))
     if evaluate is not None:
         ev = evaluate(load_policy(model_path))
         update_manifest(model_path, evaluation=ev)

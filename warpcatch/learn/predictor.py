@@ -201,7 +201,8 @@ class Predictor(torch.nn.Module):
     def save(self, path, manifest: dict) -> Path:
         from warpcatch.learn.checkpoint import save_checkpoint
 
-        return save_checkpoint(path, self, manifest, extra={"kind": "predictor", "config": dataclasses.asdict(self.cfg)})
+        return save_checkpoint(path, self, manifest,
+                               extra={"kind": "predictor", "config": dataclasses.asdict(self.cfg)})
 
     @classmethod
     def load(cls, path=DEFAULT_CHECKPOINT, map_location="cpu") -> Predictor:
@@ -509,7 +510,8 @@ def _table(result: dict) -> tuple[str, str]:
     head = ["remaining_s"] + [f"{m}_pos_cm" for m in methods] + [f"{m}_ori_deg" for m in methods]
     rows = []
     for k, t in enumerate(result["remaining_time_s"]):
-        vals = [result["position_error_m"][m][k] for m in methods] + [result["orientation_error_deg"][m][k] for m in methods]
+        vals = ([result["position_error_m"][m][k] for m in methods]
+                + [result["orientation_error_deg"][m][k] for m in methods])
         vals = ["" if v is None else f"{v * 100:.2f}" if i < len(methods) else f"{v:.2f}" for i, v in enumerate(vals)]
         rows.append([f"{t:.2f}"] + vals)
     csv = "\n".join(",".join(r) for r in [head] + rows) + "\n"
@@ -610,7 +612,8 @@ def eval_main(args) -> int:
     write_json_atomic(out / f"{stem}.json", res)
     write_text_atomic(out / f"{stem}.csv", csv)
     write_text_atomic(out / f"{stem}.md", md)
-    plot_errors(res, out / f"{stem}.png", title=f"prediction error, {args.objects} objects ({res['n_flights']} flights)")
+    plot_errors(res, out / f"{stem}.png",
+                title=f"prediction error, {args.objects} objects ({res['n_flights']} flights)")
     res["files"] = [str(out / f"{stem}.{e}") for e in ("json", "csv", "md", "png")]
     if args.json:
         print(json_text(res, indent=None))

@@ -166,11 +166,13 @@ class ScriptedReach:
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
     from warpcatch.learn.recipes import add_training_flags, get_recipe
 
-    p.description = "Train the reaching policy with its recipe (warpcatch/learn/recipes.py); flags and --config override it."
+    p.description = ("Train the reaching policy with its recipe (warpcatch/learn/recipes.py); "
+                     "flags and --config override it.")
     add_training_flags(p, get_recipe("reach"))
     p.add_argument("--out", default="runs/reach", help="output folder (checkpoints, logs, curve; default runs/reach)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--resume", action="store_true", default=None, help="resume from OUT/last.pt (automatic when it exists)")
+    g.add_argument("--resume", action="store_true", default=None,
+                   help="resume from OUT/last.pt (automatic when it exists)")
     g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh even if OUT has a checkpoint")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)  # simulate an interruption
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -207,8 +209,10 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--episodes", type=int_flag(1, 1_000_000), default=100, help="fixed object poses (default 100)")
     p.add_argument("--checkpoint", default=None, help=f"policy checkpoint or folder (default {DEFAULT_CHECKPOINT})")
-    p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"evaluation seed (default {EVAL_SEED}, not a training seed)")
-    p.add_argument("--num-envs", type=int_flag(1, 1_000_000), default=None, help="worlds evaluated at once (default min(episodes, 256))")
+    p.add_argument("--seed", type=int, default=EVAL_SEED,
+                   help=f"evaluation seed (default {EVAL_SEED}, not a training seed)")
+    p.add_argument("--num-envs", type=int_flag(1, 1_000_000), default=None,
+                   help="worlds evaluated at once (default min(episodes, 256))")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--scripted", action="store_true",
                    help="evaluate the scripted reference controller (privileged state) instead of a checkpoint")
@@ -258,9 +262,11 @@ def eval_main(args) -> int:
     print(f"{label}, {res['episodes']} fixed poses, seed {res['eval_seed']}")
     print(f"  success rate (mean key-point distance < floor {res['keypoint_distance_floor_m'] * 100:.1f} cm + 3 cm, "
           f"-u_n.v_a > 0.9, |u_x.v_x| > 0.9, within {res['success_time_s']:.1f} s): {res['success_rate']:.3f}")
-    print(f"  success rate, literal criterion (< 3 cm; impossible for this hand's key-points): {res['success_rate_literal']:.3f}")
+    print("  success rate, literal criterion (< 3 cm; impossible for this hand's key-points): "
+          f"{res['success_rate_literal']:.3f}")
     for name, r in res["per_object"].items():
-        print(f"    {name:10s} {r['episodes']:4d} episodes  success {r['success_rate']:.3f}  literal {r['success_rate_literal']:.3f}")
+        print(f"    {name:10s} {r['episodes']:4d} episodes  success {r['success_rate']:.3f}  "
+              f"literal {r['success_rate_literal']:.3f}")
     print(f"  mean closest key-point distance {res['mean_min_keypoint_distance_m'] * 100:.1f} cm; "
           f"terminated early {res['terminated_rate']:.3f}")
     print(f"  note: {CRITERION_NOTE}")

@@ -105,7 +105,8 @@ class Simulator:
         self.cfg = cfg = config
         if cfg.on_overflow not in ("raise", "reset"):
             raise WarpcatchError(f"SimConfig.on_overflow must be 'raise' or 'reset', not {cfg.on_overflow!r}")
-        self.scene = scene or build_scene(cfg.objects, robot=cfg.robot, object_contacts=cfg.object_contacts, config=cfg.scene)
+        self.scene = scene or build_scene(cfg.objects, robot=cfg.robot, object_contacts=cfg.object_contacts,
+                                          config=cfg.scene)
         sc = self.scene
         self.mjm = sc.mjm
         self.nworld = n = int(cfg.nworld)
@@ -198,14 +199,18 @@ class Simulator:
         self.active = wp.array(np.ones(n, np.int32), dtype=wp.int32, device=dev)
         # actions
         self.twist = z(n, 6)
-        self.finger_targets = wp.array(np.tile(sc.hand_open.astype(np.float32), (n, 1)) if robot else np.zeros((n, 0), np.float32), dtype=wp.float32, device=dev)
+        self.finger_targets = wp.array(
+            np.tile(sc.hand_open.astype(np.float32), (n, 1)) if robot else np.zeros((n, 0), np.float32),
+            dtype=wp.float32, device=dev,
+        )
         self.ik_dq = z(n, K.NARM)
         self._jac = z(n, 6, K.NARM)
         # outputs
         self.obj_pos, self.obj_linvel, self.obj_angvel = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
         self.obj_linacc, self.obj_angacc = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
         self.obj_quat = z(n, dtype=wp.vec4)
-        self.palm_pos, self.palm_linvel, self.palm_angvel = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
+        self.palm_pos, self.palm_linvel, self.palm_angvel = (z(n, dtype=wp.vec3), z(n, dtype=wp.vec3),
+                                                             z(n, dtype=wp.vec3))
         self.palm_quat = z(n, dtype=wp.vec4)
         self.palm_normal, self.palm_major = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
         self.kp_pos = z(n, max(self.k, 1), dtype=wp.vec3)
@@ -254,8 +259,10 @@ class Simulator:
         th = throws if throws is not None else self.sample_throws(idx.size)
         for key in ("pos", "quat", "linvel", "angvel"):
             if np.asarray(th[key]).shape != (idx.size, 4 if key == "quat" else 3):
-                raise WarpcatchError(f"reset: throws[{key!r}] must have shape ({idx.size}, {4 if key == 'quat' else 3})")
-        hold_arr = np.broadcast_to(np.asarray(hold, bool), (idx.size,)) if np.ndim(hold) == 0 else np.asarray(hold, bool).reshape(-1)
+                raise WarpcatchError(f"reset: throws[{key!r}] must have shape "
+                                     f"({idx.size}, {4 if key == 'quat' else 3})")
+        hold_arr = (np.broadcast_to(np.asarray(hold, bool), (idx.size,)) if np.ndim(hold) == 0
+                    else np.asarray(hold, bool).reshape(-1))
         if hold_arr.size == n and idx.size != n:
             hold_arr = hold_arr[idx]
         if variants is None:
@@ -468,7 +475,8 @@ class Simulator:
         raw = self.d.overflow.numpy()
         overflow = raw & BUFFER_OVERFLOWS
         if raw.any():
-            self.stats["solver_limit_steps"] = self.stats.get("solver_limit_steps", 0) + int(((raw & ~BUFFER_OVERFLOWS) != 0).any())
+            self.stats["solver_limit_steps"] = (self.stats.get("solver_limit_steps", 0)
+                                                + int(((raw & ~BUFFER_OVERFLOWS) != 0).any()))
             self.d.overflow.zero_()
         flags = self.flags.numpy()
         info = {"reset_nonfinite": 0, "reset_overflow": 0}
@@ -479,7 +487,8 @@ class Simulator:
                 from mujoco_warp import OverflowType
 
                 kinds = sorted({t.name for w in worlds for t in OverflowType
-                                if t.value and overflow[w] & t.value and t.name != "ALL" and t.value & BUFFER_OVERFLOWS})
+                                if t.value and overflow[w] & t.value and t.name != "ALL"
+                                and t.value & BUFFER_OVERFLOWS})
                 raise WarpcatchError(
                     f"contact/constraint buffer overflow ({', '.join(kinds)}) in world(s) {worlds[:8].tolist()}"
                     f"{' ...' if worlds.size > 8 else ''}: raise SimConfig.nconmax (now {self.cfg.nconmax}) "

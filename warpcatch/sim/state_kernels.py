@@ -402,11 +402,14 @@ def observe(
     xq = xquat_in[w, obj_body]  # w-first (mujoco_warp convention)
     oq = wp.quat(xq[1], xq[2], xq[3], xq[0])  # warp's x, y, z, w
     obj_pos_out[w] = wp.vec3(qpos_in[w, obj_qadr], qpos_in[w, obj_qadr + 1], qpos_in[w, obj_qadr + 2])
-    obj_quat_out[w] = wp.vec4(qpos_in[w, obj_qadr + 3], qpos_in[w, obj_qadr + 4], qpos_in[w, obj_qadr + 5], qpos_in[w, obj_qadr + 6])
+    obj_quat_out[w] = wp.vec4(qpos_in[w, obj_qadr + 3], qpos_in[w, obj_qadr + 4], qpos_in[w, obj_qadr + 5],
+                              qpos_in[w, obj_qadr + 6])
     obj_linvel_out[w] = wp.vec3(qvel_in[w, obj_dadr], qvel_in[w, obj_dadr + 1], qvel_in[w, obj_dadr + 2])
-    obj_angvel_out[w] = wp.quat_rotate(oq, wp.vec3(qvel_in[w, obj_dadr + 3], qvel_in[w, obj_dadr + 4], qvel_in[w, obj_dadr + 5]))
+    obj_angvel_out[w] = wp.quat_rotate(oq, wp.vec3(qvel_in[w, obj_dadr + 3], qvel_in[w, obj_dadr + 4],
+                                                   qvel_in[w, obj_dadr + 5]))
     obj_linacc_out[w] = wp.vec3(qacc_in[w, obj_dadr], qacc_in[w, obj_dadr + 1], qacc_in[w, obj_dadr + 2])
-    obj_angacc_out[w] = wp.quat_rotate(oq, wp.vec3(qacc_in[w, obj_dadr + 3], qacc_in[w, obj_dadr + 4], qacc_in[w, obj_dadr + 5]))
+    obj_angacc_out[w] = wp.quat_rotate(oq, wp.vec3(qacc_in[w, obj_dadr + 3], qacc_in[w, obj_dadr + 4],
+                                                   qacc_in[w, obj_dadr + 5]))
 
     flag = 0
     for i in range(nq):

@@ -129,7 +129,8 @@ class BatchedTask(abc.ABC):
     def check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float32)
         if a.shape != (self.num_envs, self.act_dim):  # a flat array of the right size is a caller's bug too
-            raise WarpcatchError(f"{self.name}: actions must have shape ({self.num_envs}, {self.act_dim}), got {a.shape}")
+            raise WarpcatchError(f"{self.name}: actions must have shape ({self.num_envs}, {self.act_dim}), "
+                                 f"got {a.shape}")
         if not np.isfinite(a).all():
             bad = np.flatnonzero(~np.isfinite(a).all(axis=1))
             raise WarpcatchError(f"{self.name}: NaN or infinity in actions of world(s) {bad[:8].tolist()}"

@@ -270,7 +270,8 @@ class WorkspaceSampler:
 
     def sample(self, rng: np.random.Generator, variants: np.ndarray) -> dict:
         variants = np.asarray(variants)
-        out = {k: np.zeros((variants.size,) + s) for k, s in (("pos", (3,)), ("quat", (4,)), ("linvel", (3,)), ("t", ()))}
+        out = {k: np.zeros((variants.size,) + s)
+               for k, s in (("pos", (3,)), ("quat", (4,)), ("linvel", (3,)), ("t", ()))}
         for v in np.unique(variants):
             rows = np.flatnonzero(variants == v)
             need = rows.size
@@ -331,7 +332,8 @@ class ReachTask(BatchedTask):
         if cfg.workspace_check:
             from warpcatch.sim.arm_kinematics import ArmKinematics
 
-            self.sampler = WorkspaceSampler(cfg, ArmKinematics(sim.scene), sim.scene.arm_start, self.keypoint_median_local,
+            self.sampler = WorkspaceSampler(cfg, ArmKinematics(sim.scene), sim.scene.arm_start,
+                                            self.keypoint_median_local,
                                             self.shoulder, self.object_axes_local, self.object_has_axis,
                                             sim.arm_sustained_speed())
         self.success_threshold = cfg.success_distance + (self.keypoint_floor if cfg.success_relative_to_floor else 0.0)
