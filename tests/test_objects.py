@@ -234,7 +234,7 @@ def _write(path: Path, text: str) -> Path:
         ("open", "not watertight"),
         ("flat", "no volume|not watertight|thick"),
         ("scale", "scale must be a positive"),
-        ("mass", "mass must be a positive"),
+        ("mass", r"mass must be a number of kg in \[0.001, 10\]"),
         ("name", "must match"),
         ("huge", "try --scale 0.001"),
     ],

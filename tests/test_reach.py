@@ -327,8 +327,8 @@ def test_eval_task_settings(capsys):
 def test_train_reach_without_flags_is_the_shipped_recipe():
     """`warpcatch train reach` with no flags resolves to exactly the config the shipped policy was trained with."""
     from warpcatch import cli, configs
-    from warpcatch.learn.recipes import get_recipe, resolve_training
     from warpcatch.learn.reach import DEFAULT_CHECKPOINT, add_train_arguments
+    from warpcatch.learn.recipes import get_recipe, resolve_training
 
     p = cli.Parser(prog="t")
     add_train_arguments(p)

@@ -40,11 +40,11 @@ import functools
 import math
 import os
 import re
+import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
-import tomllib
 
 from warpcatch.errors import WarpcatchError, fail
 from warpcatch.geometry import mat_to_quat, quat_to_mat

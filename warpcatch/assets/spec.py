@@ -9,10 +9,9 @@ naming the spec file.
 from __future__ import annotations
 
 import math
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-
-import tomllib
 
 from warpcatch.errors import WarpcatchError, fail
 from warpcatch.io_util import read_input_bytes

@@ -132,7 +132,7 @@ def make_manifest(*, command: str | None = None, config=None, seed=None, steps=N
         "steps": _plain(steps),
         "wall_time_s": _plain(wall_time_s),
         "evaluation": _plain(evaluation),
-        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "python": platform.python_version(),
         "torch": torch.__version__,
     }

@@ -325,7 +325,7 @@ def write_dataset(out, records: np.ndarray, index: np.ndarray, objects: Sequence
             "n_records": int(len(records)),
             "objects": list(objects),
             "splits": list(SPLIT_NAMES),
-            "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         }
         header.update(meta or {})
         write_json_atomic(tmp / "header.json", header)

@@ -64,7 +64,7 @@ def _is_active(active_in: wp.array(dtype=wp.int32), use_active: int, w: int):
 @wp.func
 def _mean_keypoint_distance(keypoints_in: wp.array2d(dtype=wp.vec3), w: int, p: wp.vec3):
     k = keypoints_in.shape[1]
-    s = 0.0
+    s = float(0.0)
     for i in range(k):
         s += wp.length(keypoints_in[w, i] - p)
     return s / float(k)
@@ -151,7 +151,7 @@ def catch_pose_score_kernel(
     w = wp.tid()
     if not _is_active(active_in, use_active, w):
         return
-    sq = 0.0
+    sq = float(0.0)
     for j in range(j_desired_in.shape[1]):
         dj = j_desired_in[w, j] - j_now_in[w, j]
         sq += dj * dj
@@ -195,7 +195,7 @@ def reach_reward_kernel(
         return
     t_dist = -_mean_keypoint_distance(keypoints_in, w, p_object_in[w])
     t_orient = -wp.dot(palm_normal_in[w], v_approach_in[w])
-    t_align = 0.0
+    t_align = float(0.0)
     if has_axis_in[w] != 0:
         t_align = wp.abs(wp.dot(hand_axis_in[w], object_axis_in[w]))
     reward_out[w] = w_dist * t_dist + w_orient * t_orient + w_align * t_align
@@ -229,14 +229,14 @@ def grasp_reward_kernel(
         return
     po = p_object_in[w]
     k = keypoints_in.shape[1]
-    n_c = 0
+    n_c = int(0)
     for i in range(k):
         if contact_in[w, i] != 0:
             n_c += 1
     t_dist = -_mean_keypoint_distance(keypoints_in, w, po)
     t_contact = float(n_c) / float(k)
     vh = v_hand_in[w]
-    t_soft = 0.0
+    t_soft = float(0.0)
     if n_c > 0:
         t_soft = wp.exp(-wp.length(vh))  # eq. 4, in contact: keep still
     else:

@@ -21,10 +21,9 @@ import dataclasses
 import mujoco
 import numpy as np
 import warp as wp
-
-from warpcatch import config as C
 from mujoco_warp import OverflowType as mjw_overflow
 
+from warpcatch import config as C
 from warpcatch.assets.scene import Scene, SceneConfig, build_scene
 from warpcatch.errors import WarpcatchError
 from warpcatch.sim import state_kernels as K

@@ -283,7 +283,7 @@ def ik_twist_to_targets(
     a = mat66()
     for r in range(6):
         for c in range(6):
-            s = 0.0
+            s = float(0.0)
             for j in range(NARM):
                 s = s + jac_out[w, r, j] * jac_out[w, c, j]
             if r == c:
@@ -300,15 +300,15 @@ def ik_twist_to_targets(
         for j in range(NARM):
             rn[j] = nullspace_gain * (posture_in[j] - qpos_in[w, arm_qadr_in[j]])
         for r in range(6):
-            s = 0.0
+            s = float(0.0)
             for j in range(NARM):
                 s = s + jac_out[w, r, j] * rn[j]
             jr[r] = s
         jr = solve66_spd(a, jr)
-    scale = 1.0
+    scale = float(1.0)
     dq = vec7()
     for j in range(NARM):
-        s = 0.0
+        s = float(0.0)
         for r in range(6):
             s = s + jac_out[w, r, j] * (y[r] - jr[r])
         s = s + rn[j]
@@ -411,7 +411,7 @@ def observe(
     obj_angacc_out[w] = wp.quat_rotate(oq, wp.vec3(qacc_in[w, obj_dadr + 3], qacc_in[w, obj_dadr + 4],
                                                    qacc_in[w, obj_dadr + 5]))
 
-    flag = 0
+    flag = int(0)
     for i in range(nq):
         if not wp.isfinite(qpos_in[w, i]):
             flag = flag | 8
@@ -458,13 +458,13 @@ def observe(
         a = mat66()
         for r in range(6):
             for c in range(6):
-                s = 0.0
+                s = float(0.0)
                 for j in range(NARM):
                     s = s + jac_out[w, r, j] * jac_out[w, c, j]
                 a[r, c] = s
         # sqrt(det(J J^T)) = product of the Cholesky factor's diagonal
         l = cholesky66(a)
-        m = 1.0
+        m = float(1.0)
         for i in range(6):
             m = m * l[i, i]
         manipulability_out[w] = m
@@ -523,8 +523,8 @@ def contact_flags(
         return
     b0 = geom_bodyid_in[g0]
     b1 = geom_bodyid_in[g1]
-    other = -1
-    og = -1
+    other = int(-1)
+    og = int(-1)
     if b0 == obj_body:
         other = b1
         og = g1
