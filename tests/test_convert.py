@@ -164,12 +164,15 @@ def test_gains_sites_keyframe(converted):
             a = m.actuator(f"act_{j}")
             assert a.gainprm[0] == pytest.approx(g.kp[i])
             assert a.biasprm[1] == pytest.approx(-g.kp[i])
-            assert m.dof_damping[m.joint(j).dofadr[0]] == pytest.approx(g.kv[i])
+            assert a.biasprm[2] == pytest.approx(-g.kv[i])  # the servo's D term, inside its force range
+            # passive damping only where the URDF gives <dynamics damping> (the fixture's joint1: 0.5)
+            assert m.dof_damping[m.joint(j).dofadr[0]] == pytest.approx(0.5 if j == "joint1" else 0.0)
             if g.armature is not None:
                 assert m.dof_armature[m.joint(j).dofadr[0]] == pytest.approx(g.armature[i])
-    # a joint the spec does not name: default kp, URDF-less default damping
+    # a joint the spec does not name: default kp and kv, no passive damping without URDF <dynamics>
     assert m.actuator("act_side_joint").gainprm[0] == pytest.approx(U.DEFAULT_KP)
-    assert m.dof_damping[m.joint("side_joint").dofadr[0]] == pytest.approx(U.DEFAULT_DAMPING)
+    assert m.actuator("act_side_joint").biasprm[2] == pytest.approx(-U.DEFAULT_KV)
+    assert m.dof_damping[m.joint("side_joint").dofadr[0]] == 0.0
     # palm and key-points
     palm = m.site("palm")
     assert m.body(palm.bodyid[0]).name == spec.palm.link
@@ -252,6 +255,7 @@ def test_no_spec_defaults_and_text_api(tmp_path):
     for j in ("joint1", "joint2", "slide", "finger_joint", "side_joint"):
         assert m.actuator(f"act_{j}").gainprm[0] == pytest.approx(U.DEFAULT_KP)
     assert m.dof_damping[m.joint("joint1").dofadr[0]] == pytest.approx(0.5)  # URDF <dynamics>
+    assert m.actuator("act_joint1").biasprm[2] == pytest.approx(-U.DEFAULT_KV)
     assert m.dof_frictionloss[m.joint("joint1").dofadr[0]] == pytest.approx(0.1)
     assert m.nu == 5 and m.nq == 5
     fk_agree(urdf, m, n=10)

@@ -66,9 +66,13 @@ def test_targets_inside_the_arm_workspace(task):
     assert (sol.position_error < cfg.workspace_position_tol).all()
     assert (sol.normal_dot > cfg.workspace_orientation).all() and (sol.axis_dot > cfg.workspace_orientation).all()
     assert (sol.manipulability > cfg.workspace_manipulability).all()
-    # in time: the slowest joint's travel at the speed its servo sustains fits the limit
-    speed = task.sim.arm_sustained_speed()
-    assert ((np.abs(sol.q - task.sim.scene.arm_start) / speed).max(axis=1) <= cfg.workspace_travel_time + 1e-6).all()
+    # in time: the slowest joint's travel within its speed and acceleration limits fits the limit
+    from warpcatch.sim.arm_kinematics import travel_time
+
+    sim = task.sim
+    t = travel_time(np.abs(sol.q - sim.scene.arm_start), sim.arm_vel_limit * sim.cfg.arm_speed_share,
+                    sim.arm_acc_limit).max(axis=1)
+    assert (t <= cfg.workspace_travel_time + 1e-6).all()
     # the check rejects part of the throw points (it does something) and keeps a fair share
     for variant in (0, 3):  # a cylinder, the ball
         tg = task.sampler.candidates(np.random.default_rng(variant), 256, variant)
@@ -80,13 +84,24 @@ def test_targets_inside_the_arm_workspace(task):
     assert np.array_equal(first, task.target_pos)
 
 
-def test_sustained_joint_speed_is_the_servo_limit(task):
-    sim = task.sim
-    m, sc = sim.mjm, sim.scene
-    speed = sim.arm_sustained_speed()
-    expect = np.minimum(sim.arm_vel_limit,
-                        sim.cfg.ik_lead_torque_share * sim.arm_torque_limit / m.dof_damping[sc.arm_dof])
-    assert np.allclose(speed, expect) and (speed > 0.5).all() and (speed <= sim.arm_vel_limit + 1e-6).all()
+def test_travel_time_is_the_bang_coast_bang_profile():
+    from warpcatch.sim.arm_kinematics import travel_time
+
+    v, a = np.array([2.0, 2.0, 2.0]), np.array([10.0, 10.0, np.inf])
+    d = np.array([0.1, 1.0, 1.0])
+    t = travel_time(d, v, a)
+    # short move: a triangle (never reaches 2 rad/s); long: accelerate 0.2 s, coast, brake 0.2 s
+    assert t[0] == pytest.approx(2 * np.sqrt(0.1 / 10.0))
+    assert t[1] == pytest.approx(1.0 / 2.0 + 2.0 / 10.0)
+    assert t[2] == pytest.approx(0.5)
+    # the same by integrating the profile numerically
+    dt, x, vel, steps = 1e-5, 0.0, 0.0, 0
+    while x < 1.0 - 1e-9:
+        brake = vel * vel / (2 * 10.0) >= 1.0 - x
+        vel = max(vel - 10.0 * dt, 1e-3) if brake else min(vel + 10.0 * dt, 2.0)
+        x += vel * dt
+        steps += 1
+    assert steps * dt == pytest.approx(t[1], rel=2e-3)
 
 
 def test_ballistic_closed_form_matches_integration():

@@ -22,9 +22,9 @@ visual geometry equals collision geometry. Link inertias are computed from those
 primitives with the link's (published) mass spread over their volume, so every tensor is
 physical: positive definite and satisfying the triangle inequality.
 
-The actuator damping ``kv`` in the spec is set to critical damping of the position servo
-about the start / open pose: ``kv = 2 sqrt(kp (M_ii + armature))`` with ``M_ii`` the
-joint-space inertia diagonal that MuJoCo computes from the URDF written here.
+The servo D gain ``kv`` in the spec is set to critical damping of the position servo about
+the start / open pose: ``kv = 2 sqrt(kp (M_ii + armature))`` with ``M_ii`` the joint-space
+inertia diagonal that MuJoCo computes from the URDF written here.
 """
 
 from __future__ import annotations
@@ -45,6 +45,12 @@ OUT_DIR = ROOT / "robots" / "panda_allegro"
 URDF_NAME = "panda_allegro.urdf"
 SPEC_NAME = "panda_allegro.toml"
 PI = math.pi
+
+# Limits of the commanded joint trajectory (Franka Control Interface documentation, "Robot and
+# interface specifications", limits for Panda: q_dot_max is in the URDF; these are q_ddot_max
+# and q_dddot_max per joint)
+PANDA_ACC_LIMIT = [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]  # rad/s^2
+PANDA_JERK_LIMIT = [7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0]  # rad/s^3
 
 # ---------------------------------------------------------------------------------------
 # Franka Emika Panda (source: Franka Control Interface docs, robot specifications)
@@ -91,7 +97,9 @@ ALLEGRO_THUMB_LIMITS = [(0.263, 1.396), (-0.105, 1.163), (-0.189, 1.644), (-0.16
 ALLEGRO_FINGER_AXES = [(0, 0, 1), (0, 1, 0), (0, 1, 0), (0, 1, 0)]
 ALLEGRO_THUMB_AXES = [(-1, 0, 0), (0, 0, 1), (0, 1, 0), (0, 1, 0)]
 ALLEGRO_EFFORT = 0.7  # N m, Allegro datasheet
-ALLEGRO_VELOCITY = 7.0  # rad/s, nominal (no published joint-speed figure)
+# rad/s: nominal. No published joint-speed figure was found: Wonik's datasheet gives none and
+# SimLab's allegro_hand_description URDF leaves velocity at 0; 7 rad/s is our choice.
+ALLEGRO_VELOCITY = 7.0
 # link masses, kg (open description); the palm is raised from the description's 0.4154 kg
 # so the hand (palm + fingers, without the adapter) weighs ~1.1 kg like the real hand.
 ALLEGRO_FINGER_MASS = [0.0119, 0.0650, 0.0355, 0.0096]
@@ -429,9 +437,12 @@ def spec_text(arm_kv, hand_kv):
         "# position servo gains (N m/rad): the 87 / 12 N m limits saturate at 0.15-0.17 / 0.06-0.15 rad error;",
         "# without gravity compensation the start pose sags ~0.05 rad on joints 2-3",
         f"kp = {_tl(ARM_KP)}",
-        "# critical damping of the servo at the start pose: 2 sqrt(kp (M_ii + armature))",
+        "# servo D gain, critical damping at the start pose: 2 sqrt(kp (M_ii + armature))",
         f"kv = {_tl(arm_kv)}",
         f"armature = {_tl(ARM_ARMATURE)}",
+        "# Franka's published limits of the commanded trajectory (velocity limits: the URDF)",
+        f"acc_limit = {_tl(PANDA_ACC_LIMIT)}",
+        f"jerk_limit = {_tl(PANDA_JERK_LIMIT)}",
         "",
         "[hand]",
         "# index, middle, ring, thumb; joint0 = finger spread (thumb: rotation toward the palm)",

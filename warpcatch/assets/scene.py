@@ -64,7 +64,12 @@ class SceneConfig:
     solver: str = "CG"  # measured faster than Newton on the cpu device (warpcatch bench sim)
     solver_iterations: int = 8
     ls_iterations: int = 8
-    integrator: str = "Euler"  # joint damping implicit; stable with the arm and finger gains at 2 ms
+    integrator: str = "Euler"
+    # Euler's implicit damping (a copy of M, a second factorisation and solve every step) is
+    # off: the servos' D terms are actuator gains and the object's drag is tiny, both stable
+    # when integrated explicitly at 2 ms (step responses of every joint within 2-8 ms of the
+    # implicit ones: docs/simulator.md)
+    euler_damping: bool = False
     jacobian: str = "auto"
     visual: bool = False  # keep the robot's visual-only geoms (rendering); off for speed
 
@@ -102,6 +107,9 @@ class Scene:
     palm_major: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     robot_geoms: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     arm_vel_limit: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))  # rad/s, from the URDF
+    arm_acc_limit: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))  # rad/s^2, the spec's
+    arm_jerk_limit: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))  # rad/s^3, the spec's
+    hand_vel_limit: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))  # rad/s, from the URDF
 
     @property
     def nvariant(self) -> int:
@@ -163,6 +171,8 @@ def build_scene(
         ls_iterations=str(cfg.ls_iterations),
         cone="pyramidal",
     )
+    if not cfg.euler_damping:
+        ET.SubElement(root.find("option"), "flag", eulerdamp="disable")
     asset = ET.SubElement(root, "asset")
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(world, "light", pos="0 0 3", dir="0 0 -1", directional="true")
@@ -281,6 +291,11 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
         scene.kp_bodies = mjm.site_bodyid[scene.kp_sites].copy()
         vel = urdf_velocity_limits(cfg.urdf)
         scene.arm_vel_limit = np.asarray([vel[n] for n in rs.arm.joints], float)
+        scene.hand_vel_limit = np.asarray([vel[n] for n in rs.hand.joints], float)
+        # a spec without trajectory limits: unbounded acceleration and jerk
+        narm = len(rs.arm.joints)
+        scene.arm_acc_limit = np.asarray(rs.arm.acc_limit or [np.inf] * narm, float)
+        scene.arm_jerk_limit = np.asarray(rs.arm.jerk_limit or [np.inf] * narm, float)
         scene.palm_normal = np.asarray(rs.palm.normal, float)
         scene.palm_major = np.asarray(rs.palm.major_axis, float)
         scene.robot_geoms = np.asarray(

@@ -33,6 +33,9 @@ class JointGroup:
     kp: tuple[float, ...] | None = None
     kv: tuple[float, ...] | None = None
     armature: tuple[float, ...] | None = None
+    # limits of the commanded joint trajectory beyond the URDF's velocity limit (rad/s^2, rad/s^3)
+    acc_limit: tuple[float, ...] | None = None
+    jerk_limit: tuple[float, ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -168,7 +171,7 @@ def _group(ctx: _Ctx, data, section, pose_key) -> JointGroup | None:
     t = ctx.table(data, section)
     if t is None:
         return None
-    ctx.unknown(t, {"joints", pose_key, "kp", "kv", "armature"}, f"[{section}]")
+    ctx.unknown(t, {"joints", pose_key, "kp", "kv", "armature", "acc_limit", "jerk_limit"}, f"[{section}]")
     if "joints" not in t:
         raise ctx.err(f"[{section}] needs 'joints'")
     joints = ctx.strings(t["joints"], f"[{section}] joints")
@@ -190,7 +193,15 @@ def _group(ctx: _Ctx, data, section, pose_key) -> JointGroup | None:
         kp=opt("kp", True),
         kv=opt("kv", True),
         armature=opt("armature", True),
+        acc_limit=_positive(ctx, opt("acc_limit", True), f"[{section}] acc_limit"),
+        jerk_limit=_positive(ctx, opt("jerk_limit", True), f"[{section}] jerk_limit"),
     )
+
+
+def _positive(ctx: _Ctx, vals, where: str):
+    if vals is not None and not all(x > 0 for x in vals):
+        raise ctx.err(f"{where} must be positive")
+    return vals
 
 
 def parse_spec(data: dict, path=None) -> RobotSpec:

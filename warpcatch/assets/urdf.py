@@ -18,10 +18,13 @@ The MJCF written (see ``docs/robot-spec.md`` for the names):
   joint equality constraint and no actuator.
 * inertials from ``<inertial>`` only (``inertiafromgeom="false"``): the inertia tensor is
   rotated into the link frame and written as ``diaginertia`` + ``quat`` (its eigenframe).
-* a position actuator ``act_<joint>`` per actuated joint: ``kp`` from the spec (default
-  :data:`DEFAULT_KP`); the spec's ``kv`` becomes joint damping (default: the URDF's
-  ``<dynamics damping>``, else :data:`DEFAULT_DAMPING`); ``armature`` from the spec;
-  ``ctrlrange`` = joint range (none for continuous joints); ``forcerange`` = +-effort.
+* a position actuator ``act_<joint>`` per actuated joint, the joint's servo: ``kp`` from the
+  spec (default :data:`DEFAULT_KP`), the spec's ``kv`` as the actuator's ``kv`` (default
+  :data:`DEFAULT_KV`), so the servo's D term acts inside its force range like the P term
+  (a drive's damping is its controller's, not the joint's: as passive damping it would cap
+  the joint's speed at torque / kv); ``forcerange`` = +-effort; ``ctrlrange`` = joint range
+  (none for continuous joints). Joint damping is the URDF's ``<dynamics damping>`` (the
+  joint's physical viscous friction), else 0; ``armature`` from the spec.
 * geoms: ``<collision>`` -> class ``collision`` (group 3, contype=conaffinity=1),
   ``<visual>`` -> class ``visual`` (group 1, contype=conaffinity=0), named
   ``<link>_col<i>`` / ``<link>_vis<i>``.
@@ -54,7 +57,7 @@ from warpcatch.geometry import mat_to_quat
 from warpcatch.io_util import atomic_path, read_input_bytes
 
 DEFAULT_KP = 100.0  # position actuator gain without a spec (N m/rad or N/m)
-DEFAULT_DAMPING = 10.0  # joint damping without a spec or URDF <dynamics> (N m s/rad or N s/m)
+DEFAULT_KV = 10.0  # servo D gain without a spec (N m s/rad or N s/m)
 PALM_AXES_NUMERIC = "warpcatch_palm_axes"
 START_KEY = "start"
 COLLISION_CLASS, VISUAL_CLASS = "collision", "visual"
@@ -512,12 +515,8 @@ class _Converter:
         else:
             el.set("limited", "false")
         s = self.settings.get(j.name, {})
-        damping = s.get("kv")
-        if damping is None and j.dynamics is not None and j.dynamics.damping is not None:
-            damping = float(j.dynamics.damping)
-        if damping is None:
-            damping = DEFAULT_DAMPING
-        el.set("damping", _f(damping))
+        if j.dynamics is not None and j.dynamics.damping is not None and float(j.dynamics.damping) > 0:
+            el.set("damping", _f(float(j.dynamics.damping)))
         if "armature" in s:
             el.set("armature", _f(s["armature"]))
         if j.dynamics is not None and j.dynamics.friction is not None and float(j.dynamics.friction) > 0:
@@ -629,7 +628,7 @@ class _Converter:
             for j in actuated:
                 s = self.settings.get(j.name, {})
                 a = etree.SubElement(act, "position", name=f"act_{j.name}", joint=j.name,
-                                     kp=_f(s.get("kp", DEFAULT_KP)))
+                                     kp=_f(s.get("kp", DEFAULT_KP)), kv=_f(s.get("kv", DEFAULT_KV)))
                 if j.type in ("revolute", "prismatic"):
                     a.set("ctrllimited", "true")
                     a.set("ctrlrange", _fs(_range(j)))

@@ -144,3 +144,20 @@ class ArmKinematics:
             manipulability=man,
             limit_distance=np.minimum(q - self.q_lo, self.q_hi - q).min(axis=1),
         )
+
+
+def travel_time(distance, vmax, amax) -> np.ndarray:
+    """Shortest time to move each joint ``distance`` (>= 0), at rest at both ends, with speed
+    at most ``vmax`` and acceleration at most ``amax`` (broadcast over leading axes).
+
+    The bang-coast-bang profile: a triangle 2 sqrt(d / a) while d <= v^2 / a, else
+    d / v + v / a. ``amax = inf`` gives d / v.
+    """
+    d = np.abs(np.asarray(distance, np.float64))
+    v = np.asarray(vmax, np.float64)
+    a = np.asarray(amax, np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        short = d <= v * v / a
+        tri = 2.0 * np.sqrt(d / a)
+        trap = d / v + v / a
+    return np.where(np.isinf(a), d / v, np.where(short, tri, trap))

@@ -62,6 +62,10 @@ class SimConfig:
     # so tracking a commanded twist never saturates an actuator (a torque-limit hit is an
     # early termination in the tasks, paper III-C); 0 disables the torque cap
     ik_lead_torque_share: float = 0.8
+    # The commanded arm speed may use this share of each joint's published velocity limit: the
+    # servo follows its reference with a small overshoot when an acceleration ends, and the
+    # joint must never exceed the limit itself (ours; measured: docs/simulator.md)
+    arm_speed_share: float = 0.97
     # null-space posture term of the IK (1/s): redundant joint motion is pulled back towards
     # the arm's start configuration; 0 disables it
     ik_nullspace_gain: float = 0.0
@@ -134,13 +138,12 @@ class Simulator:
         robot = cfg.robot
 
         # layout arrays
-        start = sc.start_qpos() if robot else mjm.qpos0.copy()
         radr = np.concatenate([sc.arm_qpos, sc.hand_qpos]).astype(np.int32) if robot else np.zeros(0, np.int32)
-        self._robot_qadr = _i32(radr, dev)
-        self._robot_qval = _f32(start[radr], dev)
+        rdof = np.concatenate([sc.arm_dof, sc.hand_dof]).astype(np.int32) if robot else np.zeros(0, np.int32)
+        self._robot_qadr, self._robot_dof = _i32(radr, dev), _i32(rdof, dev)
         ract = np.concatenate([sc.arm_act, sc.hand_act]) if robot else np.zeros(0)
         self._robot_act = _i32(ract, dev)
-        self._robot_actval = _f32(np.concatenate([sc.arm_start, sc.hand_open]) if robot else np.zeros(0), dev)
+        self.robot_start = (np.concatenate([sc.arm_start, sc.hand_open]) if robot else np.zeros(0)).astype(np.float32)
         self._arm_jnt = _i32(sc.arm_joints, dev)
         self._arm_qadr = _i32(sc.arm_qpos, dev)
         self._arm_dadr = _i32(sc.arm_dof, dev)
@@ -153,15 +156,29 @@ class Simulator:
             rng_ = mjm.jnt_range[sc.arm_joints]
             self.arm_lo, self.arm_hi = rng_[:, 0].astype(np.float32), rng_[:, 1].astype(np.float32)
             self.arm_vel_limit = sc.arm_vel_limit.astype(np.float32)
+            self.arm_acc_limit = sc.arm_acc_limit.astype(np.float32)
+            self.arm_jerk_limit = sc.arm_jerk_limit.astype(np.float32)
+            self.hand_vel_limit = sc.hand_vel_limit.astype(np.float32)
+            kp = mjm.actuator_gainprm[sc.arm_act, 0]
+            kv = -mjm.actuator_biasprm[sc.arm_act, 2]
+            # feed-forward of the servo: kv / kp on the reference velocity; I / kp on its
+            # acceleration, with I the inertia the servo was tuned for (kv = 2 sqrt(kp I))
+            self.arm_vel_ff = (kv / kp).astype(np.float32)
+            self.arm_acc_ff = (kv * kv / (4.0 * kp * kp)).astype(np.float32)
             self.arm_torque_limit = np.abs(mjm.actuator_forcerange[sc.arm_act]).max(axis=1).astype(np.float32)
             hr = mjm.actuator_ctrlrange[sc.hand_act]
             self.hand_lo, self.hand_hi = hr[:, 0].astype(np.float32), hr[:, 1].astype(np.float32)
         else:
             self.arm_lo = self.arm_hi = self.arm_vel_limit = self.arm_torque_limit = np.zeros(0, np.float32)
-            self.hand_lo = self.hand_hi = np.zeros(0, np.float32)
+            self.arm_acc_limit = self.arm_jerk_limit = self.arm_vel_ff = self.arm_acc_ff = np.zeros(0, np.float32)
+            self.hand_lo = self.hand_hi = self.hand_vel_limit = np.zeros(0, np.float32)
         self._q_lo, self._q_hi = _f32(self.arm_lo, dev), _f32(self.arm_hi, dev)
         self._posture = _f32(sc.arm_start if robot else np.zeros(0), dev)
         self._vel_limit, self._torque_limit = _f32(self.arm_vel_limit, dev), _f32(self.arm_torque_limit, dev)
+        self._cmd_vel_limit = _f32(self.arm_vel_limit * np.float32(cfg.arm_speed_share), dev)
+        self._acc_limit, self._jerk_limit = _f32(self.arm_acc_limit, dev), _f32(self.arm_jerk_limit, dev)
+        self._vel_ff, self._acc_ff = _f32(self.arm_vel_ff, dev), _f32(self.arm_acc_ff, dev)
+        self._hand_vel_limit = _f32(self.hand_vel_limit, dev)
         lead = np.full(len(self.arm_torque_limit), cfg.ik_max_lead, np.float32)
         if robot and cfg.ik_lead_torque_share > 0:
             kp = mjm.actuator_gainprm[sc.arm_act, 0]
@@ -191,6 +208,9 @@ class Simulator:
         self._r_pos, self._r_lin, self._r_ang = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
         self._r_quat = z(n, dtype=wp.vec4)
         self._r_hold = z(n, dtype=wp.int32)
+        nrobot = len(self.robot_start)
+        self._r_robot_q = wp.array(np.tile(self.robot_start, (n, 1)).reshape(n, nrobot), dtype=wp.float32, device=dev)
+        self._r_robot_qd = z(n, nrobot)
         self.variant = z(n, dtype=wp.int32)
         # world state
         self.hold = z(n, dtype=wp.int32)
@@ -201,11 +221,19 @@ class Simulator:
         self.active = wp.array(np.ones(n, np.int32), dtype=wp.int32, device=dev)
         # actions
         self.twist = z(n, 6)
+        self.joint_vel_cmd = z(n, K.NARM)
+        self.arm_mode = z(n, dtype=wp.int32)  # 0: twist through the IK, 1: joint velocities
         self.finger_targets = wp.array(
             np.tile(sc.hand_open.astype(np.float32), (n, 1)) if robot else np.zeros((n, 0), np.float32),
             dtype=wp.float32, device=dev,
         )
         self.ik_dq = z(n, K.NARM)
+        # the servo: commanded arm velocity/acceleration per control step, the reference it
+        # follows at every physics step, the rate-limited finger reference
+        self.cmd_vel, self.cmd_acc = z(n, K.NARM), z(n, K.NARM)
+        self.servo_vel, self.servo_target = z(n, K.NARM), z(n, K.NARM)
+        self.finger_pos = wp.array(self.finger_targets.numpy(), dtype=wp.float32, device=dev)
+        self.arm_peak_qd = z(n, K.NARM)
         self._jac = z(n, 6, K.NARM)
         # outputs
         self.obj_pos, self.obj_linvel, self.obj_angvel = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
@@ -224,6 +252,7 @@ class Simulator:
         self.manipulability = z(n)
         self.flags = z(n, dtype=wp.int32)
         self._graph = None
+        self._reset_graph = None
         self._physics_graphs: dict[int, object] = {}
         self.views = self._make_views()
         self.stats = {"nonfinite_resets": 0, "overflow_resets": 0, "steps": 0}
@@ -235,7 +264,7 @@ class Simulator:
             "obj_pos", "obj_quat", "obj_linvel", "obj_angvel", "obj_linacc", "obj_angacc",
             "palm_pos", "palm_quat", "palm_linvel", "palm_angvel", "palm_normal", "palm_major",
             "kp_pos", "kp_contact", "floor_contact", "robot_contact", "finger_q", "arm_q",
-            "manipulability", "flags", "variant", "hold",
+            "manipulability", "flags", "variant", "hold", "arm_peak_qd",
         ]
         if self.device.is_cpu:
             return {k: getattr(self, k).numpy() for k in names}
@@ -245,13 +274,16 @@ class Simulator:
     def sample_throws(self, count: int) -> dict[str, np.ndarray]:
         return self.cfg.throw.sample(self.rng, count)
 
-    def reset(self, mask=None, *, throws: dict | None = None, hold: np.ndarray | bool = False, variants=None):
+    def reset(self, mask=None, *, throws: dict | None = None, hold: np.ndarray | bool = False, variants=None,
+              arm_q=None, arm_qd=None, hand_q=None):
         """Reset the worlds where ``mask`` is true (all when None) to fresh throws.
 
         ``throws`` (pos, quat, linvel, angvel, each (count, ...)) overrides the sampling;
         ``hold`` pins the object at its start pose instead of letting it fly (reaching task);
         ``variants`` picks each reset world's object (index into ``objects``), random otherwise.
-        Other worlds are left untouched.
+        ``arm_q`` / ``arm_qd`` (count, 7) and ``hand_q`` (count, 16) start the robot at those
+        joint positions and velocities (default: the start configuration, at rest); the servo
+        then holds them. Other worlds are left untouched. The device work is one captured graph.
         """
         n = self.nworld
         mask = np.ones(n, bool) if mask is None else np.asarray(mask, bool).reshape(n)
@@ -274,6 +306,10 @@ class Simulator:
             if (var < 0).any() or (var >= self.scene.nvariant).any():
                 raise WarpcatchError(f"reset: variant index out of range [0, {self.scene.nvariant})")
         full = lambda a, w: _scatter(idx, a, n, w)  # noqa: E731
+        if self.cfg.robot:
+            self._stage_robot(idx, arm_q, arm_qd, hand_q)
+        elif any(x is not None for x in (arm_q, arm_qd, hand_q)):
+            raise WarpcatchError("reset: this simulator has no robot")
         self._r_pos.assign(full(th["pos"], 3))
         self._r_quat.assign(full(th["quat"], 4))
         self._r_lin.assign(full(th["linvel"], 3))
@@ -300,55 +336,101 @@ class Simulator:
         self._mask.assign(mask.astype(np.int32))
         self._apply_reset()
 
-    def _apply_reset(self):
-        sc, m, d = self.scene, self.m, self.d
-        with wp.ScopedDevice(self.device):
-            K.launch_reset_worlds(
-                mask_in=self._mask, obj_pos_in=self._r_pos, obj_quat_in=self._r_quat, obj_linvel_in=self._r_lin,
-                obj_angvel_in=self._r_ang, hold_in=self._r_hold,
-                robot_qpos_adr_in=self._robot_qadr, robot_qpos_val_in=self._robot_qval,
-                robot_act_in=self._robot_act, robot_act_val_in=self._robot_actval,
-                obj_qadr=sc.object_qpos, obj_dadr=sc.object_dof, nv=self.mjm.nv,
-                variant_in=self.variant, variant_mass_in=self._var_mass_dev, obj_body=sc.object_body,
-                object_gravity=self._object_gravity,
-                xfrc_applied_out=d.xfrc_applied, qpos_out=d.qpos, qvel_out=d.qvel, ctrl_out=d.ctrl,
-                qacc_warmstart_out=d.qacc_warmstart, time_out=d.time,
-                hold_out=self.hold, hold_pos_out=self.hold_pos, hold_quat_out=self.hold_quat,
-            )
-            if sc.nvariant > 1:
-                K.launch_set_variants(
-                    mask_in=self._mask, variant_in=self.variant, geom_ids_in=self._var_geoms,
-                    geom_variant_in=self._var_of_geom, geom_base_pos_in=self._var_base,
-                    geom_base_size_in=self._var_size, geom_base_rbound_in=self._var_rbound,
-                    inactive_size=INACTIVE_SIZE, inertial_in=self._var_inertial, mass_in=self._var_mass_dev,
-                    body=sc.object_body,
-                    geom_pos_out=m.geom_pos, geom_size_out=m.geom_size, geom_rbound_out=m.geom_rbound,
-                    body_mass_out=m.body_mass, body_ipos_out=m.body_ipos, body_iquat_out=m.body_iquat,
-                    body_inertia_out=m.body_inertia,
-                )
-            if self.cfg.robot:
-                self.finger_targets.assign(_rows_where(self.finger_targets.numpy(), self._mask.numpy(), sc.hand_open))
-            self.twist.assign(_rows_where(self.twist.numpy(), self._mask.numpy(), np.zeros(6)))
-            self._mjw.forward(m, d)
-            self._observe()
-            self._clear_contacts()
+    def _stage_robot(self, idx, arm_q, arm_qd, hand_q) -> None:
+        """Per-world robot start values of the worlds ``idx`` (checked: shape, finite, in range)."""
+        k = idx.size
+        q = np.tile(self.robot_start, (k, 1))
+        qd = np.zeros_like(q)
+        na = K.NARM
+        for name, val, cols, lo, hi in (("arm_q", arm_q, slice(0, na), self.arm_lo, self.arm_hi),
+                                        ("arm_qd", arm_qd, slice(0, na), -self.arm_vel_limit, self.arm_vel_limit),
+                                        ("hand_q", hand_q, slice(na, None), self.hand_lo, self.hand_hi)):
+            if val is None:
+                continue
+            a = np.asarray(val, np.float64)
+            width = na if cols.stop == na else self.nhand
+            if a.shape != (k, width):
+                raise WarpcatchError(f"reset: {name} must have shape ({k}, {width}), got {a.shape}")
+            if not np.isfinite(a).all():
+                raise WarpcatchError(f"reset: {name} contains NaN or infinity")
+            if ((a < lo - 1e-6) | (a > hi + 1e-6)).any():
+                raise WarpcatchError(f"reset: {name} outside the joints' limits")
+            (qd if name == "arm_qd" else q)[:, cols] = a
+        full_q = self._r_robot_q.numpy()
+        full_qd = self._r_robot_qd.numpy()
+        full_q[idx], full_qd[idx] = q, qd
+        self._r_robot_q.assign(full_q)
+        self._r_robot_qd.assign(full_qd)
 
-    def arm_sustained_speed(self) -> np.ndarray:
-        """(narm,) rad/s: the joint speed each arm servo can hold, min(velocity limit,
-        lead share x torque limit / joint damping). The servo's damping (the MJCF joint
-        damping, its D term) opposes every motion, and the IK keeps the P term within
-        ``ik_lead_torque_share`` of the torque limit, so a joint cannot move faster than that
-        share of the torque buys against the damping (~1.0-1.5 rad/s on the Panda's joints,
-        below its 2.2-2.6 rad/s limits)."""
-        sc = self.scene
-        damping = np.maximum(self.mjm.dof_damping[sc.arm_dof], 1e-9)
-        share = self.cfg.ik_lead_torque_share if self.cfg.ik_lead_torque_share > 0 else 1.0
-        return np.minimum(self.arm_vel_limit, share * self.arm_torque_limit / damping).astype(np.float64)
+    def _apply_reset(self):
+        with wp.ScopedDevice(self.device):
+            if self.cfg.graph:
+                if self._reset_graph is None:
+                    with wp.ScopedCapture() as cap:
+                        self._reset_body()
+                    self._reset_graph = cap.graph
+                wp.capture_launch(self._reset_graph)
+            else:
+                self._reset_body()
+
+    def _reset_body(self):
+        """The device side of a masked reset (captured as one graph): staged values -> state."""
+        sc, m, d = self.scene, self.m, self.d
+        K.launch_reset_worlds(
+            mask_in=self._mask, obj_pos_in=self._r_pos, obj_quat_in=self._r_quat, obj_linvel_in=self._r_lin,
+            obj_angvel_in=self._r_ang, hold_in=self._r_hold,
+            robot_qpos_adr_in=self._robot_qadr, robot_dof_adr_in=self._robot_dof, robot_act_in=self._robot_act,
+            robot_q_in=self._r_robot_q, robot_qd_in=self._r_robot_qd,
+            obj_qadr=sc.object_qpos, obj_dadr=sc.object_dof, nv=self.mjm.nv,
+            variant_in=self.variant, variant_mass_in=self._var_mass_dev, obj_body=sc.object_body,
+            object_gravity=self._object_gravity,
+            xfrc_applied_out=d.xfrc_applied, qpos_out=d.qpos, qvel_out=d.qvel, ctrl_out=d.ctrl,
+            qacc_warmstart_out=d.qacc_warmstart, time_out=d.time,
+            hold_out=self.hold, hold_pos_out=self.hold_pos, hold_quat_out=self.hold_quat,
+            servo_target_out=self.servo_target, servo_vel_out=self.servo_vel, cmd_vel_out=self.cmd_vel,
+            cmd_acc_out=self.cmd_acc, finger_pos_out=self.finger_pos, finger_targets_out=self.finger_targets,
+            twist_out=self.twist, peak_qd_out=self.arm_peak_qd,
+        )
+        if sc.nvariant > 1:
+            K.launch_set_variants(
+                mask_in=self._mask, variant_in=self.variant, geom_ids_in=self._var_geoms,
+                geom_variant_in=self._var_of_geom, geom_base_pos_in=self._var_base,
+                geom_base_size_in=self._var_size, geom_base_rbound_in=self._var_rbound,
+                inactive_size=INACTIVE_SIZE, inertial_in=self._var_inertial, mass_in=self._var_mass_dev,
+                body=sc.object_body,
+                geom_pos_out=m.geom_pos, geom_size_out=m.geom_size, geom_rbound_out=m.geom_rbound,
+                body_mass_out=m.body_mass, body_ipos_out=m.body_ipos, body_iquat_out=m.body_iquat,
+                body_inertia_out=m.body_inertia,
+            )
+        self._mjw.forward(m, d)
+        self._observe()
+        self._clear_contacts()
+
+    def arm_travel_time(self, q_from, q_to) -> np.ndarray:
+        """(n,) s: the slowest arm joint's time from ``q_from`` to ``q_to`` (n, 7), at rest at
+        both ends, at the commanded speed limit (``arm_speed_share`` of each joint's published
+        limit) and its published acceleration limit (:func:`warpcatch.sim.arm_kinematics.travel_time`)."""
+        from warpcatch.sim.arm_kinematics import travel_time
+
+        dist = np.abs(np.asarray(q_to, np.float64) - np.asarray(q_from, np.float64))
+        t = travel_time(dist, self.arm_vel_limit * self.cfg.arm_speed_share, self.arm_acc_limit)
+        return t.max(axis=-1)
 
     # ------------------------------------------------------------------------------------
     def set_twist(self, twist) -> None:
-        """Commanded hand twist (nworld, 6): linear (m/s) then angular (rad/s), world frame."""
+        """Commanded hand twist (nworld, 6): linear (m/s) then angular (rad/s), world frame.
+
+        The IK turns it into joint velocities; every world follows twists from now on."""
         _assign(self.twist, twist, (self.nworld, 6), "twist")
+        self.arm_mode.zero_()
+
+    def set_joint_velocity(self, qd) -> None:
+        """Commanded arm joint velocities (nworld, 7), rad/s, instead of a twist (every world).
+
+        The same limits apply (speed, acceleration, jerk); scripted controllers and the
+        catchability analysis drive the arm this way."""
+        _assign(self.joint_vel_cmd, qd, (self.nworld, K.NARM), "joint velocities")
+        self.arm_mode.fill_(1)
 
     def set_fingers(self, targets) -> None:
         """Finger joint position targets (nworld, 16), clipped to the joint ranges."""
@@ -357,23 +439,30 @@ class Simulator:
     # ------------------------------------------------------------------------------------
     def _control_step_body(self):
         sc, m, d, cfg = self.scene, self.m, self.d, self.cfg
+        h = float(self.mjm.opt.timestep)
         if cfg.robot:
             K.launch_ik_twist_to_targets(
-                twist_in=self.twist, active_in=self.active, damping=cfg.ik_damping, dt=self.control_dt,
-                max_lead_in=self._max_lead, palm_site=sc.palm_site, arm_jnt_in=self._arm_jnt,
-                arm_qadr_in=self._arm_qadr, arm_act_in=self._arm_act, vel_limit_in=self._vel_limit,
-                q_lo_in=self._q_lo, q_hi_in=self._q_hi, posture_in=self._posture,
+                twist_in=self.twist, joint_vel_in=self.joint_vel_cmd, mode_in=self.arm_mode, active_in=self.active,
+                damping=cfg.ik_damping, dt=self.control_dt, palm_site=sc.palm_site, arm_jnt_in=self._arm_jnt,
+                arm_qadr_in=self._arm_qadr, vel_limit_in=self._cmd_vel_limit, acc_limit_in=self._acc_limit,
+                jerk_limit_in=self._jerk_limit, posture_in=self._posture,
                 nullspace_gain=float(cfg.ik_nullspace_gain),
                 site_xpos_in=d.site_xpos, xaxis_in=d.xaxis, xanchor_in=d.xanchor, qpos_in=d.qpos,
-                jac_out=self._jac, ctrl_out=d.ctrl, dq_out=self.ik_dq,
-            )
-            K.launch_set_finger_targets(
-                targets_in=self.finger_targets, active_in=self.active, hand_act_in=self._hand_act,
-                lo_in=self._hand_lo, hi_in=self._hand_hi,
-                ctrl_out=d.ctrl,
+                jac_out=self._jac, dq_out=self.ik_dq, cmd_vel_out=self.cmd_vel, cmd_acc_out=self.cmd_acc,
             )
         self._clear_contacts()
         for _ in range(cfg.decimation):
+            if cfg.robot:
+                K.launch_servo_substep(
+                    active_in=self.active, h=h, cmd_vel_in=self.cmd_vel, cmd_acc_in=self.cmd_acc,
+                    arm_qadr_in=self._arm_qadr, arm_act_in=self._arm_act, max_lead_in=self._max_lead,
+                    q_lo_in=self._q_lo, q_hi_in=self._q_hi, vel_ff_in=self._vel_ff, acc_ff_in=self._acc_ff,
+                    finger_targets_in=self.finger_targets, hand_act_in=self._hand_act, hand_lo_in=self._hand_lo,
+                    hand_hi_in=self._hand_hi, hand_vel_limit_in=self._hand_vel_limit,
+                    arm_dadr_in=self._arm_dadr, qpos_in=d.qpos, qvel_in=d.qvel,
+                    servo_vel_out=self.servo_vel, servo_target_out=self.servo_target,
+                    finger_pos_out=self.finger_pos, ctrl_out=d.ctrl, peak_qd_out=self.arm_peak_qd,
+                )
             self._mjw.step(m, d)
             K.launch_hold_and_perturb(
                 hold_in=self.hold, hold_pos_in=self.hold_pos, hold_quat_in=self.hold_quat,
@@ -543,12 +632,6 @@ def _scatter(idx, values, n, width):
     out = np.zeros(shape, dtype=np.float32 if values.dtype.kind == "f" else values.dtype)
     out[idx] = values
     return out
-
-
-def _rows_where(current: np.ndarray, mask: np.ndarray, row) -> np.ndarray:
-    out = np.array(current, copy=True)
-    out[mask.astype(bool)] = row
-    return out.astype(np.float32)
 
 
 def _assign(dst: wp.array, src, shape, what: str):

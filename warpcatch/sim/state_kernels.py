@@ -42,11 +42,12 @@ def reset_worlds(
     obj_linvel_in: wp.array(dtype=wp.vec3),
     obj_angvel_in: wp.array(dtype=wp.vec3),  # world frame
     hold_in: wp.array(dtype=wp.int32),
-    #   robot layout
+    #   robot layout: arm joints first (NARM), then the hand's; values per world
     robot_qpos_adr_in: wp.array(dtype=wp.int32),
-    robot_qpos_val_in: wp.array(dtype=wp.float32),
+    robot_dof_adr_in: wp.array(dtype=wp.int32),
     robot_act_in: wp.array(dtype=wp.int32),
-    robot_act_val_in: wp.array(dtype=wp.float32),
+    robot_q_in: wp.array2d(dtype=wp.float32),  # (nworld, nrobot) joint positions
+    robot_qd_in: wp.array2d(dtype=wp.float32),  # (nworld, nrobot) joint velocities
     obj_qadr: int,
     obj_dadr: int,
     nv: int,
@@ -65,17 +66,39 @@ def reset_worlds(
     hold_out: wp.array(dtype=wp.int32),
     hold_pos_out: wp.array(dtype=wp.vec3),
     hold_quat_out: wp.array(dtype=wp.vec4),
+    #   the servo's state and the commands: held at the reset configuration
+    servo_target_out: wp.array2d(dtype=wp.float32),  # (nworld, NARM)
+    servo_vel_out: wp.array2d(dtype=wp.float32),
+    cmd_vel_out: wp.array2d(dtype=wp.float32),
+    cmd_acc_out: wp.array2d(dtype=wp.float32),
+    finger_pos_out: wp.array2d(dtype=wp.float32),  # (nworld, nhand)
+    finger_targets_out: wp.array2d(dtype=wp.float32),
+    twist_out: wp.array2d(dtype=wp.float32),
+    peak_qd_out: wp.array2d(dtype=wp.float32),
 ):
     w = wp.tid()
     if mask_in[w] == 0:
         return
-    for i in range(robot_qpos_adr_in.shape[0]):
-        qpos_out[w, robot_qpos_adr_in[i]] = robot_qpos_val_in[i]
-    for i in range(robot_act_in.shape[0]):
-        ctrl_out[w, robot_act_in[i]] = robot_act_val_in[i]
     for i in range(nv):
         qvel_out[w, i] = 0.0
         qacc_warmstart_out[w, i] = 0.0
+    for i in range(robot_qpos_adr_in.shape[0]):
+        rq = robot_q_in[w, i]
+        rqd = robot_qd_in[w, i]
+        qpos_out[w, robot_qpos_adr_in[i]] = rq
+        qvel_out[w, robot_dof_adr_in[i]] = rqd
+        ctrl_out[w, robot_act_in[i]] = rq
+        if i < NARM:
+            servo_target_out[w, i] = rq
+            servo_vel_out[w, i] = rqd
+            cmd_vel_out[w, i] = rqd
+            cmd_acc_out[w, i] = 0.0
+            peak_qd_out[w, i] = wp.abs(rqd)
+        else:
+            finger_pos_out[w, i - NARM] = rq
+            finger_targets_out[w, i - NARM] = rq
+    for i in range(6):
+        twist_out[w, i] = 0.0
     p = obj_pos_in[w]
     q = obj_quat_in[w]
     for i in range(3):
@@ -244,17 +267,17 @@ def solve66_spd(a: mat66, b: vec6) -> vec6:
 def ik_twist_to_targets(
     # In:
     twist_in: wp.array2d(dtype=wp.float32),  # (nworld, 6): linear xyz, angular xyz (world frame)
+    joint_vel_in: wp.array2d(dtype=wp.float32),  # (nworld, NARM): direct joint velocity command
+    mode_in: wp.array(dtype=wp.int32),  # per world: 0 twist through the IK, 1 joint velocity
     active_in: wp.array(dtype=wp.int32),
     damping: float,
     dt: float,
-    max_lead_in: wp.array(dtype=wp.float32),  # per arm joint
     palm_site: int,
     arm_jnt_in: wp.array(dtype=wp.int32),
     arm_qadr_in: wp.array(dtype=wp.int32),
-    arm_act_in: wp.array(dtype=wp.int32),
-    vel_limit_in: wp.array(dtype=wp.float32),
-    q_lo_in: wp.array(dtype=wp.float32),
-    q_hi_in: wp.array(dtype=wp.float32),
+    vel_limit_in: wp.array(dtype=wp.float32),  # the commanded speed's limit per arm joint
+    acc_limit_in: wp.array(dtype=wp.float32),
+    jerk_limit_in: wp.array(dtype=wp.float32),
     posture_in: wp.array(dtype=wp.float32),  # per arm joint: the null-space term pulls towards it
     nullspace_gain: float,
     site_xpos_in: wp.array2d(dtype=wp.vec3),
@@ -263,84 +286,158 @@ def ik_twist_to_targets(
     qpos_in: wp.array2d(dtype=wp.float32),
     # Out:
     jac_out: wp.array3d(dtype=wp.float32),  # scratch: written, then read
-    ctrl_out: wp.array2d(dtype=wp.float32),  # read (previous targets) and written
-    dq_out: wp.array2d(dtype=wp.float32),
+    dq_out: wp.array2d(dtype=wp.float32),  # the desired joint velocity, before the rate limits
+    cmd_vel_out: wp.array2d(dtype=wp.float32),  # read (previous command) and written
+    cmd_acc_out: wp.array2d(dtype=wp.float32),  # read (previous command) and written
 ):
-    """Batched damped-least-squares IK: hand twist -> arm joint position targets.
+    """Batched damped-least-squares IK and the commanded joint trajectory's limits.
 
     dq = J^T (J J^T + lambda^2 I)^-1 twist + (I - J^+ J) k (posture - q), with J^+ the damped
     pseudo-inverse and k = ``nullspace_gain`` (1/s; 0: no null-space term): the arm's
     redundant joint motion is pulled towards ``posture_in`` without moving the hand (up to the
-    damping), so it cannot drift towards singularities and limits. dq is scaled down
-    uniformly so that no joint exceeds its velocity limit; target = previous target + dq * dt,
-    within ``max_lead_in[j]`` of the measured joint position and clipped to the joint range.
+    damping). Worlds in joint mode take ``joint_vel_in`` as dq instead. dq is scaled down
+    uniformly so that no joint exceeds its velocity limit; the change from the previous
+    command is then scaled down uniformly so that no joint exceeds its acceleration limit,
+    and the change of that acceleration so that none exceeds its jerk limit (uniform scaling
+    keeps the hand's direction of motion). The result, velocity and acceleration over the
+    next control step, is what :func:`servo_substep` follows at every physics step.
     """
     w = wp.tid()
     if active_in[w] == 0:
         return
-    p = site_xpos_in[w, palm_site]
-    palm_jacobian(w, p, arm_jnt_in, xaxis_in, xanchor_in, jac_out)
-    a = mat66()
-    for r in range(6):
-        for c in range(6):
-            s = float(0.0)
-            for j in range(NARM):
-                s = s + jac_out[w, r, j] * jac_out[w, c, j]
-            if r == c:
-                s = s + damping * damping
-            a[r, c] = s
-    b = vec6()
-    for r in range(6):
-        b[r] = twist_in[w, r]
-    y = solve66_spd(a, b)
-    # null space: (I - J^T A^-1 J) r with r = k (posture - q), one more solve
-    rn = vec7()
-    jr = vec6()
-    if nullspace_gain > 0.0:
-        for j in range(NARM):
-            rn[j] = nullspace_gain * (posture_in[j] - qpos_in[w, arm_qadr_in[j]])
-        for r in range(6):
-            s = float(0.0)
-            for j in range(NARM):
-                s = s + jac_out[w, r, j] * rn[j]
-            jr[r] = s
-        jr = solve66_spd(a, jr)
-    scale = float(1.0)
     dq = vec7()
-    for j in range(NARM):
-        s = float(0.0)
+    if mode_in[w] == 1:
+        for j in range(NARM):
+            dq[j] = joint_vel_in[w, j]
+    else:
+        p = site_xpos_in[w, palm_site]
+        palm_jacobian(w, p, arm_jnt_in, xaxis_in, xanchor_in, jac_out)
+        a = mat66()
         for r in range(6):
-            s = s + jac_out[w, r, j] * (y[r] - jr[r])
-        s = s + rn[j]
-        dq[j] = s
-        lim = vel_limit_in[j]
-        if wp.abs(s) > lim:
-            scale = wp.min(scale, lim / wp.abs(s))
+            for c in range(6):
+                s = float(0.0)
+                for j in range(NARM):
+                    s = s + jac_out[w, r, j] * jac_out[w, c, j]
+                if r == c:
+                    s = s + damping * damping
+                a[r, c] = s
+        b = vec6()
+        for r in range(6):
+            b[r] = twist_in[w, r]
+        y = solve66_spd(a, b)
+        # null space: (I - J^T A^-1 J) r with r = k (posture - q), one more solve
+        rn = vec7()
+        jr = vec6()
+        if nullspace_gain > 0.0:
+            for j in range(NARM):
+                rn[j] = nullspace_gain * (posture_in[j] - qpos_in[w, arm_qadr_in[j]])
+            for r in range(6):
+                s = float(0.0)
+                for j in range(NARM):
+                    s = s + jac_out[w, r, j] * rn[j]
+                jr[r] = s
+            jr = solve66_spd(a, jr)
+        for j in range(NARM):
+            s = float(0.0)
+            for r in range(6):
+                s = s + jac_out[w, r, j] * (y[r] - jr[r])
+            dq[j] = s + rn[j]
+    scale = float(1.0)
     for j in range(NARM):
-        v = dq[j] * scale
-        dq_out[w, j] = v
-        # integrate the previous target (not the measured q, whose tracking error would
-        # compound), kept within max_lead of the measured q so it cannot wind up
-        q = qpos_in[w, arm_qadr_in[j]]
-        target = wp.clamp(ctrl_out[w, arm_act_in[j]] + v * dt, q - max_lead_in[j], q + max_lead_in[j])
-        ctrl_out[w, arm_act_in[j]] = wp.clamp(target, q_lo_in[j], q_hi_in[j])
+        lim = vel_limit_in[j]
+        if wp.abs(dq[j]) > lim:
+            scale = wp.min(scale, lim / wp.abs(dq[j]))
+    acc_scale = float(1.0)
+    for j in range(NARM):
+        dq[j] = dq[j] * scale
+        dq_out[w, j] = dq[j]
+        need = wp.abs(dq[j] - cmd_vel_out[w, j]) / dt
+        if need > acc_limit_in[j]:
+            acc_scale = wp.min(acc_scale, acc_limit_in[j] / need)
+    jerk_scale = float(1.0)
+    for j in range(NARM):
+        acc = (dq[j] - cmd_vel_out[w, j]) / dt * acc_scale
+        need = wp.abs(acc - cmd_acc_out[w, j]) / dt
+        if need > jerk_limit_in[j]:
+            jerk_scale = wp.min(jerk_scale, jerk_limit_in[j] / need)
+    for j in range(NARM):
+        acc = (dq[j] - cmd_vel_out[w, j]) / dt * acc_scale
+        acc = cmd_acc_out[w, j] + (acc - cmd_acc_out[w, j]) * jerk_scale
+        cmd_acc_out[w, j] = acc
+        cmd_vel_out[w, j] = cmd_vel_out[w, j] + acc * dt
 
 
 @wp.kernel
-def set_finger_targets(
+def servo_substep(
     # In:
-    targets_in: wp.array2d(dtype=wp.float32),  # (nworld, nhand)
     active_in: wp.array(dtype=wp.int32),
+    h: float,  # physics step
+    cmd_vel_in: wp.array2d(dtype=wp.float32),  # (nworld, NARM): velocity at the control step's end
+    cmd_acc_in: wp.array2d(dtype=wp.float32),  # its acceleration over the control step
+    arm_qadr_in: wp.array(dtype=wp.int32),
+    arm_act_in: wp.array(dtype=wp.int32),
+    max_lead_in: wp.array(dtype=wp.float32),
+    q_lo_in: wp.array(dtype=wp.float32),
+    q_hi_in: wp.array(dtype=wp.float32),
+    vel_ff_in: wp.array(dtype=wp.float32),  # kv / kp per arm joint
+    acc_ff_in: wp.array(dtype=wp.float32),  # I / kp per arm joint (the servo's design inertia)
+    finger_targets_in: wp.array2d(dtype=wp.float32),  # (nworld, nhand): commanded finger positions
     hand_act_in: wp.array(dtype=wp.int32),
-    lo_in: wp.array(dtype=wp.float32),
-    hi_in: wp.array(dtype=wp.float32),
+    hand_lo_in: wp.array(dtype=wp.float32),
+    hand_hi_in: wp.array(dtype=wp.float32),
+    hand_vel_limit_in: wp.array(dtype=wp.float32),
+    arm_dadr_in: wp.array(dtype=wp.int32),
+    qpos_in: wp.array2d(dtype=wp.float32),
+    qvel_in: wp.array2d(dtype=wp.float32),
     # Out:
+    servo_vel_out: wp.array2d(dtype=wp.float32),  # read and written: the reference velocity now
+    servo_target_out: wp.array2d(dtype=wp.float32),  # read and written: the reference position now
+    finger_pos_out: wp.array2d(dtype=wp.float32),  # read and written: the rate-limited finger reference
     ctrl_out: wp.array2d(dtype=wp.float32),
+    peak_qd_out: wp.array2d(dtype=wp.float32),  # read and written: largest |arm joint speed| since reset
 ):
-    w, j = wp.tid()
+    """One physics step of every joint servo's reference trajectory.
+
+    Arm: the reference velocity moves by the commanded acceleration towards the commanded
+    velocity, the reference position integrates it (kept within ``max_lead_in`` of the
+    measured joint and inside its range, where the velocity stops), and the position actuator
+    gets ctrl = target + (kv / kp) v + (I / kp) a: with the actuator's force kp (ctrl - q) -
+    kv qdot, that is a PD servo on the reference's position and velocity error with an
+    inertial feed-forward, inside the actuator's force range. Fingers: the reference moves
+    towards the commanded target at most at the joint's velocity limit. ``peak_qd_out`` keeps
+    the largest arm joint speed seen at a physics step since the world's reset.
+    """
+    w = wp.tid()
     if active_in[w] == 0:
         return
-    ctrl_out[w, hand_act_in[j]] = wp.clamp(targets_in[w, j], lo_in[j], hi_in[j])
+    for j in range(NARM):
+        peak_qd_out[w, j] = wp.max(peak_qd_out[w, j], wp.abs(qvel_in[w, arm_dadr_in[j]]))
+        a = cmd_acc_in[w, j]
+        v_end = cmd_vel_in[w, j]
+        v = servo_vel_out[w, j] + a * h
+        if a > 0.0:
+            v = wp.min(v, v_end)
+        elif a < 0.0:
+            v = wp.max(v, v_end)
+        else:
+            v = v_end
+        q = qpos_in[w, arm_qadr_in[j]]
+        t = servo_target_out[w, j] + v * h
+        t = wp.clamp(t, q - max_lead_in[j], q + max_lead_in[j])
+        if t <= q_lo_in[j] or t >= q_hi_in[j]:
+            t = wp.clamp(t, q_lo_in[j], q_hi_in[j])
+            v = 0.0
+            a = 0.0
+        servo_target_out[w, j] = t
+        servo_vel_out[w, j] = v
+        ctrl_out[w, arm_act_in[j]] = t + vel_ff_in[j] * v + acc_ff_in[j] * a
+    for j in range(hand_act_in.shape[0]):
+        goal = wp.clamp(finger_targets_in[w, j], hand_lo_in[j], hand_hi_in[j])
+        pos = finger_pos_out[w, j]
+        step = hand_vel_limit_in[j] * h
+        pos = pos + wp.clamp(goal - pos, -step, step)
+        finger_pos_out[w, j] = pos
+        ctrl_out[w, hand_act_in[j]] = pos
 
 
 @wp.kernel
@@ -551,20 +648,24 @@ def launch_reset_worlds(
     *,
     # In:
     mask_in, obj_pos_in, obj_quat_in, obj_linvel_in, obj_angvel_in, hold_in,
-    robot_qpos_adr_in, robot_qpos_val_in, robot_act_in, robot_act_val_in, obj_qadr, obj_dadr, nv,
+    robot_qpos_adr_in, robot_dof_adr_in, robot_act_in, robot_q_in, robot_qd_in, obj_qadr, obj_dadr, nv,
     variant_in, variant_mass_in, obj_body, object_gravity,
     # Out:
     xfrc_applied_out, qpos_out, qvel_out, ctrl_out, qacc_warmstart_out, time_out,
     hold_out, hold_pos_out, hold_quat_out,
+    servo_target_out, servo_vel_out, cmd_vel_out, cmd_acc_out, finger_pos_out, finger_targets_out, twist_out,
+    peak_qd_out,
 ):
     """One thread per world (``mask_in``'s length)."""
     wp.launch(
         reset_worlds, dim=mask_in.shape[0],
         inputs=[mask_in, obj_pos_in, obj_quat_in, obj_linvel_in, obj_angvel_in, hold_in,
-                robot_qpos_adr_in, robot_qpos_val_in, robot_act_in, robot_act_val_in, obj_qadr, obj_dadr, nv,
+                robot_qpos_adr_in, robot_dof_adr_in, robot_act_in, robot_q_in, robot_qd_in, obj_qadr, obj_dadr, nv,
                 variant_in, variant_mass_in, obj_body, object_gravity],
         outputs=[xfrc_applied_out, qpos_out, qvel_out, ctrl_out, qacc_warmstart_out, time_out,
-                 hold_out, hold_pos_out, hold_quat_out],
+                 hold_out, hold_pos_out, hold_quat_out,
+                 servo_target_out, servo_vel_out, cmd_vel_out, cmd_acc_out, finger_pos_out, finger_targets_out,
+                 twist_out, peak_qd_out],
     )
 
 
@@ -605,34 +706,38 @@ def launch_hold_and_perturb(
 def launch_ik_twist_to_targets(
     *,
     # In:
-    twist_in, active_in, damping, dt, max_lead_in, palm_site, arm_jnt_in, arm_qadr_in, arm_act_in,
-    vel_limit_in, q_lo_in, q_hi_in, posture_in, nullspace_gain,
+    twist_in, joint_vel_in, mode_in, active_in, damping, dt, palm_site, arm_jnt_in, arm_qadr_in,
+    vel_limit_in, acc_limit_in, jerk_limit_in, posture_in, nullspace_gain,
     site_xpos_in, xaxis_in, xanchor_in, qpos_in,
     # Out:
-    jac_out, ctrl_out, dq_out,
+    jac_out, dq_out, cmd_vel_out, cmd_acc_out,
 ):
     """One thread per world (``active_in``'s length)."""
     wp.launch(
         ik_twist_to_targets, dim=active_in.shape[0],
-        inputs=[twist_in, active_in, damping, dt, max_lead_in, palm_site, arm_jnt_in, arm_qadr_in, arm_act_in,
-                vel_limit_in, q_lo_in, q_hi_in, posture_in, nullspace_gain,
+        inputs=[twist_in, joint_vel_in, mode_in, active_in, damping, dt, palm_site, arm_jnt_in, arm_qadr_in,
+                vel_limit_in, acc_limit_in, jerk_limit_in, posture_in, nullspace_gain,
                 site_xpos_in, xaxis_in, xanchor_in, qpos_in],
-        outputs=[jac_out, ctrl_out, dq_out],
+        outputs=[jac_out, dq_out, cmd_vel_out, cmd_acc_out],
     )
 
 
-def launch_set_finger_targets(
+def launch_servo_substep(
     *,
     # In:
-    targets_in, active_in, hand_act_in, lo_in, hi_in,
+    active_in, h, cmd_vel_in, cmd_acc_in, arm_qadr_in, arm_act_in, max_lead_in, q_lo_in, q_hi_in,
+    vel_ff_in, acc_ff_in, finger_targets_in, hand_act_in, hand_lo_in, hand_hi_in, hand_vel_limit_in,
+    arm_dadr_in, qpos_in, qvel_in,
     # Out:
-    ctrl_out,
+    servo_vel_out, servo_target_out, finger_pos_out, ctrl_out, peak_qd_out,
 ):
-    """One thread per (world, hand joint): ``targets_in``'s shape."""
+    """One thread per world (``active_in``'s length)."""
     wp.launch(
-        set_finger_targets, dim=targets_in.shape,
-        inputs=[targets_in, active_in, hand_act_in, lo_in, hi_in],
-        outputs=[ctrl_out],
+        servo_substep, dim=active_in.shape[0],
+        inputs=[active_in, h, cmd_vel_in, cmd_acc_in, arm_qadr_in, arm_act_in, max_lead_in, q_lo_in, q_hi_in,
+                vel_ff_in, acc_ff_in, finger_targets_in, hand_act_in, hand_lo_in, hand_hi_in, hand_vel_limit_in,
+                arm_dadr_in, qpos_in, qvel_in],
+        outputs=[servo_vel_out, servo_target_out, finger_pos_out, ctrl_out, peak_qd_out],
     )
 
 

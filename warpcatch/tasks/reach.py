@@ -105,7 +105,7 @@ class ReachConfig(Config):
     workspace_limit_margin: float = spec(0.1, lo=0.0, hi=1.0)  # rad; solutions stay this far inside the joint ranges
     workspace_iters: int = spec(60, lo=1, hi=10_000)
     # ... and that the arm gets there in time: the slowest joint's travel from the start pose
-    # at the speed its servo sustains (Simulator.arm_sustained_speed) at most this many seconds,
+    # within its speed and acceleration limits (Simulator.arm_travel_time) at most this many seconds,
     # leaving the rest of success_time to accelerate and settle (inf: no time check)
     workspace_travel_time: float = spec(0.7, lo=0.0, lo_open=True, allow_inf=True, help="s (inf: no time check)")
     # termination
@@ -231,16 +231,17 @@ class WorkspaceSampler:
     key-point median on the target, the palm normal along -v_a and, for objects with a major
     axis, the palm's major axis along it. A candidate is kept when that pose is met within
     ``workspace_position_tol`` and ``workspace_orientation`` at a manipulability of at least
-    ``workspace_manipulability``, and the slowest joint's travel there from the start pose at
-    ``joint_speed`` (the servos' sustained speeds) takes at most ``workspace_travel_time``.
+    ``workspace_manipulability``, and the slowest joint's travel there from the start pose
+    (``travel_time(q_start, q)``: the simulator's, within the joints' speed and acceleration
+    limits) takes at most ``workspace_travel_time``.
     Accepted targets are pooled per object and drawn in order,
     refilled ``chunk`` candidates at a time, so a reset costs no IK solve of its own.
     """
 
-    def __init__(self, cfg: ReachConfig, kinematics, q_start, tool, shoulder, axes_local, has_axis, joint_speed,
+    def __init__(self, cfg: ReachConfig, kinematics, q_start, tool, shoulder, axes_local, has_axis, travel_time,
                  chunk: int = 512):
         self.cfg, self.kin, self.chunk = cfg, kinematics, int(chunk)
-        self.joint_speed = np.asarray(joint_speed, np.float64)
+        self.travel_time = travel_time
         self.q_start = np.asarray(q_start, np.float64)
         self.tool = np.asarray(tool, np.float64)
         self.shoulder = np.asarray(shoulder, np.float64)
@@ -262,7 +263,7 @@ class WorkspaceSampler:
         cfg = self.cfg
         sol = self.kin.solve(self.q_start, self.tool, tg["pos"], -va, np.where(has[:, None], axis, 0.0),
                              iters=cfg.workspace_iters, limit_margin=cfg.workspace_limit_margin)
-        tg["travel_time"] = (np.abs(sol.q - self.q_start) / self.joint_speed).max(axis=1)
+        tg["travel_time"] = self.travel_time(self.q_start, sol.q)
         tg["ok"] = ((sol.position_error < cfg.workspace_position_tol) & (sol.normal_dot > cfg.workspace_orientation)
                     & (sol.axis_dot > cfg.workspace_orientation) & (sol.manipulability > cfg.workspace_manipulability)
                     & (tg["travel_time"] <= cfg.workspace_travel_time))
@@ -335,7 +336,7 @@ class ReachTask(BatchedTask):
             self.sampler = WorkspaceSampler(cfg, ArmKinematics(sim.scene), sim.scene.arm_start,
                                             self.keypoint_median_local,
                                             self.shoulder, self.object_axes_local, self.object_has_axis,
-                                            sim.arm_sustained_speed())
+                                            sim.arm_travel_time)
         self.success_threshold = cfg.success_distance + (self.keypoint_floor if cfg.success_relative_to_floor else 0.0)
         # per-world task state (host copies and device arrays for the kernels)
         self.target_pos = np.zeros((n, 3))
