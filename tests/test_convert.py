@@ -440,3 +440,41 @@ def test_load_spec_fixture():
     assert s.exclude == (("base", "finger"),)
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.name = "x"  # frozen
+
+
+def test_fuse_fixed_keeps_kinematics_dynamics_and_exclusions():
+    """fuse_fixed compiles welded links into one body: fewer bodies, same sites, same M, same exclusions."""
+    from warpcatch.assets import scene as S
+
+    plain = mujoco.MjModel.from_xml_string(U.convert_urdf(S.ROBOT_URDF, S.ROBOT_SPEC))
+    fused = mujoco.MjModel.from_xml_string(U.convert_urdf(S.ROBOT_URDF, S.ROBOT_SPEC, fuse_fixed=True))
+    assert fused.nbody < plain.nbody and fused.nv == plain.nv and fused.ngeom == plain.ngeom
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q = rng.uniform(plain.jnt_range[:, 0], plain.jnt_range[:, 1])
+        out = []
+        for m in (plain, fused):
+            d = mujoco.MjData(m)
+            d.qpos[:] = q
+            mujoco.mj_forward(m, d)
+            M = np.zeros((m.nv, m.nv))
+            mujoco.mj_fullM(m, d, M)
+            sites = {m.site(i).name: d.site_xpos[i].copy() for i in range(m.nsite)}
+            out.append((M, sites))
+        np.testing.assert_allclose(out[0][0], out[1][0], rtol=1e-9, atol=1e-10)
+        for name, p in out[0][1].items():
+            np.testing.assert_allclose(out[1][1][name], p, atol=1e-12, err_msg=name)
+
+    # a geom pair excluded in the plain model (welded link next to a jointed one) stays excluded;
+    # geoms of one body never collide in MuJoCo
+    def excluded(m):
+        pairs = set()
+        for e in range(m.nexclude):
+            b1, b2 = divmod(int(m.exclude_signature[e]), 1 << 16)
+            pairs.add((min(b1, b2), max(b1, b2)))
+        body = m.geom_bodyid
+        return {(m.geom(g1).name, m.geom(g2).name) for g1 in range(m.ngeom) for g2 in range(m.ngeom)
+                if g1 < g2 and (body[g1] == body[g2]
+                                or (min(body[g1], body[g2]), max(body[g1], body[g2])) in pairs)}
+
+    assert excluded(plain) <= excluded(fused)

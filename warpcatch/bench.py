@@ -39,6 +39,8 @@ def add_arguments(p) -> None:
     p.add_argument("what", choices=["sim"], help="what to benchmark")
     add_flags(p, BenchConfig, FLAGS, prefix="bench")
     p.add_argument("--no-pybullet", action="store_true")
+    p.add_argument("--profile", action="store_true",
+                   help="also report ms per physics step by stage and ms per control step by part")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -56,12 +58,20 @@ class BenchWorker:
         """Physics only: CONTROL_DECIMATION mujoco_warp steps, captured."""
         self.sim.physics_step()
 
-    def _task_step(self, t: np.ndarray):
-        """The full task step as an RL loop runs it: action in, reward and resets out."""
+    def _task_step(self, t: np.ndarray, parts: dict | None = None):
+        """The full task step as an RL loop runs it: action in, reward and resets out.
+
+        ``parts`` accumulates seconds spent in the captured control step (``graph``: IK,
+        physics, state kernels, fault check), the masked reset (``reset``) and the rest on
+        the host (``host``: actions, reward kernel and read-back, done logic).
+        """
         sim = self.sim
+        c0 = time.perf_counter()
         twist = self.rng.normal(0.0, 0.3, size=(sim.nworld, 6)).astype(np.float32)
         sim.set_twist(twist)
+        c1 = time.perf_counter()
         sim.step()
+        c2 = time.perf_counter()
         from warpcatch.tasks.common import RewardBuffers, grasp_reward_batch
 
         if self._reward is None:
@@ -70,9 +80,15 @@ class BenchWorker:
         v = sim.views
         t += sim.control_dt
         done = (v["floor_contact"] != 0) | (t > 1.0) | (v["obj_pos"][:, 0] < -0.5)
+        c3 = time.perf_counter()
         if done.any():
             sim.reset(done)
             t[done] = 0.0
+        c4 = time.perf_counter()
+        if parts is not None:
+            parts["host"] += (c1 - c0) + (c3 - c2)
+            parts["graph"] += c2 - c1
+            parts["reset"] += c4 - c3
         return r
 
     def warmup(self) -> None:
@@ -99,9 +115,10 @@ class BenchWorker:
         self.sim.reset()
         t = np.zeros(self.sim.nworld)
         n = 0
+        parts = {"graph": 0.0, "reset": 0.0, "host": 0.0}
         t0 = time.perf_counter()
         while time.perf_counter() - t0 < seconds:
-            self._task_step(t)
+            self._task_step(t, parts)
             n += 1
         dt = time.perf_counter() - t0
         nw = self.sim.nworld
@@ -109,7 +126,32 @@ class BenchWorker:
             "control_steps_per_s": n * nw / dt,
             "world_steps_per_s": n * self.sim.cfg.decimation * nw / dt,
             "seconds": dt,
+            "ms_per_control_step": {k: v / n * 1e3 for k, v in parts.items()},
+            "solver_limit_worlds_per_step": self.sim.stats.get("solver_limit_worlds", 0) / max(self.sim.stats["steps"], 1),
         }
+
+    def profile(self, reps: int = 50) -> dict:
+        from warpcatch.sim.profile import physics_stage_profile
+
+        self.sim.reset()
+        return physics_stage_profile(self.sim, reps)
+
+    def joint_speed(self) -> dict:
+        """The peak speed each arm joint reaches under a full joint-velocity command (one world
+        per joint, towards its farther range end, 0.6 s), as a fraction of its published limit."""
+        from warpcatch.sim.simulator import SimConfig, Simulator
+
+        sim = Simulator(SimConfig(nworld=7, objects=self.sim.cfg.objects, object_contacts=False))
+        lo, hi, q0, lim = sim.arm_lo, sim.arm_hi, sim.scene.arm_start, sim.arm_vel_limit
+        sign = np.where(hi - q0 > q0 - lo, 1.0, -1.0)
+        cmd = np.diag(sign * lim * 2.0).astype(np.float32)  # more than the limit: the limits must cut it
+        sim.reset(hold=True)
+        sim.set_joint_velocity(cmd)
+        for _ in range(int(round(0.6 / sim.control_dt))):
+            sim.step()
+        peak = sim.views["arm_peak_qd"][np.arange(7), np.arange(7)]
+        return {"joint_speed_fraction": (peak / lim).tolist(), "velocity_limit": lim.tolist(),
+                "commanded_share": sim.cfg.arm_speed_share}
 
 
 def mujoco_c_rollout(scene, nworld: int, nthread: int, seconds: float, seed: int = 0) -> dict:
@@ -183,7 +225,8 @@ def pybullet_physics(obj: str, seconds: float) -> dict:
     return {"world_steps_per_s": n / dt, "seconds": dt, "worlds": 1}
 
 
-def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: bool = True, log=print) -> dict:
+def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: bool = True, log=print,
+                  profile: bool = False) -> dict:
     from warpcatch.sim.shards import ShardPool
 
     res: dict = {"nworld_per_shard": nworld, "shards": shards, "object": obj, "seconds_per_figure": seconds,
@@ -196,6 +239,12 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
     res["warp_1shard_task"] = w.run_task(seconds)
     log(f"  warp cpu, 1 shard, task step {res['warp_1shard_task']['world_steps_per_s']:10.0f} world-steps/s "
         f"({res['warp_1shard_task']['control_steps_per_s']:.0f} control-steps/s)")
+    res.update(w.joint_speed())
+    log("  peak arm joint speed / limit under a full command: "
+        + " ".join(f"{x:.3f}" for x in res["joint_speed_fraction"]))
+    if profile:
+        res["profile"] = w.profile()
+        res["profile"]["ms_per_control_step"] = res["warp_1shard_task"]["ms_per_control_step"]
     scene = w.sim.scene
     del w
     log(f"starting {shards} shard process(es) ...")
@@ -243,7 +292,8 @@ def main(args) -> int:
     bc = resolve(BenchConfig, layers=[flag_layer(args, BenchConfig, FLAGS, prefix="bench")])
     load_catalog().check_names([bc.object], "--object")
     log = (lambda *a, **k: None) if args.json else print
-    res = run_sim_bench(bc.nworld, bc.seconds, bc.shards, bc.object, pybullet=not args.no_pybullet, log=log)
+    res = run_sim_bench(bc.nworld, bc.seconds, bc.shards, bc.object, pybullet=not args.no_pybullet, log=log,
+                        profile=args.profile)
     if args.json:
         print(json_text(res, indent=None))
         return 0
@@ -252,4 +302,11 @@ def main(args) -> int:
               "ratio_warp_to_mujoco_c_2threads", "ratio_warp_to_mujoco_c_1thread", "ratio_warp_to_pybullet"):
         if k in res:
             print(f"  {k:38s} {res[k]:.3f}")
+    if "profile" in res:
+        pr = res["profile"]
+        print(f"profile, {pr['nworld']} worlds: {pr['ms_per_physics_step']:.2f} ms per captured physics step "
+              f"(stages one by one: {pr['stages_sum_ms']:.2f} ms)")
+        for k, v in pr["stages_ms"].items():
+            print(f"  {k:14s} {v:6.3f} ms  {100 * pr['stages_share'][k]:5.1f} %")
+        print("  per control step: " + ", ".join(f"{k} {v:.2f} ms" for k, v in pr["ms_per_control_step"].items()))
     return 0

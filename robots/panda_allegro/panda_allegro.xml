@@ -1,5 +1,5 @@
 <mujoco model="panda_allegro">
-  <compiler angle="radian" autolimits="true" inertiafromgeom="false" balanceinertia="true"/>
+  <compiler angle="radian" autolimits="true" inertiafromgeom="false" balanceinertia="true" fusestatic="false"/>
   <default>
     <default class="collision">
       <geom group="3" contype="1" conaffinity="1"/>

@@ -20,6 +20,8 @@ def add_arguments(parser) -> None:
         "--package-dir", metavar="PKG=PATH", action="append", default=[],
         help="where package://PKG/ lives (repeatable); otherwise a folder named PKG is searched upward from the URDF",
     )
+    parser.add_argument("--fuse-fixed", action="store_true",
+                        help="compile links welded by fixed joints into one body (as the simulator's scene does)")
 
 
 def parse_package_dirs(items) -> dict[str, Path]:
@@ -38,7 +40,8 @@ def main(args) -> int:
 
     pkgs = parse_package_dirs(args.package_dir)
     prepare_file(args.output, "MJCF output")  # a folder, or a folder that cannot be written: fail first
-    text = convert_urdf(args.urdf, spec_path=args.spec, out_path=args.output, package_dirs=pkgs)
+    text = convert_urdf(args.urdf, spec_path=args.spec, out_path=args.output, package_dirs=pkgs,
+                        fuse_fixed=args.fuse_fixed)
     n_bodies = text.count("<body ")
     n_act = text.count("<position ")
     print(f"wrote {args.output} ({n_bodies} bodies, {n_act} actuators)")

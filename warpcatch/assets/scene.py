@@ -130,7 +130,7 @@ class Scene:
 def _robot_xml(urdf: str, spec: str) -> str:
     from warpcatch.assets.urdf import convert_urdf
 
-    return convert_urdf(urdf, spec_path=spec)
+    return convert_urdf(urdf, spec_path=spec, fuse_fixed=True)  # one body per rigid group: faster steps
 
 
 def build_scene(
@@ -158,7 +158,8 @@ def build_scene(
             )
 
     root = ET.Element("mujoco", model="warpcatch_scene")
-    ET.SubElement(root, "compiler", angle="radian", autolimits="true")
+    # fusestatic as the converter sets it: links welded by fixed joints are one body
+    ET.SubElement(root, "compiler", angle="radian", autolimits="true", fusestatic="true")
     ET.SubElement(
         root,
         "option",

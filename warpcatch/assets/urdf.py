@@ -32,7 +32,10 @@ The MJCF written (see ``docs/robot-spec.md`` for the names):
   .stl in ``<OUT stem>_meshes/`` next to the output (inlined as vertex/face data when no
   output file is given). Paths are written relative to the output's folder.
 * contact ``<exclude>`` for every pair of links joined by a joint, where each side stands
-  for its whole rigid group (links welded by fixed joints), plus the spec's list.
+  for its whole rigid group (links welded by fixed joints), plus the spec's list. With
+  ``fuse_fixed`` (the simulator's scene uses it) a rigid group compiles into one body
+  (``fusestatic``: fewer bodies for every kinematics pass) and the exclusions name each
+  group's root link, the body its welded links end up in.
 * the spec's palm site ``palm``, key-point sites ``kp0..``, the numeric
   ``warpcatch_palm_axes`` and a keyframe ``start`` (arm start + hand open; ``ctrl`` holds it).
 
@@ -369,7 +372,8 @@ class _Mesh:
 
 
 class _Converter:
-    def __init__(self, model, urdf_path, spec, resolver, out_path):
+    def __init__(self, model, urdf_path, spec, resolver, out_path, fuse_fixed: bool = False):
+        self.fuse_fixed = bool(fuse_fixed)
         self.model = model
         self.robot = model.robot
         self.path = Path(urdf_path)
@@ -571,6 +575,16 @@ class _Converter:
                 seen.add((a, b))
                 pairs.append((a, b))
 
+        if self.fuse_fixed:
+            # a rigid group compiles into one body (compiler fusestatic): exclude by its root
+            # link, the body its welded links' geoms end up in (a name on a fused link would
+            # stop MuJoCo from fusing it)
+            for j in self.robot.joints:
+                add(find(j.parent), find(j.child))
+            if self.spec is not None:
+                for a, b in self.spec.exclude:
+                    add(find(a), find(b))
+            return pairs
         for j in self.robot.joints:
             for a in members[find(j.parent)]:
                 for b in members[find(j.child)]:
@@ -585,7 +599,8 @@ class _Converter:
         name = (spec.name if spec is not None and spec.name else None) or self.robot.name
         root = etree.Element("mujoco", model=name)
         etree.SubElement(
-            root, "compiler", angle="radian", autolimits="true", inertiafromgeom="false", balanceinertia="true"
+            root, "compiler", angle="radian", autolimits="true", inertiafromgeom="false", balanceinertia="true",
+            fusestatic="true" if self.fuse_fixed else "false",
         )
         default = etree.SubElement(root, "default")
         dc = etree.SubElement(default, "default")
@@ -684,13 +699,14 @@ def _compile_error(path, e) -> WarpcatchError:
     return fail(path, f"converted model does not compile in MuJoCo: {msg}")
 
 
-def convert_urdf(urdf_path, spec_path=None, out_path=None, package_dirs=None) -> str:
+def convert_urdf(urdf_path, spec_path=None, out_path=None, package_dirs=None, fuse_fixed: bool = False) -> str:
     """Convert a URDF (+ optional sidecar spec) to MJCF; return the XML text.
 
     With ``out_path`` the MJCF is written there atomically (and meshes that MuJoCo cannot
     read are converted into ``<stem>_meshes/`` beside it); mesh paths in the text are then
     relative to ``out_path``'s folder. Without it, mesh paths are absolute and converted
     meshes are inlined. ``package_dirs`` maps package names to folders for ``package://``.
+    ``fuse_fixed`` fuses links welded by fixed joints into one body (see the module docstring).
     The model is compiled with MuJoCo before anything is written; on any fault a
     :class:`WarpcatchError` is raised and nothing is left behind.
     """
@@ -705,7 +721,7 @@ def convert_urdf(urdf_path, spec_path=None, out_path=None, package_dirs=None) ->
     if spec is not None:
         movable = [j.name for j in robot.joints if j.type != "fixed"]
         spec.check_against([l.name for l in robot.links], [j.name for j in robot.joints], movable, urdf_path)
-    conv = _Converter(model, urdf_path, spec, MeshResolver(urdf_path, package_dirs), out_path)
+    conv = _Converter(model, urdf_path, spec, MeshResolver(urdf_path, package_dirs), out_path, fuse_fixed)
     root, meshes = conv.build()  # resolves (and checks) every mesh; writes nothing
 
     foreign = {m.name: conv._load_foreign(m) for m in meshes if not m.native}

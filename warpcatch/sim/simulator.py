@@ -255,7 +255,7 @@ class Simulator:
         self._reset_graph = None
         self._physics_graphs: dict[int, object] = {}
         self.views = self._make_views()
-        self.stats = {"nonfinite_resets": 0, "overflow_resets": 0, "steps": 0}
+        self.stats = {"nonfinite_resets": 0, "overflow_resets": 0, "steps": 0, "solver_limit_worlds": 0}
         self.reset()
 
     # ------------------------------------------------------------------------------------
@@ -565,12 +565,14 @@ class Simulator:
     def _check_faults(self) -> dict:
         raw = self.d.overflow.numpy()
         overflow = raw & BUFFER_OVERFLOWS
+        # worlds whose constraint solver stopped at its iteration limit in this control step:
+        # tolerated (the solution is approximate, not wrong), counted, not printed
+        limited = int(((raw & SOLVER_LIMITS) != 0).sum())
+        self.stats["solver_limit_worlds"] += limited
         if raw.any():
-            self.stats["solver_limit_steps"] = (self.stats.get("solver_limit_steps", 0)
-                                                + int(((raw & ~BUFFER_OVERFLOWS) != 0).any()))
             self.d.overflow.zero_()
         flags = self.flags.numpy()
-        info = {"reset_nonfinite": 0, "reset_overflow": 0}
+        info = {"reset_nonfinite": 0, "reset_overflow": 0, "solver_limit_worlds": limited}
         bad_over = overflow != 0
         if bad_over.any():
             worlds = np.flatnonzero(bad_over)
