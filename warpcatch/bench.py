@@ -127,7 +127,8 @@ class BenchWorker:
             "world_steps_per_s": n * self.sim.cfg.decimation * nw / dt,
             "seconds": dt,
             "ms_per_control_step": {k: v / n * 1e3 for k, v in parts.items()},
-            "solver_limit_worlds_per_step": self.sim.stats.get("solver_limit_worlds", 0) / max(self.sim.stats["steps"], 1),
+            # share of worlds whose constraint solver stopped at its iteration limit, per control step
+            "solver_limit_world_share": self.sim.stats["solver_limit_worlds"] / max(self.sim.stats["steps"] * nw, 1),
         }
 
     def profile(self, reps: int = 50) -> dict:
