@@ -66,6 +66,9 @@ class SimConfig:
     # servo follows its reference with a small overshoot when an acceleration ends, and the
     # joint must never exceed the limit itself (ours; measured: docs/simulator.md)
     arm_speed_share: float = 0.97
+    # ... and the fingers' references move at this share of their limit: a finger's distal joints
+    # are dragged along by its proximal ones (up to 8 % over the reference's speed, measured)
+    hand_speed_share: float = 0.9
     # null-space posture term of the IK (1/s): redundant joint motion is pulled back towards
     # the arm's start configuration; 0 disables it
     ik_nullspace_gain: float = 0.0
@@ -178,7 +181,7 @@ class Simulator:
         self._cmd_vel_limit = _f32(self.arm_vel_limit * np.float32(cfg.arm_speed_share), dev)
         self._acc_limit, self._jerk_limit = _f32(self.arm_acc_limit, dev), _f32(self.arm_jerk_limit, dev)
         self._vel_ff, self._acc_ff = _f32(self.arm_vel_ff, dev), _f32(self.arm_acc_ff, dev)
-        self._hand_vel_limit = _f32(self.hand_vel_limit, dev)
+        self._hand_vel_limit = _f32(self.hand_vel_limit * np.float32(cfg.hand_speed_share), dev)
         lead = np.full(len(self.arm_torque_limit), cfg.ik_max_lead, np.float32)
         if robot and cfg.ik_lead_torque_share > 0:
             kp = mjm.actuator_gainprm[sc.arm_act, 0]
