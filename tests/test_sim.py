@@ -329,3 +329,33 @@ def test_palm_velocity_and_manipulability_match_mujoco_c(sim):
     assert v["manipulability"][0] == pytest.approx(manip, rel=1e-3)
     assert np.allclose(v["palm_pos"][0], mjd.site_xpos[sim.scene.palm_site], atol=1e-5)
     sim.set_twist(np.zeros((N, 6)))
+
+
+def test_estimator_samples_at_100_hz_inside_the_control_step(sim):
+    """Two 100 Hz pose samples per 50 Hz control step, the last one the step's final pose."""
+    sim.reset()
+    first = sim.views["obj_pos"].copy()
+    s0 = sim.estimator_samples(3)
+    assert s0["valid"][:, -1].all() and not s0["valid"][:, :-1].any()  # only the reset pose so far
+    np.testing.assert_allclose(s0["pos"][:, -1], first, atol=1e-6)
+    steps = 5
+    path = [first]
+    for _ in range(steps):
+        sim.step()
+        path.append(sim.views["obj_pos"].copy())
+    s = sim.estimator_samples(2 * steps + 1)
+    assert s["valid"].all()
+    np.testing.assert_allclose(np.diff(s["time"], axis=1), 0.01, atol=1e-5)  # 100 Hz
+    np.testing.assert_allclose(s["time"][:, -1], steps * sim.control_dt, atol=1e-5)
+    # every other sample is a control step's end pose; the ones between lie on the flight between them
+    np.testing.assert_allclose(s["pos"][:, ::2], np.stack(path, axis=1), atol=1e-5)
+    mid = s["pos"][:, 1::2]
+    ends = np.stack(path, axis=1)
+    assert (np.linalg.norm(mid - 0.5 * (ends[:, :-1] + ends[:, 1:]), axis=-1) < 0.01).all()
+    np.testing.assert_allclose(np.linalg.norm(s["quat"], axis=-1), 1.0, atol=1e-5)
+    # the ring buffer wraps: more samples than it holds still come back in order
+    for _ in range(20):
+        sim.step()
+    s = sim.estimator_samples(sim.cfg.estimator_history)
+    assert s["valid"].all() and (np.diff(s["time"], axis=1) > 0).all()
+    np.testing.assert_allclose(s["pos"][:, -1], sim.views["obj_pos"], atol=1e-6)

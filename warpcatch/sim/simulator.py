@@ -50,6 +50,8 @@ class SimConfig:
     throw: C.ThrowConfig = C.ThrowConfig()
     perturb: PerturbConfig | None = None
     decimation: int = C.CONTROL_DECIMATION
+    estimator_decimation: int = C.ESTIMATOR_DECIMATION  # physics steps per estimator sample (100 Hz)
+    estimator_history: int = 32  # 100 Hz samples kept per world (0.32 s; the predictor reads 10)
     # The robot's own controllers cancel gravity on its joints (as Franka's and Allegro's do).
     # Done exactly and for free: gravity is switched off in the device model and applied to
     # the object alone as a constant force at its centre of mass. (MuJoCo Warp's gravcomp
@@ -237,6 +239,16 @@ class Simulator:
         self.servo_vel, self.servo_target = z(n, K.NARM), z(n, K.NARM)
         self.finger_pos = wp.array(self.finger_targets.numpy(), dtype=wp.float32, device=dev)
         self.arm_peak_qd = z(n, K.NARM)
+        # the estimator's 100 Hz samples of the object pose, a ring buffer per world written
+        # inside the control step's graph (estimator_samples() reads them in order)
+        self.estimator_every = int(cfg.estimator_decimation)
+        if cfg.decimation % self.estimator_every:
+            raise WarpcatchError(f"SimConfig: decimation {cfg.decimation} is not a multiple of "
+                                 f"estimator_decimation {self.estimator_every}")
+        L = int(cfg.estimator_history)
+        self.pose_count = z(n, dtype=wp.int32)
+        self.pose_hist_pos, self.pose_hist_quat = z(n, L, dtype=wp.vec3), z(n, L, dtype=wp.vec4)
+        self.pose_hist_time = z(n, L)
         self._jac = z(n, 6, K.NARM)
         # outputs
         self.obj_pos, self.obj_linvel, self.obj_angvel = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
@@ -392,7 +404,9 @@ class Simulator:
             hold_out=self.hold, hold_pos_out=self.hold_pos, hold_quat_out=self.hold_quat,
             servo_target_out=self.servo_target, servo_vel_out=self.servo_vel, cmd_vel_out=self.cmd_vel,
             cmd_acc_out=self.cmd_acc, finger_pos_out=self.finger_pos, finger_targets_out=self.finger_targets,
-            twist_out=self.twist, peak_qd_out=self.arm_peak_qd,
+            twist_out=self.twist, peak_qd_out=self.arm_peak_qd, pose_count_out=self.pose_count,
+            pose_hist_pos_out=self.pose_hist_pos, pose_hist_quat_out=self.pose_hist_quat,
+            pose_hist_time_out=self.pose_hist_time,
         )
         if sc.nvariant > 1:
             K.launch_set_variants(
@@ -454,7 +468,7 @@ class Simulator:
                 jac_out=self._jac, dq_out=self.ik_dq, cmd_vel_out=self.cmd_vel, cmd_acc_out=self.cmd_acc,
             )
         self._clear_contacts()
-        for _ in range(cfg.decimation):
+        for sub in range(cfg.decimation):
             if cfg.robot:
                 K.launch_servo_substep(
                     active_in=self.active, h=h, cmd_vel_in=self.cmd_vel, cmd_acc_in=self.cmd_acc,
@@ -474,6 +488,12 @@ class Simulator:
                 perturb_done_out=self.perturb_done, qpos_out=d.qpos, qvel_out=d.qvel,
             )
             self._contacts()
+            if (sub + 1) % self.estimator_every == 0:  # an estimator tick (100 Hz): fixed at capture
+                K.launch_record_pose_sample(
+                    obj_qadr=sc.object_qpos, qpos_in=d.qpos, time_in=d.time, count_out=self.pose_count,
+                    hist_pos_out=self.pose_hist_pos, hist_quat_out=self.pose_hist_quat,
+                    hist_time_out=self.pose_hist_time,
+                )
         # positions after the last integration (mj_step leaves xpos at the pre-step qpos)
         self._mjw.fwd_kinematics(m, d)
         self._observe()
@@ -602,6 +622,27 @@ class Simulator:
         return info
 
     # ------------------------------------------------------------------------------------
+    def estimator_samples(self, k: int) -> dict[str, np.ndarray]:
+        """The last ``k`` 100 Hz object pose samples of every world, oldest first.
+
+        Returns ``pos`` (n, k, 3), ``quat`` (n, k, 4) w-first, ``time`` (n, k) simulated time
+        since the world's reset, and ``valid`` (n, k): False where the world has fewer samples
+        since its reset (those rows repeat its first sample). The reset pose is sample 0; one
+        follows every ``estimator_decimation`` physics steps (two per 50 Hz control step).
+        """
+        L = self.pose_hist_pos.shape[1]
+        k = int(k)
+        if not 1 <= k <= L:
+            raise WarpcatchError(f"estimator_samples: k must be in [1, {L}] (SimConfig.estimator_history)")
+        count = self.pose_count.numpy().astype(np.int64)
+        idx = count[:, None] - k + np.arange(k)[None, :]  # sample numbers, oldest first
+        valid = idx >= 0
+        idx = np.maximum(idx, 0)
+        slot = idx % L
+        rows = np.arange(self.nworld)[:, None]
+        return {"pos": self.pose_hist_pos.numpy()[rows, slot], "quat": self.pose_hist_quat.numpy()[rows, slot],
+                "time": self.pose_hist_time.numpy()[rows, slot], "valid": valid}
+
     def to_mujoco(self, world: int = 0) -> tuple[mujoco.MjModel, mujoco.MjData]:
         """Copy one world into MuJoCo C structures (for rendering, checks, debugging)."""
         mjm = self.mjm

@@ -75,10 +75,18 @@ def reset_worlds(
     finger_targets_out: wp.array2d(dtype=wp.float32),
     twist_out: wp.array2d(dtype=wp.float32),
     peak_qd_out: wp.array2d(dtype=wp.float32),
+    pose_count_out: wp.array(dtype=wp.int32),  # the estimator's ring buffer starts again ...
+    pose_hist_pos_out: wp.array2d(dtype=wp.vec3),  # ... with the reset pose as its first sample
+    pose_hist_quat_out: wp.array2d(dtype=wp.vec4),
+    pose_hist_time_out: wp.array2d(dtype=wp.float32),
 ):
     w = wp.tid()
     if mask_in[w] == 0:
         return
+    pose_count_out[w] = 1
+    pose_hist_pos_out[w, 0] = obj_pos_in[w]
+    pose_hist_quat_out[w, 0] = obj_quat_in[w]
+    pose_hist_time_out[w, 0] = 0.0
     for i in range(nv):
         qvel_out[w, i] = 0.0
         qacc_warmstart_out[w, i] = 0.0
@@ -441,6 +449,29 @@ def servo_substep(
 
 
 @wp.kernel
+def record_pose_sample(
+    # In:
+    obj_qadr: int,
+    qpos_in: wp.array2d(dtype=wp.float32),
+    time_in: wp.array(dtype=wp.float32),
+    # Out:
+    count_out: wp.array(dtype=wp.int32),  # read and written: samples taken since the world's reset
+    hist_pos_out: wp.array2d(dtype=wp.vec3),  # (nworld, L) ring buffer
+    hist_quat_out: wp.array2d(dtype=wp.vec4),  # (nworld, L), w x y z
+    hist_time_out: wp.array2d(dtype=wp.float32),  # (nworld, L), simulated time of the sample
+):
+    """One estimator tick: the object's pose into each world's ring buffer (slot count % L)."""
+    w = wp.tid()
+    c = count_out[w]
+    k = c % hist_pos_out.shape[1]
+    hist_pos_out[w, k] = wp.vec3(qpos_in[w, obj_qadr], qpos_in[w, obj_qadr + 1], qpos_in[w, obj_qadr + 2])
+    hist_quat_out[w, k] = wp.vec4(qpos_in[w, obj_qadr + 3], qpos_in[w, obj_qadr + 4], qpos_in[w, obj_qadr + 5],
+                                  qpos_in[w, obj_qadr + 6])
+    hist_time_out[w, k] = time_in[w]
+    count_out[w] = c + 1
+
+
+@wp.kernel
 def observe(
     # In:
     #   scene layout
@@ -654,7 +685,7 @@ def launch_reset_worlds(
     xfrc_applied_out, qpos_out, qvel_out, ctrl_out, qacc_warmstart_out, time_out,
     hold_out, hold_pos_out, hold_quat_out,
     servo_target_out, servo_vel_out, cmd_vel_out, cmd_acc_out, finger_pos_out, finger_targets_out, twist_out,
-    peak_qd_out,
+    peak_qd_out, pose_count_out, pose_hist_pos_out, pose_hist_quat_out, pose_hist_time_out,
 ):
     """One thread per world (``mask_in``'s length)."""
     wp.launch(
@@ -665,7 +696,8 @@ def launch_reset_worlds(
         outputs=[xfrc_applied_out, qpos_out, qvel_out, ctrl_out, qacc_warmstart_out, time_out,
                  hold_out, hold_pos_out, hold_quat_out,
                  servo_target_out, servo_vel_out, cmd_vel_out, cmd_acc_out, finger_pos_out, finger_targets_out,
-                 twist_out, peak_qd_out],
+                 twist_out, peak_qd_out, pose_count_out, pose_hist_pos_out, pose_hist_quat_out,
+                 pose_hist_time_out],
     )
 
 
@@ -738,6 +770,15 @@ def launch_servo_substep(
                 vel_ff_in, acc_ff_in, finger_targets_in, hand_act_in, hand_lo_in, hand_hi_in, hand_vel_limit_in,
                 arm_dadr_in, qpos_in, qvel_in],
         outputs=[servo_vel_out, servo_target_out, finger_pos_out, ctrl_out, peak_qd_out],
+    )
+
+
+def launch_record_pose_sample(*, obj_qadr, qpos_in, time_in, count_out, hist_pos_out, hist_quat_out, hist_time_out):
+    """One thread per world (``count_out``'s length)."""
+    wp.launch(
+        record_pose_sample, dim=count_out.shape[0],
+        inputs=[obj_qadr, qpos_in, time_in],
+        outputs=[count_out, hist_pos_out, hist_quat_out, hist_time_out],
     )
 
 
