@@ -359,3 +359,49 @@ def test_estimator_samples_at_100_hz_inside_the_control_step(sim):
     s = sim.estimator_samples(sim.cfg.estimator_history)
     assert s["valid"].all() and (np.diff(s["time"], axis=1) > 0).all()
     np.testing.assert_allclose(s["pos"][:, -1], sim.views["obj_pos"], atol=1e-6)
+
+
+def test_drag_per_object_and_principal_axis_matches_the_closed_form():
+    """A ball and a long cylinder fly with drag rates of 2/s: the velocity follows the damped
+    ballistic solution and the world angular momentum decays as exp(-rate t) along a fixed
+    direction, for a spin about no principal axis (the drag acts per principal axis)."""
+    from warpcatch.assets.scene import SceneConfig
+    from warpcatch.geometry import quat_to_mat
+    from warpcatch.tasks.reach import ballistic_state
+
+    rate = 2.0
+    s = Simulator(SimConfig(nworld=2, objects=("cylinder0", "ball"), object_contacts=False, robot=False, seed=2,
+                            scene=SceneConfig(linear_damping_rate=rate, angular_damping_rate=rate)))
+    w0 = np.array([[3.0, 7.0, -4.0], [3.0, 7.0, -4.0]])  # world frame, about no principal axis
+    th = {"pos": np.array([[2.5, -0.5, 1.5], [2.5, -0.5, 1.5]]),
+          "quat": np.array([[0.9, 0.3, -0.2, 0.25], [1.0, 0.0, 0.0, 0.0]]) / np.array([[1.0], [1.0]]),
+          "linvel": np.array([[-4.5, 0.3, 3.0], [-4.0, 0.0, 3.5]]), "angvel": w0}
+    th["quat"] = th["quat"] / np.linalg.norm(th["quat"], axis=1, keepdims=True)
+    s.reset(throws=th, variants=[0, 1])
+    inertial = s.scene.variant_inertial
+
+    def momentum():
+        out = []
+        for w, v in enumerate((0, 1)):
+            rb = quat_to_mat(s.views["obj_quat"][w])
+            ri = quat_to_mat(inertial[v][3:7])
+            i_world = rb @ ri @ np.diag(inertial[v][7:]) @ ri.T @ rb.T
+            out.append(i_world @ s.views["obj_angvel"][w])
+        return np.array(out)
+
+    L0 = momentum()
+    steps = int(round(0.5 / s.control_dt))
+    for _ in range(steps):
+        s.step()
+    t = steps * s.control_dt
+    _, v_ref = ballistic_state(th["pos"], th["linvel"], np.full(2, t), rate=rate)
+    # within 1 % of the speed: explicit first-order integration of the drag errs by ~h rate / 2
+    # (0.2 %) per unit of speed; without drag v_x would be -4.5, with it -4.5 / e
+    np.testing.assert_allclose(s.views["obj_linvel"], v_ref, rtol=0, atol=1e-2 * np.abs(v_ref).max())
+    L = momentum()
+    np.testing.assert_allclose(np.linalg.norm(L, axis=1), np.exp(-rate * t) * np.linalg.norm(L0, axis=1), rtol=0.02)
+    cos = np.einsum("ij,ij->i", L, L0) / np.linalg.norm(L, axis=1) / np.linalg.norm(L0, axis=1)
+    assert (cos > 0.999).all()  # the direction stays
+    # and without the per-axis model (isotropic damping) the cylinder's momentum would turn:
+    # its spin is not about a principal axis, so this test would fail on joint damping alone
+    assert abs(inertial[0][7] - inertial[0][9]) / inertial[0][7] > 0.5

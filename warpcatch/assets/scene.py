@@ -250,10 +250,12 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
         com, inertia, iquat = spec.inertial()
         variant_inertial.append(np.concatenate([com, iquat, inertia]))
     dof = int(mjm.jnt_dofadr[ojnt])
-    # Stokes drag as joint damping on the free joint (paper III-A): linear dofs m*rate,
-    # angular dofs mean(I)*rate (the angular dofs are in the body frame; isotropic damping
-    # keeps the rate the same about every axis).
-    mjm.dof_damping[dof : dof + 3] = C.OBJECT_MASS * cfg.linear_damping_rate
+    # Stokes drag (paper III-A). MuJoCo Warp runs it exactly, per object and principal axis, in
+    # the simulator's object_forces kernel (and the model's joint damping is zeroed there). The
+    # MuJoCo C model, used for references and rendering, carries it as joint damping on the
+    # free joint for the first variant: exact for the linear dofs (m rate), isotropic for the
+    # angular ones (mean(I) rate: the dofs are in the body frame, not the principal one).
+    mjm.dof_damping[dof : dof + 3] = specs[0].mass * cfg.linear_damping_rate
     mjm.dof_damping[dof + 3 : dof + 6] = float(np.mean(variant_inertial[0][7:])) * cfg.angular_damping_rate
     scene = Scene(
         mjm=mjm,

@@ -193,14 +193,26 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
     # the object's bounding radius (every geom but the floor plane belongs to it)
     obj_geoms = [g for g in range(mjm.ngeom) if mjm.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE]
     floor_z = float(max(mjm.geom_rbound[obj_geoms])) + cfg.floor_clearance
-    from warpcatch.sim.simulator import BUFFER_OVERFLOWS, SOLVER_LIMITS
+    from warpcatch.sim import state_kernels as K
+    from warpcatch.sim.simulator import BUFFER_OVERFLOWS, SOLVER_LIMITS, drop_object_damping
 
     stats = stats if stats is not None else {}
     stats.setdefault("solver_limit_records", 0)
+    body = int(mjm.jnt_bodyid[[j for j in range(mjm.njnt) if int(mjm.jnt_qposadr[j]) == qadr][0]])
     with wp.ScopedDevice(cfg.device):
         m = mjw.put_model(mjm)
         m.opt.warn_overflow = int(BUFFER_OVERFLOWS)  # solver limits are counted, not printed
         d = mjw.make_data(mjm, nworld=nworld)
+        # the object's drag exactly as the simulator runs it (per principal axis), not joint damping
+        drop_object_damping(m, dadr)
+        drag = {"variant_in": wp.zeros(nworld, dtype=wp.int32),
+                "variant_mass_in": wp.array([float(mjm.body_mass[body])], dtype=wp.float32),
+                "variant_inertial_in": wp.array(np.concatenate([mjm.body_ipos[body], mjm.body_iquat[body],
+                                                                mjm.body_inertia[body]])[None].astype(np.float32),
+                                                dtype=wp.float32),
+                "obj_body": body, "obj_qadr": qadr, "obj_dadr": dadr, "object_gravity": wp.vec3(0.0, 0.0, 0.0),
+                "linear_rate": float(C.LINEAR_DAMPING_RATE), "angular_rate": float(C.ANGULAR_DAMPING_RATE),
+                "qpos_in": d.qpos, "qvel_in": d.qvel, "xfrc_applied_out": d.xfrc_applied}
         for b0 in range(0, n, nworld):
             idx = np.arange(b0, min(b0 + nworld, n))
             pad = np.concatenate([idx, np.full(nworld - len(idx), idx[-1])])
@@ -221,6 +233,7 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
             for k in range(max_records):
                 if k > 0:
                     for _ in range(per_record):
+                        K.launch_object_forces(**drag)
                         mjw.step(m, d)
                 if k > 0:
                     over = d.overflow.numpy()

@@ -107,6 +107,13 @@ VARIANT_FIELDS = ("geom_pos", "geom_size", "geom_rbound", "body_mass", "body_ipo
 INACTIVE_SIZE = 1e-4  # m: an inactive variant's geoms shrink to this, at the body origin
 
 
+def drop_object_damping(m, object_dof: int) -> None:
+    """Zero the object's free-joint damping in a MuJoCo Warp model (drag runs in object_forces)."""
+    damping = m.dof_damping.numpy()
+    damping[..., object_dof : object_dof + 6] = 0.0
+    m.dof_damping.assign(damping)
+
+
 class Simulator:
     """``nworld`` catching worlds on one Warp device."""
 
@@ -136,6 +143,8 @@ class Simulator:
                 from mujoco_warp import DisableBit
 
                 self.m.opt.disableflags |= int(DisableBit.GRAVITY)
+            # the object's drag runs in the object_forces kernel, per object and principal axis
+            drop_object_damping(self.m, sc.object_dof)
         self._mjw = mjw
         dev = self.device
         self.k = len(sc.kp_sites)
@@ -480,6 +489,13 @@ class Simulator:
                     servo_vel_out=self.servo_vel, servo_target_out=self.servo_target,
                     finger_pos_out=self.finger_pos, ctrl_out=d.ctrl, peak_qd_out=self.arm_peak_qd,
                 )
+            K.launch_object_forces(
+                variant_in=self.variant, variant_mass_in=self._var_mass_dev, variant_inertial_in=self._var_inertial,
+                obj_body=sc.object_body, obj_qadr=sc.object_qpos, obj_dadr=sc.object_dof,
+                object_gravity=self._object_gravity, linear_rate=float(sc.config.linear_damping_rate),
+                angular_rate=float(sc.config.angular_damping_rate), qpos_in=d.qpos, qvel_in=d.qvel,
+                xfrc_applied_out=d.xfrc_applied,
+            )
             self._mjw.step(m, d)
             K.launch_hold_and_perturb(
                 hold_in=self.hold, hold_pos_in=self.hold_pos, hold_quat_in=self.hold_quat,

@@ -179,6 +179,50 @@ def set_variants(
 
 
 @wp.kernel
+def object_forces(
+    # In:
+    variant_in: wp.array(dtype=wp.int32),
+    variant_mass_in: wp.array(dtype=wp.float32),
+    variant_inertial_in: wp.array2d(dtype=wp.float32),  # (nvariant, 10): ipos(3) iquat(4) inertia(3)
+    obj_body: int,
+    obj_qadr: int,
+    obj_dadr: int,
+    object_gravity: wp.vec3,  # zero when the model keeps its own gravity
+    linear_rate: float,  # 1/s
+    angular_rate: float,  # 1/s
+    qpos_in: wp.array2d(dtype=wp.float32),
+    qvel_in: wp.array2d(dtype=wp.float32),
+    # Out:
+    xfrc_applied_out: wp.array2d(dtype=wp.spatial_vector),
+):
+    """Gravity (where the model has none) and Stokes drag on each world's object, every step.
+
+    Drag (paper III-A) as rates, the same for every object whatever its mass or shape:
+    dv/dt = -linear_rate v and, about each principal axis k, dw_k/dt = -angular_rate w_k,
+    i.e. the force -m linear_rate v and the torque -angular_rate I_world w with the object's
+    own mass and inertia (per variant). The world angular momentum then decays as
+    exp(-angular_rate t) with a fixed direction, whatever the axis of the spin.
+    """
+    w = wp.tid()
+    v = variant_in[w]
+    m = variant_mass_in[v]
+    q = wp.quat(qpos_in[w, obj_qadr + 4], qpos_in[w, obj_qadr + 5], qpos_in[w, obj_qadr + 6],
+                qpos_in[w, obj_qadr + 3])
+    qi = wp.quat(variant_inertial_in[v, 4], variant_inertial_in[v, 5], variant_inertial_in[v, 6],
+                 variant_inertial_in[v, 3])
+    lin = wp.vec3(qvel_in[w, obj_dadr], qvel_in[w, obj_dadr + 1], qvel_in[w, obj_dadr + 2])
+    ang_local = wp.vec3(qvel_in[w, obj_dadr + 3], qvel_in[w, obj_dadr + 4], qvel_in[w, obj_dadr + 5])
+    # angular velocity in the principal frame: body -> principal is conj(iquat)
+    ang_p = wp.quat_rotate_inv(qi, ang_local)
+    inertia = wp.vec3(variant_inertial_in[v, 7], variant_inertial_in[v, 8], variant_inertial_in[v, 9])
+    tau_p = wp.vec3(-angular_rate * inertia[0] * ang_p[0], -angular_rate * inertia[1] * ang_p[1],
+                    -angular_rate * inertia[2] * ang_p[2])
+    tau = wp.quat_rotate(q, wp.quat_rotate(qi, tau_p))  # principal -> body -> world
+    f = m * object_gravity - (m * linear_rate) * lin
+    xfrc_applied_out[w, obj_body] = wp.spatial_vector(f[0], f[1], f[2], tau[0], tau[1], tau[2])
+
+
+@wp.kernel
 def hold_and_perturb(
     # In:
     hold_in: wp.array(dtype=wp.int32),
@@ -717,6 +761,23 @@ def launch_set_variants(
                 geom_base_rbound_in, inactive_size, inertial_in, mass_in, body],
         outputs=[geom_pos_out, geom_size_out, geom_rbound_out, body_mass_out, body_ipos_out, body_iquat_out,
                  body_inertia_out],
+    )
+
+
+def launch_object_forces(
+    *,
+    # In:
+    variant_in, variant_mass_in, variant_inertial_in, obj_body, obj_qadr, obj_dadr, object_gravity,
+    linear_rate, angular_rate, qpos_in, qvel_in,
+    # Out:
+    xfrc_applied_out,
+):
+    """One thread per world (``variant_in``'s length)."""
+    wp.launch(
+        object_forces, dim=variant_in.shape[0],
+        inputs=[variant_in, variant_mass_in, variant_inertial_in, obj_body, obj_qadr, obj_dadr, object_gravity,
+                linear_rate, angular_rate, qpos_in, qvel_in],
+        outputs=[xfrc_applied_out],
     )
 
 
