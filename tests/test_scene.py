@@ -175,3 +175,30 @@ def test_shipped_mjcf_is_what_the_converter_makes():
     assert convert_urdf(S.ROBOT_URDF, spec_path=S.ROBOT_SPEC) == shipped, (
         "robots/panda_allegro/panda_allegro.xml is stale: rerun `warpcatch convert`"
     )
+
+
+@pytest.mark.parametrize("tilt_deg,slides", [(20.0, False), (35.0, True)])
+def test_friction_holds_below_and_slips_above_its_angle(tilt_deg, slides):
+    """A cube resting on the floor under gravity tilted by theta: it stays while tan(theta) < mu
+    (0.5, the scene's friction: 26.6 deg) and slides beyond, with a = g (sin - mu cos)."""
+    from warpcatch.assets.scene import SceneConfig
+    from warpcatch.sim.simulator import SimConfig, Simulator
+
+    th = np.radians(tilt_deg)
+    g = 9.81 * np.array([np.sin(th), 0.0, -np.cos(th)])
+    mu = SceneConfig().friction[0]
+    s = Simulator(SimConfig(nworld=1, objects=("rubiks_cube",), robot=False, seed=0,
+                            scene=SceneConfig(gravity=tuple(g))))
+    half = 0.057 / 2
+    s.reset(throws={"pos": np.array([[0.0, 0.0, half]]), "quat": np.array([[1.0, 0.0, 0.0, 0.0]]),
+                    "linvel": np.zeros((1, 3)), "angvel": np.zeros((1, 3))})
+    steps = int(round(0.5 / s.control_dt))
+    for _ in range(steps):
+        s.step()
+    dx = float(s.views["obj_pos"][0, 0])
+    if slides:
+        expect = 0.5 * 9.81 * (np.sin(th) - mu * np.cos(th)) * 0.5 ** 2
+        assert dx == pytest.approx(expect, rel=0.15), (dx, expect)
+    else:
+        assert abs(dx) < 0.003, dx
+    assert abs(float(s.views["obj_pos"][0, 2]) - half) < 0.005  # on the floor, not tipped or sunk

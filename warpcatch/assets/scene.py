@@ -57,6 +57,7 @@ class SceneConfig:
     robot: bool = True
     object_contacts: bool = True
     timestep: float = C.PHYSICS_DT
+    gravity: tuple = C.GRAVITY  # m/s^2 (tests tilt it to check friction)
     linear_damping_rate: float = C.LINEAR_DAMPING_RATE
     angular_damping_rate: float = C.ANGULAR_DAMPING_RATE
     urdf: str = str(ROBOT_URDF)
@@ -72,6 +73,11 @@ class SceneConfig:
     euler_damping: bool = False
     jacobian: str = "auto"
     visual: bool = False  # keep the robot's visual-only geoms (rendering); off for speed
+    # Contact friction of every colliding geom (robot, object, floor): sliding, torsional,
+    # rolling. 0.5 sliding is PyBullet's default lateral friction, the simulator the paper's
+    # success rates come from (MuJoCo's default is 1.0); torsional and rolling stay MuJoCo's
+    # defaults (condim 4: the object also resists spinning in a grasp). Ours: docs/simulator.md.
+    friction: tuple = (0.5, 0.005, 0.0001)
 
 
 @dataclasses.dataclass
@@ -164,7 +170,7 @@ def build_scene(
         root,
         "option",
         timestep=repr(cfg.timestep),
-        gravity=" ".join(map(repr, C.GRAVITY)),
+        gravity=" ".join(repr(float(x)) for x in cfg.gravity),
         integrator=cfg.integrator,
         solver=cfg.solver,
         jacobian=cfg.jacobian,
@@ -178,9 +184,10 @@ def build_scene(
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(world, "light", pos="0 0 3", dir="0 0 -1", directional="true")
     solref = f"{2 * cfg.timestep!r} 1"
+    friction = " ".join(repr(float(x)) for x in cfg.friction)
     ET.SubElement(
         world, "geom", name="floor", type="plane", size="6 6 0.1", rgba="0.8 0.8 0.8 1",
-        contype=str(FLOOR_CONTYPE), conaffinity=str(FLOOR_CONAFFINITY), solref=solref,
+        contype=str(FLOOR_CONTYPE), conaffinity=str(FLOOR_CONAFFINITY), solref=solref, friction=friction,
     )
 
     if robot:
@@ -194,6 +201,7 @@ def build_scene(
                     g.set("contype", str(ROBOT_CONTYPE))
                     g.set("conaffinity", str(ROBOT_CONAFFINITY))
                     g.set("solref", solref)
+                    g.set("friction", friction)
         if not cfg.visual:
             for body in rroot.iter("body"):
                 for g in list(body.findall("geom")):
@@ -221,6 +229,7 @@ def build_scene(
             g.set("conaffinity", str(ca))
             g.set("condim", "4")
             g.set("solref", solref)
+            g.set("friction", friction)
             ob.append(g)
         if inertial0 is None:
             inertial0 = inertial
