@@ -14,6 +14,7 @@ from warpcatch.assets.scene import (
     OBJECT_CONTYPE,
     ROBOT_CONAFFINITY,
     ROBOT_CONTYPE,
+    SELF_BIT,
     build_scene,
 )
 from warpcatch.errors import WarpcatchError
@@ -30,6 +31,11 @@ def _collides(ct1, ca1, ct2, ca2):
 
 def test_only_the_pairs_that_matter_collide():
     assert not _collides(ROBOT_CONTYPE, ROBOT_CONAFFINITY, ROBOT_CONTYPE, ROBOT_CONAFFINITY)
+    hand = (ROBOT_CONTYPE | SELF_BIT, ROBOT_CONAFFINITY | SELF_BIT)
+    forearm = (ROBOT_CONTYPE, ROBOT_CONAFFINITY | SELF_BIT)
+    assert _collides(*hand, *hand) and _collides(*hand, *forearm) and not _collides(*forearm, *forearm)
+    assert not _collides(*hand, FLOOR_CONTYPE, FLOOR_CONAFFINITY)
+    assert _collides(*hand, OBJECT_CONTYPE, OBJECT_CONAFFINITY)
     assert not _collides(ROBOT_CONTYPE, ROBOT_CONAFFINITY, FLOOR_CONTYPE, FLOOR_CONAFFINITY)
     assert _collides(ROBOT_CONTYPE, ROBOT_CONAFFINITY, OBJECT_CONTYPE, OBJECT_CONAFFINITY)
     assert _collides(OBJECT_CONTYPE, OBJECT_CONAFFINITY, FLOOR_CONTYPE, FLOOR_CONAFFINITY)
@@ -46,7 +52,8 @@ def test_scene_layout(scene):
     for g in range(m.ngeom):
         if g == scene.floor_geom or body_of[g] == scene.object_body:
             continue
-        assert (m.geom_contype[g], m.geom_conaffinity[g]) == (ROBOT_CONTYPE, ROBOT_CONAFFINITY)
+        # the robot's bits, plus the self-collision bit on hand (both) and forearm (conaffinity) geoms
+        assert (m.geom_contype[g] & ~SELF_BIT, m.geom_conaffinity[g] & ~SELF_BIT) == (ROBOT_CONTYPE, ROBOT_CONAFFINITY)
     # Stokes drag on the object's free joint
     dof = scene.object_dof
     assert np.allclose(m.dof_damping[dof : dof + 3], C.OBJECT_MASS * C.LINEAR_DAMPING_RATE)
@@ -202,3 +209,32 @@ def test_friction_holds_below_and_slips_above_its_angle(tilt_deg, slides):
     else:
         assert abs(dx) < 0.003, dx
     assert abs(float(s.views["obj_pos"][0, 2]) - half) < 0.005  # on the floor, not tipped or sunk
+
+
+def test_self_collision_only_where_the_hand_can_touch_itself(scene):
+    """No robot contact at the start pose or the open hand; the thumb curled into the palm side
+    touches another hand geom; arm links never collide with each other."""
+    m = scene.mjm
+    d = mujoco.MjData(m)
+    d.qpos[:] = scene.start_qpos()
+    mujoco.mj_forward(m, d)
+    assert d.ncon == 0
+    robot = set(int(g) for g in scene.robot_geoms)
+    hand_bodies = {int(m.geom_bodyid[g]) for g in robot if m.geom_contype[g] & SELF_BIT}
+    assert int(scene.palm_body) in hand_bodies and len(hand_bodies) >= 13  # palm + 4 x 3 phalanges at least
+    # every finger closed as far as it goes: fingers press on each other and the palm side
+    d.qpos[scene.hand_qpos] = m.jnt_range[scene.hand_joints, 1]
+    mujoco.mj_forward(m, d)
+    pairs = [(int(d.contact.geom1[i]), int(d.contact.geom2[i])) for i in range(d.ncon)]
+    self_pairs = [p for p in pairs if p[0] in robot and p[1] in robot]
+    assert self_pairs, "a fully closed hand touches itself"
+    for g1, g2 in self_pairs:
+        assert (m.geom_contype[g1] | m.geom_contype[g2]) & SELF_BIT  # a hand geom in every pair
+    # an arm folded on itself makes no contact: arm links are not in the self-collision set
+    d.qpos[:] = scene.start_qpos()
+    d.qpos[scene.arm_qpos[3]] = m.jnt_range[scene.arm_joints[3], 0]
+    mujoco.mj_forward(m, d)
+    arm_bodies = {int(m.geom_bodyid[g]) for g in robot} - hand_bodies
+    for i in range(d.ncon):
+        b1, b2 = int(m.geom_bodyid[d.contact.geom1[i]]), int(m.geom_bodyid[d.contact.geom2[i]])
+        assert not (b1 in arm_bodies and b2 in arm_bodies)

@@ -67,7 +67,13 @@ def test_commanded_acceleration_respects_franka_limits(sim):
 def test_fingers_move_at_most_at_their_velocity_limit(sim):
     sim.reset(hold=True)
     sim.set_joint_velocity(np.zeros((NARM, NARM), np.float32))
-    targets = np.tile(sim.hand_hi, (NARM, 1)).astype(np.float32)  # close every finger fully at once
+    # curl every finger's flexion joints at once, far (80 % of their range) but not into each
+    # other (the hand collides with itself: a fully closed hand stops on its own fingers)
+    lo, hi = sim.hand_lo, sim.hand_hi
+    goal = lo + 0.8 * (hi - lo)
+    keep = (np.arange(len(lo)) % 4 == 0) | (np.arange(len(lo)) >= 12)  # spreads and the thumb stay open
+    goal[keep] = sim.scene.hand_open[keep]
+    targets = np.tile(goal, (NARM, 1)).astype(np.float32)
     sim.set_fingers(targets)
     hand_dof = sim.scene.hand_dof
     peak = np.zeros(len(hand_dof))
@@ -81,7 +87,8 @@ def test_fingers_move_at_most_at_their_velocity_limit(sim):
         assert (np.abs(q - q_prev) <= sim.hand_vel_limit * sim.control_dt).all()
         q_prev = q
     assert (peak <= sim.hand_vel_limit).all(), peak / sim.hand_vel_limit  # sampled at control steps
-    assert (peak >= 0.6 * sim.hand_vel_limit).all()  # they did move fast
+    moved = ~keep
+    assert (peak[moved] >= 0.6 * sim.hand_vel_limit[moved]).all()  # they did move fast
     # and they got there
     np.testing.assert_allclose(sim.views["finger_q"], targets, atol=0.12)
 

@@ -47,10 +47,12 @@ def add_arguments(p) -> None:
 class BenchWorker:
     """One simulator shard running the benchmark loops (also used in-process)."""
 
-    def __init__(self, nworld: int, obj: str, seed: int = 0):
+    def __init__(self, nworld: int, obj: str, seed: int = 0, self_collision: bool = True):
+        from warpcatch.assets.scene import SceneConfig
         from warpcatch.sim.simulator import SimConfig, Simulator
 
-        self.sim = Simulator(SimConfig(nworld=nworld, objects=(obj,), seed=seed, on_overflow="reset"))
+        self.sim = Simulator(SimConfig(nworld=nworld, objects=(obj,), seed=seed, on_overflow="reset",
+                                       scene=SceneConfig(self_collision=self_collision)))
         self.rng = np.random.default_rng(seed)
         self._reward = None
 
@@ -241,6 +243,14 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
     log(f"  warp cpu, 1 shard, task step {res['warp_1shard_task']['world_steps_per_s']:10.0f} world-steps/s "
         f"({res['warp_1shard_task']['control_steps_per_s']:.0f} control-steps/s)")
     res.update(w.joint_speed())
+    # what the robot's self-collision pairs cost: the same physics without them
+    w_ns = BenchWorker(nworld, obj, self_collision=False)
+    w_ns.warmup()
+    res["warp_1shard_physics_no_self_collision"] = w_ns.run_physics(seconds)
+    del w_ns
+    res["self_collision_cost_fraction"] = (res["warp_1shard_physics_no_self_collision"]["world_steps_per_s"]
+                                           / res["warp_1shard_physics"]["world_steps_per_s"] - 1.0)
+    log(f"  self-collision costs {100 * res['self_collision_cost_fraction']:.1f} % of the physics")
     log("  peak arm joint speed / limit under a full command: "
         + " ".join(f"{x:.3f}" for x in res["joint_speed_fraction"]))
     if profile:
@@ -299,7 +309,8 @@ def main(args) -> int:
         print(json_text(res, indent=None))
         return 0
     print("ratios (same run):")
-    for k in ("task_overhead_fraction", "ratio_sharded_to_one_shard", "ratio_sharded_physics_to_one_shard",
+    for k in ("task_overhead_fraction", "self_collision_cost_fraction", "ratio_sharded_to_one_shard",
+              "ratio_sharded_physics_to_one_shard",
               "ratio_warp_to_mujoco_c_2threads", "ratio_warp_to_mujoco_c_1thread", "ratio_warp_to_pybullet"):
         if k in res:
             print(f"  {k:38s} {res[k]:.3f}")

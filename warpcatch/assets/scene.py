@@ -49,6 +49,7 @@ ROBOT_SPEC = REPO / "robots" / "panda_allegro" / "panda_allegro.toml"
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 1, 0
 OBJECT_CONTYPE, OBJECT_CONAFFINITY = 3, 1
 FLOOR_CONTYPE, FLOOR_CONAFFINITY = 0, 2
+SELF_BIT = 4  # robot self-collision: hand with hand and forearm (SceneConfig.self_collision)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -78,6 +79,11 @@ class SceneConfig:
     # success rates come from (MuJoCo's default is 1.0); torsional and rolling stay MuJoCo's
     # defaults (condim 4: the object also resists spinning in a grasp). Ours: docs/simulator.md.
     friction: tuple = (0.5, 0.005, 0.0001)
+    # Self-collision where the robot can really touch itself during a catch: the hand's geoms
+    # (palm and fingers) with each other and with the forearm's (SELF_BIT); other robot pairs
+    # stay untested. Adjacent links and the spec's [contacts] exclude list never collide.
+    self_collision: bool = True
+    forearm_links: tuple = ("panda_link5",)
 
 
 @dataclasses.dataclass
@@ -315,10 +321,43 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
              and mjm.geom_conaffinity[g] == ROBOT_CONAFFINITY
              and mjm.geom_bodyid[g] != obody]
         )
+        if cfg.self_collision:
+            _enable_self_collision(mjm, scene, cfg)
         for ids in (scene.arm_act, scene.hand_act, scene.kp_sites, scene.arm_joints):
             if (np.asarray(ids) < 0).any():
                 raise WarpcatchError(f"{cfg.spec}: converted robot lacks a named joint, actuator or site")
     return scene
+
+
+def _enable_self_collision(mjm, scene: Scene, cfg: SceneConfig) -> None:
+    """Hand geoms collide with each other and with the forearm's (see SceneConfig.self_collision).
+
+    A hand geom gets SELF_BIT in contype and conaffinity, a forearm geom in conaffinity only, so
+    hand-hand and hand-forearm pairs are tested and forearm-forearm ones are not; the robot's
+    own bits (object contacts) are untouched. Set before the device model is made: MuJoCo Warp
+    derives its candidate pairs from these bits.
+    """
+    parent = mjm.body_parentid
+    hand = {int(scene.palm_body)}
+    for b in range(mjm.nbody):  # bodies are ordered parents first
+        if int(parent[b]) in hand:
+            hand.add(b)
+    forearm = set()
+    for name in cfg.forearm_links:
+        b = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_BODY, name)
+        if b < 0:
+            raise WarpcatchError(f"SceneConfig.forearm_links: no body named {name!r} in the robot")
+        forearm.add(b)
+    for g in scene.robot_geoms:
+        b = int(mjm.geom_bodyid[g])
+        if b in hand:
+            mjm.geom_contype[g] |= SELF_BIT
+            mjm.geom_conaffinity[g] |= SELF_BIT
+        elif b in forearm:
+            mjm.geom_conaffinity[g] |= SELF_BIT
+        # the broadphase filters bodies first, on the OR of their geoms' bits (set at compile)
+        mjm.body_contype[b] |= mjm.geom_contype[g]
+        mjm.body_conaffinity[b] |= mjm.geom_conaffinity[g]
 
 
 def urdf_velocity_limits(urdf: str | Path) -> dict[str, float]:
