@@ -292,3 +292,52 @@ def test_noise_reproducible_and_per_world():
     m = np.array([1, 0, 1, 1, 0, 1], np.int32)
     masked = noise(1, active=_i(m))
     np.testing.assert_array_equal(masked[:, m != 0], a[:, m != 0])
+
+
+def test_contact_flags_kernel_counts_keypoints_as_the_numpy_definition():
+    """n_c: the kernel against equations.keypoint_contacts on synthetic contacts: a penetrating
+    contact on the key-point's own link within the radius counts; too far, not penetrating or on
+    another link does not."""
+    import warp as wp
+
+    from warpcatch import equations as eq
+    from warpcatch.sim import state_kernels as K
+
+    rng = np.random.default_rng(4)
+    n, k, obj, radius = 4, 5, 9, 0.022
+    kp_body = np.array([1, 1, 2, 3, 4], np.int32)  # key-points 0 and 1 share link 1, like the palm's
+    kp_pos = np.zeros((n, k, 3))
+    kp_pos[:, :, 0] = np.arange(k) * 0.1  # 10 cm apart: a contact is near one key-point at most
+    geom_body = np.array([0, 1, 2, 3, 4, obj], np.int32)  # geom g on body g; geom 5 is the object's
+    kinds = rng.integers(0, 4, size=(n, k))  # 0 counts; 1 too far; 2 not penetrating; 3 wrong link
+    kinds[0] = [0, 1, 2, 3, 0]
+    rows = []  # (world, robot geom, position, dist)
+    for w in range(n):
+        for i in range(k):
+            d = rng.normal(size=3)
+            d /= np.linalg.norm(d)
+            kind = kinds[w, i]
+            off = 0.035 if kind == 1 else 0.015
+            link = int(kp_body[i]) if kind != 3 else int(kp_body[(i + 2) % k])
+            rows.append((w, link, kp_pos[w, i] + off * d, 0.002 if kind == 2 else -0.001))
+    c = len(rows)
+    world = np.array([r[0] for r in rows], np.int32)
+    link = np.array([r[1] for r in rows], np.int32)
+    gpair = np.array([[5, g] if j % 2 else [g, 5] for j, g in enumerate(link)], np.int32)  # object either side
+    pos = np.array([r[2] for r in rows], np.float32)
+    dist = np.array([r[3] for r in rows], np.float32)
+    kpc = wp.zeros((n, k), dtype=wp.int32)
+    fc, rc = wp.zeros(n, dtype=wp.int32), wp.zeros(n, dtype=wp.int32)
+    K.launch_contact_flags(
+        naconmax=c, nacon_in=wp.array([c], dtype=wp.int32), contact_geom_in=wp.array(gpair, dtype=wp.vec2i),
+        contact_worldid_in=wp.array(world, dtype=wp.int32), contact_pos_in=wp.array(pos, dtype=wp.vec3),
+        contact_dist_in=wp.array(dist, dtype=wp.float32), geom_bodyid_in=wp.array(geom_body, dtype=wp.int32),
+        obj_body=obj, floor_geom=0, kp_sites_in=wp.array(np.arange(k, dtype=np.int32), dtype=wp.int32),
+        kp_bodies_in=wp.array(kp_body, dtype=wp.int32), kp_radius=radius,
+        site_xpos_in=wp.array(kp_pos.astype(np.float32), dtype=wp.vec3),
+        kp_contact_out=kpc, floor_contact_out=fc, robot_contact_out=rc,
+    )
+    want = eq.keypoint_contacts(world, geom_body[link], pos, dist, kp_pos, kp_body, radius)
+    np.testing.assert_array_equal(want, kinds == 0)  # the definition does what it says
+    np.testing.assert_array_equal(kpc.numpy().astype(bool), want)  # and the kernel is the definition
+    assert rc.numpy().all() and not fc.numpy().any()

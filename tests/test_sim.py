@@ -405,3 +405,55 @@ def test_drag_per_object_and_principal_axis_matches_the_closed_form():
     # and without the per-axis model (isotropic damping) the cylinder's momentum would turn:
     # its spin is not about a principal axis, so this test would fail on joint damping alone
     assert abs(inertial[0][7] - inertial[0][9]) / inertial[0][7] > 0.5
+
+
+def test_keypoint_contacts_fingertip_and_closed_hand(sim):
+    """n_c on the real hand: a ball pressed on the index fingertip pad counts that key-point
+    alone; a cylinder held in the palm with the fingers closed around it counts several, on
+    the palm and the fingers."""
+    from warpcatch.geometry import quat_to_mat
+
+    n = sim.nworld
+    sim.reset(hold=True)
+    kp = sim.views["kp_pos"].copy()
+    normal = sim.views["palm_normal"].copy()
+    tip = 6  # kp6: the index fingertip pad (docs/robot-spec.md order)
+    r = 0.035  # the ball's radius
+    pos = kp[:, tip] + (r - 0.004) * normal
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    zero = np.zeros((n, 3))
+    sim.reset(throws={"pos": pos, "quat": quat, "linvel": zero, "angvel": zero}, hold=True,
+              variants=np.ones(n, int))  # the ball
+    sim.set_joint_velocity(np.zeros((n, 7), np.float32))
+    sim.step()
+    kc = sim.views["kp_contact"].astype(bool)
+    assert kc[:, tip].all(), kc
+    assert kc.sum(axis=1).max() == 1  # that pad alone
+    # a cylinder along the palm's major axis, at the key-points' median, fingers closed on it
+    med = kp.mean(axis=1) + 0.03 * normal
+    axis_q = np.zeros((n, 4))
+    rot = quat_to_mat(sim.views["palm_quat"])
+    x = rot[:, :, 0]  # the palm's major axis (fingers' direction) in the world
+    # rotate the object's +z onto the palm's y axis (across the fingers, so they wrap it)
+    y = rot[:, :, 1]
+    z = np.array([0.0, 0.0, 1.0])
+    for w in range(n):
+        v = np.cross(z, y[w])
+        c = float(z @ y[w])
+        axis_q[w] = [1.0 + c, *v] if c > -0.999 else [0.0, 1.0, 0.0, 0.0]
+    axis_q /= np.linalg.norm(axis_q, axis=1, keepdims=True)
+    sim.reset(throws={"pos": med, "quat": axis_q, "linvel": zero, "angvel": zero}, hold=True,
+              variants=np.zeros(n, int))
+    assert np.isfinite(x).all()
+    sim.set_joint_velocity(np.zeros((n, 7), np.float32))
+    lo, hi = sim.hand_lo, sim.hand_hi
+    close = lo + 0.9 * (hi - lo)
+    close[np.arange(16) % 4 == 0] = sim.scene.hand_open[np.arange(16) % 4 == 0]
+    sim.set_fingers(np.tile(close, (n, 1)).astype(np.float32))
+    for _ in range(25):
+        sim.step()
+    kc = sim.views["kp_contact"].astype(bool)
+    nc = kc.sum(axis=1)
+    assert (nc >= 3).all(), nc
+    assert kc[:, 4:].any(axis=1).all()  # finger key-points among them
+    assert sim.views["robot_contact"].all()

@@ -160,6 +160,27 @@ def reach_reward(keypoints, p_object, palm_normal, v_approach, hand_axis, object
 
 
 # --- eq. 4 -----------------------------------------------------------------------------------
+def keypoint_contacts(contact_world, contact_body, contact_pos, contact_dist, kp_pos, kp_body, radius):
+    """n_c of eq. 3 made precise (ours: the paper says "key-points in contact with the object").
+
+    Key-point i of world w is in contact when some contact of the object in world w with
+    the key-point's own link (``contact_body``: the link the object touches) lies within
+    ``radius`` of the key-point and penetrates (dist <= 0). Contacts: (c,) arrays and
+    ``contact_pos`` (c, 3); ``kp_pos`` (n, k, 3); ``kp_body`` (k,). Returns (n, k) bool;
+    ``n_c`` is its row sum.
+    """
+    kp = _f64(kp_pos)
+    n, k = kp.shape[:2]
+    out = np.zeros((n, k), bool)
+    for c in range(len(contact_world)):
+        if contact_dist[c] > 0.0:
+            continue
+        w = int(contact_world[c])
+        near = np.linalg.norm(kp[w] - np.asarray(contact_pos[c], np.float64), axis=1) < radius
+        out[w] |= near & (np.asarray(kp_body) == contact_body[c])
+    return out
+
+
 def soft_catch_term(n_contacts, p_hand, p_object, v_hand, v_object):
     """Soft-catch term r_p, eq. (4) of the paper.
 

@@ -76,7 +76,11 @@ class SimConfig:
     ik_nullspace_gain: float = 0.0
     nconmax: int = 24  # contacts per world (averaged over worlds: naconmax = nworld * nconmax)
     njmax: int = 96  # constraint rows per world
-    kp_contact_radius: float = 0.03  # m
+    # n_c (eq. 3): a key-point counts as touching when an object contact on its own link lies
+    # within this radius of it (ours, equations.keypoint_contacts). 2.2 cm: just under half the
+    # smallest spacing of two key-points on one link (the palm grid's 4.5 cm), so one contact
+    # never counts for two key-points, and wide enough to cover a phalanx pad.
+    kp_contact_radius: float = 0.022  # m
     joint_limit_margin: float = 0.02  # rad from a limit counts as "at the limit"
     diverge_speed: float = 200.0  # |qvel| beyond this is a diverged world
     on_overflow: str = "raise"  # or "reset": reset the worlds whose contact buffers overflowed
