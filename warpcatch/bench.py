@@ -1,4 +1,5 @@
-"""``warpcatch bench sim``: simulator speed, as ratios against references measured in the same run.
+"""``warpcatch bench sim``: simulator speed, as ratios against references measured in the same run;
+``warpcatch bench catchability``: the catchability ceiling (:mod:`warpcatch.analysis.catchability`).
 
 Everything runs on the project's own catching scene (arm-hand + training cylinder + floor),
 with the same timestep and contact settings:
@@ -35,13 +36,24 @@ class BenchConfig(Config):
 FLAGS = ("nworld", "seconds", "shards", "object")
 
 
+CATCH_FLAGS = ("throws", "seed", "start", "objects", "ik_seeds", "reaction_time")
+
+
 def add_arguments(p) -> None:
-    p.add_argument("what", choices=["sim"], help="what to benchmark")
-    add_flags(p, BenchConfig, FLAGS, prefix="bench")
-    p.add_argument("--no-pybullet", action="store_true")
-    p.add_argument("--profile", action="store_true",
+    sub = p.add_subparsers(dest="what", required=True, metavar="WHAT",
+                           help="sim (simulator speed) or catchability (the share of throws the arm could catch)")
+    s = sub.add_parser("sim", help="simulator speed, as ratios against references measured in the same run")
+    add_flags(s, BenchConfig, FLAGS, prefix="bench")
+    s.add_argument("--no-pybullet", action="store_true")
+    s.add_argument("--profile", action="store_true",
                    help="also report ms per physics step by stage and ms per control step by part")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    s.add_argument("--json", action="store_true", help="print one JSON object")
+    from warpcatch.analysis.catchability import CatchabilityConfig
+
+    c = sub.add_parser("catchability", help="per object, the share of the paper's throws that some point of the "
+                       "flight admits a pre-catch pose the arm reaches in time (docs/catchability.md)")
+    add_flags(c, CatchabilityConfig, CATCH_FLAGS, prefix="catch")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 class BenchWorker:
@@ -286,10 +298,38 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
     return res
 
 
+def catchability_main(args) -> int:
+    from warpcatch.analysis.catchability import CatchabilityConfig, catchability
+    from warpcatch.assets.objects import load_catalog
+    from warpcatch.io_util import json_text
+
+    cc = resolve(CatchabilityConfig, layers=[flag_layer(args, CatchabilityConfig, CATCH_FLAGS, prefix="catch")])
+    if cc.objects:
+        load_catalog().check_names(cc.objects, "--objects")
+    log = (lambda *a, **k: None) if args.json else print
+    if not args.json:
+        print(f"catchability ceiling: {cc.throws} throws per object, seed {cc.seed}, start "
+              + ",".join(f"{x:.4f}" for x in cc.start))
+    res = catchability(cc, log=log)
+    if args.json:
+        print(json_text(res, indent=None))
+        return 0
+    ch = res["start_checks"]
+    print(f"start pose: manipulability {ch['manipulability']:.3f}, joint margin {ch['joint_margin']:.3f} rad, "
+          f"hand {ch['hand_height']:.3f} m high, palm x {ch['palm_x']:.3f} m, palm normal . x "
+          f"{ch['palm_normal_x']:.3f}, self-contacts {ch['self_contacts']}")
+    if res["training_mean"] is not None:
+        print(f"mean over the training objects: {res['training_mean']:.3f}")
+    print(f"{res['seconds']:.1f} s")
+    return 0
+
+
 def main(args) -> int:
     from warpcatch.assets.objects import load_catalog
     from warpcatch.io_util import json_text
 
+    if args.what == "catchability":
+        return catchability_main(args)
     bc = resolve(BenchConfig, layers=[flag_layer(args, BenchConfig, FLAGS, prefix="bench")])
     load_catalog().check_names([bc.object], "--object")
     log = (lambda *a, **k: None) if args.json else print
