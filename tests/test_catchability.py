@@ -133,3 +133,17 @@ def test_command_prints_json_shares(capsys):
     assert all(0.0 <= s <= 1.0 for s in res["shares"].values())
     assert res["config"]["throws"] == 3
     assert res["start"] == pytest.approx(list(K.shipped_start()))
+
+
+def test_flight_rotations_spin_about_the_world_axis():
+    """A cylinder turned 90 deg about z, spun at 5 rad/s about world y (its body x, a principal
+    axis): its axis (body z, world z at release) turns in the world x-z plane at ~5 rad/s."""
+    from warpcatch.geometry import euler_xyz_to_quat
+
+    throws = {"pos": np.array([[2.75, -0.5, 0.8]]), "linvel": np.array([[-4.5, 0.0, 3.0]]),
+              "quat": euler_xyz_to_quat(np.array([[0.0, 0.0, np.pi / 2]])), "angvel": np.array([[0.0, 5.0, 0.0]])}
+    t = np.array([0.1, 0.3])
+    rot = K.flight_rotations("cylinder0", throws, t)
+    axis = rot[0] @ np.array([0.0, 0.0, 1.0])
+    for a, tt in zip(axis, t):
+        assert a == pytest.approx([np.sin(5.0 * tt), 0.0, np.cos(5.0 * tt)], abs=0.02)

@@ -36,7 +36,7 @@ class BenchConfig(Config):
 FLAGS = ("nworld", "seconds", "shards", "object")
 
 
-CATCH_FLAGS = ("throws", "seed", "start", "objects", "ik_seeds", "reaction_time")
+CATCH_FLAGS = ("throws", "seed", "start", "objects", "ik_seeds", "reaction_time", "min_x")
 
 
 def add_arguments(p) -> None:
@@ -319,7 +319,7 @@ def catchability_main(args) -> int:
           f"hand {ch['hand_height']:.3f} m high, palm x {ch['palm_x']:.3f} m, palm normal . x "
           f"{ch['palm_normal_x']:.3f}, self-contacts {ch['self_contacts']}")
     if res["training_mean"] is not None:
-        print(f"mean over the training objects: {res['training_mean']:.3f}")
+        print(f"mean over the training objects ({', '.join(res['training_objects'])}): {res['training_mean']:.3f}")
     print(f"{res['seconds']:.1f} s")
     return 0
 

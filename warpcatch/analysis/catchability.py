@@ -17,7 +17,9 @@ How it is computed (``docs/catchability.md`` gives the figures):
   throw's pose and angular velocity. Objects without a major axis need no orientation.
 * **Candidate points.** Every ``step`` (10 ms) of the first ``horizon`` seconds, where the
   object's centre is within ``reach_radius`` of the shoulder (joint 2's anchor, as the
-  reaching task measures it) and at least ``min_height`` above the floor.
+  reaching task measures it), at least ``min_height`` above the floor and, optionally, at
+  least ``min_x`` in front of the base (default anywhere: the throws pass 0.5 m beside the
+  base, and a point beside or behind it can be caught too).
 * **Pre-catch pose.** The reaching task's ideal pose: the open hand's key-point median (a
   fixed point of the palm frame, computed the way ``ReachTask`` does) on the object, the palm
   normal along -v_a (:func:`warpcatch.equations.approach_vector` with the object's axis in
@@ -86,6 +88,8 @@ class CatchabilityConfig(Config):
     horizon: float = spec(1.5, lo=0.0, lo_open=True, hi=10.0, help="s of flight searched")
     reach_radius: float = spec(1.0, lo=0.0, lo_open=True, hi=5.0, help="m: points within this of the shoulder")
     min_height: float = spec(0.25, lo=0.0, hi=5.0, help="m: candidate points at least this high")
+    min_x: float = spec(-math.inf, hi=10.0, allow_inf=True,
+                        help="m: candidate points at least this far in front of the base (-inf: anywhere)")
     position_tol: float = spec(0.01, lo=0.0, lo_open=True, hi=1.0, help="m, key-point median to the object")
     orientation: float = spec(0.9, lo=-1.0, hi=1.0, help="-u_n.v_a and |u_x.v_x| at least")
     manipulability: float = spec(0.005, lo=0.0, help="at least, at the pre-catch pose")
@@ -167,7 +171,7 @@ class CatchModel:
         n = throws["pos"].shape[0]
         pos, vel = ballistic_state(throws["pos"], throws["linvel"], np.broadcast_to(t, (n, kmax)))
         valid = ((np.linalg.norm(pos - self.shoulder, axis=-1) <= cfg.reach_radius)
-                 & (pos[..., 2] >= cfg.min_height))
+                 & (pos[..., 2] >= cfg.min_height) & (pos[..., 0] >= cfg.min_x))
         out = []
         for name in objects:
             ax = cat[name].major_axis
@@ -336,6 +340,7 @@ def catchability(cfg: CatchabilityConfig, model: CatchModel | None = None, log=N
         "start": [float(x) for x in q],
         "start_checks": {k: (v[0].item() if isinstance(v, np.ndarray) else v) for k, v in checks.items()},
         "shares": {n: r["share"] for n, r in res.items()},
+        "training_objects": train,
         "training_mean": float(np.mean([res[n]["share"] for n in train])) if train else None,
         "objects": res,
         "seconds": time.perf_counter() - t0,
