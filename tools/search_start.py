@@ -32,11 +32,13 @@ def main(argv=None) -> int:
     ap.add_argument("--screen", type=int, default=24)
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--search-seed", type=int, default=0, help="seed of the throws and of the candidates")
+    ap.add_argument("--min-x", type=float, default=-float("inf"), help="m: catch points only this far in front")
     args = ap.parse_args(argv)
     log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
     t0 = time.perf_counter()
     model = K.CatchModel()
-    cfg = K.CatchabilityConfig(throws=args.throws, seed=args.search_seed, objects=K.TRAINING_OBJECTS)
+    cfg = K.CatchabilityConfig(throws=args.throws, seed=args.search_seed, objects=K.TRAINING_OBJECTS,
+                               min_x=args.min_x)
     res = K.search_start(model, cfg, random_samples=args.random_samples, task_samples=args.task_samples,
                          screen=args.screen, task_screen=args.screen, rounds=args.rounds,
                          seed=args.search_seed, extra=[K.shipped_start()], log=log)
@@ -55,7 +57,8 @@ def main(argv=None) -> int:
                     "final_mean": float(np.mean(list(shares.values()))), "final": shares,
                     "checks": {k: v[0].item() for k, v in checks.items()}})
         log(f"  final {out[-1]['final_mean']:.3f} (search {search}) q {out[-1]['q']}")
-    print(json_text({"search_throws": args.throws, "search_seed": args.search_seed, "final_throws": args.final_throws,
+    print(json_text({"min_x": args.min_x,
+                     "search_throws": args.throws, "search_seed": args.search_seed, "final_throws": args.final_throws,
                      "final_seed": args.final_seed, "evaluated": len(res["tried"]),
                      "random_feasible": res["random_feasible"], "task_feasible": res["task_feasible"],
                      "search_seconds": t_search, "seconds": time.perf_counter() - t0, "finalists": out}))
