@@ -200,7 +200,6 @@ class CatchModel:
         n = fl.n
         caught = np.zeros(n, bool)
         pose_ok = np.zeros(n, bool)  # some point admits the pose, in time or not
-        slack = np.full(n, -np.inf)  # best (flight time - time needed) over the solved points
         ti, ki = np.nonzero(fl.valid)
         solved = 0
         passes = max(1, int(round(0.05 / cfg.step)))
@@ -223,7 +222,6 @@ class CatchModel:
                     ok_any |= ok
                 solved += a.size * len(seeds)
                 have = fl.t[k] - need  # >= 0: in time
-                np.maximum.at(slack, a, have)
                 pose_ok[a[ok_any]] = True
                 caught[a[have >= 0.0]] = True
         in_reach = fl.valid.any(axis=1)
@@ -234,7 +232,6 @@ class CatchModel:
             "points": int(ti.size),
             "solved": int(solved),
             "caught": caught,
-            "slack": slack,
         }
 
 
@@ -330,7 +327,7 @@ def catchability(cfg: CatchabilityConfig, model: CatchModel | None = None, log=N
         fl = model.flights(cfg, (name,))
         r = model.evaluate(q, fl, cfg)[name]
         seconds[name] = time.perf_counter() - t1
-        res[name] = {k: v for k, v in r.items() if k not in ("caught", "slack")}
+        res[name] = {k: v for k, v in r.items() if k != "caught"}
         if log:
             log(f"  {name:14s} ceiling {r['share']:.3f}  (pose alone {r['pose_share']:.3f}, in reach "
                 f"{r['in_reach_share']:.3f}; {r['solved']} IK solves, {seconds[name]:.1f} s)")
