@@ -181,10 +181,11 @@ def test_sixteen_keypoints(spec):
 
 
 def test_palm_at_start_faces_the_throws(start_pose):
+    """The start pose (docs/catchability.md): the hand waits in the throws' lateral plane
+    (y ~ -0.5 m, where the throws fly) at a height they pass, palm towards them (+x)."""
     p, n, u = start_pose["pos"], start_pose["normal"], start_pose["major"]
-    assert p[0] > 0.3 and 0.5 < p[2] < 1.2 and abs(p[1]) < 0.6
-    assert n[0] > 0.7
-    assert u[2] > 0.7  # fingers point up
+    assert 0.0 < p[0] < 0.4 and 0.5 < p[2] < 1.2 and abs(p[1] + 0.5) < 0.1
+    assert n[0] > 0.9
     assert abs(np.dot(n, u)) < 1e-6
 
 

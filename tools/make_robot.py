@@ -123,8 +123,12 @@ FINGERS = ["index", "middle", "ring", "thumb"]
 # barrier at the limits); fixed here so the model does not move when a solver would. At it the
 # palm site is at (0.458, -0.268, 0.869), u_n = (1.00, -0.01, 0.01), the fingers lean 14 deg
 # toward +y (u_x = (0.00, 0.25, 0.97)), every joint keeps >= 1/3 of its half-range to its limits.
-ARM_START_NOTE = "hand forward of the base at ~0.87 m, palm normal to +x (toward the throws), fingers up"
-ARM_START = [1.3261, -1.0224, -1.1170, -1.6360, 1.9225, 1.9185, 0.8026]
+# The paper starts every trial "from the same configuration" without saying which: ours, the
+# pose that maximises the catchability ceiling over the training objects (warpcatch bench
+# catchability, tools/search_start.py; docs/catchability.md): 0.48 -> 0.80 on the paper's throws.
+ARM_START_NOTE = ("hand waiting in the throws' lateral plane beside the base (palm ~(0.13, -0.51, 0.72) m), "
+                  "palm normal to +x (toward the throws); the catchability ceiling's best (docs/catchability.md)")
+ARM_START = [0.5307, -1.2699, -1.2615, -1.9523, 1.8672, 1.6058, 1.5981]
 ARM_KP = [600.0, 600.0, 500.0, 500.0, 200.0, 150.0, 80.0]
 ARM_ARMATURE = [0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05]
 HAND_OPEN_FINGER = [0.0, 0.15, 0.15, 0.15]

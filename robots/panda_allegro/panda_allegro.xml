@@ -273,12 +273,12 @@
     <exclude name="x_panda_link5__panda_link7" body1="panda_link5" body2="panda_link7"/>
   </contact>
   <actuator>
-    <position name="act_panda_joint1" joint="panda_joint1" kp="600" kv="65.6" ctrllimited="true" ctrlrange="-2.8973 2.8973" forcelimited="true" forcerange="-87 87"/>
-    <position name="act_panda_joint2" joint="panda_joint2" kp="600" kv="68" ctrllimited="true" ctrlrange="-1.7628 1.7628" forcelimited="true" forcerange="-87 87"/>
-    <position name="act_panda_joint3" joint="panda_joint3" kp="500" kv="55" ctrllimited="true" ctrlrange="-2.8973 2.8973" forcelimited="true" forcerange="-87 87"/>
-    <position name="act_panda_joint4" joint="panda_joint4" kp="500" kv="46.5" ctrllimited="true" ctrlrange="-3.0718 -0.0698" forcelimited="true" forcerange="-87 87"/>
-    <position name="act_panda_joint5" joint="panda_joint5" kp="200" kv="8.64" ctrllimited="true" ctrlrange="-2.8973 2.8973" forcelimited="true" forcerange="-12 12"/>
-    <position name="act_panda_joint6" joint="panda_joint6" kp="150" kv="8.74" ctrllimited="true" ctrlrange="-0.0175 3.7525" forcelimited="true" forcerange="-12 12"/>
+    <position name="act_panda_joint1" joint="panda_joint1" kp="600" kv="68.9" ctrllimited="true" ctrlrange="-2.8973 2.8973" forcelimited="true" forcerange="-87 87"/>
+    <position name="act_panda_joint2" joint="panda_joint2" kp="600" kv="57.1" ctrllimited="true" ctrlrange="-1.7628 1.7628" forcelimited="true" forcerange="-87 87"/>
+    <position name="act_panda_joint3" joint="panda_joint3" kp="500" kv="54.2" ctrllimited="true" ctrlrange="-2.8973 2.8973" forcelimited="true" forcerange="-87 87"/>
+    <position name="act_panda_joint4" joint="panda_joint4" kp="500" kv="44.8" ctrllimited="true" ctrlrange="-3.0718 -0.0698" forcelimited="true" forcerange="-87 87"/>
+    <position name="act_panda_joint5" joint="panda_joint5" kp="200" kv="9.48" ctrllimited="true" ctrlrange="-2.8973 2.8973" forcelimited="true" forcerange="-12 12"/>
+    <position name="act_panda_joint6" joint="panda_joint6" kp="150" kv="8.69" ctrllimited="true" ctrlrange="-0.0175 3.7525" forcelimited="true" forcerange="-12 12"/>
     <position name="act_panda_joint7" joint="panda_joint7" kp="80" kv="4.14" ctrllimited="true" ctrlrange="-2.8973 2.8973" forcelimited="true" forcerange="-12 12"/>
     <position name="act_index_joint0" joint="index_joint0" kp="3" kv="0.0415" ctrllimited="true" ctrlrange="-0.47 0.47" forcelimited="true" forcerange="-0.7 0.7"/>
     <position name="act_index_joint1" joint="index_joint1" kp="3" kv="0.0919" ctrllimited="true" ctrlrange="-0.196 1.61" forcelimited="true" forcerange="-0.7 0.7"/>
@@ -301,6 +301,6 @@
     <numeric name="warpcatch_palm_axes" size="6" data="0 0 1 1 0 0"/>
   </custom>
   <keyframe>
-    <key name="start" qpos="1.3261 -1.0224 -1.117 -1.636 1.9225 1.9185 0.8026 0 0.15 0.15 0.15 0 0.15 0.15 0.15 0 0.15 0.15 0.15 1 0.3 0.15 0.15" ctrl="1.3261 -1.0224 -1.117 -1.636 1.9225 1.9185 0.8026 0 0.15 0.15 0.15 0 0.15 0.15 0.15 0 0.15 0.15 0.15 1 0.3 0.15 0.15"/>
+    <key name="start" qpos="0.5307 -1.2699 -1.2615 -1.9523 1.8672 1.6058 1.5981 0 0.15 0.15 0.15 0 0.15 0.15 0.15 0 0.15 0.15 0.15 1 0.3 0.15 0.15" ctrl="0.5307 -1.2699 -1.2615 -1.9523 1.8672 1.6058 1.5981 0 0.15 0.15 0.15 0 0.15 0.15 0.15 0 0.15 0.15 0.15 1 0.3 0.15 0.15"/>
   </keyframe>
 </mujoco>

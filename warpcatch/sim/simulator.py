@@ -75,7 +75,9 @@ class SimConfig:
     # the arm's start configuration; 0 disables it
     ik_nullspace_gain: float = 0.0
     nconmax: int = 24  # contacts per world (averaged over worlds: naconmax = nworld * nconmax)
-    njmax: int = 96  # constraint rows per world
+    # constraint rows per world: fingers closing on an object with the hand's self-collision
+    # overflowed 96 (settled at 78, more while closing); 160 held with no overflow (measured)
+    njmax: int = 160
     # n_c (eq. 3): a key-point counts as touching when an object contact on its own link lies
     # within this radius of it (ours, equations.keypoint_contacts). 2.2 cm: just under half the
     # smallest spacing of two key-points on one link (the palm grid's 4.5 cm), so one contact

@@ -90,7 +90,9 @@ class ReachConfig(Config):
     # the same information, continuous where the quaternion's canonical sign flips (w = 0)
     observe_rotation_matrix: bool = True
     # target sampling on throw trajectories (see module docstring)
-    target_x: tuple = spec((0.25, 0.70), lo=-5.0, hi=5.0, length=2, help="m, in front of the robot")
+    # m: where along x the target may lie; from behind the base's plane (the start pose waits beside
+    # the base, where about half of the catchable points are: docs/catchability.md) to in front
+    target_x: tuple = spec((-0.30, 0.70), lo=-5.0, hi=5.0, length=2, help="m, the target's x range")
     target_min_z: float = 0.25  # m
     reach_radius: float = spec(0.85, lo=0.0, lo_open=True, hi=5.0, help="m from the shoulder")
     target_tries: int = spec(16, lo=1, hi=10_000, help="candidate points per throw")
@@ -109,7 +111,7 @@ class ReachConfig(Config):
     # leaving the rest of success_time to accelerate and settle (inf: no time check)
     workspace_travel_time: float = spec(0.7, lo=0.0, lo_open=True, allow_inf=True, help="s (inf: no time check)")
     # termination
-    # Manipulability sqrt(det(J J^T)) of the arm's 6x7 palm Jacobian: 0.093 at the start
+    # Manipulability sqrt(det(J J^T)) of the arm's 6x7 palm Jacobian: 0.109 at the start (0.093 at the old one)
     # pose; over 20 000 uniformly random joint configurations its 5th / 10th / 25th
     # percentiles are 0.0024 / 0.0049 / 0.014. Below 0.005 (about 5 % of the start value,
     # where DLS with lambda = 0.05 is damping several directions) counts as near-singular.
