@@ -84,8 +84,8 @@ def prepare_dir(path, what: str = "output folder") -> Path:
     """Make sure ``path`` is a folder this command can write into, creating it (and its parents).
 
     A one-line error names the path when it is a file, lies under a file, or cannot be
-    created or written. Folders and (with :func:`track_new_entries`) files it creates are
-    removed again if the command fails (see :func:`command_outputs`).
+    created or written. Folders it creates (and files written into them through
+    :func:`atomic_path`) are removed again if the command fails (see :func:`command_outputs`).
     """
     p = Path(path)
     if p.exists() and not p.is_dir():
@@ -118,15 +118,6 @@ def prepare_file(path, what: str = "output file") -> Path:
     if not p.exists():
         _track(p.absolute())
     return p
-
-
-def track_new_entries(folder, names) -> None:
-    """Entries ``names`` of an existing ``folder`` that did not exist go again if the command fails."""
-    folder = Path(folder)
-    for name in names:
-        q = folder / name
-        if not q.exists():
-            _track(q.absolute())
 
 
 # --- atomic writes --------------------------------------------------------------------------
