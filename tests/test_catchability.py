@@ -147,3 +147,21 @@ def test_flight_rotations_spin_about_the_world_axis():
     axis = rot[0] @ np.array([0.0, 0.0, 1.0])
     for a, tt in zip(axis, t):
         assert a == pytest.approx([np.sin(5.0 * tt), 0.0, np.cos(5.0 * tt)], abs=0.02)
+
+
+def test_sampled_hand_starts_are_valid_and_the_simulator_starts_there(model):
+    """Random start hand poses in a region: every one passes the start checks, its palm is in
+    the box facing +x, and a simulator reset to it puts the palm there."""
+    from warpcatch.sim.simulator import SimConfig, Simulator
+
+    box = ((0.0, 0.5), (-0.7, -0.3), (0.6, 1.1))
+    q = K.sample_hand_starts(model, np.random.default_rng(5), 6, box=box, cone=0.5)
+    assert q.shape == (6, 7)
+    assert K.start_pose_checks(model, q)["ok"].all()
+    p, r, _ = model.kin.fk(q)
+    for i, (lo, hi) in enumerate(box):
+        assert ((p[:, i] >= lo - 0.011) & (p[:, i] <= hi + 0.011)).all()
+    assert ((r @ model.kin.palm_normal)[:, 0] > np.cos(0.5) - 0.02).all()
+    sim = Simulator(SimConfig(nworld=6, objects=("cylinder0", "ball"), object_contacts=False))
+    sim.reset(arm_q=q, hold=True)
+    np.testing.assert_allclose(sim.views["palm_pos"], p, atol=1e-4)

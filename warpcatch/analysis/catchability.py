@@ -441,6 +441,29 @@ def task_space_starts(model: CatchModel, rng: np.random.Generator, n: int, box=(
     return sol.q[ok]
 
 
+def sample_hand_starts(model: CatchModel, rng: np.random.Generator, n: int,
+                       box=((0.0, 0.6), (-0.8, -0.2), (0.5, 1.2)), cone: float = 0.6,
+                       limits: StartLimits = StartLimits(), max_rounds: int = 50) -> np.ndarray:
+    """(n, 7) start configurations whose palm lies in ``box`` (m, world) facing within ``cone``
+    rad of +x: batched IK to random palm poses there (:func:`task_space_starts`), keeping only
+    those reached (1 cm, 0.99) that pass :func:`start_pose_checks` (away from singularities and
+    joint limits, above the floor, no self-collision). For random start hand poses, e.g. the
+    quality network's data (paper III-B); ``Simulator.reset(arm_q=...)`` starts worlds there.
+    """
+    out: list[np.ndarray] = []
+    have = 0
+    for _ in range(int(max_rounds)):
+        q = task_space_starts(model, rng, max(2 * (n - have), 16), box=box, cone=cone)
+        if len(q):
+            q = q[start_pose_checks(model, q, limits)["ok"]]
+            out.append(q)
+            have += len(q)
+        if have >= n:
+            return np.concatenate(out)[:n]
+    raise WarpcatchError(f"sample_hand_starts: only {have} of {n} valid start poses in {max_rounds} rounds; "
+                         "widen the box or the cone")
+
+
 def search_start(model: CatchModel, cfg: CatchabilityConfig, *, limits: StartLimits = StartLimits(),
                  objects=TRAINING_OBJECTS, random_samples: int = 20000, task_samples: int = 4000,
                  screen: int = 24, task_screen: int = 24, rounds: int = 4, perturb: int = 8, keep: int = 4,
