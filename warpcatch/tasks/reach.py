@@ -104,7 +104,10 @@ class ReachConfig(Config):
     # -u_n.v_a and |u_x.v_x| at least (success needs 0.9)
     workspace_orientation: float = spec(0.95, lo=-1.0, hi=1.0)
     workspace_manipulability: float = spec(0.01, lo=0.0)  # at least twice the termination threshold
-    workspace_limit_margin: float = spec(0.1, lo=0.0, hi=1.0)  # rad; solutions stay this far inside the joint ranges
+    # rad; solutions stay this far inside the joint ranges. 0.3 (was 0.1): from the start pose
+    # beside the base, the scripted reference ended 16 % of episodes at a joint limit on the way
+    # to targets solved 0.1 rad inside (success 0.94), 9 % at 0.3 (success 0.977; docs/reach.md)
+    workspace_limit_margin: float = spec(0.3, lo=0.0, hi=1.0)
     workspace_iters: int = spec(60, lo=1, hi=10_000)
     # ... and that the arm gets there in time: the slowest joint's travel from the start pose
     # within its speed and acceleration limits (Simulator.arm_travel_time) at most this many seconds,
