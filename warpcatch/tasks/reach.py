@@ -90,9 +90,10 @@ class ReachConfig(Config):
     # the same information, continuous where the quaternion's canonical sign flips (w = 0)
     observe_rotation_matrix: bool = True
     # target sampling on throw trajectories (see module docstring)
-    # m: where along x the target may lie; from behind the base's plane (the start pose waits beside
-    # the base, where about half of the catchable points are: docs/catchability.md) to in front
-    target_x: tuple = spec((-0.30, 0.70), lo=-5.0, hi=5.0, length=2, help="m, the target's x range")
+    # m: where along x the target may lie, in front of the robot. Widening it to -0.3 m (where the
+    # new start pose catches half of its catchable points) was tried: training fell to 0.585
+    # (docs/reach.md), so the range stays the one the shipped policy was trained on.
+    target_x: tuple = spec((0.25, 0.70), lo=-5.0, hi=5.0, length=2, help="m, in front of the robot")
     target_min_z: float = 0.25  # m
     reach_radius: float = spec(0.85, lo=0.0, lo_open=True, hi=5.0, help="m from the shoulder")
     target_tries: int = spec(16, lo=1, hi=10_000, help="candidate points per throw")
@@ -104,10 +105,9 @@ class ReachConfig(Config):
     # -u_n.v_a and |u_x.v_x| at least (success needs 0.9)
     workspace_orientation: float = spec(0.95, lo=-1.0, hi=1.0)
     workspace_manipulability: float = spec(0.01, lo=0.0)  # at least twice the termination threshold
-    # rad; solutions stay this far inside the joint ranges. 0.3 (was 0.1): from the start pose
-    # beside the base, the scripted reference ended 16 % of episodes at a joint limit on the way
-    # to targets solved 0.1 rad inside (success 0.94), 9 % at 0.3 (success 0.977; docs/reach.md)
-    workspace_limit_margin: float = spec(0.3, lo=0.0, hi=1.0)
+    # rad; solutions stay this far inside the joint ranges (0.3 helped the scripted reference on the
+    # widened target range, 0.94 -> 0.977; with the front range 0.1 is what the policy was trained on)
+    workspace_limit_margin: float = spec(0.1, lo=0.0, hi=1.0)
     workspace_iters: int = spec(60, lo=1, hi=10_000)
     # ... and that the arm gets there in time: the slowest joint's travel from the start pose
     # within its speed and acceleration limits (Simulator.arm_travel_time) at most this many seconds,
