@@ -184,12 +184,10 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
     nworld = max(1, min(cfg.nworld, n))
     per_record = C.ESTIMATOR_DECIMATION
     max_records = int(round(cfg.max_time * C.ESTIMATOR_HZ)) + 1
-    dadr = None
-    for j in range(mjm.njnt):
-        if int(mjm.jnt_qposadr[j]) == qadr:
-            dadr = int(mjm.jnt_dofadr[j])
-    if dadr is None:
+    joints = [j for j in range(mjm.njnt) if int(mjm.jnt_qposadr[j]) == qadr]
+    if not joints:
         raise WarpcatchError("flight model: no free joint at the given qpos address")
+    dadr, body = int(mjm.jnt_dofadr[joints[0]]), int(mjm.jnt_bodyid[joints[0]])
     # the object's bounding radius (every geom but the floor plane belongs to it)
     obj_geoms = [g for g in range(mjm.ngeom) if mjm.geom_type[g] != mujoco.mjtGeom.mjGEOM_PLANE]
     floor_z = float(max(mjm.geom_rbound[obj_geoms])) + cfg.floor_clearance
@@ -198,7 +196,6 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
 
     stats = stats if stats is not None else {}
     stats.setdefault("solver_limit_records", 0)
-    body = int(mjm.jnt_bodyid[[j for j in range(mjm.njnt) if int(mjm.jnt_qposadr[j]) == qadr][0]])
     with wp.ScopedDevice(cfg.device):
         m = mjw.put_model(mjm)
         m.opt.warn_overflow = int(BUFFER_OVERFLOWS)  # solver limits are counted, not printed

@@ -281,9 +281,7 @@ class Simulator:
         self.arm_q = z(n, K.NARM)
         self.manipulability = z(n)
         self.flags = z(n, dtype=wp.int32)
-        self._graph = None
-        self._reset_graph = None
-        self._physics_graphs: dict[int, object] = {}
+        self._graphs: dict = {}  # captured device work, by what it does (see _run)
         self.views = self._make_views()
         self.stats = {"nonfinite_resets": 0, "overflow_resets": 0, "steps": 0, "solver_limit_worlds": 0}
         self.reset()
@@ -392,16 +390,22 @@ class Simulator:
         self._r_robot_q.assign(full_q)
         self._r_robot_qd.assign(full_qd)
 
-    def _apply_reset(self):
+    def _run(self, key, body) -> None:
+        """Run ``body`` on the device: captured once as a Warp graph under ``key`` and replayed
+        (``SimConfig.graph``), or launched kernel by kernel."""
         with wp.ScopedDevice(self.device):
-            if self.cfg.graph:
-                if self._reset_graph is None:
-                    with wp.ScopedCapture() as cap:
-                        self._reset_body()
-                    self._reset_graph = cap.graph
-                wp.capture_launch(self._reset_graph)
-            else:
-                self._reset_body()
+            if not self.cfg.graph:
+                body()
+                return
+            graph = self._graphs.get(key)
+            if graph is None:
+                with wp.ScopedCapture() as cap:
+                    body()
+                graph = self._graphs[key] = cap.graph
+            wp.capture_launch(graph)
+
+    def _apply_reset(self):
+        self._run("reset", self._reset_body)
 
     def _reset_body(self):
         """The device side of a masked reset (captured as one graph): staged values -> state."""
@@ -569,15 +573,7 @@ class Simulator:
         ``info['reset_nonfinite']``). A contact-buffer overflow raises (``on_overflow='raise'``)
         naming the worlds, or resets them (``'reset'``).
         """
-        with wp.ScopedDevice(self.device):
-            if self.cfg.graph:
-                if self._graph is None:
-                    with wp.ScopedCapture() as cap:
-                        self._control_step_body()
-                    self._graph = cap.graph
-                wp.capture_launch(self._graph)
-            else:
-                self._control_step_body()
+        self._run("control", self._control_step_body)
         self.stats["steps"] += 1
         return self._check_faults()
 
@@ -591,17 +587,8 @@ class Simulator:
         n = self.cfg.decimation if nstep is None else int(nstep)
         if n < 1:
             raise WarpcatchError(f"physics_step: nstep must be >= 1, got {nstep}")
-        with wp.ScopedDevice(self.device):
-            if self.cfg.graph:
-                graph = self._physics_graphs.get(n)
-                if graph is None:
-                    with wp.ScopedCapture() as cap:
-                        self._physics_body(n)
-                    graph = self._physics_graphs[n] = cap.graph
-                wp.capture_launch(graph)
-            else:
-                self._physics_body(n)
-            wp.synchronize_device(self.device)
+        self._run(("physics", n), lambda: self._physics_body(n))
+        wp.synchronize_device(self.device)
 
     def _physics_body(self, n: int) -> None:
         for _ in range(n):
