@@ -35,12 +35,13 @@ COMMANDS = {
     "objects": ("warpcatch.assets.objects_cli", "list or import catchable objects"),
     "demo": ("warpcatch.demo", "throw an object at the arm and report what happened"),
     "bench": ("warpcatch.bench", "speed benchmarks (ratios against references, same run)"),
-    "data": ("warpcatch.learn.flights", "record datasets (flights)"),
+    "data": ("warpcatch.learn.data", "record datasets (flights, quality)"),
 }
 # name -> module providing add_train_arguments/train_main and add_eval_arguments/eval_main
 LEARNERS = {
     "predictor": "warpcatch.learn.predictor",
     "reach": "warpcatch.learn.reach",
+    "quality": "warpcatch.learn.quality",
 }
 
 

@@ -120,6 +120,44 @@ def prepare_file(path, what: str = "output file") -> Path:
     return p
 
 
+def check_folder_out(out, marker: str, kind: str) -> Path:
+    """Before the work: ``out`` can become a ``kind`` folder (one holding ``marker``): it is not a
+    file nor another kind of non-empty folder, and its parent can be written."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise fail(out, "exists and is not a folder")
+    if out.is_dir() and not (out / marker).is_file() and any(out.iterdir()):
+        raise fail(out, f"exists and is not a {kind}; refusing to replace it")
+    prepare_dir(out.parent if str(out.parent) else Path("."), f"folder of the {kind}")
+    return out
+
+
+def replace_folder_atomic(out, build, marker: str, kind: str) -> Path:
+    """Write a folder atomically: ``build(tmp)`` fills a temporary folder beside ``out``, which
+    is then renamed onto ``out`` (an older ``kind`` folder there is replaced; a crash leaves the
+    old one, never half a new one)."""
+    out = Path(out)
+    check_folder_out(out, marker, kind)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sweep_stale_temporaries(out.parent, out.name)  # folders of killed runs
+    tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(out), suffix=".tmp", dir=out.parent))
+    old = None
+    try:
+        build(tmp)
+        if out.exists():
+            old = out.with_name(f".{out.name}.old.{os.getpid()}")
+            os.replace(out, old)
+        os.replace(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and not out.exists():
+            os.replace(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+    return out
+
+
 # --- atomic writes --------------------------------------------------------------------------
 def _pid_alive(pid: int) -> bool:
     try:

@@ -47,9 +47,6 @@ import argparse
 import dataclasses
 import datetime
 import json
-import os
-import shutil
-import tempfile
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -311,15 +308,9 @@ def write_dataset(out, records: np.ndarray, index: np.ndarray, objects: Sequence
     records = np.ascontiguousarray(records, np.float32)
     index = np.ascontiguousarray(index, np.int64)
     _check_arrays(out, records, index, len(objects))
-    if out.exists() and not (out / "header.json").is_file() and any(out.iterdir()):
-        raise fail(out, "exists and is not a flights dataset; refusing to replace it")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    from warpcatch.io_util import sweep_stale_temporaries, temp_prefix
+    from warpcatch.io_util import replace_folder_atomic
 
-    sweep_stale_temporaries(out.parent, out.name)  # folders of killed runs
-    tmp = Path(tempfile.mkdtemp(prefix=temp_prefix(out), suffix=".tmp", dir=out.parent))
-    old = None
-    try:
+    def build(tmp: Path) -> None:
         np.save(tmp / "records.npy", records)
         np.save(tmp / "index.npy", index)
         header = {
@@ -339,18 +330,8 @@ def write_dataset(out, records: np.ndarray, index: np.ndarray, objects: Sequence
         }
         header.update(meta or {})
         write_json_atomic(tmp / "header.json", header)
-        if out.exists():
-            old = out.with_name(f".{out.name}.old.{os.getpid()}")
-            os.replace(out, old)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if old is not None and not out.exists():
-            os.replace(old, out)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-    return out
+
+    return replace_folder_atomic(out, build, marker="header.json", kind="flights dataset")
 
 
 def _check_arrays(path, records, index, nobjects):
@@ -475,11 +456,10 @@ class FlightDataset:
 FLAGS = ("n", "objects", "seed", "nworld", "device")
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
+def add_data_arguments(p: argparse.ArgumentParser) -> None:
+    """Flags of ``warpcatch data flights`` (the ``data`` command is :mod:`warpcatch.learn.data`)."""
     from warpcatch.configs import add_flags
 
-    sub = parser.add_subparsers(dest="data_command", required=True, metavar="DATASET")
-    p = sub.add_parser("flights", help="record flights of thrown objects (predictor data)")
     add_flags(p, FlightsConfig, FLAGS, prefix="flights")
     p.add_argument("--out", type=Path, default=None, help="dataset folder (default runs/flights/OBJECTS)")
     p.add_argument("--config", type=Path, default=None, help="TOML file with FlightsConfig fields (flags win)")
@@ -499,20 +479,12 @@ def config_from_args(args) -> FlightsConfig:
 
 def check_dataset_out(out) -> Path:
     """Before recording: ``out`` can become a dataset (its folder writable, not another kind of folder)."""
-    from warpcatch.io_util import prepare_dir
+    from warpcatch.io_util import check_folder_out
 
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise fail(out, "exists and is not a folder")
-    if out.is_dir() and not (out / "header.json").is_file() and any(out.iterdir()):
-        raise fail(out, "exists and is not a flights dataset; refusing to replace it")
-    prepare_dir(out.parent if str(out.parent) else Path("."), "folder of the dataset")
-    return out
+    return check_folder_out(out, marker="header.json", kind="flights dataset")
 
 
-def main(args) -> int:
-    if args.data_command != "flights":  # pragma: no cover - argparse restricts it
-        raise WarpcatchError(f"unknown dataset {args.data_command!r}")
+def data_main(args) -> int:
     from warpcatch.learn.checkpoint import _plain, command_line, git_commit
 
     cfg = config_from_args(args)

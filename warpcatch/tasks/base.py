@@ -117,14 +117,22 @@ class BatchedTask(abc.ABC):
         """Reset all worlds (or those in ``mask``) and return the observations of all worlds."""
         if seed is not None:
             self.seed(seed)
-        m = np.ones(self.num_envs, bool) if mask is None else np.asarray(mask, bool).reshape(self.num_envs)
+        m = self.world_mask(mask)
         self._reset_worlds(m)
+        self._begin_episodes(m)
+        return self._observe()
+
+    def world_mask(self, mask=None) -> np.ndarray:
+        """``mask`` as a (num_envs,) bool array (None: every world)."""
+        return np.ones(self.num_envs, bool) if mask is None else np.asarray(mask, bool).reshape(self.num_envs)
+
+    def _begin_episodes(self, m: np.ndarray) -> None:
+        """Clear the episode bookkeeping of the worlds in ``m`` (after their reset)."""
         self._ep_return[m] = 0.0
         self._ep_length[m] = 0
         self._ep_success[m] = False
         for v in self._ep_terms.values():
             v[m] = 0.0
-        return self._observe()
 
     def check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float32)

@@ -378,6 +378,33 @@ class ReachTask(BatchedTask):
             tg = self.sampler.sample(self.rng, var)
         else:
             tg = sample_targets(self.rng, idx.size, self.cfg, self.shoulder)
+        self._install_targets(mask, tg, var)
+
+    def reset_to(self, targets: dict, variants, arm_q=None, mask=None) -> np.ndarray:
+        """Start new episodes at given targets instead of sampled ones; returns all observations.
+
+        ``targets``: pos (k, 3), quat (k, 4) w-first, linvel (k, 3) (the flight velocity there,
+        which sets v_a) for the k worlds of ``mask`` (all when None); ``variants`` (k,) their
+        objects (index into ``objects``); ``arm_q`` (k, 7) start joint positions (default the start
+        configuration), at rest. The quality network's data (paper III-B) starts its rollouts so.
+        """
+        m = self.world_mask(mask)
+        k = int(m.sum())
+        var = np.broadcast_to(np.asarray(variants, np.int64), (k,))
+        if (var < 0).any() or (var >= len(self.cfg.objects)).any():
+            raise WarpcatchError(f"reach: variants must be in [0, {len(self.cfg.objects)})")
+        tg = {}
+        for key, width in (("pos", 3), ("quat", 4), ("linvel", 3)):
+            a = np.asarray(targets[key], np.float64)
+            if a.shape != (k, width) or not np.isfinite(a).all():
+                raise WarpcatchError(f"reach: targets[{key!r}] must be finite with shape ({k}, {width})")
+            tg[key] = a
+        self._install_targets(m, tg, var, arm_q=arm_q)
+        self._begin_episodes(m)
+        return self._observe()
+
+    def _install_targets(self, mask: np.ndarray, tg: dict, var: np.ndarray, arm_q=None) -> None:
+        idx = np.flatnonzero(mask)
         self.target_pos[idx] = tg["pos"]
         self.target_quat[idx] = tg["quat"]
         self.target_vel[idx] = tg["linvel"]
@@ -389,13 +416,19 @@ class ReachTask(BatchedTask):
         self._min_dist[idx] = np.inf
         throws = {"pos": tg["pos"], "quat": tg["quat"], "linvel": np.zeros((idx.size, 3)),
                   "angvel": np.zeros((idx.size, 3))}
-        self.sim.reset(mask, throws=throws, hold=True, variants=var)
+        self.sim.reset(mask, throws=throws, hold=True, variants=var, arm_q=arm_q)
         self._wp_target.assign(self.target_pos.astype(np.float32))
         self._wp_vel.assign(self.target_vel.astype(np.float32))
         self._wp_axis.assign(self.target_axis.astype(np.float32))
         self._wp_has_axis.assign(self.target_has_axis.astype(np.int32))
         RK.launch_approach_vector(v_object=self._wp_vel, object_axis=self._wp_axis, has_axis=self._wp_has_axis,
                                   v_approach=self.v_approach, gravity=C.GRAVITY)
+
+    def grasp_centre(self) -> np.ndarray:
+        """(n, 3) the open hand's key-point median in the world: the point the reaching
+        policy brings to the target (a fixed point of the palm while the fingers are open)."""
+        v = self.sim.views
+        return v["palm_pos"] + np.einsum("nij,j->ni", self._palm_rot(), self.keypoint_median_local)
 
     def _palm_rot(self) -> np.ndarray:
         return quat_to_mat(self.sim.views["palm_quat"])
