@@ -19,6 +19,33 @@ import pytest
 
 from warpcatch import cli
 
+def _quality_files() -> dict:
+    """A quality dataset (header, rows, index) of 4 rows, and its faulty twins."""
+    import io
+    import json
+
+    import numpy as np
+
+    from warpcatch.learn import quality as Q
+
+    def npy(a):
+        buf = io.BytesIO()
+        np.save(buf, a)
+        return buf.getvalue()
+
+    header = json.dumps({"format": Q.FORMAT, "format_version": Q.FORMAT_VERSION, "n_rows": 4, "config": {"m": 2},
+                         "columns": {k: [s.start, s.stop] for k, s in Q.column_slices().items()}})
+    rows = np.ones((4, Q.NCOL), np.float32)
+    index = np.zeros((4, len(Q.INDEX_COLUMNS)), np.int64)
+    index[2:, 4] = 1
+    nan_rows = rows.copy()
+    nan_rows[1, 2] = np.nan
+    out = {}
+    for name, r in (("qcut", npy(rows)[:100]), ("qnan", npy(nan_rows))):
+        out.update({f"{name}/header.json": header, f"{name}/rows.npy": r, f"{name}/index.npy": npy(index)})
+    return out
+
+
 MESH_OK = "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
 # files a case can ask for: name -> content (bytes or text)
 FILES = {
@@ -37,7 +64,10 @@ FILES = {
     "task_inf.toml": "[task]\ntermination_penalty = inf\n",
     "unknown_table.toml": "[optimizer]\nlr = 1\n",
     "predictor_zero.toml": "hidden = 0\n",
+    **_quality_files(),
 }
+QCUT = [k for k in FILES if k.startswith("qcut/")]
+QNAN = [k for k in FILES if k.startswith("qnan/")]
 
 R = ["--num-envs", "16", "--shards", "1", "--n-steps", "16", "--batch-size", "128", "--no-progress"]
 
@@ -130,6 +160,21 @@ CASES = [
     ("eval-predictor-max-flights-negative", [], ["eval", "predictor", "--max-flights", "-3"], "--max-flights"),
     ("eval-predictor-max-flights-0", [], ["eval", "predictor", "--max-flights", "0"], "--max-flights"),
     ("eval-predictor-empty-checkpoint", ["empty.pt"], ["eval", "predictor", "--checkpoint", "empty.pt"], "empty.pt"),
+    # data / train / eval quality
+    ("data-quality-n-0", [], ["data", "quality", "--n", "0", "--out", "q"], "--n 0"),
+    ("data-quality-reach-time-nan", [], ["data", "quality", "--reach-time", "nan", "--out", "q"], "--reach-time nan"),
+    ("data-quality-out-is-a-file", ["afile"], ["data", "quality", "--out", "afile"], "is not a folder"),
+    ("data-quality-empty-reach", ["empty.pt"], ["data", "quality", "--n", "1", "--m", "2", "--k", "1", "--nworld", "4",
+                                                "--shards", "1", "--reach", "empty.pt", "--out", "q", "--quiet"],
+     "empty.pt"),
+    ("train-quality-no-data", [], ["train", "quality", "--data", "nothere", "--out", "q"], "nothere"),
+    ("train-quality-truncated", QCUT, ["train", "quality", "--data", "qcut", "--out", "q"], "rows.npy"),
+    ("train-quality-nan-rows", QNAN, ["train", "quality", "--data", "qnan", "--out", "q"], "NaN"),
+    ("train-quality-epochs-0", [], ["train", "quality", "--epochs", "0", "--out", "q"], "--epochs 0"),
+    ("eval-quality-empty-checkpoint", ["empty.pt"], ["eval", "quality", "--checkpoint", "empty.pt"], "empty.pt"),
+    ("eval-quality-not-a-quality-net", [], ["eval", "quality", "--checkpoint",
+                                            str(Path(__file__).resolve().parents[1] / "checkpoints/reach/model.pt")],
+     "not a quality network"),
 ]
 
 
@@ -143,6 +188,7 @@ def test_bad_input_is_one_line_exit_2_and_leaves_nothing(case, tmp_path, monkeyp
     monkeypatch.chdir(tmp_path)
     for name in set(files) | ({"nan.obj"} if "nan.obj" in argv else set()):
         data = FILES[name]
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / name).write_bytes(data if isinstance(data, bytes) else data.encode())
     before = _tree(tmp_path)
     rc = cli.main(argv)

@@ -42,6 +42,7 @@ LEARNERS = {
     "predictor": "warpcatch.learn.predictor",
     "reach": "warpcatch.learn.reach",
     "quality": "warpcatch.learn.quality",
+    "grasp": "warpcatch.learn.grasp",
 }
 
 

@@ -109,7 +109,9 @@ class QualityDataConfig(Config):
 class QualityConfig(Config):
     """``warpcatch train quality``: network (paper: 2 x 100) and optimiser (ours)."""
 
-    features: str = spec("ours", choices=tuple(FEATURE_SETS), help="network input (warpcatch/quality.py)")
+    # the paper's input: on 20,000 held-out pairs it ranks as well as ours with 38 features (Spearman
+    # median 0.988 both, top-1 regret 0.982 both; docs/quality.md) and costs a third less to score
+    features: str = spec("paper", choices=tuple(FEATURE_SETS), help="network input (warpcatch/quality.py)")
     hidden: tuple = spec((100, 100), lo=1, hi=4096, help="hidden layer sizes (paper: 2 x 100)")
     activation: str = spec("relu", choices=("relu", "tanh", "elu"))
     epochs: int = spec(60, lo=1, hi=100_000)
@@ -491,7 +493,7 @@ def train(cfg: QualityConfig, data: QualityData, out, progress: bool = True, log
             loss.backward()
             opt.step()
             sched.step()
-            tot += float(loss) * len(b)
+            tot += float(loss.detach()) * len(b)
         net.eval()
         with torch.no_grad():
             val = float(torch.nn.functional.mse_loss(net(xv), yv))

@@ -93,7 +93,23 @@ REACH = PPORecipe(
     notes="docs/reach.md: what was tried, measured and kept (shipped: success 0.995 on 1,000 held-out poses)",
 )
 
-RECIPES: dict[str, PPORecipe] = {"reach": REACH}
+GRASP = PPORecipe(
+    task="catch",
+    ppo=PPOConfig(total_steps=4_000_000, n_steps=64, batch_size=4096, n_epochs=10, learning_rate=3e-4,
+                  lr_schedule="linear", net_arch=(256, 256), log_std_init=-0.5, torch_threads=1,
+                  torch_threads_update=2),
+    run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=50),
+    task_overrides=(
+        Override("predict_every", 5,
+                 "the shipped LSTM costs ~1.8 ms per predicted 100 Hz state for 32 worlds on one thread (a "
+                 "60-state trajectory: ~90 ms a control step, 4x the physics); predicting each world again "
+                 "every 5th control step (10 Hz), and at once when the newest measurement is 2 cm off the "
+                 "prediction, makes training affordable; the quality network still re-scores every step"),
+    ),
+    notes="docs/catch.md: the catching episode, the success rule and what the grasp recipe changes",
+)
+
+RECIPES: dict[str, PPORecipe] = {"reach": REACH, "grasp": GRASP}
 
 
 def get_recipe(name: str) -> PPORecipe:

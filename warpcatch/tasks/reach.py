@@ -225,6 +225,36 @@ def sample_targets(rng: np.random.Generator, n: int, cfg: ReachConfig, shoulder)
     return {k: np.concatenate(v)[:n] for k, v in out.items()}
 
 
+def reach_observation(palm_pos, palm_quat, target_pos, target_quat, v_approach, rotation_matrix: bool = True):
+    """S_r (see the module docstring) for n worlds: the target relative to the palm, in the palm
+    frame; ``v_approach`` (n, 3) in the world frame. (n, 10 or 19) float32, unclipped."""
+    rt = np.transpose(quat_to_mat(palm_quat), (0, 2, 1))  # world -> palm
+    p_rel = np.einsum("nij,nj->ni", rt, np.asarray(target_pos, np.float64) - palm_pos)
+    q_rel = relative_quat(palm_quat, target_quat)
+    va = np.einsum("nij,nj->ni", rt, v_approach)
+    parts = [p_rel, q_rel, va]
+    if rotation_matrix:
+        parts.append(quat_to_mat(q_rel).reshape(-1, 9))
+    return np.concatenate(parts, axis=1).astype(np.float32)
+
+
+def action_to_twist(action, palm_rot, max_linear_speed: float, max_angular_speed: float,
+                    frame: str = "palm") -> np.ndarray:
+    """[-1, 1]^6 hand velocity actions -> (n, 6) world-frame twists: linear x ``max_linear_speed``
+    then angular x ``max_angular_speed``, each 3-vector's norm clipped to its limit; read in the
+    palm frame (``palm_rot`` (n, 3, 3)) or the world frame."""
+    a = np.asarray(action, np.float64)
+    lin = a[:, :3] * max_linear_speed
+    ang = a[:, 3:6] * max_angular_speed
+    for vec, lim in ((lin, max_linear_speed), (ang, max_angular_speed)):
+        nrm = np.linalg.norm(vec, axis=1, keepdims=True)
+        vec *= np.minimum(1.0, lim / np.maximum(nrm, 1e-12))
+    if frame == "palm":
+        lin = np.einsum("nij,nj->ni", palm_rot, lin)
+        ang = np.einsum("nij,nj->ni", palm_rot, ang)
+    return np.concatenate([lin, ang], axis=1).astype(np.float32)
+
+
 class WorkspaceSampler:
     """Target poses inside the arm's workspace: the paper's "object fixed at a random pose
     within the workspace of the robot" (III-C, IV-A), made precise.
@@ -435,29 +465,15 @@ class ReachTask(BatchedTask):
 
     def _observe(self) -> np.ndarray:
         v = self.sim.views
-        rt = np.transpose(self._palm_rot(), (0, 2, 1))  # world -> palm
-        p_rel = np.einsum("nij,nj->ni", rt, self.target_pos - v["palm_pos"])
-        q_rel = relative_quat(v["palm_quat"], self.target_quat)
-        va = np.einsum("nij,nj->ni", rt, self.v_approach.numpy())
-        parts = [p_rel, q_rel, va]
-        if self.cfg.observe_rotation_matrix:
-            parts.append(quat_to_mat(q_rel).reshape(-1, 9))
-        obs = np.concatenate(parts, axis=1).astype(np.float32)
+        obs = reach_observation(v["palm_pos"], v["palm_quat"], self.target_pos, self.target_quat,
+                                self.v_approach.numpy(), self.cfg.observe_rotation_matrix)
         return np.clip(obs, self.obs_low, self.obs_high)
 
     def twist_from_action(self, action: np.ndarray) -> np.ndarray:
         """Scale [-1, 1]^6 actions to a (n, 6) world-frame twist within Franka's limits."""
-        a = np.asarray(action, np.float64)
-        lin = a[:, :3] * self.cfg.max_linear_speed
-        ang = a[:, 3:6] * self.cfg.max_angular_speed
-        for vec, lim in ((lin, self.cfg.max_linear_speed), (ang, self.cfg.max_angular_speed)):
-            nrm = np.linalg.norm(vec, axis=1, keepdims=True)
-            vec *= np.minimum(1.0, lim / np.maximum(nrm, 1e-12))
-        if self.cfg.action_frame == "palm":
-            rot = self._palm_rot()
-            lin = np.einsum("nij,nj->ni", rot, lin)
-            ang = np.einsum("nij,nj->ni", rot, ang)
-        return np.concatenate([lin, ang], axis=1).astype(np.float32)
+        cfg = self.cfg
+        return action_to_twist(action, self._palm_rot(), cfg.max_linear_speed, cfg.max_angular_speed,
+                               cfg.action_frame)
 
     def compute_reward(self) -> np.ndarray:
         """Eq. 2 over all worlds on the device; returns the (n,) reward (terms in self.buf)."""

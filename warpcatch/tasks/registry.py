@@ -18,6 +18,7 @@ from warpcatch.errors import WarpcatchError
 # name -> (task class, config dataclass); add grasp / gate / catch here
 TASKS: dict[str, tuple[str, str]] = {
     "reach": ("warpcatch.tasks.reach:ReachTask", "warpcatch.tasks.reach:ReachConfig"),
+    "catch": ("warpcatch.tasks.catch:CatchTask", "warpcatch.tasks.catch:CatchConfig"),
 }
 
 

@@ -1,0 +1,248 @@
+"""Train and evaluate the grasping policy (paper III-D): ``warpcatch train|eval grasp``.
+
+Training: PPO (:mod:`warpcatch.learn.ppo`, 2 x 256, 4 M steps, as in the paper) on the catching
+task (:mod:`warpcatch.tasks.catch`, ``after_switch = "agent"``) with the grasp recipe
+(:data:`warpcatch.learn.recipes.GRASP`), the shipped predictor, quality network and reaching
+policy frozen in the loop.
+
+Evaluation: success rate with the hard switch over ``--episodes`` throws per object (seeded
+with :data:`EVAL_SEED`, not a training seed), per object and on average, with the failure
+reasons of :data:`warpcatch.tasks.catch.FAILURES`; the preparation time T fixed
+(``--switch-time``) or uniform in a range (``--switch-time-range``, default the paper's
+[0.05, 0.20] s of its Table I). Beside the policy, two baselines on the same throws: the
+reaching policy with the fingers closing on a fixed schedule at the switch (``scripted``) and
+no grasp at all (``none``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from warpcatch.errors import WarpcatchError
+from warpcatch.paths import shipped_checkpoint
+
+EVAL_SEED = 900_001
+DEFAULT_CHECKPOINT = shipped_checkpoint("grasp")
+MODES = ("agent", "scripted", "none")
+
+
+def run_episodes(policy, episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None, progress: bool = False,
+                 **task_options) -> dict:
+    """``episodes`` catching episodes (one each per world slot, first episode only); per episode
+    success, failure reason, object, switch step. ``policy`` may be None for the baselines."""
+    from tqdm import tqdm
+
+    from warpcatch.tasks.catch import FAILURES
+    from warpcatch.tasks.registry import make_task
+
+    episodes = int(episodes)
+    if episodes < 1:
+        raise WarpcatchError("eval: --episodes must be >= 1")
+    n = int(num_envs or min(episodes, 128))
+    task = make_task("catch", n, seed=seed, **task_options)
+    if policy is not None:
+        want = (getattr(policy, "extra", None) or {}).get("obs_dim")
+        if want is not None and int(want) != task.obs_dim:
+            raise WarpcatchError(f"eval: the policy takes {want} observations, the catching task gives {task.obs_dim}")
+    rec = {k: [] for k in ("success", "failure", "variant", "switch_step", "length")}
+    bar = tqdm(total=episodes, desc="eval catch", unit="ep", disable=not progress)
+    zero = np.zeros((n, task.act_dim), np.float32)
+    for b in range(math.ceil(episodes / n)):
+        obs = task.reset(seed=seed + b)
+        variant = task.variant.copy()
+        alive = np.ones(n, bool)
+        out = {"success": np.zeros(n, bool), "failure": np.zeros(n, np.int64), "switch_step": np.full(n, -1),
+               "length": np.zeros(n, np.int64)}
+        for _ in range(task.max_episode_steps):
+            r = task.step(policy(obs) if policy is not None else zero)
+            d = r.done & alive
+            out["success"][d] = r.success[d]
+            out["failure"][d] = r.info["failure"][d]
+            out["switch_step"][d] = r.info["switch_step"][d]
+            out["length"][d] = r.episode_length[d]
+            alive &= ~r.done
+            obs = r.obs
+            if not alive.any():
+                break
+        take = min(n, episodes - b * n)
+        for k, v in (("variant", variant), *out.items()):
+            rec[k].append(v[:take])
+        bar.update(take)
+    bar.close()
+    R = {k: np.concatenate(v) for k, v in rec.items()}
+    names = list(task.cfg.objects)
+    task.close()
+    return {"R": R, "objects": names, "failures": FAILURES, "dt": task.dt}
+
+
+def summarise(res: dict) -> dict:
+    R, names, fails = res["R"], res["objects"], res["failures"]
+    per_object = {}
+    for i, name in enumerate(names):
+        m = R["variant"] == i
+        if m.any():
+            per_object[name] = {"episodes": int(m.sum()), "success_rate": float(R["success"][m].mean()),
+                                "failures": {f: int((R["failure"][m] == j).sum()) for j, f in enumerate(fails) if j}}
+    sw = R["switch_step"] >= 0
+    return {"episodes": int(len(R["success"])), "success_rate": float(R["success"].mean()),
+            "object_mean_success_rate": float(np.mean([p["success_rate"] for p in per_object.values()])),
+            "per_object": per_object,
+            "failures": {f: int((R["failure"] == j).sum()) for j, f in enumerate(fails) if j},
+            "switched_share": float(sw.mean()),
+            "mean_switch_time_s": float(R["switch_step"][sw].mean() * res["dt"]) if sw.any() else None}
+
+
+def evaluate_grasp(policy, episodes: int = 50, objects=None, switch_time=None, seed: int = EVAL_SEED,
+                   num_envs: int | None = None, baselines: bool = True, progress: bool = False,
+                   **task_options) -> dict:
+    """Success of ``policy`` after the hard switch, per object (each in its own batch of worlds:
+    a mesh object needs a scene of its own), beside the scripted-grasp and no-grasp baselines."""
+    from warpcatch.tasks.reach import TRAINING_OBJECTS
+
+    objects = list(objects or TRAINING_OBJECTS)
+    st = (0.05, 0.20) if switch_time is None else switch_time
+    st = (float(st), float(st)) if np.ndim(st) == 0 else tuple(float(x) for x in st)
+    modes = [("policy", "agent")] + ([("scripted", "scripted"), ("none", "none")] if baselines else [])
+    out = {"switch_time_s": list(st), "episodes_per_object": int(episodes), "eval_seed": int(seed),
+           "objects": objects}
+    t0 = time.time()
+    for label, mode in modes:
+        per, allR = {}, []
+        for name in objects:
+            res = run_episodes(policy if mode == "agent" else None, episodes, seed=seed, num_envs=num_envs,
+                               progress=progress, objects=(name,), switch_time=st, after_switch=mode,
+                               **task_options)
+            s = summarise(res)
+            per[name] = {"success_rate": s["success_rate"], "failures": s["failures"],
+                         "mean_switch_time_s": s["mean_switch_time_s"]}
+            allR.append(res["R"])
+        merged = {"R": {k: np.concatenate([r[k] for r in allR]) for k in allR[0]}, "objects": objects,
+                  "failures": res["failures"], "dt": res["dt"]}
+        block = {"success_rate": float(np.mean([p["success_rate"] for p in per.values()])),
+                 "per_object": per, "failures": summarise(merged)["failures"]}
+        if label == "policy":
+            out.update(block)
+        else:
+            out.setdefault("baselines", {})[label] = block
+    out["wall_time_s"] = round(time.time() - t0, 1)
+    return out
+
+
+# --- CLI ----------------------------------------------------------------------------------------
+def add_train_arguments(p: argparse.ArgumentParser) -> None:
+    from warpcatch.learn.recipes import add_training_flags, get_recipe
+
+    p.description = ("Train the grasping policy with its recipe (warpcatch/learn/recipes.py); flags and --config "
+                     "override it.")
+    add_training_flags(p, get_recipe("grasp"))
+    p.add_argument("--out", default="runs/grasp", help="output folder (default runs/grasp)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--resume", action="store_true", default=None, help="resume from OUT/last.pt")
+    g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh")
+    p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def train_main(args) -> int:
+    from warpcatch.io_util import json_text
+    from warpcatch.learn.ppo import train_ppo
+    from warpcatch.learn.recipes import get_recipe, resolve_training
+    from warpcatch.vec_env import make_vec_env
+
+    recipe = get_recipe("grasp")
+    tr = resolve_training(recipe, args)
+    run = tr.run
+
+    def make_env():
+        return make_vec_env("catch", run.num_envs, seed=run.seed, shards=run.shards, **tr.task_options)
+
+    def evaluate(policy):
+        return evaluate_grasp(policy, episodes=run.eval_episodes, baselines=False,
+                              **{k: v for k, v in tr.task_options.items() if k not in ("objects", "switch_time")})
+
+    summary = train_ppo(make_env=make_env, cfg=tr.ppo, out_dir=args.out, task="catch", task_config=tr.task_config,
+                        seed=run.seed, resume=args.resume, stop_after_steps=args.stop_after,
+                        evaluate=evaluate if run.eval_episodes > 0 else None, progress=not args.no_progress,
+                        run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,
+                                  "recipe": recipe.describe()})
+    print(json_text(summary))
+    return 0
+
+
+def _switch_range(text: str):
+    try:
+        a, b = (float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected A,B in seconds, got {text!r}") from None
+    if not (0.0 <= a <= b <= 2.0) or not all(map(math.isfinite, (a, b))):
+        raise argparse.ArgumentTypeError(f"expected 0 <= A <= B <= 2 s, got {text!r}")
+    return (a, b)
+
+
+def _switch_time(text: str) -> float:
+    try:
+        t = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not (math.isfinite(t) and 0.0 <= t <= 2.0):
+        raise argparse.ArgumentTypeError(f"expected 0 <= T <= 2 s, got {text!r}")
+    return t
+
+
+def add_eval_arguments(p: argparse.ArgumentParser) -> None:
+    from warpcatch.configs import int_flag
+
+    p.add_argument("--checkpoint", default=None, help=f"grasping policy (default {DEFAULT_CHECKPOINT})")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--switch-time", type=_switch_time, default=None, help="T in seconds (fixed)")
+    g.add_argument("--switch-time-range", type=_switch_range, default=None,
+                   help="A,B: T uniform in [A, B] s (default 0.05,0.20, the paper's Table I)")
+    p.add_argument("--objects", default="train", help="train, test, all, or a comma-separated list of names")
+    p.add_argument("--episodes", type=int_flag(1, 100_000), default=50, help="throws per object (default 50)")
+    p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"evaluation seed (default {EVAL_SEED})")
+    p.add_argument("--num-envs", type=int_flag(1, 100_000), default=None, help="worlds at once")
+    p.add_argument("--no-baselines", action="store_true", help="skip the scripted-grasp and no-grasp baselines")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def object_list(spec_: str) -> list[str]:
+    from warpcatch.assets.objects import load_catalog
+
+    cat = load_catalog()
+    if spec_ in ("train", "test", "all"):
+        return cat.names(None if spec_ == "all" else spec_)
+    names = [s.strip() for s in spec_.split(",") if s.strip()]
+    unknown = [nm for nm in names if nm not in cat.names(None)]
+    if unknown or not names:
+        raise WarpcatchError(f"--objects: unknown object(s) {', '.join(unknown) or spec_!r}; "
+                             f"known: {', '.join(cat.names(None))}")
+    return names
+
+
+def eval_main(args) -> int:
+    from warpcatch.io_util import json_text
+    from warpcatch.policies import load_policy
+
+    objects = object_list(args.objects)
+    policy = load_policy(args.checkpoint or DEFAULT_CHECKPOINT)
+    if policy.extra.get("task") != "catch":
+        raise WarpcatchError(f"{policy.path}: a policy for task {policy.extra.get('task')!r}, not the catching task")
+    opts = {k: v for k, v in (policy.extra.get("task_config") or {}).items() if k not in ("objects", "switch_time")}
+    st = args.switch_time if args.switch_time is not None else args.switch_time_range
+    res = evaluate_grasp(policy, episodes=args.episodes, objects=objects, switch_time=st, seed=args.seed,
+                         num_envs=args.num_envs, baselines=not args.no_baselines, progress=not args.json, **opts)
+    res["checkpoint"] = str(policy.path)
+    if args.json:
+        print(json_text(res, indent=None))
+        return 0
+    print(f"grasping policy {policy.path}: T in {res['switch_time_s']} s, {args.episodes} throws per object")
+    rows = [("policy", res)] + list(res.get("baselines", {}).items())
+    for label, r in rows:
+        print(f"  {label:9s} success {r['success_rate']:.3f}  failures {r['failures']}")
+    for name, r in res["per_object"].items():
+        print(f"    {name:14s} {r['success_rate']:.3f}")
+    return 0

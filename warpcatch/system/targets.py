@@ -1,0 +1,164 @@
+"""From object pose measurements to the catching target, batched over worlds (paper III-A, III-B).
+
+:class:`TargetSelector` holds, per world, the trajectory the object state predictor last
+predicted and the target pose the quality network chose on it:
+
+1. ``update(...)`` takes the last ``window + 2`` object poses at 100 Hz (two more than the
+   predictor's window, for the finite-difference velocities and accelerations of
+   :func:`warpcatch.learn.flights.finite_difference_states`) and the current hand pose.
+2. A world's trajectory is predicted again when ``predict_every`` updates have passed since
+   its last prediction, or at once when the newest measured position is more than
+   ``repredict_distance`` from where the last prediction put the object at that time (a
+   perturbation, or a poor early prediction). Between predictions the cached trajectory is
+   used, its past states dropped. With ``predict_every = 1`` (the system's default) every
+   update predicts anew; the catching task uses more, measured in ``docs/catch.md``.
+3. The quality network scores every predicted pose still ahead (every ``stride``-th) inside
+   the catch region (within ``radius`` of ``centre``, x in ``x_range``, z >= ``min_z``: the
+   catching task passes the region the reaching policy was trained to reach) for the current
+   hand pose, every update: the hand moves even when the trajectory does not. The best
+   one is the target: position, orientation, velocity and the time until the object is
+   predicted to be there (``arrival``).
+
+The hand pose given to the quality network is the grasp centre and the palm orientation (as in
+its training data, :mod:`warpcatch.quality`).
+"""
+
+from __future__ import annotations
+
+from time import perf_counter
+
+import numpy as np
+
+from warpcatch.errors import WarpcatchError
+
+DT = 0.01  # s between the 100 Hz samples the predictor works on
+
+
+class TargetSelector:
+    """Predicted trajectories and chosen targets of ``n`` worlds (see the module docstring)."""
+
+    def __init__(self, predictor, scorer, n: int, horizon: int = 60, stride: int = 1, predict_every: int = 1,
+                 repredict_distance: float = 0.02, stop_x: float = -0.3, centre=None, radius: float = np.inf,
+                 x_range=(-np.inf, np.inf), min_z: float = -np.inf):
+        self.predictor, self.scorer, self.n = predictor, scorer, int(n)
+        self.window = int(predictor.window)
+        self.horizon, self.stride = int(horizon), max(1, int(stride))
+        self.predict_every = max(1, int(predict_every))
+        self.repredict_distance = float(repredict_distance)
+        self.stop_x = float(stop_x)
+        # the catch region: candidates outside it are not considered
+        self.centre = np.zeros(3) if centre is None else np.asarray(centre, np.float64)
+        self.radius = float(radius)
+        self.x_range = (float(x_range[0]), float(x_range[1]))
+        self.min_z = float(min_z)
+        n = self.n
+        self.traj = np.zeros((n, self.horizon, 19))
+        self.traj_valid = np.zeros((n, self.horizon), bool)
+        self.traj_time = np.zeros(n)  # time of the newest sample the trajectory was predicted from
+        self.since = np.full(n, 10**9)  # updates since the last prediction
+        self.have = np.zeros(n, bool)  # a target exists
+        self.target_pos = np.zeros((n, 3))
+        self.target_quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        self.target_vel = np.zeros((n, 3))
+        self.target_score = np.zeros(n)
+        self.arrival = np.full(n, np.inf)  # s from the newest sample until the object is at the target
+        self.stats = {"predictions": 0, "updates": 0, "repredict_deviation": 0}
+        self.timings = {"predictor_s": 0.0, "quality_s": 0.0}
+
+    @property
+    def samples_needed(self) -> int:
+        return self.window + 2
+
+    def reset(self, mask) -> None:
+        m = np.asarray(mask, bool)
+        self.have[m] = False
+        self.traj_valid[m] = False
+        self.since[m] = 10**9
+        self.arrival[m] = np.inf
+
+    def update(self, pos, quat, time, hand_pos, hand_quat, mask=None) -> np.ndarray:
+        """Update the worlds in ``mask`` (default all) from their last ``window + 2`` poses
+        ``pos`` (n, k, 3), ``quat`` (n, k, 4), ``time`` (n,) of the newest; returns the bool mask
+        of worlds that have a target now."""
+        from warpcatch.learn.flights import finite_difference_states
+
+        n = self.n
+        m = np.ones(n, bool) if mask is None else np.asarray(mask, bool).copy()
+        k = self.samples_needed
+        if pos.shape[:2] != (n, k):
+            raise WarpcatchError(f"TargetSelector.update: expected {k} samples of {n} worlds, got {pos.shape[:2]}")
+        self.stats["updates"] += int(m.sum())
+        self.since[m] += 1
+        # cached trajectory's state at the newest sample's time: deviation check
+        lag = np.rint((time - self.traj_time) / DT).astype(np.int64)  # samples since the prediction
+        i = np.clip(lag - 1, 0, self.horizon - 1)
+        expect = self.traj[np.arange(n), i, 0:3]
+        dev = np.linalg.norm(expect - pos[:, -1], axis=1)
+        usable = self.traj_valid[np.arange(n), i] & (lag >= 1) & (lag <= self.horizon)
+        deviates = usable & (dev > self.repredict_distance)
+        redo = m & (~usable | (self.since >= self.predict_every) | deviates)
+        self.stats["repredict_deviation"] += int((m & deviates & (self.since < self.predict_every)).sum())
+        if redo.any():
+            idx = np.flatnonzero(redo)
+            t0 = perf_counter()
+            states = finite_difference_states(pos[idx], quat[idx])  # (b, window, 19)
+            traj, valid = self.predictor.predict_trajectory(states, max_horizon=self.horizon, stop_x=self.stop_x)
+            self.timings["predictor_s"] += perf_counter() - t0
+            h = traj.shape[1]
+            self.traj[idx] = 0.0
+            self.traj[idx, :h] = traj
+            self.traj_valid[idx] = False
+            self.traj_valid[idx, :h] = valid
+            self.traj_time[idx] = time[idx]
+            self.since[idx] = 0
+            self.stats["predictions"] += int(idx.size)
+        # score the poses still ahead for the current hand pose
+        idx = np.flatnonzero(m)
+        if idx.size == 0:
+            return self.have.copy()
+        cols = np.arange(0, self.horizon, self.stride)
+        lag = np.rint((time[idx] - self.traj_time[idx]) / DT).astype(np.int64)
+        t0 = perf_counter()
+        tr = self.traj[idx][:, cols]
+        ahead = (cols[None, :] >= lag[:, None]) & self.traj_valid[idx][:, cols]
+        p = tr[:, :, 0:3]
+        ahead &= ((np.linalg.norm(p - self.centre, axis=2) <= self.radius) & (p[:, :, 0] >= self.x_range[0])
+                  & (p[:, :, 0] <= self.x_range[1]) & (p[:, :, 2] >= self.min_z))
+        # score only the candidates that count, as one flat batch
+        wi, ci = np.nonzero(ahead)
+        score = np.full(ahead.shape, -np.inf)
+        if wi.size:
+            c = tr[wi, ci][:, None]
+            score[wi, ci] = self.scorer(c[..., 0:3], c[..., 3:7], c[..., 7:10], hand_pos[idx][wi],
+                                        hand_quat[idx][wi])[:, 0]
+        self.timings["quality_s"] += perf_counter() - t0
+        best = np.argmax(score, axis=1)
+        ok = ahead.any(axis=1)
+        r = np.arange(idx.size)
+        sel = tr[r, best]
+        w = idx[ok]
+        self.target_pos[w] = sel[ok, 0:3]
+        self.target_quat[w] = sel[ok, 3:7]
+        self.target_vel[w] = sel[ok, 7:10]
+        self.target_score[w] = score[r, best][ok]
+        self.arrival[w] = (cols[best][ok] + 1 - lag[ok]) * DT
+        self.have[idx] = ok
+        self.arrival[idx[~ok]] = np.inf
+        return self.have.copy()
+
+
+def load_modules(reach=None, quality=None, predictor=None, quality_dtype: str = "float32"):
+    """The shipped (or given) reaching policy, quality network and predictor, frozen."""
+    from warpcatch.learn.predictor import Predictor
+    from warpcatch.paths import shipped_checkpoint
+    from warpcatch.policies import load_policy
+    from warpcatch.quality import load_quality
+
+    pol = load_policy(reach or shipped_checkpoint("reach"))
+    if pol.extra.get("task") != "reach":
+        from warpcatch.errors import fail
+
+        raise fail(pol.path, "not a reaching policy")
+    q = load_quality(quality or shipped_checkpoint("quality"), dtype=quality_dtype)
+    p = Predictor.load(predictor or shipped_checkpoint("predictor"))
+    return pol, q, p

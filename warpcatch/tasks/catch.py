@@ -1,0 +1,332 @@
+"""The catching episode (paper III-D) and the grasping task on it, batched over worlds.
+
+Task: an object is thrown from the paper's ranges (``ThrowConfig``; the training objects by
+default) at the arm in its start configuration, object-robot contact on. Every control step
+(50 Hz) the frozen modules run for every world still in its reaching phase
+(:class:`warpcatch.system.targets.TargetSelector`): the object state predictor (the shipped
+LSTM) predicts the trajectory from the last 100 Hz pose samples, the quality network scores its
+poses for the current hand pose and picks the target, and the shipped reaching policy moves
+the open hand towards the pre-catch pose for it. When the object is predicted to reach the
+target within the preparation time T (per episode, uniform in ``switch_time``: paper III-D,
+[0.05, 0.25] s), control switches for the rest of the episode (the paper's hard switch) to:
+
+* ``after_switch = "agent"``: the caller's action (the grasping policy being trained or run);
+* ``"scripted"``: the reaching policy keeps moving the hand and the fingers close towards
+  ``scripted_close`` (a share of each joint's range) at their speed limit: a scripted grasp;
+* ``"none"``: the reaching policy with the hand kept open: no grasp at all.
+
+Predictions and scores are computed once per control step, for the pose samples the 50 Hz
+policies then act on (the system issue runs them at 100 Hz; in this batched task the sample in
+between would be superseded before anything used it).
+
+Observation S_g (paper III-D; all in the palm frame): object position relative to the palm (3),
+its orientation relative to the palm as quaternion (4, w >= 0) and rotation matrix (9, ours:
+the reaching task's finding), object linear velocity (3), hand linear velocity (3), the 16
+finger joint positions scaled to [-1, 1] over their ranges, and a phase flag (1 after the
+switch, ours: the policy's actions only matter then): 39 floats. Exact observations here; the
+noise scenarios of the evaluation add the paper's noise model.
+Action A_g (22 floats in [-1, 1]): hand linear velocity (x 1.7 m/s) and angular velocity
+(x 2.5 rad/s) in the palm frame, as the reaching policy's, then the 16 finger joint targets
+(-1 .. 1 over each joint's range).
+
+Reward: eq. 3 with r_p of eq. 4 (``tasks.common.grasp_reward_batch``, the Warp kernel) against
+the live object, each term times ``reward_weights``, after the switch; 0 before it (the agent
+does not act then).
+
+Episodes run to their time limit ``episode_time`` (1.2 s: the throws reach the robot after
+about 0.65 s); only a simulator fault ends one early. Ending an episode when the object hits
+the floor would pay a policy whose step rewards are negative (the distance term) for dropping it.
+
+Success (ours: the paper gives no rule), at the end of the episode, all of: the object has never
+touched the floor; it
+touches key-points of at least two of the hand's three sides (palm, thumb, the other fingers:
+``kp_contact`` of the simulator, within 2.2 cm of a key-point); its centre is within
+``grasp_radius`` of the grasp centre (the open hand's key-point median); it moves with the hand
+(speed relative to the palm below ``hold_speed``); and all this has held for the last
+``hold_time`` without a break. Failure reasons (``info["failure"]`` at episode end, :data:`FAILURES`): ``floor`` (hit
+the floor), ``collision`` (touched the robot before the switch: a collision before the grasp),
+``slip`` (was in the hand, on two sides, and lost it), ``imbalance`` (touched the hand after the
+switch but never on two sides), ``never_reached`` (the hand never touched it), ``timeout``
+(held, but not yet for the hold time when the episode ended).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import numpy as np
+
+from warpcatch import config as C
+from warpcatch.configs import Config, spec
+from warpcatch.errors import WarpcatchError
+from warpcatch.geometry import quat_to_mat, relative_quat
+from warpcatch.sim.simulator import PerturbConfig, SimConfig, Simulator
+from warpcatch.tasks.base import BatchedTask, Transition
+from warpcatch.tasks.common import RewardBuffers, grasp_reward_batch
+from warpcatch.tasks.reach import (
+    FRANKA_MAX_ANGULAR_SPEED,
+    FRANKA_MAX_LINEAR_SPEED,
+    TRAINING_OBJECTS,
+    action_to_twist,
+    geometric_median,
+    reach_observation,
+)
+
+FAILURES = ("none", "floor", "collision", "slip", "imbalance", "never_reached", "timeout")
+PALM_KP, FINGER_KP, THUMB_KP = slice(0, 4), slice(4, 13), slice(13, 16)  # the spec's key-point order
+
+
+@dataclasses.dataclass(frozen=True)
+class CatchConfig(Config):
+    """The catching episode; ranges from the paper where it gives them, the rest ours."""
+
+    objects: tuple = spec(TRAINING_OBJECTS, help="catalog objects, mixed over the worlds")
+    throw: C.ThrowConfig = C.ThrowConfig()
+    episode_time: float = spec(1.2, lo=0.1, hi=10.0, help="s after the release")
+    switch_time: tuple = spec((0.05, 0.25), lo=0.0, hi=2.0, length=2, help="s, T uniform (paper III-D)")
+    after_switch: str = spec("agent", choices=("agent", "scripted", "none"))
+    scripted_close: float = spec(0.7, lo=0.0, hi=1.0, help="share of each finger joint's range closed")
+    max_linear_speed: float = spec(FRANKA_MAX_LINEAR_SPEED, lo=0.0, lo_open=True, hi=10.0)
+    max_angular_speed: float = spec(FRANKA_MAX_ANGULAR_SPEED, lo=0.0, lo_open=True, hi=20.0)
+    reward_weights: tuple = spec((1.0, 1.0, 1.0), lo=0.0, hi=1e6, length=3,
+                                 help="eq. 3: distance, contact and r_p terms")
+    # the frozen modules ("" = the shipped checkpoints)
+    reach_checkpoint: str = ""
+    quality_checkpoint: str = ""
+    predictor_checkpoint: str = ""
+    quality_dtype: str = spec("float32", choices=("float32", "bfloat16"))
+    horizon: int = spec(60, lo=1, hi=1000, help="predicted 100 Hz states (0.6 s)")
+    candidate_stride: int = spec(1, lo=1, hi=100, help="every n-th predicted pose is a candidate")
+    predict_every: int = spec(1, lo=1, hi=1000, help="control steps between predictions of a world")
+    repredict_distance: float = spec(0.02, lo=0.0, hi=10.0, help="m off the prediction: predict again now")
+    stop_x: float = spec(-0.3, lo=-5.0, hi=5.0, help="m: the object has passed the robot")
+    # the catch region: only predicted poses where the reaching policy was trained to reach (its
+    # task config's target_x, target_min_z and reach_radius from the shoulder) are candidates;
+    # measured: with every pose a candidate the quality network picked poses at x < 0.25 m, which
+    # the policy never learned to reach, and the hand stayed ~0.2 m off them (docs/catch.md)
+    catch_region: str = spec("reach", choices=("reach", "all"), help="reach: the reaching policy's target region")
+    # success (ours)
+    grasp_radius: float = spec(0.10, lo=0.0, lo_open=True, hi=1.0, help="m, object centre to grasp centre")
+    hold_speed: float = spec(0.3, lo=0.0, lo_open=True, hi=10.0, help="m/s, object relative to the palm")
+    hold_time: float = spec(0.2, lo=0.0, hi=5.0, help="s the grasp must hold")
+    perturb: bool = False  # the paper's velocity perturbation (IV-B)
+    nconmax: int = spec(48, lo=1, hi=10_000)
+    njmax: int = spec(160, lo=1, hi=100_000)
+    graph: bool = True
+
+    def check(self):
+        if self.switch_time[0] > self.switch_time[1]:
+            return "switch_time", "expected (low, high)"
+        if not self.objects:
+            return "objects", "at least one object"
+        return None
+
+
+class CatchTask(BatchedTask):
+    """Batched catching episodes with a hard switch from reaching to grasping (module docstring)."""
+
+    name = "catch"
+    obs_dim = 39
+    act_dim = 22
+    reward_term_names = ("distance", "contact", "soft_catch")
+
+    def __init__(self, num_envs: int = 64, device: str = "cpu", seed: int = 0, config: CatchConfig = CatchConfig()):
+        from warpcatch.assets.objects import load_catalog
+        from warpcatch.system.targets import TargetSelector, load_modules
+
+        self.cfg = cfg = config
+        super().__init__(num_envs, seed)
+        n = self.num_envs
+        self.reach, self.scorer, self.predictor = load_modules(cfg.reach_checkpoint or None,
+                                                               cfg.quality_checkpoint or None,
+                                                               cfg.predictor_checkpoint or None, cfg.quality_dtype)
+        rcfg = dict(self.reach.extra.get("task_config") or {})
+        self.reach_frame = rcfg.get("action_frame", "palm")
+        self.reach_rotmat = bool(rcfg.get("observe_rotation_matrix", True))
+        self.reach_speeds = (float(rcfg.get("max_linear_speed", FRANKA_MAX_LINEAR_SPEED)),
+                             float(rcfg.get("max_angular_speed", FRANKA_MAX_ANGULAR_SPEED)))
+        self.sim = sim = Simulator(SimConfig(
+            nworld=n, device=device, objects=tuple(cfg.objects), object_contacts=True, seed=seed, graph=cfg.graph,
+            throw=cfg.throw, nconmax=cfg.nconmax, njmax=cfg.njmax, on_overflow="reset",
+            ik_nullspace_gain=float(rcfg.get("ik_nullspace_gain", 0.0)),
+            perturb=PerturbConfig() if cfg.perturb else None))
+        self.device = sim.device
+        self.dt = sim.control_dt
+        self.max_episode_steps = max(1, int(round(cfg.episode_time / self.dt)))
+        self.hold_steps = max(1, int(round(cfg.hold_time / self.dt)))
+        mjm, mjd = sim.to_mujoco(0)
+        self.shoulder = np.array(mjd.xanchor[sim.scene.arm_joints[1]], np.float64)
+        region = {}
+        if cfg.catch_region == "reach":
+            from warpcatch.tasks.reach import ReachConfig
+
+            d = ReachConfig()
+            region = {"centre": self.shoulder, "radius": float(rcfg.get("reach_radius", d.reach_radius)),
+                      "x_range": tuple(rcfg.get("target_x", d.target_x)),
+                      "min_z": float(rcfg.get("target_min_z", d.target_min_z))}
+        self.selector = TargetSelector(self.predictor, self.scorer, n, horizon=cfg.horizon,
+                                       stride=cfg.candidate_stride, predict_every=cfg.predict_every,
+                                       repredict_distance=cfg.repredict_distance, stop_x=cfg.stop_x, **region)
+        self.timings = {"sim_s": 0.0, "reach_policy_s": 0.0, "host_s": 0.0}
+        if sim.cfg.estimator_history < self.selector.samples_needed:
+            raise WarpcatchError("catch: the simulator keeps fewer pose samples than the predictor needs")
+        cat = load_catalog()
+        axes = []
+        for name in cfg.objects:
+            ax = cat[name].major_axis
+            axes.append((0.0, 0.0, 0.0) if ax is None else tuple(np.asarray(ax, float) / np.linalg.norm(ax)))
+        self.object_axes_local = np.asarray(axes, np.float64)
+        self.object_has_axis = np.linalg.norm(self.object_axes_local, axis=1) > 0.5
+        v = sim.views
+        kp0 = v["kp_pos"][0].astype(np.float64)
+        palm_rot0 = quat_to_mat(v["palm_quat"][:1])[0]
+        self.grasp_local = palm_rot0.T @ (geometric_median(kp0) - v["palm_pos"][0])
+        self.hand_lo, self.hand_hi = sim.hand_lo.astype(np.float64), sim.hand_hi.astype(np.float64)
+        self.hand_open = np.asarray(sim.scene.hand_open, np.float64)
+        self.hand_closed = self.hand_lo + cfg.scripted_close * (self.hand_hi - self.hand_lo)
+        self.buf = RewardBuffers(n, self.device)
+        self.phase = np.zeros(n, np.int8)  # 0 reaching, 1 after the switch
+        self.switch_T = np.zeros(n)
+        self.switch_step = np.full(n, -1)
+        self.variant = np.zeros(n, np.int64)
+        self.touched_before = np.zeros(n, bool)
+        self.touched_after = np.zeros(n, bool)
+        self.two_sided = np.zeros(n, bool)
+        self.hold_count = np.zeros(n, np.int64)
+        self.floor = np.zeros(n, bool)
+        self.obs_low = -np.ones(self.obs_dim, np.float32) * 5.0
+        self.obs_high = -self.obs_low
+        self.reset()
+
+    # ------------------------------------------------------------------------------------
+    def _reset_worlds(self, mask: np.ndarray) -> None:
+        idx = np.flatnonzero(mask)
+        if idx.size == 0:
+            return
+        var = self.rng.integers(0, len(self.cfg.objects), size=idx.size)
+        self.sim.reset(mask, variants=var)
+        self.variant[idx] = var
+        lo, hi = self.cfg.switch_time
+        self.switch_T[idx] = self.rng.uniform(lo, hi, size=idx.size)
+        self.phase[idx] = 0
+        self.switch_step[idx] = -1
+        for a in (self.touched_before, self.touched_after, self.two_sided, self.floor):
+            a[idx] = False
+        self.hold_count[idx] = 0
+        self.selector.reset(mask)
+
+    def _palm_rot(self) -> np.ndarray:
+        return quat_to_mat(self.sim.views["palm_quat"])
+
+    def grasp_centre(self) -> np.ndarray:
+        v = self.sim.views
+        return v["palm_pos"] + np.einsum("nij,j->ni", self._palm_rot(), self.grasp_local)
+
+    def _observe(self) -> np.ndarray:
+        v = self.sim.views
+        rt = np.transpose(self._palm_rot(), (0, 2, 1))
+        p_rel = np.einsum("nij,nj->ni", rt, v["obj_pos"] - v["palm_pos"])
+        q_rel = relative_quat(v["palm_quat"], v["obj_quat"])
+        parts = [p_rel, q_rel, quat_to_mat(q_rel).reshape(-1, 9),
+                 np.einsum("nij,nj->ni", rt, v["obj_linvel"]), np.einsum("nij,nj->ni", rt, v["palm_linvel"]),
+                 2.0 * (v["finger_q"] - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0,
+                 self.phase[:, None].astype(np.float64)]
+        obs = np.concatenate(parts, axis=1).astype(np.float32)
+        return np.clip(obs, self.obs_low, self.obs_high)
+
+    # -- the reaching phase: frozen modules ---------------------------------------------------
+    def _reach_actions(self, live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Targets for the worlds in ``live``, the reaching policy's twist for every world, and
+        which worlds have a target."""
+        from warpcatch.equations import approach_vector
+
+        sim, sel = self.sim, self.selector
+        v = sim.views
+        k = sel.samples_needed
+        hs = sim.estimator_samples(k)
+        ready = live & hs["valid"].all(axis=1)
+        hand = self.grasp_centre()
+        have = sel.update(hs["pos"].astype(np.float64), hs["quat"].astype(np.float64),
+                          hs["time"][:, -1].astype(np.float64), hand, v["palm_quat"].astype(np.float64), mask=ready)
+        have &= ready | (sel.have & live)
+        rot = quat_to_mat(sel.target_quat)
+        axis = np.einsum("nij,nj->ni", rot, self.object_axes_local[self.variant])
+        va = approach_vector(sel.target_vel, axis, self.object_has_axis[self.variant].astype(np.int32),
+                             gravity=C.GRAVITY)
+        obs = reach_observation(v["palm_pos"], v["palm_quat"], sel.target_pos, sel.target_quat, va,
+                                self.reach_rotmat)
+        obs = np.clip(obs, -3.0, 3.0)
+        t0 = time.perf_counter()
+        act = self.reach(obs)
+        self.timings["reach_policy_s"] += time.perf_counter() - t0
+        twist = action_to_twist(act, self._palm_rot(), *self.reach_speeds, self.reach_frame)
+        twist[~have] = 0.0  # no target yet: hold still
+        return twist, have
+
+    def _apply_and_step(self, action: np.ndarray) -> Transition:
+        cfg, sim = self.cfg, self.sim
+        n = self.num_envs
+        live = self.phase == 0
+        twist = np.zeros((n, 6), np.float32)
+        have = np.zeros(n, bool)
+        if live.any() or cfg.after_switch != "agent":
+            twist, have = self._reach_actions(np.ones(n, bool) if cfg.after_switch != "agent" else live)
+        # the hard switch
+        switch = live & have & (self.selector.arrival <= self.switch_T)
+        self.phase[switch] = 1
+        self.switch_step[switch] = self._ep_length[switch]
+        after = self.phase == 1
+        fingers = np.tile(self.hand_open, (n, 1))
+        if cfg.after_switch == "agent":
+            a = np.asarray(action, np.float64)
+            twist[after] = action_to_twist(a[after, :6], self._palm_rot()[after], cfg.max_linear_speed,
+                                           cfg.max_angular_speed, "palm")
+            fingers[after] = self.hand_lo + 0.5 * (a[after, 6:22] + 1.0) * (self.hand_hi - self.hand_lo)
+        elif cfg.after_switch == "scripted":
+            fingers[after] = self.hand_closed  # the servo moves them at their speed limit
+        sim.set_twist(twist)
+        sim.set_fingers(fingers.astype(np.float32))
+        t0 = time.perf_counter()
+        fault = sim.step()
+        self.timings["sim_s"] += time.perf_counter() - t0
+        reward_all = grasp_reward_batch(sim, self.buf, weights=cfg.reward_weights).numpy()
+        terms = self.buf.terms.numpy()
+        w = np.asarray(cfg.reward_weights, np.float32)
+        reward = np.where(after, reward_all, 0.0).astype(np.float32)
+        contributions = {name: np.where(after, w[i] * terms[:, i], 0.0).astype(np.float32)
+                         for i, name in enumerate(self.reward_term_names)}
+        # contacts, grasp and the success rule
+        v = sim.views
+        touch = v["robot_contact"] != 0
+        self.touched_before |= touch & ~after
+        self.touched_after |= touch & after
+        self.floor |= v["floor_contact"] != 0
+        kc = v["kp_contact"] != 0
+        sides = (kc[:, PALM_KP].any(1).astype(int) + kc[:, FINGER_KP].any(1) + kc[:, THUMB_KP].any(1))
+        near = np.linalg.norm(v["obj_pos"] - self.grasp_centre(), axis=1) < cfg.grasp_radius
+        slow = np.linalg.norm(v["obj_linvel"] - v["palm_linvel"], axis=1) < cfg.hold_speed
+        held = (sides >= 2) & near & slow & ~self.floor
+        self.two_sided |= sides >= 2
+        self.hold_count = np.where(held, self.hold_count + 1, 0)
+        truncating = (self._ep_length + 1) >= self.max_episode_steps
+        success = truncating & (self.hold_count >= self.hold_steps)
+        # episodes run to their time limit: ending one early (the object on the floor) would pay
+        # a policy whose step rewards are negative to drop the object (ours)
+        terminated = np.zeros(n, bool)
+        if "reset_worlds" in fault:
+            terminated[fault["reset_worlds"]] = True
+        failure = np.select([success, self.floor, self.touched_before, truncating & (self.hold_count > 0),
+                             self.two_sided, self.touched_after],
+                            [0, 1, 2, 6, 3, 4], default=5)
+        info = {"reward_terms": terms.copy(), "failure": failure, "phase": self.phase.copy(),
+                "switched": after.copy(), "switch_step": self.switch_step.copy(),
+                "arrival": self.selector.arrival.copy(), "variant": self.variant.copy(),
+                "hold_count": self.hold_count.copy()}
+        return Transition(reward=reward, terminated=terminated, success=success, reward_terms=contributions,
+                          info=info)
+
+    def render(self, world: int = 0, width: int = 320, height: int = 240):
+        from warpcatch.tasks.reach import ReachTask
+
+        return ReachTask.render(self, world, width, height)
