@@ -1,4 +1,5 @@
 """``warpcatch bench sim``: simulator speed, as ratios against references measured in the same run;
+``warpcatch bench catch``: the catching task's control step by part (:func:`run_catch_bench`);
 ``warpcatch bench catchability``: the catchability ceiling (:mod:`warpcatch.analysis.catchability`).
 
 Everything runs on the project's own catching scene (arm-hand + training cylinder + floor),
@@ -50,6 +51,15 @@ def add_arguments(p) -> None:
     s.add_argument("--json", action="store_true", help="print one JSON object")
     from warpcatch.analysis.catchability import CatchabilityConfig
 
+    k = sub.add_parser("catch", help="the catching task's control step split into simulator, predictor, quality "
+                       "network and policies, and control-steps/s over the shards")
+    k.add_argument("--nworld", type=_int_flag(), default=512, help="worlds (default 512)")
+    k.add_argument("--steps", type=_int_flag(), default=40, help="control steps measured (default 40)")
+    k.add_argument("--shards", type=_int_flag(), default=os.cpu_count() or 1, help="processes for the sharded figure")
+    k.add_argument("--seconds", type=float, default=10.0, help="measuring time of the sharded figure, s")
+    k.add_argument("--checkpoint", default=None, help="grasping policy (default the shipped one; random actions "
+                   "when there is none)")
+    k.add_argument("--json", action="store_true", help="print one JSON object")
     c = sub.add_parser("catchability", help="per object, the share of the paper's throws that some point of the "
                        "flight admits a pre-catch pose the arm reaches in time (docs/catchability.md)")
     add_flags(c, CatchabilityConfig, CATCH_FLAGS, prefix="catch")
@@ -308,6 +318,82 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
     return res
 
 
+def _int_flag():
+    from warpcatch.configs import int_flag
+
+    return int_flag(1, 1_000_000)
+
+
+def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkpoint=None, log=print) -> dict:
+    """ms per control step of the catching task by part (one process, one thread), then
+    control-steps/s of the sharded VecEnv with the policy acting (world-steps at 50 Hz)."""
+    import torch
+
+    from warpcatch.learn.recipes import get_recipe
+    from warpcatch.paths import shipped_checkpoint
+    from warpcatch.tasks.registry import make_task
+
+    torch.set_num_threads(1)
+    opts = get_recipe("grasp").task_options()
+    path = checkpoint or shipped_checkpoint("grasp")
+    policy = None
+    from pathlib import Path
+
+    if checkpoint or (Path(path) / "model.pt").is_file():
+        from warpcatch.policies import load_policy
+
+        policy = load_policy(path)
+        opts = {k: v for k, v in (policy.extra.get("task_config") or opts).items() if k != "switch_time"}
+    rng = np.random.default_rng(0)
+    act = (lambda o: policy(o)) if policy is not None else (lambda o: rng.uniform(-1, 1, (len(o), 22)).astype(
+        np.float32))
+    log(f"catch bench: {nworld} worlds in one process, {steps} control steps, "
+        f"{'policy ' + str(policy.path) if policy else 'random actions (no grasping policy)'}")
+    task = make_task("catch", nworld, seed=0, **opts)
+    obs = task.reset()
+    for _ in range(5):
+        obs = task.step(act(obs)).obs
+    for d in (task.timings, task.selector.timings):
+        for key in d:
+            d[key] = 0.0
+    t_pol = 0.0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        a = time.perf_counter()
+        u = act(obs)
+        t_pol += time.perf_counter() - a
+        obs = task.step(u).obs
+    total = time.perf_counter() - t0
+    per = lambda x: 1e3 * x / steps  # noqa: E731
+    parts = {"simulator": per(task.timings["sim_s"]), "predictor": per(task.selector.timings["predictor_s"]),
+             "quality_network": per(task.selector.timings["quality_s"]),
+             "policies": per(task.timings["reach_policy_s"] + t_pol)}
+    parts["other_host"] = per(total) - sum(parts.values())
+    task.close()
+    res = {"nworld": nworld, "steps": steps, "policy": str(policy.path) if policy else None, "task_options": opts,
+           "ms_per_control_step": per(total), "ms_per_control_step_parts": parts,
+           "predictor_quality_share": (parts["predictor"] + parts["quality_network"]) / per(total)}
+    log(f"  {res['ms_per_control_step']:.1f} ms per control step: " +
+        ", ".join(f"{k} {v:.1f}" for k, v in parts.items()))
+    from warpcatch.vec_env import make_vec_env
+
+    venv = make_vec_env("catch", nworld, seed=0, shards=shards, **opts)
+    try:
+        obs = venv.reset()
+        for _ in range(3):
+            obs, *_ = venv.step(act(obs))
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            obs, *_ = venv.step(act(obs))
+            n += 1
+        dt = time.perf_counter() - t0
+    finally:
+        venv.close()
+    res["sharded"] = {"shards": shards, "control_steps_per_s": n * nworld / dt, "seconds": dt}
+    log(f"  sharded over {shards}: {res['sharded']['control_steps_per_s']:.0f} control-steps/s")
+    return res
+
+
 def catchability_main(args) -> int:
     from warpcatch.analysis.catchability import CatchabilityConfig, catchability
     from warpcatch.assets.objects import load_catalog
@@ -340,6 +426,12 @@ def main(args) -> int:
 
     if args.what == "catchability":
         return catchability_main(args)
+    if args.what == "catch":
+        log = (lambda *a, **k: None) if args.json else print
+        res = run_catch_bench(args.nworld, args.steps, args.shards, args.seconds, args.checkpoint, log=log)
+        if args.json:
+            print(json_text(res, indent=None))
+        return 0
     bc = resolve(BenchConfig, layers=[flag_layer(args, BenchConfig, FLAGS, prefix="bench")])
     load_catalog().check_names([bc.object], "--object")
     log = (lambda *a, **k: None) if args.json else print

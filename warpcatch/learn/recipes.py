@@ -105,6 +105,12 @@ GRASP = PPORecipe(
                  "60-state trajectory: ~90 ms a control step, 4x the physics); predicting each world again "
                  "every 5th control step (10 Hz), and at once when the newest measurement is 2 cm off the "
                  "prediction, makes training affordable; the quality network still re-scores every step"),
+        Override("soft_catch", "unit",
+                 "with eq. 4's velocities as given, r_p = exp(-d) v_h.v_o reached ~7 a step (object 4.5 m/s, "
+                 "hand 1.7 m/s) while eq. 3's other terms stay within 1, and it drops to exp(-|v_h|) <= 1 at the "
+                 "first contact: PPO learned to sweep the hand along the flight without touching (after 557k "
+                 "steps: r_p 5.5 per episode, contact 0.15, success 0.00); as unit vectors r_p is a cosine in "
+                 "[-1, 1] and touching pays"),
     ),
     notes="docs/catch.md: the catching episode, the success rule and what the grasp recipe changes",
 )

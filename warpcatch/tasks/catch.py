@@ -23,8 +23,9 @@ Observation S_g (paper III-D; all in the palm frame): object position relative t
 its orientation relative to the palm as quaternion (4, w >= 0) and rotation matrix (9, ours:
 the reaching task's finding), object linear velocity (3), hand linear velocity (3), the 16
 finger joint positions scaled to [-1, 1] over their ranges, and a phase flag (1 after the
-switch, ours: the policy's actions only matter then): 39 floats. Exact observations here; the
-noise scenarios of the evaluation add the paper's noise model.
+switch, ours: the policy's actions only matter then): 39 floats. The object's pose and velocity
+are exact by default; with ``obs_noise`` (the paper's noise scenarios) every module sees them
+noisy and filtered (:class:`warpcatch.system.observer.NoisyObserver`), the predictor included.
 Action A_g (22 floats in [-1, 1]): hand linear velocity (x 1.7 m/s) and angular velocity
 (x 2.5 rad/s) in the palm frame, as the reaching policy's, then the 16 finger joint targets
 (-1 .. 1 over each joint's range).
@@ -33,9 +34,10 @@ Reward: eq. 3 with r_p of eq. 4 (``tasks.common.grasp_reward_batch``, the Warp k
 the live object, each term times ``reward_weights``, after the switch; 0 before it (the agent
 does not act then).
 
-Episodes run to their time limit ``episode_time`` (1.2 s: the throws reach the robot after
-about 0.65 s); only a simulator fault ends one early. Ending an episode when the object hits
-the floor would pay a policy whose step rewards are negative (the distance term) for dropping it.
+Episodes run to their time limit ``episode_time`` (1.0 s: the throws reach the robot after
+about 0.65 s, leaving the hold time and more); only a simulator fault ends one early. Ending an
+episode when the object hits the floor would pay a policy whose step rewards are negative (the
+distance term) for dropping it.
 
 Success (ours: the paper gives no rule), at the end of the episode, all of: the object has never
 touched the floor; it
@@ -83,7 +85,7 @@ class CatchConfig(Config):
 
     objects: tuple = spec(TRAINING_OBJECTS, help="catalog objects, mixed over the worlds")
     throw: C.ThrowConfig = C.ThrowConfig()
-    episode_time: float = spec(1.2, lo=0.1, hi=10.0, help="s after the release")
+    episode_time: float = spec(1.0, lo=0.1, hi=10.0, help="s after the release")
     switch_time: tuple = spec((0.05, 0.25), lo=0.0, hi=2.0, length=2, help="s, T uniform (paper III-D)")
     after_switch: str = spec("agent", choices=("agent", "scripted", "none"))
     scripted_close: float = spec(0.7, lo=0.0, hi=1.0, help="share of each finger joint's range closed")
@@ -91,6 +93,10 @@ class CatchConfig(Config):
     max_angular_speed: float = spec(FRANKA_MAX_ANGULAR_SPEED, lo=0.0, lo_open=True, hi=20.0)
     reward_weights: tuple = spec((1.0, 1.0, 1.0), lo=0.0, hi=1e6, length=3,
                                  help="eq. 3: distance, contact and r_p terms")
+    # eq. 4's free-flight term exp(-|p_h - p_o|) v_h . v_o with the velocities as given ("paper"),
+    # or as unit vectors ("unit", ours: the cosine, in [-1, 1] like eq. 3's other terms; the grasp
+    # recipe says why)
+    soft_catch: str = spec("paper", choices=("paper", "unit"))
     # the frozen modules ("" = the shipped checkpoints)
     reach_checkpoint: str = ""
     quality_checkpoint: str = ""
@@ -111,6 +117,9 @@ class CatchConfig(Config):
     hold_speed: float = spec(0.3, lo=0.0, lo_open=True, hi=10.0, help="m/s, object relative to the palm")
     hold_time: float = spec(0.2, lo=0.0, hi=5.0, help="s the grasp must hold")
     perturb: bool = False  # the paper's velocity perturbation (IV-B)
+    # observation noise (paper IV-B): sigma of the noise on the object's position (m) and Euler
+    # angles (deg), then the 20 Hz Butterworth, before every module; (0, 0): exact observations
+    obs_noise: tuple = spec((0.0, 0.0), lo=0.0, hi=1000.0, length=2, help="sigma: m, deg")
     nconmax: int = spec(48, lo=1, hi=10_000)
     njmax: int = spec(160, lo=1, hi=100_000)
     graph: bool = True
@@ -121,6 +130,26 @@ class CatchConfig(Config):
         if not self.objects:
             return "objects", "at least one object"
         return None
+
+
+def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, grasp_radius: float,
+                   hold_speed: float):
+    """Per world, whether the hand holds the object now (the success rule's instant part: two
+    of the hand's three sides touch it, its centre within ``grasp_radius`` of the grasp centre,
+    relative speed below ``hold_speed``, never on the floor), and the number of sides touching."""
+    kc = np.asarray(kp_contact) != 0
+    sides = kc[:, PALM_KP].any(1).astype(int) + kc[:, FINGER_KP].any(1) + kc[:, THUMB_KP].any(1)
+    near = np.linalg.norm(np.asarray(obj_pos) - grasp_centre, axis=1) < grasp_radius
+    slow = np.linalg.norm(np.asarray(obj_vel) - palm_vel, axis=1) < hold_speed
+    return (sides >= 2) & near & slow & ~np.asarray(floor, bool), sides
+
+
+def failure_reason(success, floor, touched_before, held_at_end, two_sided, touched_after) -> np.ndarray:
+    """Index into :data:`FAILURES` per world, first match wins: none (success), floor,
+    collision (touched before the switch), timeout (held at the end, not long enough), slip
+    (was held on two sides, lost it), imbalance (touched, never on two sides), never_reached."""
+    return np.select([success, floor, touched_before, held_at_end, two_sided, touched_after],
+                     [0, 1, 2, 6, 3, 4], default=5)
 
 
 class CatchTask(BatchedTask):
@@ -186,6 +215,13 @@ class CatchTask(BatchedTask):
         self.hand_open = np.asarray(sim.scene.hand_open, np.float64)
         self.hand_closed = self.hand_lo + cfg.scripted_close * (self.hand_hi - self.hand_lo)
         self.buf = RewardBuffers(n, self.device)
+        self.observer = None
+        if any(cfg.obs_noise):
+            from warpcatch.system.observer import NoisyObserver
+
+            self.observer = NoisyObserver(n, cfg.obs_noise[0], np.deg2rad(cfg.obs_noise[1]), seed=seed,
+                                          device=self.device, history=sim.cfg.estimator_history)
+            self._seen = np.zeros(n, np.int64)
         self.phase = np.zeros(n, np.int8)  # 0 reaching, 1 after the switch
         self.switch_T = np.zeros(n)
         self.switch_step = np.full(n, -1)
@@ -215,6 +251,10 @@ class CatchTask(BatchedTask):
             a[idx] = False
         self.hold_count[idx] = 0
         self.selector.reset(mask)
+        if self.observer is not None:
+            self.observer.reset(mask)
+            self._seen[idx] = 0
+            self._measure()
 
     def _palm_rot(self) -> np.ndarray:
         return quat_to_mat(self.sim.views["palm_quat"])
@@ -223,28 +263,58 @@ class CatchTask(BatchedTask):
         v = self.sim.views
         return v["palm_pos"] + np.einsum("nij,j->ni", self._palm_rot(), self.grasp_local)
 
-    def _observe(self) -> np.ndarray:
+    def _measure(self) -> None:
+        """Feed the 100 Hz samples taken since the last call through the noise and the filter."""
+        sim = self.sim
+        count = sim.pose_count.numpy().astype(np.int64)
+        new = np.clip(count - self._seen, 0, 3)
+        raw = sim.estimator_samples(3)
+        for j in range(3):  # oldest first
+            m = new >= 3 - j
+            self.observer.push(raw["pos"][:, j].astype(np.float64), raw["quat"][:, j].astype(np.float64),
+                               raw["time"][:, j].astype(np.float64), m)
+        self._seen = count
+
+    def object_samples(self, k: int) -> dict:
+        """The last ``k`` 100 Hz object poses the modules see (exact, or noisy and filtered)."""
+        if self.observer is None:
+            return self.sim.estimator_samples(k)
+        return self.observer.samples(k)
+
+    def object_state(self) -> dict:
+        """The object's pose and velocity as the policies see them."""
+        if self.observer is None:
+            v = self.sim.views
+            return {"pos": v["obj_pos"], "quat": v["obj_quat"], "linvel": v["obj_linvel"]}
+        return self.observer.latest()
+
+    def grasp_observation(self, phase) -> np.ndarray:
+        """S_g (module docstring) of every world, with ``phase`` (n,) as its last column."""
         v = self.sim.views
+        o = self.object_state()
         rt = np.transpose(self._palm_rot(), (0, 2, 1))
-        p_rel = np.einsum("nij,nj->ni", rt, v["obj_pos"] - v["palm_pos"])
-        q_rel = relative_quat(v["palm_quat"], v["obj_quat"])
+        p_rel = np.einsum("nij,nj->ni", rt, o["pos"] - v["palm_pos"])
+        q_rel = relative_quat(v["palm_quat"], o["quat"])
         parts = [p_rel, q_rel, quat_to_mat(q_rel).reshape(-1, 9),
-                 np.einsum("nij,nj->ni", rt, v["obj_linvel"]), np.einsum("nij,nj->ni", rt, v["palm_linvel"]),
+                 np.einsum("nij,nj->ni", rt, o["linvel"]), np.einsum("nij,nj->ni", rt, v["palm_linvel"]),
                  2.0 * (v["finger_q"] - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0,
-                 self.phase[:, None].astype(np.float64)]
-        obs = np.concatenate(parts, axis=1).astype(np.float32)
-        return np.clip(obs, self.obs_low, self.obs_high)
+                 np.asarray(phase, np.float64)[:, None]]
+        return np.clip(np.concatenate(parts, axis=1).astype(np.float32), -5.0, 5.0)
+
+    def _observe(self) -> np.ndarray:
+        return self.grasp_observation(self.phase)
 
     # -- the reaching phase: frozen modules ---------------------------------------------------
-    def _reach_actions(self, live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Targets for the worlds in ``live``, the reaching policy's twist for every world, and
+    def _reach_actions(self, live: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Update the targets of the worlds in ``live``; returns the reaching policy's actions
+        (n, 6, zero where a world has no target yet: hold still), its observations S_r, and
         which worlds have a target."""
         from warpcatch.equations import approach_vector
 
         sim, sel = self.sim, self.selector
         v = sim.views
         k = sel.samples_needed
-        hs = sim.estimator_samples(k)
+        hs = self.object_samples(k)
         ready = live & hs["valid"].all(axis=1)
         hand = self.grasp_centre()
         have = sel.update(hs["pos"].astype(np.float64), hs["quat"].astype(np.float64),
@@ -252,26 +322,34 @@ class CatchTask(BatchedTask):
         have &= ready | (sel.have & live)
         rot = quat_to_mat(sel.target_quat)
         axis = np.einsum("nij,nj->ni", rot, self.object_axes_local[self.variant])
-        va = approach_vector(sel.target_vel, axis, self.object_has_axis[self.variant].astype(np.int32),
-                             gravity=C.GRAVITY)
-        obs = reach_observation(v["palm_pos"], v["palm_quat"], sel.target_pos, sel.target_quat, va,
+        self.v_approach = approach_vector(sel.target_vel, axis, self.object_has_axis[self.variant].astype(np.int32),
+                                          gravity=C.GRAVITY)
+        self.target_axis = axis
+        obs = reach_observation(v["palm_pos"], v["palm_quat"], sel.target_pos, sel.target_quat, self.v_approach,
                                 self.reach_rotmat)
         obs = np.clip(obs, -3.0, 3.0)
         t0 = time.perf_counter()
-        act = self.reach(obs)
+        act = np.asarray(self.reach(obs), np.float64)
         self.timings["reach_policy_s"] += time.perf_counter() - t0
-        twist = action_to_twist(act, self._palm_rot(), *self.reach_speeds, self.reach_frame)
-        twist[~have] = 0.0  # no target yet: hold still
-        return twist, have
+        act[~have] = 0.0
+        return act, obs, have
 
-    def _apply_and_step(self, action: np.ndarray) -> Transition:
-        cfg, sim = self.cfg, self.sim
-        n = self.num_envs
+    def reach_twist(self, act) -> np.ndarray:
+        return action_to_twist(act, self._palm_rot(), *self.reach_speeds, self.reach_frame)
+
+    def fingers_from_action(self, a) -> np.ndarray:
+        """[-1, 1]^16 -> finger joint targets over each joint's range."""
+        return self.hand_lo + 0.5 * (np.asarray(a, np.float64) + 1.0) * (self.hand_hi - self.hand_lo)
+
+    def _controls(self, action: np.ndarray):
+        """Twist (n, 6), finger targets (n, 16) and the after-switch mask for this step."""
+        cfg, n = self.cfg, self.num_envs
         live = self.phase == 0
         twist = np.zeros((n, 6), np.float32)
         have = np.zeros(n, bool)
         if live.any() or cfg.after_switch != "agent":
-            twist, have = self._reach_actions(np.ones(n, bool) if cfg.after_switch != "agent" else live)
+            act, _, have = self._reach_actions(np.ones(n, bool) if cfg.after_switch != "agent" else live)
+            twist = self.reach_twist(act)
         # the hard switch
         switch = live & have & (self.selector.arrival <= self.switch_T)
         self.phase[switch] = 1
@@ -282,31 +360,53 @@ class CatchTask(BatchedTask):
             a = np.asarray(action, np.float64)
             twist[after] = action_to_twist(a[after, :6], self._palm_rot()[after], cfg.max_linear_speed,
                                            cfg.max_angular_speed, "palm")
-            fingers[after] = self.hand_lo + 0.5 * (a[after, 6:22] + 1.0) * (self.hand_hi - self.hand_lo)
+            fingers[after] = self.fingers_from_action(a[after, 6:22])
         elif cfg.after_switch == "scripted":
             fingers[after] = self.hand_closed  # the servo moves them at their speed limit
+        return twist, fingers, after
+
+    def grasp_terms(self) -> np.ndarray:
+        """Eq. 3's unweighted terms (n, 3) against the live object (the Warp kernel), with r_p's
+        free-flight branch on unit velocities when ``soft_catch = "unit"``."""
+        grasp_reward_batch(self.sim, self.buf)
+        terms = self.buf.terms.numpy().astype(np.float64)
+        if self.cfg.soft_catch == "unit":
+            v = self.sim.views
+            free = terms[:, 1] <= 0.0  # n_c = 0
+            speeds = np.linalg.norm(v["palm_linvel"], axis=1) * np.linalg.norm(v["obj_linvel"], axis=1)
+            terms[:, 2] = np.where(free, terms[:, 2] / np.maximum(speeds, 1e-6), terms[:, 2])
+        return terms
+
+    def _rewards(self, after: np.ndarray):
+        """Eq. 3 after the switch, 0 before: (reward, per-term contributions, raw terms)."""
+        cfg = self.cfg
+        terms = self.grasp_terms()
+        w = np.asarray(cfg.reward_weights, np.float32)
+        reward = np.where(after, terms @ w, 0.0).astype(np.float32)
+        contributions = {name: np.where(after, w[i] * terms[:, i], 0.0).astype(np.float32)
+                         for i, name in enumerate(self.reward_term_names)}
+        return reward, contributions, terms
+
+    def _apply_and_step(self, action: np.ndarray) -> Transition:
+        cfg, sim = self.cfg, self.sim
+        n = self.num_envs
+        twist, fingers, after = self._controls(action)
         sim.set_twist(twist)
         sim.set_fingers(fingers.astype(np.float32))
         t0 = time.perf_counter()
         fault = sim.step()
         self.timings["sim_s"] += time.perf_counter() - t0
-        reward_all = grasp_reward_batch(sim, self.buf, weights=cfg.reward_weights).numpy()
-        terms = self.buf.terms.numpy()
-        w = np.asarray(cfg.reward_weights, np.float32)
-        reward = np.where(after, reward_all, 0.0).astype(np.float32)
-        contributions = {name: np.where(after, w[i] * terms[:, i], 0.0).astype(np.float32)
-                         for i, name in enumerate(self.reward_term_names)}
+        if self.observer is not None:
+            self._measure()
+        reward, contributions, terms = self._rewards(after)
         # contacts, grasp and the success rule
         v = sim.views
         touch = v["robot_contact"] != 0
         self.touched_before |= touch & ~after
         self.touched_after |= touch & after
         self.floor |= v["floor_contact"] != 0
-        kc = v["kp_contact"] != 0
-        sides = (kc[:, PALM_KP].any(1).astype(int) + kc[:, FINGER_KP].any(1) + kc[:, THUMB_KP].any(1))
-        near = np.linalg.norm(v["obj_pos"] - self.grasp_centre(), axis=1) < cfg.grasp_radius
-        slow = np.linalg.norm(v["obj_linvel"] - v["palm_linvel"], axis=1) < cfg.hold_speed
-        held = (sides >= 2) & near & slow & ~self.floor
+        held, sides = hold_condition(v["kp_contact"], v["obj_pos"], self.grasp_centre(), v["obj_linvel"],
+                                     v["palm_linvel"], self.floor, cfg.grasp_radius, cfg.hold_speed)
         self.two_sided |= sides >= 2
         self.hold_count = np.where(held, self.hold_count + 1, 0)
         truncating = (self._ep_length + 1) >= self.max_episode_steps
@@ -316,9 +416,8 @@ class CatchTask(BatchedTask):
         terminated = np.zeros(n, bool)
         if "reset_worlds" in fault:
             terminated[fault["reset_worlds"]] = True
-        failure = np.select([success, self.floor, self.touched_before, truncating & (self.hold_count > 0),
-                             self.two_sided, self.touched_after],
-                            [0, 1, 2, 6, 3, 4], default=5)
+        failure = failure_reason(success, self.floor, self.touched_before, truncating & (self.hold_count > 0),
+                                 self.two_sided, self.touched_after)
         info = {"reward_terms": terms.copy(), "failure": failure, "phase": self.phase.copy(),
                 "switched": after.copy(), "switch_step": self.switch_step.copy(),
                 "arrival": self.selector.arrival.copy(), "variant": self.variant.copy(),

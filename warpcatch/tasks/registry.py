@@ -19,6 +19,7 @@ from warpcatch.errors import WarpcatchError
 TASKS: dict[str, tuple[str, str]] = {
     "reach": ("warpcatch.tasks.reach:ReachTask", "warpcatch.tasks.reach:ReachConfig"),
     "catch": ("warpcatch.tasks.catch:CatchTask", "warpcatch.tasks.catch:CatchConfig"),
+    "gate": ("warpcatch.tasks.gate:GateTask", "warpcatch.tasks.gate:GateConfig"),
 }
 
 

@@ -1,0 +1,141 @@
+"""The catching episode (paper III-D): target selection, the success rule, the task in the loop."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from warpcatch.system.targets import DT, TargetSelector
+from warpcatch.tasks.catch import FAILURES, failure_reason, hold_condition
+
+
+class Ballistic:
+    """A stand-in predictor: constant velocity from the last state, counting its calls."""
+
+    window = 10
+
+    def __init__(self):
+        self.calls = 0
+
+    def predict_trajectory(self, states, max_horizon, stop_x):
+        self.calls += 1
+        last = states[:, -1]
+        t = (np.arange(max_horizon) + 1) * DT
+        traj = np.repeat(last[:, None], max_horizon, axis=1)
+        traj[:, :, 0:3] = last[:, None, 0:3] + last[:, None, 7:10] * t[None, :, None]
+        return traj, traj[:, :, 0] >= stop_x
+
+
+def closest_scorer(obj_pos, obj_quat, obj_vel, hand_pos, hand_quat):
+    hp = np.asarray(hand_pos)[:, None] if np.ndim(hand_pos) == 2 else hand_pos
+    return -np.linalg.norm(np.asarray(obj_pos) - hp, axis=-1)
+
+
+def history(n, x0, vx, t_now):
+    """``window + 2`` samples of objects flying along -x at ``vx`` through x0 at t_now."""
+    k = Ballistic.window + 2
+    ts = t_now + (np.arange(k) - (k - 1)) * DT
+    pos = np.zeros((n, k, 3))
+    pos[:, :, 0] = x0 + vx * (ts - t_now)
+    pos[:, :, 2] = 1.0
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, k, 1))
+    return pos, quat, np.full(n, t_now)
+
+
+def test_selector_picks_the_best_pose_in_the_region_and_its_arrival_time():
+    pred = Ballistic()
+    sel = TargetSelector(pred, closest_scorer, 2, horizon=40, x_range=(0.25, 0.7))
+    pos, quat, t = history(2, 2.0, -5.0, 0.2)
+    hand = np.array([[0.5, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    have = sel.update(pos, quat, t, hand, np.tile([1.0, 0, 0, 0], (2, 1)))
+    assert have.all()
+    # world 0: the pose at x = 0.5 (0.3 s ahead); world 1: its hand at x = 0 lies outside the
+    # region, so the closest pose inside it, x = 0.25 (0.35 s ahead)
+    np.testing.assert_allclose(sel.target_pos[:, 0], [0.5, 0.25], atol=1e-9)
+    np.testing.assert_allclose(sel.arrival, [0.30, 0.35], atol=1e-9)
+
+
+def test_selector_reuses_its_prediction_until_due_or_off_course():
+    pred = Ballistic()
+    sel = TargetSelector(pred, closest_scorer, 1, horizon=60, predict_every=3, repredict_distance=0.02)
+    hand, hq = np.array([[0.5, 0.0, 1.0]]), np.array([[1.0, 0, 0, 0]])
+    sel.update(*history(1, 2.0, -5.0, 0.20), hand, hq)
+    assert pred.calls == 1
+    sel.update(*history(1, 1.9, -5.0, 0.22), hand, hq)  # on course: the cached trajectory serves
+    assert pred.calls == 1 and sel.arrival[0] == pytest.approx(0.28)
+    sel.update(*history(1, 1.8, -5.0, 0.24), hand, hq)
+    assert pred.calls == 1
+    sel.update(*history(1, 1.7, -5.0, 0.26), hand, hq)  # due (3 updates since the prediction)
+    assert pred.calls == 2
+    sel.update(*history(1, 1.5, -5.0, 0.28), hand, hq)  # 10 cm off the prediction: predicted again
+    assert pred.calls == 3 and sel.stats["repredict_deviation"] == 1
+    sel.reset(np.array([True]))
+    assert not sel.have[0] and np.isinf(sel.arrival[0])
+
+
+def _hand(n=1):
+    return np.zeros((n, 16), int), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+
+
+def test_an_object_resting_in_the_closed_hand_is_held():
+    kc, obj, centre, v_obj, v_palm = _hand()
+    kc[0, 1] = kc[0, 5] = 1  # palm and index finger
+    obj[0] = [0.02, 0.0, 0.0]
+    held, sides = hold_condition(kc, obj, centre, v_obj, v_palm, [False], 0.1, 0.3)
+    assert held[0] and sides[0] == 2
+    # moving with the hand counts as held, too
+    held, _ = hold_condition(kc, obj, centre, v_obj + 1.0, v_palm + 1.0, [False], 0.1, 0.3)
+    assert held[0]
+
+
+def test_dropped_and_bounced_objects_are_not_held_and_fail():
+    kc, obj, centre, v_obj, v_palm = _hand()
+    kc[0, 1] = kc[0, 14] = 1  # palm and thumb
+    assert not hold_condition(kc, obj, centre, v_obj, v_palm, [True], 0.1, 0.3)[0][0]  # on the floor
+    v_obj[0] = [2.0, 0.0, 0.0]  # bouncing off: fast relative to the palm
+    assert not hold_condition(kc, obj, centre, v_obj, v_palm, [False], 0.1, 0.3)[0][0]
+    kc[:] = 0
+    kc[0, 2] = 1  # one side only
+    assert not hold_condition(kc, obj, centre, np.zeros((1, 3)), v_palm, [False], 0.1, 0.3)[0][0]
+    f = lambda **kw: FAILURES[int(failure_reason(*(np.array([kw.get(k, False)]) for k in (  # noqa: E731
+        "success", "floor", "before", "held_end", "two_sided", "after")))[0])]
+    assert f(success=True) == "none"
+    assert f(floor=True, two_sided=True) == "floor"
+    assert f(before=True, after=True) == "collision"
+    assert f(two_sided=True, after=True) == "slip"
+    assert f(after=True) == "imbalance"
+    assert f() == "never_reached"
+    assert f(held_end=True, two_sided=True, after=True) == "timeout"
+
+
+@pytest.fixture(scope="module")
+def catch_task():
+    from warpcatch.tasks.registry import make_task
+
+    task = make_task("catch", 8, seed=2, after_switch="scripted", predict_every=5)
+    yield task
+    task.close()
+
+
+def test_catch_episode_in_the_loop(catch_task):
+    """A whole episode with the shipped modules: reward only after the switch, the switch sticks,
+    targets appear once the predictor has its window, every episode ends at the time limit with
+    a success flag and one of the failure reasons."""
+    t = catch_task
+    obs = t.reset(seed=2)
+    assert obs.shape == (8, t.obs_dim) and (obs[:, -1] == 0).all()
+    switched = np.zeros(8, bool)
+    had_target = np.zeros(8, bool)
+    for step in range(t.max_episode_steps):
+        r = t.step(np.zeros((8, t.act_dim), np.float32))
+        if step < t.max_episode_steps - 1:
+            assert not r.done.any()
+            now = r.info["phase"] == 1
+            assert (now | ~switched).all()  # once switched, always switched
+            switched = now
+            assert (r.reward[~now] == 0).all()
+            had_target |= np.isfinite(r.info["arrival"])
+    assert r.truncated.all()
+    assert had_target.any() and switched.any()
+    assert set(r.info["failure"].tolist()) <= set(range(len(FAILURES)))
+    assert ((r.info["failure"] == 0) == r.success).all()

@@ -1,0 +1,112 @@
+"""The gating task (paper III-E): blend the frozen reaching and grasping policies.
+
+Task: the catching episode of :mod:`warpcatch.tasks.catch` (same throws, frozen predictor and
+quality network, same success rule and failure reasons), without the hard switch: at every
+control step both frozen policies act, the reaching policy towards the target's pre-catch pose
+(fingers open) and the grasping policy on the live object (its phase flag set), and the agent's
+gating weight w_g in [0, 1] blends them: a = w_g a_g + (1 - w_g) a_r (paper III-E), in the
+policies' common normalised action space (hand twist in the palm frame, then the 16 finger
+targets over their ranges; the reaching policy's fingers are the open hand).
+
+Observation: S_r (the reaching policy's 19 floats: target relative to the palm, v_a, rotation
+matrix) then S_g (the grasping policy's 39): 58 floats, the paper's S_r U S_g.
+Action: one float in [-1, 1], w_g = (action + 1) / 2.
+Reward: w_r R_r + w_g R_g with w_r = 1 - w_g (paper III-E); R_r is eq. 2 against the target
+(0 while there is none yet), R_g eq. 3 against the live object, each with the paper's plain sum.
+For the failure reasons, "the switch" is the first step with w_g > 0.5.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import warp as wp
+
+from warpcatch.configs import spec
+from warpcatch.errors import fail
+from warpcatch.sim import kernels as RK
+from warpcatch.tasks.catch import CatchConfig, CatchTask
+from warpcatch.tasks.common import RewardBuffers
+
+
+@dataclasses.dataclass(frozen=True)
+class GateConfig(CatchConfig):
+    grasp_checkpoint: str = spec("", help="the frozen grasping policy (default the shipped one)")
+    reach_reward_weights: tuple = spec((1.0, 1.0, 1.0), lo=0.0, hi=1e6, length=3, help="eq. 2's terms in R_r")
+
+
+class GateTask(CatchTask):
+    """Batched catching episodes with the gating network in control (module docstring)."""
+
+    name = "gate"
+    obs_dim = 58
+    act_dim = 1
+    reward_term_names = ("reach", "grasp")
+
+    def __init__(self, num_envs: int = 64, device: str = "cpu", seed: int = 0, config: GateConfig = GateConfig()):
+        from warpcatch.paths import shipped_checkpoint
+        from warpcatch.policies import load_policy
+
+        self.grasp = load_policy(config.grasp_checkpoint or shipped_checkpoint("grasp"))
+        if self.grasp.extra.get("task") != "catch":
+            raise fail(self.grasp.path, "not a grasping policy (trained on the catching task)")
+        n = int(num_envs)
+        self.w_g = np.zeros(n)
+        self._reach_obs = np.zeros((n, 19), np.float32)
+        self._have = np.zeros(n, bool)
+        super().__init__(num_envs, device, seed, config)
+        self.reach_buf = RewardBuffers(self.num_envs, self.device)
+
+    def _reset_worlds(self, mask: np.ndarray) -> None:
+        super()._reset_worlds(mask)
+        self.w_g[mask] = 0.0
+        self._reach_obs[mask] = 0.0
+        self._have[mask] = False
+
+    def _observe(self) -> np.ndarray:
+        return np.concatenate([self._reach_obs, self.grasp_observation(np.ones(self.num_envs))], axis=1)
+
+    def _controls(self, action: np.ndarray):
+        n = self.num_envs
+        a_r6, self._reach_obs, self._have = self._reach_actions(np.ones(n, bool))
+        open_a = 2.0 * (self.hand_open - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0
+        a_r = np.concatenate([a_r6, np.tile(open_a, (n, 1))], axis=1)
+        a_g = np.asarray(self.grasp(self.grasp_observation(np.ones(n))), np.float64)
+        w = np.clip((np.asarray(action, np.float64)[:, 0] + 1.0) / 2.0, 0.0, 1.0)
+        self.w_g = w
+        a = w[:, None] * a_g + (1.0 - w[:, None]) * a_r
+        cfg = self.cfg
+        from warpcatch.tasks.reach import action_to_twist
+
+        twist = action_to_twist(a[:, :6], self._palm_rot(), cfg.max_linear_speed, cfg.max_angular_speed, "palm")
+        fingers = self.fingers_from_action(a[:, 6:22])
+        switch = (self.phase == 0) & (w > 0.5)
+        self.phase[switch] = 1
+        self.switch_step[switch] = self._ep_length[switch]
+        return twist, fingers, self.phase == 1
+
+    def _rewards(self, after: np.ndarray):
+        sim, sel = self.sim, self.selector
+        d = self.device
+        vec = lambda a: wp.array(np.ascontiguousarray(a, np.float32), dtype=wp.vec3, device=d)  # noqa: E731
+        RK.launch_reach_reward(keypoints=sim.kp_pos, p_object=vec(sel.target_pos), palm_normal=sim.palm_normal,
+                               v_approach=vec(self.v_approach), hand_axis=sim.palm_major,
+                               object_axis=vec(self.target_axis),
+                               has_axis=wp.array(self.object_has_axis[self.variant].astype(np.int32), dtype=wp.int32,
+                                                 device=d),
+                               reward=self.reach_buf.reward, terms=self.reach_buf.terms,
+                               weights=self.cfg.reach_reward_weights)
+        r_r = np.where(self._have, self.reach_buf.reward.numpy(), 0.0)
+        terms = self.grasp_terms()
+        r_g = terms @ np.asarray(self.cfg.reward_weights, np.float64)
+        w = self.w_g
+        contributions = {"reach": ((1.0 - w) * r_r).astype(np.float32), "grasp": (w * r_g).astype(np.float32)}
+        reward = (contributions["reach"] + contributions["grasp"]).astype(np.float32)
+        return reward, contributions, terms
+
+    def _apply_and_step(self, action: np.ndarray):
+        tr = super()._apply_and_step(action)
+        tr.info["w_g"] = self.w_g.copy()
+        tr.info["hand_object_distance"] = np.linalg.norm(self.sim.views["obj_pos"] - self.grasp_centre(), axis=1)
+        return tr
