@@ -88,8 +88,8 @@ CASES = [
     ("catalog-huge-sphere", ["huge_sphere.toml"], ["objects", "list", "--catalog", "huge_sphere.toml"], "size"),
     # demo
     ("demo-throws-0", [], ["demo", "--throws", "0"], "--throws 0: must be >= 1"),
-    ("demo-seconds-nan", [], ["demo", "--seconds", "nan"], "--seconds nan"),
-    ("demo-seconds-negative", [], ["demo", "--seconds", "-1"], "--seconds -1"),
+    ("demo-throws-text", [], ["demo", "--throws", "many"], "--throws"),
+    ("demo-throws-huge", [], ["demo", "--throws", "1e30"], "--throws"),
     ("demo-unknown-device", [], ["demo", "--device", "gpu9"], "no such Warp device"),
     ("demo-unknown-object", [], ["demo", "--objects", "cylinder0,teapot"], "teapot"),
     ("demo-out-is-a-file", ["afile"], ["demo", "--out", "afile"], "is not a folder"),
@@ -174,6 +174,18 @@ CASES = [
                                      str(Path(__file__).resolve().parents[1] / "checkpoints/reach/model.pt")],
      "not the catching task"),
     ("bench-catch-nworld-0", [], ["bench", "catch", "--nworld", "0"], "--nworld"),
+    # train / eval gate, eval catch / table1
+    ("gate-epochs-0", [], ["train", "gate", *R, "--epochs", "0", "--out", "g"], "--epochs 0"),
+    ("gate-task-unknown", [], ["train", "gate", *R, "--task", "colour=1", "--out", "g"], "colour"),
+    ("eval-gate-empty-checkpoint", ["empty.pt"], ["eval", "gate", "--checkpoint", "empty.pt"], "empty.pt"),
+    ("eval-catch-unknown-scenario", [], ["eval", "catch", "--scenario", "windy"], "--scenario"),
+    ("eval-catch-trials-0", [], ["eval", "catch", "--scenario", "switch-0.15", "--trials", "0"], "--trials"),
+    ("eval-catch-no-grasp", [], ["eval", "catch", "--scenario", "switch-0.15", "--grasp", "nothere"], "nothere"),
+    ("eval-catch-unknown-object", [], ["eval", "catch", "--scenario", "switch-0.15", "--objects", "teapot"],
+     "teapot"),
+    ("eval-table1-no-gate", [], ["eval", "table1", "--gate", "nogate", "--grasp",
+                                 str(Path(__file__).resolve().parents[1] / "checkpoints/reach")], "nogate"),
+    ("eval-table1-shards-0", [], ["eval", "table1", "--shards", "0"], "--shards"),
     # data / train / eval quality
     ("data-quality-n-0", [], ["data", "quality", "--n", "0", "--out", "q"], "--n 0"),
     ("data-quality-reach-time-nan", [], ["data", "quality", "--reach-time", "nan", "--out", "q"], "--reach-time nan"),
@@ -221,6 +233,7 @@ def test_the_table_covers_every_command():
     covered = {tuple(c[2][:2]) if c[2][0] in ("train", "eval") else (c[2][0],) for c in CASES}
     expected = {(name,) for name in cli.COMMANDS}
     expected |= {(verb, name) for verb in ("train", "eval") for name in cli.LEARNERS}
+    expected |= {("eval", name) for name in cli.EVALUATIONS}
     assert expected <= covered, sorted(expected - covered)
 
 

@@ -43,15 +43,27 @@ LEARNERS = {
     "reach": "warpcatch.learn.reach",
     "quality": "warpcatch.learn.quality",
     "grasp": "warpcatch.learn.grasp",
+    "gate": "warpcatch.learn.gate",
+}
+
+
+# evaluations that are not of one module: name -> (module, function prefix: add_{p}_arguments / {p}_main)
+EVALUATIONS = {
+    "catch": ("warpcatch.evaluation.table1", "eval"),
+    "table1": ("warpcatch.evaluation.table1", "table1"),
 }
 
 
 def _learner_parsers(sub, verb: str) -> None:
-    p = sub.add_parser(verb, help=f"{verb} a module ({', '.join(LEARNERS)})")
+    extra = EVALUATIONS if verb == "eval" else {}
+    p = sub.add_parser(verb, help=f"{verb} a module ({', '.join([*LEARNERS, *extra])})")
     lsub = p.add_subparsers(dest="learner", required=True, metavar="MODULE")
     for name, modname in LEARNERS.items():
         lp = lsub.add_parser(name, help=f"{verb} the {name} module")
         lp.set_defaults(_module=modname, _verb=verb)
+    for name, (modname, prefix) in extra.items():
+        lp = lsub.add_parser(name, help=f"evaluate: {name}")
+        lp.set_defaults(_module=modname, _verb=prefix)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -66,6 +78,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import os
+
+    # MuJoCo's offscreen renderer (demo videos, task renders) needs its OpenGL platform chosen
+    # before mujoco is imported: without a display, software EGL
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("MUJOCO_GL", "egl")
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     # Two-pass parse: find the command (and learner), then let its module add its own

@@ -1,14 +1,26 @@
-"""``warpcatch demo``: convert the shipped robot, build the scene, throw objects at the arm.
+"""``warpcatch demo``: the shipped catching system on a handful of throws, with a video.
 
-For now the arm holds its start configuration (the policies come in later issues); the demo
-reports, per throw, how close the object came to the palm, whether it touched the hand, and
-where it ended.
+Converts the shipped robot (URDF -> MJCF), then for each object throws ``throws`` objects from
+the paper's ranges (the mean throw first) at the arm and lets the shipped modules catch them:
+the predictor and the quality network choose the target, the reaching policy moves the hand,
+and the gating network blends in the grasping policy (``integrated``), or, where no gating
+network is shipped, the grasping policy takes over at the hand-coded switch (T = 0.15 s), or,
+where no grasping policy is shipped either, the fingers close on a fixed schedule (the
+scripted baseline). The demo says which it ran.
+
+Per throw it prints the object, caught or not, the failure reason (``warpcatch.tasks.catch``),
+when control switched to grasping and how close the object came to the grasp centre; it writes
+into ``--out``: ``catch.mp4`` (every throw, MuJoCo's offscreen renderer, ``MUJOCO_GL=egl``
+without a display), ``velocity.png`` (the hand's and the object's speed around a catch, as the
+paper's Fig. 9) and ``report.json``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -17,20 +29,50 @@ from warpcatch.configs import Config, add_flags, flag_layer, resolve, spec
 
 @dataclasses.dataclass(frozen=True)
 class DemoConfig(Config):
-    objects: tuple = spec(("cylinder0", "ball"), help="catalog objects, comma-separated")
-    throws: int = spec(4, lo=1, hi=4096, help="worlds, one throw each")
-    seconds: float = spec(1.0, lo=0.0, lo_open=True, hi=60.0, help="simulated time per throw, s")
+    objects: tuple = spec(("cylinder0", "ball", "rubiks_cube", "orange"), help="catalog objects, comma-separated")
+    throws: int = spec(2, lo=1, hi=4096, help="throws per object")
     seed: int = spec(0, lo=0, help="random seed")
     device: str = spec("cpu", help="Warp device (cpu, cuda:0, ...)")
+    video: bool = spec(True, help="write catch.mp4")
+    width: int = spec(320, lo=16, hi=4096, help="video width, pixels")
+    height: int = spec(240, lo=16, hi=4096, help="video height, pixels")
 
 
-FLAGS = ("objects", "throws", "seconds", "seed", "device")
+FLAGS = ("objects", "throws", "seed", "device", "video")
 
 
 def add_arguments(p) -> None:
     add_flags(p, DemoConfig, FLAGS, prefix="demo")
-    p.add_argument("--out", default="out/demo", help="folder for the converted MJCF and the report")
+    p.add_argument("--out", default="out/demo", help="folder for the MJCF, the video, the figure and the report")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _system():
+    """(task name, options, label) of the best shipped system."""
+    from warpcatch.paths import shipped_checkpoint
+
+    grasp, gate = shipped_checkpoint("grasp"), shipped_checkpoint("gate")
+    if (gate / "model.pt").is_file() and (grasp / "model.pt").is_file():
+        return "gate", {"grasp_checkpoint": str(grasp)}, "integrated: gating network blending reach and grasp", gate
+    if (grasp / "model.pt").is_file():
+        return "catch", {"after_switch": "agent", "switch_time": (0.15, 0.15)}, \
+            "hand-coded switch at T = 0.15 s to the grasping policy (no gating network shipped)", grasp
+    return "catch", {"after_switch": "scripted", "switch_time": (0.15, 0.15)}, \
+        "scripted finger closing at T = 0.15 s (no grasping policy shipped)", None
+
+
+def _renderer(width: int, height: int):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import warnings
+
+    import mujoco
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return mujoco.Renderer
+    except Exception:  # pragma: no cover - no OpenGL at all
+        return None
 
 
 def main(args) -> int:
@@ -39,7 +81,8 @@ def main(args) -> int:
     from warpcatch.assets.urdf import convert_urdf
     from warpcatch.io_util import json_text, prepare_dir, write_json_atomic
     from warpcatch.sim import check_device
-    from warpcatch.sim.simulator import SimConfig, Simulator
+    from warpcatch.tasks.catch import FAILURES
+    from warpcatch.tasks.registry import make_task
 
     dc = resolve(DemoConfig, layers=[flag_layer(args, DemoConfig, FLAGS, prefix="demo")])
     objects = load_catalog().check_names(dc.objects, "--objects")
@@ -48,62 +91,115 @@ def main(args) -> int:
     t0 = time.perf_counter()
     mjcf = out / "panda_allegro.xml"
     convert_urdf(S.ROBOT_URDF, spec_path=S.ROBOT_SPEC, out_path=mjcf)
-    cfg = SimConfig(nworld=dc.throws, objects=objects, seed=dc.seed, device=dc.device, on_overflow="reset")
-    sim = Simulator(cfg)
-    n = sim.nworld
-    # the mean throw first, then random ones
-    th = cfg.throw.sample(np.random.default_rng(dc.seed), n)
-    mean = cfg.throw.mean()
-    for k in th:
-        th[k][0] = mean[k][0]
-    sim.reset(throws=th, variants=np.arange(n) % len(objects))
-    t_build = time.perf_counter() - t0
-    v = sim.views
-    steps = max(1, int(round(dc.seconds / sim.control_dt)))
-    min_dist = np.full(n, np.inf)
-    touched = np.zeros(n, bool)
-    floor_t = np.full(n, np.nan)
-    t1 = time.perf_counter()
-    for s in range(steps):
-        sim.step()
-        d = np.linalg.norm(v["obj_pos"] - v["palm_pos"], axis=1)
-        min_dist = np.minimum(min_dist, d)
-        touched |= v["robot_contact"].astype(bool)
-        hit = v["floor_contact"].astype(bool) & np.isnan(floor_t)
-        floor_t[hit] = (s + 1) * sim.control_dt
-    t_sim = time.perf_counter() - t1
-    rows = []
-    for w in range(n):
-        rows.append({
-            "world": w,
-            "object": objects[int(v["variant"][w])],
-            "throw": "mean" if w == 0 else "random",
-            "min_palm_distance_m": round(float(min_dist[w]), 4),
-            "touched_robot": bool(touched[w]),
-            "floor_hit_s": None if np.isnan(floor_t[w]) else round(float(floor_t[w]), 3),
-            "final_pos_m": [round(float(x), 3) for x in v["obj_pos"][w]],
-        })
-    report = {
-        "mjcf": str(mjcf),
-        "throws": rows,
-        "sim_seconds": dc.seconds,
-        "control_steps": steps,
-        "wall_build_s": round(t_build, 2),
-        "wall_sim_s": round(t_sim, 2),
-        "note": "arm holds its start configuration; catching policies arrive with later issues",
-    }
+    task_name, opts, label, ckpt = _system()
+    policy = None
+    if ckpt is not None:
+        from warpcatch.policies import load_policy
+
+        policy = load_policy(ckpt)
+        base = {k: v for k, v in (policy.extra.get("task_config") or {}).items()
+                if k not in ("objects", "switch_time", "after_switch")}
+        opts = {**base, **opts}
+    frames, rows, traces = [], [], []
+    Renderer = _renderer(dc.width, dc.height) if dc.video else None
+    video_note = None
+    for oi, name in enumerate(objects):
+        task = make_task(task_name, dc.throws, device=dc.device, seed=dc.seed + oi, objects=(name,), **opts)
+        obs = task.reset(seed=dc.seed + oi)
+        n = task.num_envs
+        closest = np.full(n, np.inf)
+        speed = {"t": [], "hand": [], "object": []}
+        result = None
+        renderer = None
+        if Renderer is not None and video_note is None:
+            try:
+                renderer = Renderer(task.sim.mjm, height=dc.height, width=dc.width)
+            except Exception as e:  # no OpenGL context: no video, say so
+                video_note = f"no video: MuJoCo's renderer failed ({type(e).__name__}: {str(e)[:80]})"
+        for _ in range(task.max_episode_steps):
+            act = policy(obs) if policy is not None else np.zeros((n, task.act_dim), np.float32)
+            r = task.step(act)
+            v = task.sim.views
+            closest = np.minimum(closest, np.linalg.norm(v["obj_pos"] - task.grasp_centre(), axis=1))
+            speed["t"].append(len(speed["t"]) * task.dt)
+            speed["hand"].append(np.linalg.norm(v["palm_linvel"], axis=1))
+            speed["object"].append(np.linalg.norm(v["obj_linvel"], axis=1))
+            if renderer is not None and not r.done.any():
+                row = []
+                for w in range(n):
+                    mjm, mjd = task.sim.to_mujoco(w)
+                    renderer.update_scene(mjd)
+                    row.append(renderer.render().copy())
+                frames.append(np.concatenate(row, axis=1) if len(row) > 1 else row[0])
+            obs = r.obs
+            if r.done.all():
+                result = r
+                break
+        if renderer is not None:
+            renderer.close()
+        for w in range(n):
+            sw = int(result.info["switch_step"][w])
+            rows.append({"object": name, "throw": "mean" if w == 0 else "random", "caught": bool(result.success[w]),
+                         "failure": FAILURES[int(result.info["failure"][w])],
+                         "switch_time_s": None if sw < 0 else round(sw * task.dt, 3),
+                         "closest_to_grasp_centre_m": round(float(closest[w]), 4)})
+            traces.append({"object": name, "caught": bool(result.success[w]), "switch_step": sw,
+                           "t": speed["t"], "hand": [float(x[w]) for x in speed["hand"]],
+                           "object_speed": [float(x[w]) for x in speed["object"]]})
+        task.close()
+    files = {}
+    if frames:
+        import imageio.v2 as imageio
+
+        h = max(f.shape[0] for f in frames)
+        wmax = max(f.shape[1] for f in frames)
+        padded = [np.pad(f, ((0, h - f.shape[0]), (0, wmax - f.shape[1]), (0, 0))) for f in frames]
+        imageio.mimwrite(out / "catch.mp4", padded, fps=50, macro_block_size=1)
+        files["video"] = str(out / "catch.mp4")
+    _velocity_figure(out / "velocity.png", traces)
+    files["velocity_figure"] = str(out / "velocity.png")
+    report = {"mjcf": str(mjcf), "system": label, "throws": rows,
+              "caught": int(sum(r["caught"] for r in rows)), "files": files, "video_note": video_note,
+              "wall_s": round(time.perf_counter() - t0, 1)}
     write_json_atomic(out / "report.json", report)
     if args.json:
         print(json_text(report, indent=None))
         return 0
     print(f"robot converted -> {mjcf}")
-    print(f"scene: {len(objects)} object variant(s), {n} world(s), dt {sim.mjm.opt.timestep*1e3:.1f} ms, "
-          f"control {1/sim.control_dt:.0f} Hz   (build {t_build:.1f} s, simulate {t_sim:.1f} s)")
-    print(f"{'world':>5} {'object':<12} {'throw':<7} {'closest to palm':>15} {'touched':>8} {'floor at':>9}  "
-          "final position")
+    print(f"system: {label}")
+    print(f"{'object':<12} {'throw':<7} {'caught':<7} {'failure':<14} {'switch at':>9} {'closest':>9}")
     for r in rows:
-        fl = "-" if r["floor_hit_s"] is None else f"{r['floor_hit_s']:.2f} s"
-        print(f"{r['world']:>5} {r['object']:<12} {r['throw']:<7} {r['min_palm_distance_m']*100:>12.1f} cm "
-              f"{'yes' if r['touched_robot'] else 'no':>8} {fl:>9}  {r['final_pos_m']}")
+        sw = "-" if r["switch_time_s"] is None else f"{r['switch_time_s']:.2f} s"
+        print(f"{r['object']:<12} {r['throw']:<7} {'yes' if r['caught'] else 'no':<7} "
+              f"{'-' if r['caught'] else r['failure']:<14} {sw:>9} {r['closest_to_grasp_centre_m'] * 100:>7.1f} cm")
+    print(f"caught {report['caught']} of {len(rows)}; {report['wall_s']:.0f} s")
+    for k, f in files.items():
+        print(f"{k} -> {f}")
+    if video_note:
+        print(video_note)
     print(f"report -> {out / 'report.json'}")
     return 0
+
+
+def _velocity_figure(path: Path, traces: list) -> None:
+    """The hand's and the object's speed around a catch (paper Fig. 9): the first caught throw
+    (else the first), the switch marked; pre-catch before it, catching and holding after."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tr = next((t for t in traces if t["caught"]), traces[0])
+    fig, ax = plt.subplots(figsize=(5.5, 3.2))
+    ax.plot(tr["t"], tr["object_speed"], label="object")
+    ax.plot(tr["t"], tr["hand"], label="hand (palm)")
+    if tr["switch_step"] >= 0:
+        ts = tr["t"][min(tr["switch_step"], len(tr["t"]) - 1)]
+        ax.axvline(ts, color="C3", lw=1, ls="--", label="switch to grasping")
+    ax.set_xlabel("time since release (s)")
+    ax.set_ylabel("speed (m/s)")
+    ax.set_title(f"{tr['object']}: {'caught' if tr['caught'] else 'not caught'}", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -30,77 +30,12 @@ DEFAULT_CHECKPOINT = shipped_checkpoint("grasp")
 MODES = ("agent", "scripted", "none")
 
 
-def run_episodes(policy, episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None, progress: bool = False,
-                 **task_options) -> dict:
-    """``episodes`` catching episodes (one each per world slot, first episode only); per episode
-    success, failure reason, object, switch step. ``policy`` may be None for the baselines."""
-    from tqdm import tqdm
-
-    from warpcatch.tasks.catch import FAILURES
-    from warpcatch.tasks.registry import make_task
-
-    episodes = int(episodes)
-    if episodes < 1:
-        raise WarpcatchError("eval: --episodes must be >= 1")
-    n = int(num_envs or min(episodes, 128))
-    task = make_task("catch", n, seed=seed, **task_options)
-    if policy is not None:
-        want = (getattr(policy, "extra", None) or {}).get("obs_dim")
-        if want is not None and int(want) != task.obs_dim:
-            raise WarpcatchError(f"eval: the policy takes {want} observations, the catching task gives {task.obs_dim}")
-    rec = {k: [] for k in ("success", "failure", "variant", "switch_step", "length")}
-    bar = tqdm(total=episodes, desc="eval catch", unit="ep", disable=not progress)
-    zero = np.zeros((n, task.act_dim), np.float32)
-    for b in range(math.ceil(episodes / n)):
-        obs = task.reset(seed=seed + b)
-        variant = task.variant.copy()
-        alive = np.ones(n, bool)
-        out = {"success": np.zeros(n, bool), "failure": np.zeros(n, np.int64), "switch_step": np.full(n, -1),
-               "length": np.zeros(n, np.int64)}
-        for _ in range(task.max_episode_steps):
-            r = task.step(policy(obs) if policy is not None else zero)
-            d = r.done & alive
-            out["success"][d] = r.success[d]
-            out["failure"][d] = r.info["failure"][d]
-            out["switch_step"][d] = r.info["switch_step"][d]
-            out["length"][d] = r.episode_length[d]
-            alive &= ~r.done
-            obs = r.obs
-            if not alive.any():
-                break
-        take = min(n, episodes - b * n)
-        for k, v in (("variant", variant), *out.items()):
-            rec[k].append(v[:take])
-        bar.update(take)
-    bar.close()
-    R = {k: np.concatenate(v) for k, v in rec.items()}
-    names = list(task.cfg.objects)
-    task.close()
-    return {"R": R, "objects": names, "failures": FAILURES, "dt": task.dt}
-
-
-def summarise(res: dict) -> dict:
-    R, names, fails = res["R"], res["objects"], res["failures"]
-    per_object = {}
-    for i, name in enumerate(names):
-        m = R["variant"] == i
-        if m.any():
-            per_object[name] = {"episodes": int(m.sum()), "success_rate": float(R["success"][m].mean()),
-                                "failures": {f: int((R["failure"][m] == j).sum()) for j, f in enumerate(fails) if j}}
-    sw = R["switch_step"] >= 0
-    return {"episodes": int(len(R["success"])), "success_rate": float(R["success"].mean()),
-            "object_mean_success_rate": float(np.mean([p["success_rate"] for p in per_object.values()])),
-            "per_object": per_object,
-            "failures": {f: int((R["failure"] == j).sum()) for j, f in enumerate(fails) if j},
-            "switched_share": float(sw.mean()),
-            "mean_switch_time_s": float(R["switch_step"][sw].mean() * res["dt"]) if sw.any() else None}
-
-
 def evaluate_grasp(policy, episodes: int = 50, objects=None, switch_time=None, seed: int = EVAL_SEED,
                    num_envs: int | None = None, baselines: bool = True, progress: bool = False,
                    **task_options) -> dict:
     """Success of ``policy`` after the hard switch, per object (each in its own batch of worlds:
     a mesh object needs a scene of its own), beside the scripted-grasp and no-grasp baselines."""
+    from warpcatch.evaluation.table1 import run_episodes, summarise
     from warpcatch.tasks.reach import TRAINING_OBJECTS
 
     objects = list(objects or TRAINING_OBJECTS)
@@ -113,7 +48,7 @@ def evaluate_grasp(policy, episodes: int = 50, objects=None, switch_time=None, s
     for label, mode in modes:
         per, allR = {}, []
         for name in objects:
-            res = run_episodes(policy if mode == "agent" else None, episodes, seed=seed, num_envs=num_envs,
+            res = run_episodes("catch", policy if mode == "agent" else None, episodes, seed=seed, num_envs=num_envs,
                                progress=progress, objects=(name,), switch_time=st, after_switch=mode,
                                **task_options)
             s = summarise(res)

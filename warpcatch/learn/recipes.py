@@ -110,12 +110,29 @@ GRASP = PPORecipe(
                  "hand 1.7 m/s) while eq. 3's other terms stay within 1, and it drops to exp(-|v_h|) <= 1 at the "
                  "first contact: PPO learned to sweep the hand along the flight without touching (after 557k "
                  "steps: r_p 5.5 per episode, contact 0.15, success 0.00); as unit vectors r_p is a cosine in "
-                 "[-1, 1] and touching pays"),
+                 "[-1, 1]"),
+        Override("hold_reward", 2.0,
+                 "with r_p on unit velocities the contact term stayed flat (0.13 per episode) over 400k steps and "
+                 "success at 0.00-0.01: a touch usually sends the object away, and the distance term then costs "
+                 "more than flying alongside; a reward for each step the hand holds the object (the success rule's "
+                 "instant part) pays for the catch itself"),
     ),
     notes="docs/catch.md: the catching episode, the success rule and what the grasp recipe changes",
 )
 
-RECIPES: dict[str, PPORecipe] = {"reach": REACH, "grasp": GRASP}
+GATE = PPORecipe(
+    task="gate",
+    ppo=GRASP.ppo,
+    run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=50),
+    task_overrides=(
+        Override("predict_every", 5, "as the grasp recipe (the predictor's cost)"),
+        Override("soft_catch", "unit", "as the grasp recipe: R_g the grasping policy was trained on"),
+        Override("hold_reward", 2.0, "as the grasp recipe"),
+    ),
+    notes="docs/catch.md: the gating network",
+)
+
+RECIPES: dict[str, PPORecipe] = {"reach": REACH, "grasp": GRASP, "gate": GATE}
 
 
 def get_recipe(name: str) -> PPORecipe:

@@ -32,7 +32,9 @@ Action A_g (22 floats in [-1, 1]): hand linear velocity (x 1.7 m/s) and angular 
 
 Reward: eq. 3 with r_p of eq. 4 (``tasks.common.grasp_reward_batch``, the Warp kernel) against
 the live object, each term times ``reward_weights``, after the switch; 0 before it (the agent
-does not act then).
+does not act then). Options (ours, off by default, on in the grasp recipe with the reasons
+measured): ``soft_catch = "unit"`` (r_p's free-flight branch on unit velocities) and
+``hold_reward`` per step on which the hand holds the object.
 
 Episodes run to their time limit ``episode_time`` (1.0 s: the throws reach the robot after
 about 0.65 s, leaving the hold time and more); only a simulator fault ends one early. Ending an
@@ -97,6 +99,9 @@ class CatchConfig(Config):
     # or as unit vectors ("unit", ours: the cosine, in [-1, 1] like eq. 3's other terms; the grasp
     # recipe says why)
     soft_catch: str = spec("paper", choices=("paper", "unit"))
+    # a reward for every step after the switch on which the hand holds the object (the success
+    # rule's instant part, hold_condition); 0: eq. 3 alone (the paper). The grasp recipe says why
+    hold_reward: float = spec(0.0, lo=0.0, hi=1e3, help="per held step after the switch (ours)")
     # the frozen modules ("" = the shipped checkpoints)
     reach_checkpoint: str = ""
     quality_checkpoint: str = ""
@@ -158,7 +163,7 @@ class CatchTask(BatchedTask):
     name = "catch"
     obs_dim = 39
     act_dim = 22
-    reward_term_names = ("distance", "contact", "soft_catch")
+    reward_term_names = ("distance", "contact", "soft_catch", "hold")
 
     def __init__(self, num_envs: int = 64, device: str = "cpu", seed: int = 0, config: CatchConfig = CatchConfig()):
         from warpcatch.assets.objects import load_catalog
@@ -409,6 +414,9 @@ class CatchTask(BatchedTask):
                                      v["palm_linvel"], self.floor, cfg.grasp_radius, cfg.hold_speed)
         self.two_sided |= sides >= 2
         self.hold_count = np.where(held, self.hold_count + 1, 0)
+        bonus = np.where(after & held, cfg.hold_reward, 0.0).astype(np.float32)
+        reward = (reward + bonus).astype(np.float32)
+        contributions["hold"] = bonus
         truncating = (self._ep_length + 1) >= self.max_episode_steps
         success = truncating & (self.hold_count >= self.hold_steps)
         # episodes run to their time limit: ending one early (the object on the floor) would pay

@@ -42,7 +42,7 @@ class GateTask(CatchTask):
     name = "gate"
     obs_dim = 58
     act_dim = 1
-    reward_term_names = ("reach", "grasp")
+    reward_term_names = ("reach", "grasp", "hold")
 
     def __init__(self, num_envs: int = 64, device: str = "cpu", seed: int = 0, config: GateConfig = GateConfig()):
         from warpcatch.paths import shipped_checkpoint

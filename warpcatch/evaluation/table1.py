@@ -1,0 +1,352 @@
+"""The paper's evaluation scenarios (IV-B) and Table I: ``warpcatch eval catch`` and ``eval table1``.
+
+A scenario is a named configuration of the catching episode (:data:`SCENARIOS`):
+
+| scenario | what changes (paper IV-B) |
+|---|---|
+| ``integrated`` | all five modules (the gating network blends reaching and grasping), exact observations |
+| ``switch-random`` | the hand-coded switch, T uniform in [0.05, 0.20] s, no gating network |
+| ``switch-0.15`` | the hand-coded switch, T = 0.15 s |
+| ``noise-5`` | the integrated system; noise sigma = [5 cm, 5 deg] on the observed object position and |
+| | Euler angles, then the 20 Hz Butterworth, before every module |
+| ``noise-15`` | the same with sigma = [15 cm, 15 deg] |
+| ``perturbation`` | the integrated system; a velocity change along [1, 0, 1] of 0.5-1.5 m/s after 0.1-0.2 s of flight |
+
+Each object runs in its own batch of worlds (a mesh object needs a scene of its own), ``trials``
+throws each, seeded per (scenario, object) from ``seed`` so any cell can be rerun alone. The
+work is spread over process shards, one (scenario, object) cell at a time. Without a gating
+network checkpoint, ``--without-gate`` runs the rows that use the integrated system with the
+hand-coded switch at T = 0.15 s instead, and every output says so.
+
+Success and failure reasons are the catching task's (:mod:`warpcatch.tasks.catch`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from warpcatch.errors import WarpcatchError, fail
+from warpcatch.paths import shipped_checkpoint
+
+EVAL_SEED = 900_001
+# Table I of the paper (success rates, %, 100 trials per cell): published numbers
+PAPER_OBJECTS = ("cylinder0", "cylinder1", "cylinder2", "ball", "yellow_bottle", "blue_can", "red_can", "banana",
+                 "white_bottle", "wood_block", "chips_can", "mug", "rubiks_cube", "orange", "peach", "pear", "lemon",
+                 "apple")
+PAPER_TABLE1 = {
+    "integrated": (80, [75, 73, 72, 97, 81, 74, 78, 66, 71, 81, 72, 83, 90, 85, 86, 82, 86, 85]),
+    "switch-random": (69, [67, 73, 75, 75, 62, 68, 57, 45, 76, 68, 66, 64, 76, 80, 72, 78, 70, 78]),
+    "switch-0.15": (72, [60, 72, 66, 90, 63, 61, 62, 69, 78, 64, 64, 58, 73, 84, 89, 80, 79, 86]),
+    "noise-5": (64, [60, 63, 63, 73, 48, 56, 52, 38, 54, 59, 56, 64, 77, 75, 72, 77, 77, 84]),
+    "noise-15": (37, [29, 40, 42, 38, 31, 35, 29, 23, 39, 31, 29, 27, 50, 47, 43, 44, 43, 48]),
+    "perturbation": (62, [41, 60, 61, 73, 55, 60, 56, 50, 66, 38, 51, 52, 73, 74, 77, 76, 75, 81]),
+}
+# name -> (uses the integrated system, task options on top of the policies' own)
+SCENARIOS = {
+    "integrated": (True, {}),
+    "switch-random": (False, {"switch_time": (0.05, 0.20)}),
+    "switch-0.15": (False, {"switch_time": (0.15, 0.15)}),
+    "noise-5": (True, {"obs_noise": (0.05, 5.0)}),
+    "noise-15": (True, {"obs_noise": (0.15, 15.0)}),
+    "perturbation": (True, {"perturb": True}),
+}
+WITHOUT_GATE_SWITCH = (0.15, 0.15)
+
+
+def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None,
+                 progress: bool = False, **task_options) -> dict:
+    """``episodes`` catching episodes of task ``catch`` or ``gate`` (each world's first episode),
+    ``policy`` acting (None: zero actions, for the baselines). Per episode: success, failure
+    reason, object, switch step."""
+    from tqdm import tqdm
+
+    from warpcatch.tasks.catch import FAILURES
+    from warpcatch.tasks.registry import make_task
+
+    episodes = int(episodes)
+    if episodes < 1:
+        raise WarpcatchError("eval: the number of episodes must be >= 1")
+    n = int(num_envs or min(episodes, 128))
+    task = make_task(task_name, n, seed=seed, **task_options)
+    if policy is not None:
+        want = (getattr(policy, "extra", None) or {}).get("obs_dim")
+        if want is not None and int(want) != task.obs_dim:
+            raise WarpcatchError(f"eval: the policy takes {want} observations, the {task_name} task gives "
+                                 f"{task.obs_dim}")
+    rec = {k: [] for k in ("success", "failure", "variant", "switch_step")}
+    bar = tqdm(total=episodes, desc=f"eval {task_name}", unit="ep", disable=not progress)
+    zero = np.zeros((n, task.act_dim), np.float32)
+    for b in range(math.ceil(episodes / n)):
+        obs = task.reset(seed=seed + b)
+        variant = task.variant.copy()
+        alive = np.ones(n, bool)
+        out = {"success": np.zeros(n, bool), "failure": np.zeros(n, np.int64), "switch_step": np.full(n, -1)}
+        for _ in range(task.max_episode_steps):
+            r = task.step(policy(obs) if policy is not None else zero)
+            d = r.done & alive
+            out["success"][d] = r.success[d]
+            out["failure"][d] = r.info["failure"][d]
+            out["switch_step"][d] = r.info["switch_step"][d]
+            alive &= ~r.done
+            obs = r.obs
+            if not alive.any():
+                break
+        take = min(n, episodes - b * n)
+        for k, v in (("variant", variant), *out.items()):
+            rec[k].append(v[:take])
+        bar.update(take)
+    bar.close()
+    R = {k: np.concatenate(v) for k, v in rec.items()}
+    names = list(task.cfg.objects)
+    dt = task.dt
+    task.close()
+    return {"R": R, "objects": names, "failures": FAILURES, "dt": dt}
+
+
+def summarise(res: dict) -> dict:
+    """Success rate, failure counts and switch time of :func:`run_episodes`' episodes."""
+    R, fails = res["R"], res["failures"]
+    sw = R["switch_step"] >= 0
+    return {"episodes": int(len(R["success"])), "success_rate": float(R["success"].mean()),
+            "failures": {f: int((R["failure"] == j).sum()) for j, f in enumerate(fails) if j},
+            "switched_share": float(sw.mean()),
+            "mean_switch_time_s": float(R["switch_step"][sw].mean() * res["dt"]) if sw.any() else None}
+
+
+def cell_seed(seed: int, scenario: str, obj: str) -> int:
+    """The seed of one (scenario, object) cell: reproducible alone, different between cells."""
+    return int(seed) + zlib.crc32(f"{scenario}/{obj}".encode()) % 1_000_000
+
+
+class CellWorker:
+    """Evaluates (scenario, object) cells; one per shard process (plain constructor arguments)."""
+
+    def __init__(self, grasp: str, gate: str | None, without_gate: bool = False):
+        from warpcatch.policies import load_policy
+
+        self.grasp_path, self.gate_path = grasp, gate
+        self.grasp = load_policy(grasp)
+        if self.grasp.extra.get("task") != "catch":
+            raise fail(self.grasp.path, "not a grasping policy (trained on the catching task)")
+        self.gate = None
+        if gate is not None:
+            self.gate = load_policy(gate)
+            if self.gate.extra.get("task") != "gate":
+                raise fail(self.gate.path, "not a gating network (trained on the gate task)")
+        self.without_gate = without_gate
+
+    def cell(self, scenario: str, obj: str, trials: int, seed: int, num_envs: int | None = None) -> dict:
+        integrated, opts = SCENARIOS[scenario]
+        base = {k: v for k, v in (self.grasp.extra.get("task_config") or {}).items()
+                if k not in ("objects", "switch_time", "after_switch")}
+        s = cell_seed(seed, scenario, obj)
+        if integrated and not self.without_gate:
+            gate_opts = {k: v for k, v in (self.gate.extra.get("task_config") or {}).items()
+                         if k not in ("objects", "switch_time")}
+            res = run_episodes("gate", self.gate, trials, seed=s, num_envs=num_envs,
+                               **{**gate_opts, "objects": (obj,), "grasp_checkpoint": str(self.grasp_path), **opts})
+            system = "integrated (gating network)"
+        else:
+            extra = {"switch_time": WITHOUT_GATE_SWITCH} if integrated else {}
+            res = run_episodes("catch", self.grasp, trials, seed=s, num_envs=num_envs,
+                               **{**base, "objects": (obj,), "after_switch": "agent", **extra, **opts})
+            system = (f"hand-coded switch T={WITHOUT_GATE_SWITCH[0]} s (no gating network)" if integrated
+                      else "hand-coded switch")
+        out = summarise(res)
+        out.update({"scenario": scenario, "object": obj, "seed": s, "system": system})
+        return out
+
+
+def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, shards: int = 1, progress=True,
+              num_envs: int | None = None) -> list[dict]:
+    """Evaluate (scenario, object) ``cells`` over ``shards`` processes (in order)."""
+    from tqdm import tqdm
+
+    kw = {"grasp": str(grasp), "gate": None if gate is None else str(gate), "without_gate": without_gate}
+    bar = tqdm(total=len(cells), desc="cells", unit="cell", disable=not progress)
+    out = []
+    if shards <= 1:
+        w = CellWorker(**kw)
+        for sc, ob in cells:
+            out.append(w.cell(sc, ob, trials, seed, num_envs))
+            bar.update(1)
+    else:
+        from warpcatch.sim.shards import ShardPool
+
+        with ShardPool("warpcatch.evaluation.table1:CellWorker", [kw] * shards) as pool:
+            for i in range(0, len(cells), shards):
+                part = list(cells[i:i + shards])
+                pad = part + [part[-1]] * (shards - len(part))
+                res = pool.call("cell", per_shard=[(sc, ob, trials, seed, num_envs) for sc, ob in pad])
+                out += res[:len(part)]
+                bar.update(len(part))
+    bar.close()
+    return out
+
+
+# --- outputs ---------------------------------------------------------------------------------
+def table(results: list[dict], scenarios, objects) -> dict:
+    """{scenario: {"avg": %, "per_object": {obj: %}, "failures": {...}}} from the cells."""
+    out = {}
+    for sc in scenarios:
+        cells = {r["object"]: r for r in results if r["scenario"] == sc}
+        per = {ob: 100.0 * cells[ob]["success_rate"] for ob in objects if ob in cells}
+        fails: dict = {}
+        for r in cells.values():
+            for k, v in r["failures"].items():
+                fails[k] = fails.get(k, 0) + v
+        out[sc] = {"avg": float(np.mean(list(per.values()))) if per else None, "per_object": per,
+                   "failures": fails, "system": next(iter(cells.values()))["system"] if cells else None,
+                   "failures_per_object": {ob: cells[ob]["failures"] for ob in objects if ob in cells}}
+    return out
+
+
+def paper_value(scenario: str, obj: str | None = None):
+    avg, per = PAPER_TABLE1[scenario]
+    if obj is None:
+        return avg
+    return per[PAPER_OBJECTS.index(obj)] if obj in PAPER_OBJECTS else None
+
+
+def write_outputs(out: Path, tab: dict, objects, meta: dict) -> dict:
+    """Table I as CSV and Markdown (ours, the paper's, the difference), a heatmap PNG and a JSON."""
+    from warpcatch.io_util import write_json_atomic, write_text_atomic
+
+    cols = ["avg", *objects]
+    lines = ["scenario,source," + ",".join(cols)]
+    md = ["| scenario | | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
+    for sc, row in tab.items():
+        ours = [row["avg"]] + [row["per_object"].get(ob) for ob in objects]
+        paper = [paper_value(sc)] + [paper_value(sc, ob) for ob in objects]
+        diff = [None if (a is None or b is None) else a - b for a, b in zip(ours, paper)]
+        for label, vals in (("ours", ours), ("paper", paper), ("ours - paper", diff)):
+            txt = ["" if v is None else f"{v:.0f}" for v in vals]
+            lines.append(f"{sc},{label}," + ",".join(txt))
+            md.append(f"| {sc if label == 'ours' else ''} | {label} | " + " | ".join(txt) + " |")
+    write_text_atomic(out / "table1.csv", "\n".join(lines) + "\n")
+    notes = sorted({row["system"] for row in tab.values() if row["system"]})
+    write_text_atomic(out / "table1.md", "\n".join(md) + "\n\nSystems: " + "; ".join(notes) + "\n")
+    _heatmap(out / "table1.png", tab, objects)
+    doc = {"table": tab, "paper": {sc: {"avg": a, "per_object": dict(zip(PAPER_OBJECTS, p))}
+                                   for sc, (a, p) in PAPER_TABLE1.items()}, **meta}
+    write_json_atomic(out / "table1.json", doc)
+    return doc
+
+
+def _heatmap(path, tab: dict, objects) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = list(tab)
+    data = np.array([[tab[sc]["per_object"].get(ob, np.nan) for ob in objects] for sc in rows], float)
+    fig, ax = plt.subplots(figsize=(1.0 + 0.55 * len(objects), 1.2 + 0.45 * len(rows)))
+    im = ax.imshow(data, vmin=0, vmax=100, cmap="viridis", aspect="auto")
+    ax.set_xticks(range(len(objects)), objects, rotation=60, ha="right", fontsize=8)
+    ax.set_yticks(range(len(rows)), rows, fontsize=8)
+    for i in range(len(rows)):
+        for j in range(len(objects)):
+            if np.isfinite(data[i, j]):
+                ax.text(j, i, f"{data[i, j]:.0f}", ha="center", va="center", fontsize=7,
+                        color="white" if data[i, j] < 60 else "black")
+    fig.colorbar(im, ax=ax, label="success %")
+    ax.set_title("Table I, ours: success per scenario and object", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# --- CLI ----------------------------------------------------------------------------------------
+def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
+    from warpcatch.configs import int_flag
+
+    p.add_argument("--objects", default="all", help="train, test, all, or a comma-separated list of names")
+    p.add_argument("--trials", type=int_flag(1, 100_000), default=trials_default, help="throws per object")
+    p.add_argument("--seed", type=int_flag(0, 2**31 - 1), default=EVAL_SEED, help=f"evaluation seed ({EVAL_SEED})")
+    p.add_argument("--grasp", default=None, help=f"grasping policy (default {shipped_checkpoint('grasp')})")
+    p.add_argument("--gate", default=None, help=f"gating network (default {shipped_checkpoint('gate')})")
+    p.add_argument("--without-gate", action="store_true",
+                   help="run the integrated system's rows with the hand-coded switch at T = 0.15 s")
+    p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes (default 2)")
+    p.add_argument("--num-envs", type=int_flag(1, 100_000), default=None, help="worlds per cell at once")
+    p.add_argument("--out", type=Path, default=None, help="output folder")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def add_eval_arguments(p: argparse.ArgumentParser) -> None:
+    """``warpcatch eval catch``."""
+    p.add_argument("--scenario", required=True, choices=tuple(SCENARIOS), help="a scenario of the paper's Table I")
+    _common(p, 100)
+
+
+def _checkpoints(args, scenarios):
+    from warpcatch.learn.grasp import object_list
+
+    objects = object_list(args.objects)
+    grasp = Path(args.grasp or shipped_checkpoint("grasp"))
+    gate = Path(args.gate) if args.gate else shipped_checkpoint("gate")
+    need_gate = any(SCENARIOS[s][0] for s in scenarios) and not args.without_gate
+    if not (grasp / "model.pt").is_file() and not grasp.is_file():
+        raise fail(grasp, "no grasping policy: train one with `warpcatch train grasp`")
+    if need_gate and not (gate / "model.pt").is_file() and not gate.is_file():
+        raise fail(gate, "no gating network: train one with `warpcatch train gate`, or pass --without-gate")
+    return objects, grasp, (gate if need_gate else None)
+
+
+def eval_main(args) -> int:
+    from warpcatch.io_util import json_text, prepare_dir, write_json_atomic
+
+    objects, grasp, gate = _checkpoints(args, [args.scenario])
+    out = prepare_dir(args.out) if args.out else None
+    t0 = time.time()
+    res = run_cells([(args.scenario, ob) for ob in objects], args.trials, args.seed, grasp, gate, args.without_gate,
+                    shards=args.shards, progress=not args.json, num_envs=args.num_envs)
+    tab = table(res, [args.scenario], objects)[args.scenario]
+    doc = {"scenario": args.scenario, "trials": args.trials, "seed": args.seed, "success_rate": tab["avg"],
+           "per_object": tab["per_object"], "failures": tab["failures"], "failures_per_object":
+           tab["failures_per_object"], "system": tab["system"], "paper_avg": paper_value(args.scenario),
+           "wall_time_s": round(time.time() - t0, 1)}
+    if out is not None:
+        write_json_atomic(out / f"eval_{args.scenario}.json", doc)
+    if args.json:
+        print(json_text(doc, indent=None))
+        return 0
+    print(f"{args.scenario} ({tab['system']}), {args.trials} throws per object: success {tab['avg']:.1f} % "
+          f"(paper {paper_value(args.scenario)} %); failures {tab['failures']}")
+    for ob, v in tab["per_object"].items():
+        print(f"  {ob:14s} {v:5.1f} %  (paper {paper_value(args.scenario, ob)})")
+    return 0
+
+
+def add_table1_arguments(p: argparse.ArgumentParser) -> None:
+    """``warpcatch eval table1``."""
+    _common(p, 100)
+
+
+def table1_main(args) -> int:
+    from warpcatch.io_util import json_text, prepare_dir
+
+    scenarios = list(SCENARIOS)
+    objects, grasp, gate = _checkpoints(args, scenarios)
+    out = prepare_dir(args.out or Path("runs") / "table1")
+    t0 = time.time()
+    res = run_cells([(sc, ob) for sc in scenarios for ob in objects], args.trials, args.seed, grasp, gate,
+                    args.without_gate, shards=args.shards, progress=not args.json, num_envs=args.num_envs)
+    tab = table(res, scenarios, objects)
+    meta = {"trials": args.trials, "seed": args.seed, "objects": objects, "grasp": str(grasp),
+            "gate": None if gate is None else str(gate), "without_gate": bool(args.without_gate),
+            "wall_time_s": round(time.time() - t0, 1), "cells": res}
+    doc = write_outputs(out, tab, objects, meta)
+    if args.json:
+        print(json_text(doc, indent=None))
+        return 0
+    print((out / "table1.md").read_text())
+    print(f"wrote {out}/table1.csv, table1.md, table1.png, table1.json in {meta['wall_time_s']:.0f} s")
+    return 0
