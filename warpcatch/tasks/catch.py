@@ -389,7 +389,7 @@ class CatchTask(BatchedTask):
         w = np.asarray(cfg.reward_weights, np.float32)
         reward = np.where(after, terms @ w, 0.0).astype(np.float32)
         contributions = {name: np.where(after, w[i] * terms[:, i], 0.0).astype(np.float32)
-                         for i, name in enumerate(self.reward_term_names)}
+                         for i, name in enumerate(self.reward_term_names[:3])}
         return reward, contributions, terms
 
     def _apply_and_step(self, action: np.ndarray) -> Transition:
