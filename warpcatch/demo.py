@@ -6,7 +6,8 @@ the predictor and the quality network choose the target, the reaching policy mov
 and the gating network blends in the grasping policy (``integrated``), or, where no gating
 network is shipped, the grasping policy takes over at the hand-coded switch (T = 0.15 s), or,
 where no grasping policy is shipped either, the fingers close on a fixed schedule (the
-scripted baseline). The demo says which it ran.
+scripted baseline). The demo says which it ran. Primitive objects share one batch of worlds (one compiled model); a
+mesh object gets its own.
 
 Per throw it prints the object, caught or not, the failure reason (``warpcatch.tasks.catch``),
 when control switched to grasping and how close the object came to the grasp centre; it writes
@@ -30,7 +31,7 @@ from warpcatch.configs import Config, add_flags, flag_layer, resolve, spec
 @dataclasses.dataclass(frozen=True)
 class DemoConfig(Config):
     objects: tuple = spec(("cylinder0", "ball", "rubiks_cube", "orange"), help="catalog objects, comma-separated")
-    throws: int = spec(2, lo=1, hi=4096, help="throws per object")
+    throws: int = spec(2, lo=1, hi=64, help="throws per object")
     seed: int = spec(0, lo=0, help="random seed")
     device: str = spec("cpu", help="Warp device (cpu, cuda:0, ...)")
     video: bool = spec(True, help="write catch.mp4")
@@ -61,18 +62,42 @@ def _system():
         "scripted finger closing at T = 0.15 s (no grasping policy shipped)", None
 
 
-def _renderer(width: int, height: int):
+def _renderer():
     os.environ.setdefault("MUJOCO_GL", "egl")
-    import warnings
-
     import mujoco
 
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            return mujoco.Renderer
-    except Exception:  # pragma: no cover - no OpenGL at all
-        return None
+    return mujoco.Renderer
+
+
+def _camera():
+    """A fixed view from the side and above of the arm and the throws' last metre."""
+    import mujoco
+
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = (0.45, -0.3, 0.55)
+    cam.distance, cam.azimuth, cam.elevation = 2.2, -35.0, -15.0
+    return cam
+
+
+def _scene_option():
+    """Every geom group drawn (the robot's geoms are in group 3, which MuJoCo hides by default)."""
+    import mujoco
+
+    opt = mujoco.MjvOption()
+    opt.geomgroup[:] = 1
+    return opt
+
+
+def _mosaic(tiles: list) -> np.ndarray:
+    """Frames of several worlds side by side, at most 4 a row."""
+    cols = min(4, len(tiles))
+    rows = -(-len(tiles) // cols)
+    h, w, c = tiles[0].shape
+    out = np.zeros((rows * h, cols * w, c), np.uint8)
+    for i, t in enumerate(tiles):
+        out[(i // cols) * h:(i // cols + 1) * h, (i % cols) * w:(i % cols + 1) * w] = t
+    return out
 
 
 def main(args) -> int:
@@ -101,12 +126,16 @@ def main(args) -> int:
                 if k not in ("objects", "switch_time", "after_switch")}
         opts = {**base, **opts}
     frames, rows, traces = [], [], []
-    Renderer = _renderer(dc.width, dc.height) if dc.video else None
+    Renderer = _renderer() if dc.video else None
     video_note = None
-    for oi, name in enumerate(objects):
-        task = make_task(task_name, dc.throws, device=dc.device, seed=dc.seed + oi, objects=(name,), **opts)
-        obs = task.reset(seed=dc.seed + oi)
-        n = task.num_envs
+    cat = load_catalog()
+    prim = [o for o in objects if all(p.type != "mesh" for p in cat[o].parts)]
+    groups = ([tuple(prim)] if prim else []) + [(o,) for o in objects if o not in prim]  # meshes: own scenes
+    for gi, group in enumerate(groups):
+        n = dc.throws * len(group)
+        task = make_task(task_name, n, device=dc.device, seed=dc.seed + gi, objects=group, **opts)
+        task.world_objects = np.repeat(np.arange(len(group)), dc.throws)
+        obs = task.reset(seed=dc.seed + gi)
         closest = np.full(n, np.inf)
         speed = {"t": [], "hand": [], "object": []}
         result = None
@@ -116,6 +145,7 @@ def main(args) -> int:
                 renderer = Renderer(task.sim.mjm, height=dc.height, width=dc.width)
             except Exception as e:  # no OpenGL context: no video, say so
                 video_note = f"no video: MuJoCo's renderer failed ({type(e).__name__}: {str(e)[:80]})"
+        cam, vis = _camera(), _scene_option()
         for _ in range(task.max_episode_steps):
             act = policy(obs) if policy is not None else np.zeros((n, task.act_dim), np.float32)
             r = task.step(act)
@@ -125,12 +155,12 @@ def main(args) -> int:
             speed["hand"].append(np.linalg.norm(v["palm_linvel"], axis=1))
             speed["object"].append(np.linalg.norm(v["obj_linvel"], axis=1))
             if renderer is not None and not r.done.any():
-                row = []
+                tiles = []
                 for w in range(n):
                     mjm, mjd = task.sim.to_mujoco(w)
-                    renderer.update_scene(mjd)
-                    row.append(renderer.render().copy())
-                frames.append(np.concatenate(row, axis=1) if len(row) > 1 else row[0])
+                    renderer.update_scene(mjd, camera=cam, scene_option=vis)
+                    tiles.append(renderer.render().copy())
+                frames.append(_mosaic(tiles))
             obs = r.obs
             if r.done.all():
                 result = r
@@ -138,9 +168,10 @@ def main(args) -> int:
         if renderer is not None:
             renderer.close()
         for w in range(n):
+            name = group[int(task.world_objects[w])]
             sw = int(result.info["switch_step"][w])
-            rows.append({"object": name, "throw": "mean" if w == 0 else "random", "caught": bool(result.success[w]),
-                         "failure": FAILURES[int(result.info["failure"][w])],
+            rows.append({"object": name, "throw": "mean" if w % dc.throws == 0 else "random",
+                         "caught": bool(result.success[w]), "failure": FAILURES[int(result.info["failure"][w])],
                          "switch_time_s": None if sw < 0 else round(sw * task.dt, 3),
                          "closest_to_grasp_centre_m": round(float(closest[w]), 4)})
             traces.append({"object": name, "caught": bool(result.success[w]), "switch_step": sw,

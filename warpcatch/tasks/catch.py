@@ -220,6 +220,7 @@ class CatchTask(BatchedTask):
         self.hand_open = np.asarray(sim.scene.hand_open, np.float64)
         self.hand_closed = self.hand_lo + cfg.scripted_close * (self.hand_hi - self.hand_lo)
         self.buf = RewardBuffers(n, self.device)
+        self.world_objects = None  # (n,) object index per world, or random per episode (None)
         self.observer = None
         if any(cfg.obs_noise):
             from warpcatch.system.observer import NoisyObserver
@@ -246,7 +247,10 @@ class CatchTask(BatchedTask):
         if idx.size == 0:
             return
         var = self.rng.integers(0, len(self.cfg.objects), size=idx.size)
-        self.sim.reset(mask, variants=var)
+        if self.world_objects is not None:  # a caller fixed each world's object
+            var = self.world_objects[idx]
+        # throws from the task's generator, so a seeded reset repeats them
+        self.sim.reset(mask, throws=self.cfg.throw.sample(self.rng, idx.size), variants=var)
         self.variant[idx] = var
         lo, hi = self.cfg.switch_time
         self.switch_T[idx] = self.rng.uniform(lo, hi, size=idx.size)
@@ -260,6 +264,11 @@ class CatchTask(BatchedTask):
             self.observer.reset(mask)
             self._seen[idx] = 0
             self._measure()
+
+    def seed(self, seed: int) -> None:
+        super().seed(seed)
+        if hasattr(self, "sim"):  # the simulator draws the perturbations: seeded with the task
+            self.sim.rng = np.random.default_rng([int(seed), 1])
 
     def _palm_rot(self) -> np.ndarray:
         return quat_to_mat(self.sim.views["palm_quat"])

@@ -65,6 +65,15 @@ class GateTask(CatchTask):
         self._have[mask] = False
 
     def _observe(self) -> np.ndarray:
+        # S_r of the current hand pose against the latest target (the selector updated it at the
+        # start of this step), not the reaching policy's input from before the step
+        if hasattr(self, "v_approach"):
+            from warpcatch.tasks.reach import reach_observation
+
+            v, sel = self.sim.views, self.selector
+            r = np.clip(reach_observation(v["palm_pos"], v["palm_quat"], sel.target_pos, sel.target_quat,
+                                          self.v_approach, self.reach_rotmat), -3.0, 3.0)
+            self._reach_obs = np.where(self._have[:, None], r, 0.0).astype(np.float32)
         return np.concatenate([self._reach_obs, self.grasp_observation(np.ones(self.num_envs))], axis=1)
 
     def _controls(self, action: np.ndarray):

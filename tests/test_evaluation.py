@@ -1,0 +1,76 @@
+"""Table I's outputs, the scenarios, and the gating task with a freshly trained grasping policy."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from warpcatch.evaluation import table1 as T
+
+
+def _cells():
+    out = []
+    for sc in ("switch-0.15", "noise-5"):
+        for ob, rate in (("cylinder0", 0.5), ("ball", 0.9)):
+            out.append({"scenario": sc, "object": ob, "success_rate": rate if sc == "switch-0.15" else rate / 2,
+                        "failures": {"floor": 3, "slip": 1}, "system": "hand-coded switch"})
+    return out
+
+
+def test_table_and_its_files(tmp_path):
+    tab = T.table(_cells(), ["switch-0.15", "noise-5"], ["cylinder0", "ball"])
+    assert tab["switch-0.15"]["avg"] == pytest.approx(70.0)
+    assert tab["noise-5"]["per_object"]["ball"] == pytest.approx(45.0)
+    assert tab["noise-5"]["failures"] == {"floor": 6, "slip": 2}
+    doc = T.write_outputs(tmp_path, tab, ["cylinder0", "ball"], {"trials": 10})
+    rows = list(csv.reader((tmp_path / "table1.csv").read_text().splitlines()))
+    assert rows[0] == ["scenario", "source", "avg", "cylinder0", "ball"]
+    ours, paper, diff = rows[1:4]
+    assert ours[:3] == ["switch-0.15", "ours", "70"] and paper[:3] == ["switch-0.15", "paper", "72"]
+    assert paper[3:] == ["60", "90"]  # the paper's cylinder0 and ball in its T = 0.15 s row
+    assert diff[2:] == ["-2", "-10", "0"]
+    assert (tmp_path / "table1.png").stat().st_size > 1000
+    assert "| switch-0.15 | ours |" in (tmp_path / "table1.md").read_text()
+    assert json.loads((tmp_path / "table1.json").read_text())["table"]["noise-5"]["avg"] == doc["table"]["noise-5"][
+        "avg"]
+
+
+def test_paper_table_is_whole_and_cells_have_their_own_seeds():
+    for sc, (avg, per) in T.PAPER_TABLE1.items():
+        assert sc in T.SCENARIOS and len(per) == len(T.PAPER_OBJECTS) == 18
+        assert abs(np.mean(per) - avg) < 1.0  # the published average is the mean of its row
+    seeds = {T.cell_seed(0, sc, ob) for sc in T.SCENARIOS for ob in T.PAPER_OBJECTS}
+    assert len(seeds) == len(T.SCENARIOS) * len(T.PAPER_OBJECTS)
+    assert T.cell_seed(5, "noise-5", "ball") == T.cell_seed(5, "noise-5", "ball")
+
+
+@pytest.fixture(scope="module")
+def tiny_grasp(tmp_path_factory):
+    """A grasping policy trained for a few hundred steps by the project's own command."""
+    from warpcatch import cli
+
+    out = tmp_path_factory.mktemp("g") / "grasp"
+    rc = cli.main(["train", "grasp", "--steps", "256", "--num-envs", "8", "--shards", "1", "--n-steps", "32",
+                   "--batch-size", "128", "--eval-episodes", "0", "--no-progress", "--out", str(out)])
+    assert rc == 0
+    return out
+
+
+def test_gate_task_blends_the_frozen_policies(tiny_grasp):
+    from warpcatch.tasks.registry import make_task
+
+    t = make_task("gate", 4, seed=1, grasp_checkpoint=str(tiny_grasp), episode_time=0.4)
+    obs = t.reset()
+    assert obs.shape == (4, 58) and t.act_dim == 1
+    for step in range(t.max_episode_steps):
+        a = np.array([[-1.0], [1.0], [0.0], [-1.0]], np.float32)
+        r = t.step(a)
+        np.testing.assert_allclose(r.info["w_g"], [0.0, 1.0, 0.5, 0.0])
+        # the reward is the w-weighted blend of R_r and R_g (plus the hold reward)
+        terms = {k: r.info[f"reward/{k}"] for k in t.reward_term_names}
+        assert set(terms) == {"reach", "grasp", "hold"}
+    assert (r.info["phase"] == np.array([0, 1, 0, 0])).all()  # w_g > 0.5 counts as switched
+    t.close()
