@@ -1,0 +1,268 @@
+"""The catching system as a controller (warpcatch.system.controller): stand-in modules, the
+real robot's kinematics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from warpcatch.errors import WarpcatchError
+from warpcatch.system.controller import CatchingSystem, dls_joint_velocity, measure_latency
+from warpcatch.system.targets import DT
+from warpcatch.tasks.reach import action_to_twist
+
+
+class Ballistic:
+    """A stand-in predictor: constant velocity from the newest state."""
+
+    window = 10
+
+    def predict_trajectory(self, states, max_horizon, stop_x):
+        last = states[:, -1]
+        t = (np.arange(max_horizon) + 1) * DT
+        traj = np.repeat(last[:, None], max_horizon, axis=1)
+        traj[:, :, 0:3] = last[:, None, 0:3] + last[:, None, 7:10] * t[None, :, None]
+        return traj, traj[:, :, 0] >= stop_x
+
+
+def closest_scorer(obj_pos, obj_quat, obj_vel, hand_pos, hand_quat):
+    return -np.linalg.norm(np.asarray(obj_pos) - np.asarray(hand_pos)[:, None], axis=-1)
+
+
+class Linear:
+    """A stand-in policy acting on each row alone: tanh(obs W + b), recording its inputs."""
+
+    def __init__(self, obs_dim, act_dim, seed, scale=0.05, bias=0.0):
+        rng = np.random.default_rng(seed)
+        self.w = rng.normal(0.0, scale, (obs_dim, act_dim))
+        self.b = np.full(act_dim, bias) if np.ndim(bias) == 0 else np.asarray(bias, float)
+        self.seen = []
+
+    def __call__(self, obs):
+        obs = np.asarray(obs, np.float64)
+        self.seen.append(obs.copy())
+        return np.tanh(obs @ self.w + self.b)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    from warpcatch.assets.scene import build_scene
+
+    return build_scene(("cylinder0", "cylinder1", "cylinder2", "ball"), object_contacts=True)
+
+
+def make(scene, n=1, mode="switch", gate_bias=0.0, **kw):
+    reach = Linear(19, 6, 1, bias=0.3)
+    grasp = Linear(39, 22, 2, bias=0.2)
+    gate = Linear(58, 1, 3, scale=0.0, bias=gate_bias) if mode == "gate" else None
+    kw.setdefault("catch_region", "all")
+    return CatchingSystem(reach, closest_scorer, Ballistic(), grasp, gate, n=n, mode=mode, scene=scene, **kw)
+
+
+def flight(n, t, x0=2.0, vx=-4.5, z=0.9, y=0.0):
+    """Objects flying along -x at height z: positions (n, 3) at times t (n,)."""
+    t = np.broadcast_to(np.asarray(t, float), (n,))
+    pos = np.zeros((n, 3))
+    pos[:, 0] = np.broadcast_to(x0, (n,)) + np.broadcast_to(vx, (n,)) * t
+    pos[:, 1] = y
+    pos[:, 2] = z
+    return pos
+
+
+def start(system):
+    n = system.n
+    return np.tile(system.scene.arm_start, (n, 1)), np.zeros((n, 7)), np.tile(system.hand_open, (n, 1))
+
+
+def run(system, ticks, start_tick=0, **flight_kw):
+    """Feed two measurements then one act per tick, the arm following its targets; outputs."""
+    n = system.n
+    q, qd, fq = start(system)
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    outs = []
+    for i in range(start_tick, start_tick + ticks):
+        for s in (2 * i, 2 * i + 1):
+            system.observe_object(flight(n, s * DT, **flight_kw), quat, np.full(n, s * DT))
+        r = system.act(q, qd, fq, np.full(n, (2 * i + 1) * DT))
+        outs.append(r)
+        qd = (r["arm_q_target"] - q) / system.dt
+        q, fq = r["arm_q_target"], r["finger_target"]
+    return outs
+
+
+def test_no_target_until_window_plus_two_samples_then_the_hand_moves(scene):
+    s = make(scene, n=2)
+    k = s.selector.samples_needed
+    assert k == Ballistic.window + 2
+    q, qd, fq = start(s)
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (2, 1))
+    for i in range(k - 1):
+        s.observe_object(flight(2, i * DT), quat, np.full(2, i * DT))
+        r = s.act(q, qd, fq, i * DT)
+        assert not r["have_target"].any() and r["hold"].all()
+        np.testing.assert_array_equal(r["arm_q_target"], q)
+        np.testing.assert_array_equal(r["twist"], 0.0)
+        np.testing.assert_allclose(r["finger_target"], fq)
+    assert not s.reach.seen  # the reaching policy never ran without a target
+    s.observe_object(flight(2, (k - 1) * DT), quat, np.full(2, (k - 1) * DT))
+    r = s.act(q, qd, fq, (k - 1) * DT)
+    assert r["have_target"].all() and not r["hold"].any()
+    assert np.all(np.linalg.norm(r["twist"], axis=1) > 0.1)
+    assert np.all(np.abs(r["arm_q_target"] - q).max(axis=1) > 1e-4)
+    assert np.isfinite(r["arrival"]).all()
+    # only world 1 starts over: it holds again, world 0 keeps its target
+    s.reset(np.array([False, True]))
+    r = s.act(q, qd, fq, (k - 1) * DT)
+    assert r["have_target"].tolist() == [True, False]
+    np.testing.assert_array_equal(r["arm_q_target"][1], q[1])
+
+
+def test_hard_switch_when_arrival_drops_below_switch_time_and_sticks(scene):
+    s = make(scene, n=1, switch_time=0.15)
+    outs = run(s, 40)
+    phase = np.array([r["phase"][0] for r in outs])
+    arrival = np.array([r["arrival"][0] for r in outs])
+    first = int(np.argmax(phase == 1))
+    assert phase[first] == 1 and first > 6
+    assert np.all(phase[first:] == 1)  # sticky, also once the object has passed the robot
+    assert flight(1, (2 * 39 + 1) * DT)[0, 0] < -1.0
+    # after the switch the target stays; its arrival counts down from the last update
+    np.testing.assert_allclose(np.diff(arrival[first:]), -s.dt, atol=1e-9)
+    assert arrival[-1] < 0.0
+    assert arrival[first] <= 0.15 and np.all(arrival[:first][np.isfinite(arrival[:first])] > 0.15)
+    # before the switch: the open hand and the reaching twist; after it the grasping policy's action
+    for r in outs[:first]:
+        np.testing.assert_allclose(r["finger_target"][0], s.hand_open)
+    assert len(s.grasp.seen) == len(outs) - first
+    sg = s.grasp.seen[0]
+    assert sg.shape == (1, 39) and sg[0, -1] == 1.0
+    a_g = s.grasp(sg)
+    np.testing.assert_allclose(outs[first]["finger_target"][0], s.fingers_from_action(a_g[0, 6:22]))
+    # S_g's first three: the object relative to the palm, in the palm frame
+    from warpcatch.geometry import quat_to_mat
+
+    r = outs[first]
+    obj = flight(1, (2 * first + 1) * DT)
+    rel = quat_to_mat(r["palm_quat"])[0].T @ (obj[0] - r["palm_pos"][0])
+    np.testing.assert_allclose(sg[0, 0:3], rel, atol=1e-5)
+    np.testing.assert_allclose(sg[0, 16:19], [*(quat_to_mat(r["palm_quat"])[0].T @ [-4.5, 0.0, 0.0])], atol=1e-4)
+
+
+def test_gate_blends_the_two_policies_with_w_g_from_the_gate(scene):
+    s = make(scene, n=1, mode="gate", gate_bias=np.arctanh(0.2))  # gate output 0.2 -> w_g 0.6
+    outs = run(s, 10)
+    r = outs[-1]
+    assert r["have_target"][0]
+    np.testing.assert_allclose(r["w_g"], 0.6)
+    assert r["phase"][0] == 1  # w_g > 0.5
+    a_r6 = np.tanh(s.reach.seen[-1] @ s.reach.w + s.reach.b)
+    a_g = np.tanh(s.grasp.seen[-1] @ s.grasp.w + s.grasp.b)
+    a = 0.6 * a_g + 0.4 * np.concatenate([a_r6, s.open_action[None]], axis=1)
+    from warpcatch.geometry import quat_to_mat
+
+    rot = quat_to_mat(r["palm_quat"])
+    np.testing.assert_allclose(r["twist"], action_to_twist(a[:, :6], rot, 1.7, 2.5, "palm"), atol=1e-5)
+    np.testing.assert_allclose(r["finger_target"], s.fingers_from_action(a[:, 6:22]))
+    # the gate saw S_r of the tick before (GateTask's order) ++ S_g of this tick
+    g = s.gate.seen[-1]
+    assert g.shape == (1, 58)
+    np.testing.assert_allclose(g[:, :19], s.reach.seen[-2])
+    np.testing.assert_allclose(g[:, 19:], s.grasp.seen[-1])
+    # a gate saying -1 leaves the reaching policy in control (w_g = 0): fingers open
+    s0 = make(scene, n=1, mode="gate", gate_bias=-50.0)
+    r0 = run(s0, 10)[-1]
+    assert r0["w_g"][0] == 0.0 and r0["phase"][0] == 0
+    np.testing.assert_allclose(r0["finger_target"][0], s0.hand_open, atol=1e-9)
+
+
+def test_host_ik_reproduces_the_twist_at_a_well_conditioned_pose(scene):
+    s = make(scene, nullspace_gain=0.0)
+    q = scene.arm_start[None].astype(float)
+    _, _, jac = s.kin.fk(q)
+    twist = np.array([[0.2, -0.1, 0.15, 0.3, -0.2, 0.1]])
+    target, vel = s.joint_targets(q, jac, twist)
+    np.testing.assert_allclose(vel, (target - q) / s.dt, atol=1e-12)
+    got = (jac @ ((target - q) / s.dt)[:, :, None])[:, :, 0]
+    # damped least squares: J dq = J J^T (J J^T + lambda^2 I)^-1 twist, within 5 % of the twist here
+    a = jac @ jac.transpose(0, 2, 1)
+    np.testing.assert_allclose(got[0], a[0] @ np.linalg.solve(a[0] + s.damping**2 * np.eye(6), twist[0]), atol=1e-9)
+    assert s.damping == 0.05  # SimConfig.ik_damping
+    assert np.linalg.norm(got - twist) < 0.05 * np.linalg.norm(twist)
+    # with the null-space posture term, away from the posture: the hand's twist is kept
+    s2 = make(scene, nullspace_gain=2.0)
+    q2 = q + np.array([[0.2, -0.1, 0.15, 0.1, -0.2, 0.1, 0.3]])
+    _, _, jac2 = s2.kin.fk(q2)
+    t2, _ = s2.joint_targets(q2, jac2, twist)
+    got2 = (jac2 @ ((t2 - q2) / s2.dt)[:, :, None])[:, :, 0]
+    assert np.linalg.norm(got2 - twist) < 0.05 * np.linalg.norm(twist)
+    plain = dls_joint_velocity(jac2, twist, s2.damping)
+    assert np.abs((t2 - q2) / s2.dt - plain).max() > 1e-3  # the posture term did something
+
+
+def test_host_ik_keeps_joint_speed_and_range_limits(scene):
+    s = make(scene, nullspace_gain=0.0)
+    q = scene.arm_start[None].astype(float)
+    _, _, jac = s.kin.fk(q)
+    fast = np.array([[5.0, -3.0, 4.0, 6.0, -5.0, 4.0]])
+    target, _ = s.joint_targets(q, jac, fast)
+    step = np.abs(target - q)[0]
+    assert np.all(step <= s.vel_limit * s.dt + 1e-12)
+    assert np.isclose((step / (s.vel_limit * s.dt)).max(), 1.0)  # scaled down to the limit, not clipped
+    dq = dls_joint_velocity(jac, fast, s.damping)
+    np.testing.assert_allclose((target - q) / np.linalg.norm(target - q), dq / np.linalg.norm(dq), atol=1e-9)
+    # a joint a hair from its upper limit, driven up: the target stops at the limit
+    j = 3
+    q2 = q.copy()
+    q2[0, j] = s.q_hi[j] - 1e-3
+    _, _, jac2 = s.kin.fk(q2)
+    e = np.zeros((1, 7))
+    e[0, j] = 2.0
+    t2, _ = s.joint_targets(q2, jac2, (jac2 @ e[:, :, None])[:, :, 0])
+    assert t2[0, j] == s.q_hi[j]
+    assert np.all((t2 >= s.q_lo) & (t2 <= s.q_hi))
+    # with the acceleration limits, a command from rest changes by at most acc_limit * dt
+    s3 = make(scene, nullspace_gain=0.0, accel_limits=True)
+    t3, v3 = s3.joint_targets(q, jac, fast)
+    assert np.all(np.abs(v3[0]) <= s3.acc_limit * s3.dt + 1e-9)
+    assert np.abs(v3[0]).max() > 0.5 * s3.acc_limit.min() * s3.dt
+
+
+@pytest.mark.parametrize("mode", ["switch", "gate"])
+def test_batched_equals_one_by_one(scene, mode):
+    kw = {"x0": np.array([2.0, 2.2, 1.9]), "vx": np.array([-4.5, -4.2, -4.8]), "z": np.array([0.9, 1.0, 0.8])}
+    objects = ("cylinder0", "ball", "cylinder2")
+    bias = np.arctanh(0.3)
+    b = make(scene, n=3, mode=mode, gate_bias=bias, objects=objects, switch_time=(0.15, 0.2, 0.1),
+             catch_region="reach")
+    outs = run(b, 30, **kw)
+    for w in range(3):
+        one = make(scene, n=1, mode=mode, gate_bias=bias, objects=objects[w], switch_time=(0.15, 0.2, 0.1)[w],
+                   catch_region="reach")
+        ref = run(one, 30, **{k: v[w] for k, v in kw.items()})
+        for rb, r1 in zip(outs, ref):
+            for key in ("arm_q_target", "finger_target", "twist", "phase", "w_g", "have_target", "arrival",
+                        "target_pos"):
+                np.testing.assert_allclose(rb[key][w], r1[key][0], atol=1e-9, err_msg=f"{key}, world {w}")
+    if mode == "switch":
+        assert outs[-1]["phase"].all()  # every world switched within the run
+    assert np.any([r["have_target"].all() for r in outs])
+
+
+def test_bad_arguments_raise(scene):
+    with pytest.raises(WarpcatchError):
+        make(scene, mode="blend")
+    with pytest.raises(WarpcatchError):
+        CatchingSystem(Linear(19, 6, 1), closest_scorer, Ballistic(), Linear(39, 22, 2), None, mode="gate",
+                       scene=scene)
+    with pytest.raises(WarpcatchError):
+        make(scene, objects="no_such_object")
+    s = make(scene, n=2)
+    with pytest.raises(WarpcatchError):
+        s.observe_object(np.zeros((3, 3)), np.zeros((3, 4)), 0.0)
+
+
+def test_measure_latency_reports_median_and_p99(scene):
+    s = make(scene, mode="gate")
+    res = measure_latency(s, ticks=20, warmup=2)
+    assert res["ticks"] == 20 and 0.0 < res["median_ms"] <= res["p99_ms"] <= res["max_ms"]
+    assert 0.0 < res["target_share"] <= 1.0

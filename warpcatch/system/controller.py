@@ -1,0 +1,558 @@
+"""The catching system as one controller (paper III): measurements in, joint targets out.
+
+:class:`CatchingSystem` holds the five frozen modules (object state predictor, quality
+network, reaching, grasping and gating policies) for ``n`` worlds (``n = 1`` for a robot) and
+no simulator. Its caller feeds it
+
+* ``observe_object(pos, quat, t)``: one object pose measurement per world at 100 Hz; the
+  controller keeps the last ``window + 2`` (``TargetSelector.samples_needed``), all the
+  predictor reads;
+* ``act(arm_q, arm_qd, finger_q, t)``: the robot's joint state at 50 Hz; it returns the arm
+  joint targets, the finger targets and what led to them.
+
+One ``act`` tick, batched over the worlds (no Python loop over them):
+
+1. Forward kinematics on the host (:class:`~warpcatch.sim.arm_kinematics.ArmKinematics`): the
+   palm site's pose, its 6 x 7 Jacobian, the palm's linear velocity J_v qd, and the grasp
+   centre, the open hand's key-point median (a fixed point of the palm frame, computed once at
+   the start configuration as the catching task does).
+2. The target (:class:`~warpcatch.system.targets.TargetSelector`, every tick: the
+   predictor's trajectory from the last ``window + 2`` samples, the quality network's best pose
+   on it inside the reaching policy's catch region, for the current grasp centre and palm
+   orientation). ``arrival`` is counted from ``t`` (from the newest sample when ``t`` is None);
+   after the hard switch the target is no longer updated and ``arrival`` counts down from the
+   last update (negative once the predicted time has passed).
+3. The reaching policy's S_r (:func:`~warpcatch.tasks.reach.reach_observation`, clipped to
+   +-3 as in the catching task) and action; the grasping policy's S_g
+   (:meth:`CatchTask.grasp_observation`'s layout, phase flag 1, the object's velocity the
+   backward difference of its last three positions, as :class:`NoisyObserver` gives it).
+4. ``mode="switch"``: the paper's hard switch, sticky per world, once the target is predicted
+   to be reached within ``switch_time``: before it the reaching policy moves the open hand,
+   after it the grasping policy moves hand and fingers. ``mode="gate"``: the gating network
+   sees S_r ++ S_g (as ``GateTask._observe``: the S_r part is the one of the tick before, as the
+   gate was trained on; zero on a world's first tick) and w_g = (a + 1) / 2 blends the two
+   policies' normalised actions, a = w_g a_g + (1 - w_g) a_r (a_r's fingers the open hand).
+   ``phase`` turns 1 at the first tick with w_g > 0.5 (as the gate task's failure reasons).
+5. The hand twist -> arm joint targets on the host, as the simulator's IK kernel does it
+   (:func:`dls_joint_velocity`): damped least squares with the simulator's lambda
+   (``SimConfig.ik_damping``), the null-space posture term towards the start configuration
+   with the reaching policy's gain (``ik_nullspace_gain`` of its task config), the joint
+   velocity scaled down uniformly within ``speed_share`` of the URDF velocity limits (with
+   ``accel_limits`` also within the spec's acceleration and jerk limits, against the previous
+   tick's command), then q_target = q + dq dt clamped to the joint ranges, the step within
+   the velocity limits. Finger targets from the action (or the open hand).
+
+Worlds without ``window + 2`` measurements since their reset, and (switch mode) worlds still
+reaching with no target, hold still: arm targets = the measured joints, fingers open.
+
+Measurements are expected at 100 Hz (the predictor's 0.01 s); ``t`` in seconds on one clock
+for measurements and ticks.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from warpcatch import config as C
+from warpcatch.errors import WarpcatchError
+from warpcatch.geometry import mat_to_quat, quat_to_mat, relative_quat
+from warpcatch.tasks.reach import (
+    FRANKA_MAX_ANGULAR_SPEED,
+    FRANKA_MAX_LINEAR_SPEED,
+    action_to_twist,
+    geometric_median,
+    reach_observation,
+)
+
+SR_DIM, SG_DIM = 19, 39
+
+
+def dls_joint_velocity(jac, twist, damping: float, q=None, posture=None, nullspace_gain: float = 0.0) -> np.ndarray:
+    """Joint velocities (n, 7) for world-frame twists (n, 6) by damped least squares:
+    dq = J^T (J J^T + lambda^2 I)^-1 twist + (I - J^+ J) k (posture - q), J^+ the damped
+    pseudo-inverse (the simulator's ``ik_twist_to_targets``, in float64)."""
+    jac = np.asarray(jac, np.float64)
+    jt = jac.transpose(0, 2, 1)
+    a = jac @ jt + (damping * damping) * np.eye(jac.shape[1])
+    rhs = np.asarray(twist, np.float64)[:, :, None]
+    r = None
+    if nullspace_gain > 0.0:
+        r = nullspace_gain * (np.asarray(posture, np.float64) - np.asarray(q, np.float64))
+        rhs = np.concatenate([rhs, (jac @ r[:, :, None])], axis=2)
+    y = np.linalg.solve(a, rhs)
+    dq = (jt @ y[:, :, :1])[:, :, 0]
+    if r is not None:
+        dq += r - (jt @ y[:, :, 1:2])[:, :, 0]
+    return dq
+
+
+def limit_joint_velocity(dq, vel_limit, prev_vel=None, prev_acc=None, acc_limit=None, jerk_limit=None, dt=0.02):
+    """The simulator's rate limits on desired joint velocities ``dq`` (n, 7): scaled down
+    uniformly so no joint exceeds ``vel_limit``; with ``prev_vel`` (the previous command) the
+    change scaled down uniformly within ``acc_limit`` and, with ``prev_acc``, the change of
+    acceleration within ``jerk_limit``. Returns (velocity command, its acceleration)."""
+    dq = np.asarray(dq, np.float64)
+    with np.errstate(divide="ignore"):
+        scale = np.minimum(1.0, np.min(vel_limit / np.abs(dq), axis=1, initial=np.inf))
+    dq = dq * scale[:, None]
+    if prev_vel is None:
+        return dq, np.zeros_like(dq)
+    acc = (dq - prev_vel) / dt
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.minimum(1.0, np.min(np.where(np.abs(acc) > 0, acc_limit / np.abs(acc), np.inf), axis=1))
+    acc = acc * s[:, None]
+    if prev_acc is not None:
+        jerk = (acc - prev_acc) / dt
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.minimum(1.0, np.min(np.where(np.abs(jerk) > 0, jerk_limit / np.abs(jerk), np.inf), axis=1))
+        acc = prev_acc + (acc - prev_acc) * s[:, None]
+    return prev_vel + acc * dt, acc
+
+
+def _task_config(policy) -> dict:
+    return dict((getattr(policy, "extra", None) or {}).get("task_config") or {})
+
+
+def _speeds(policy) -> tuple[float, float]:
+    tc = _task_config(policy)
+    return (float(tc.get("max_linear_speed", FRANKA_MAX_LINEAR_SPEED)),
+            float(tc.get("max_angular_speed", FRANKA_MAX_ANGULAR_SPEED)))
+
+
+def object_axes(objects, n: int) -> np.ndarray:
+    """Unit major axes (n, 3) in the object frame (zero rows: no axis) from one catalog name,
+    ``n`` names, or an (n, 3) / (3,) array of axes."""
+    if isinstance(objects, str):
+        objects = [objects] * n
+    if len(objects) and isinstance(objects[0], str):
+        from warpcatch.assets.objects import load_catalog
+
+        cat = load_catalog()
+        unknown = [o for o in objects if o not in cat]
+        if unknown:
+            raise WarpcatchError(f"CatchingSystem: unknown objects {unknown}")
+        ax = [(0.0, 0.0, 0.0) if cat[o].major_axis is None else cat[o].major_axis for o in objects]
+    else:
+        ax = objects
+    ax = np.broadcast_to(np.asarray(ax, np.float64), (n, 3)).copy()
+    nrm = np.linalg.norm(ax, axis=1, keepdims=True)
+    return np.where(nrm > 1e-9, ax / np.maximum(nrm, 1e-12), 0.0)
+
+
+class CatchingSystem:
+    """The five modules over ``n`` worlds at 100 / 50 Hz (module docstring).
+
+    ``reach``, ``grasp``, ``gate``: callables obs (b, d) -> actions (b, k) in [-1, 1] (a
+    :class:`~warpcatch.policies.PolicyRunner` or a stand-in; their ``extra["task_config"]``,
+    where present, gives action speeds, the catch region and the IK's null-space gain);
+    ``quality``: a scorer as :class:`~warpcatch.quality.QualityScorer`; ``predictor``: with
+    ``window`` and ``predict_trajectory`` (:class:`~warpcatch.learn.predictor.Predictor`).
+    ``mode``: "switch" or "gate" (default: "gate" when a gate is given). ``objects``: the
+    object's catalog name (one, or one per world) or its major axis per world (zero: none).
+    ``scene``: the robot's scene (:func:`~warpcatch.assets.scene.build_scene`, built when None).
+    """
+
+    def __init__(self, reach, quality, predictor, grasp, gate=None, *, n: int = 1, mode: str | None = None,
+                 switch_time=0.15, objects="cylinder0", scene=None, horizon: int = 60, stride: int = 1,
+                 predict_every: int = 1, repredict_distance: float = 0.02, stop_x: float = -0.3,
+                 catch_region: str = "reach", ik_damping: float | None = None, nullspace_gain: float | None = None,
+                 speed_share: float | None = None, accel_limits: bool = False, dt: float = 1.0 / C.CONTROL_HZ):
+        import mujoco
+
+        from warpcatch.sim.arm_kinematics import ArmKinematics
+        from warpcatch.sim.simulator import SimConfig
+        from warpcatch.system.targets import TargetSelector
+
+        mode = mode or ("gate" if gate is not None else "switch")
+        if mode not in ("switch", "gate"):
+            raise WarpcatchError(f"CatchingSystem: mode must be 'switch' or 'gate', not {mode!r}")
+        if mode == "gate" and gate is None:
+            raise WarpcatchError("CatchingSystem: gate mode needs a gating policy")
+        if catch_region not in ("reach", "all"):
+            raise WarpcatchError(f"CatchingSystem: catch_region must be 'reach' or 'all', not {catch_region!r}")
+        self.n = n = int(n)
+        self.mode = mode
+        self.reach, self.quality, self.predictor, self.grasp, self.gate = reach, quality, predictor, grasp, gate
+        self.dt = float(dt)
+        if scene is None:
+            from warpcatch.assets.scene import build_scene
+            from warpcatch.tasks.reach import TRAINING_OBJECTS
+
+            scene = build_scene(TRAINING_OBJECTS, object_contacts=True)
+        self.scene = sc = scene
+        self.kin = ArmKinematics(sc)
+        simcfg = SimConfig()
+        rcfg = _task_config(reach)
+        self.reach_frame = rcfg.get("action_frame", "palm")
+        self.reach_rotmat = bool(rcfg.get("observe_rotation_matrix", True))
+        self.reach_speeds = _speeds(reach)
+        self.grasp_speeds = _speeds(grasp)
+        self.gate_speeds = _speeds(gate) if gate is not None else self.grasp_speeds
+        self.damping = float(simcfg.ik_damping if ik_damping is None else ik_damping)
+        self.nullspace_gain = float(rcfg.get("ik_nullspace_gain", 0.0) if nullspace_gain is None else nullspace_gain)
+        share = float(simcfg.arm_speed_share if speed_share is None else speed_share)
+        self.vel_limit = np.asarray(sc.arm_vel_limit, np.float64) * share
+        self.acc_limit = np.asarray(sc.arm_acc_limit, np.float64)
+        self.jerk_limit = np.asarray(sc.arm_jerk_limit, np.float64)
+        self.accel_limits = bool(accel_limits)
+        self.posture = np.asarray(sc.arm_start, np.float64)
+        self.q_lo, self.q_hi = self.kin.q_lo, self.kin.q_hi
+        m = sc.mjm
+        hr = m.actuator_ctrlrange[sc.hand_act].astype(np.float64)
+        self.hand_lo, self.hand_hi = hr[:, 0], hr[:, 1]
+        self.hand_open = np.asarray(sc.hand_open, np.float64)
+        self.open_action = 2.0 * (self.hand_open - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0
+        # the start configuration: grasp centre in the palm frame, the shoulder (joint 2's anchor)
+        d = mujoco.MjData(m)
+        d.qpos[:] = sc.start_qpos()
+        mujoco.mj_forward(m, d)
+        palm_pos = d.site_xpos[sc.palm_site].astype(np.float64)
+        palm_rot = d.site_xmat[sc.palm_site].reshape(3, 3).astype(np.float64)
+        self.grasp_local = palm_rot.T @ (geometric_median(d.site_xpos[sc.kp_sites].astype(np.float64)) - palm_pos)
+        self.shoulder = np.array(d.xanchor[sc.arm_joints[1]], np.float64)
+        region = {}
+        if catch_region == "reach":
+            from warpcatch.tasks.reach import ReachConfig
+
+            rd = ReachConfig()
+            region = {"centre": self.shoulder, "radius": float(rcfg.get("reach_radius", rd.reach_radius)),
+                      "x_range": tuple(rcfg.get("target_x", rd.target_x)),
+                      "min_z": float(rcfg.get("target_min_z", rd.target_min_z))}
+        self.selector = TargetSelector(predictor, quality, n, horizon=horizon, stride=stride,
+                                       predict_every=predict_every, repredict_distance=repredict_distance,
+                                       stop_x=stop_x, **region)
+        self.k = k = self.selector.samples_needed
+        self.axes_local = object_axes(objects, n)
+        self.switch_time = np.broadcast_to(np.asarray(switch_time, np.float64), (n,)).copy()
+        # per-world state
+        self.hist_pos = np.zeros((n, k, 3))
+        self.hist_quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, k, 1))
+        self.hist_time = np.zeros((n, k))
+        self.count = np.zeros(n, np.int64)
+        self.arrival_ref = np.zeros(n)  # newest sample's time at each world's last target update
+        self.phase = np.zeros(n, np.int8)
+        self.w_g = np.zeros(n)
+        self.prev_sr = np.zeros((n, SR_DIM), np.float32)
+        self.cmd_vel = np.zeros((n, self.kin.narm))
+        self.cmd_acc = np.zeros((n, self.kin.narm))
+        self.timings = {"fk_s": 0.0, "targets_s": 0.0, "policies_s": 0.0, "ik_s": 0.0}
+
+    # ------------------------------------------------------------------------------------
+    @classmethod
+    def from_checkpoints(cls, reach=None, quality=None, predictor=None, grasp=None, gate=None, *,
+                         mode: str | None = None, quality_dtype: str = "float32", **kwargs) -> CatchingSystem:
+        """From checkpoint paths (None: the shipped ``checkpoints/<module>``; the gate is
+        loaded only for ``mode="gate"``, the default when a gate path is given)."""
+        from warpcatch.errors import fail
+        from warpcatch.paths import shipped_checkpoint
+        from warpcatch.policies import load_policy
+        from warpcatch.system.targets import load_modules
+
+        mode = mode or ("gate" if gate is not None else "switch")
+        r, q, p = load_modules(reach, quality, predictor, quality_dtype)
+        g = load_policy(grasp or shipped_checkpoint("grasp"))
+        if g.extra.get("task") != "catch":
+            raise fail(g.path, "not a grasping policy (trained on the catching task)")
+        gt = None
+        if mode == "gate":
+            gt = load_policy(gate or shipped_checkpoint("gate"))
+            if gt.extra.get("task") != "gate":
+                raise fail(gt.path, "not a gating policy (trained on the gate task)")
+        return cls(r, q, p, g, gt, mode=mode, **kwargs)
+
+    # ------------------------------------------------------------------------------------
+    def _mask(self, mask) -> np.ndarray:
+        return np.ones(self.n, bool) if mask is None else np.asarray(mask, bool)
+
+    def _per_world(self, x, width=None) -> np.ndarray:
+        shape = (self.n,) if width is None else (self.n, width)
+        a = np.asarray(x, np.float64)
+        if a.shape != shape and a.size != 1:
+            raise WarpcatchError(f"CatchingSystem: expected shape {shape}, got {a.shape}")
+        return np.broadcast_to(a, shape)
+
+    def reset(self, mask=None, objects=None, switch_time=None) -> None:
+        """A new throw in the worlds of ``mask`` (default all): measurements, target, phase and
+        the rate limits' memory cleared; optionally new objects or switch times for them."""
+        m = self._mask(mask)
+        self.count[m] = 0
+        self.selector.reset(m)
+        self.phase[m] = 0
+        self.w_g[m] = 0.0
+        self.prev_sr[m] = 0.0
+        self.cmd_vel[m] = 0.0
+        self.cmd_acc[m] = 0.0
+        if objects is not None:
+            self.axes_local[m] = object_axes(objects, self.n)[m]
+        if switch_time is not None:
+            self.switch_time[m] = np.broadcast_to(np.asarray(switch_time, np.float64), (self.n,))[m]
+
+    def observe_object(self, pos, quat, t, mask=None) -> None:
+        """One 100 Hz object pose measurement: pos (n, 3), quat (n, 4) w-first, t (n,) or a
+        scalar, seconds; only the worlds in ``mask`` (default all) take it."""
+        m = self._mask(mask)
+        idx = np.flatnonzero(m)
+        slot = self.count[idx] % self.k
+        self.hist_pos[idx, slot] = self._per_world(pos, 3)[idx]
+        self.hist_quat[idx, slot] = self._per_world(quat, 4)[idx]
+        self.hist_time[idx, slot] = self._per_world(t)[idx]
+        self.count[idx] += 1
+
+    def samples(self, k: int | None = None) -> dict:
+        """The last ``k`` (default ``window + 2``) measurements, oldest first, and ``valid``."""
+        k = self.k if k is None else int(k)
+        i = self.count[:, None] - k + np.arange(k)[None, :]
+        slot = np.maximum(i, 0) % self.k
+        rows = np.arange(self.n)[:, None]
+        return {"pos": self.hist_pos[rows, slot], "quat": self.hist_quat[rows, slot],
+                "time": self.hist_time[rows, slot], "valid": i >= 0}
+
+    def object_state(self, hs: dict) -> dict:
+        """Newest measured pose and the backward-difference velocity (zero with < 3 samples)."""
+        from warpcatch.system.targets import DT
+
+        p = hs["pos"][:, -3:]
+        v = (3.0 * p[:, 2] - 4.0 * p[:, 1] + p[:, 0]) / (2.0 * DT)
+        v[~hs["valid"][:, -3:].all(axis=1)] = 0.0
+        return {"pos": p[:, 2], "quat": hs["quat"][:, -1], "linvel": v}
+
+    # ------------------------------------------------------------------------------------
+    def grasp_observation(self, palm_pos, palm_rot, palm_quat, palm_linvel, finger_q, obj: dict) -> np.ndarray:
+        """S_g (39, :meth:`CatchTask.grasp_observation`'s layout) with the phase flag 1."""
+        rt = np.transpose(palm_rot, (0, 2, 1))
+        q_rel = relative_quat(palm_quat, obj["quat"])
+        parts = [np.einsum("nij,nj->ni", rt, obj["pos"] - palm_pos), q_rel, quat_to_mat(q_rel).reshape(-1, 9),
+                 np.einsum("nij,nj->ni", rt, obj["linvel"]), np.einsum("nij,nj->ni", rt, palm_linvel),
+                 2.0 * (np.asarray(finger_q, np.float64) - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo,
+                                                                                      1e-6) - 1.0,
+                 np.ones((self.n, 1))]
+        return np.clip(np.concatenate(parts, axis=1).astype(np.float32), -5.0, 5.0)
+
+    def fingers_from_action(self, a) -> np.ndarray:
+        """[-1, 1]^16 -> finger joint targets over each joint's range."""
+        return self.hand_lo + 0.5 * (np.asarray(a, np.float64) + 1.0) * (self.hand_hi - self.hand_lo)
+
+    def joint_targets(self, arm_q, jac, twist, hold=None):
+        """World twists (n, 6) -> (arm joint targets (n, 7), joint velocity command (n, 7)):
+        DLS with the null-space term, the rate limits, the joint ranges; ``hold`` worlds keep
+        their joints (and their rate limits' memory is cleared)."""
+        q = np.asarray(arm_q, np.float64)
+        dq = dls_joint_velocity(jac, twist, self.damping, q, self.posture, self.nullspace_gain)
+        if self.accel_limits:
+            vel, acc = limit_joint_velocity(dq, self.vel_limit, self.cmd_vel, self.cmd_acc, self.acc_limit,
+                                            self.jerk_limit, self.dt)
+        else:
+            vel, acc = limit_joint_velocity(dq, self.vel_limit)
+        if hold is not None:
+            vel[hold] = 0.0
+            acc[hold] = 0.0
+        self.cmd_vel, self.cmd_acc = vel, acc
+        step = self.vel_limit * self.dt
+        target = np.clip(q + vel * self.dt, self.q_lo, self.q_hi)
+        target = q + np.clip(target - q, -step, step)
+        return target, vel
+
+    def act(self, arm_q, arm_qd, finger_q, t=None) -> dict:
+        """One 50 Hz tick (module docstring): arm_q, arm_qd (n, 7), finger_q (n, 16), t (n,)
+        or a scalar (s, the measurements' clock; None: the newest measurement's time).
+
+        Returns arm_q_target, arm_qd_target (n, 7), finger_target (n, 16), twist (n, 6, world
+        frame), phase (n,) int8, w_g (n,), have_target, hold (n,) bool, target_pos,
+        target_quat, target_vel, arrival (s from t), palm_pos, palm_quat, grasp_centre."""
+        from warpcatch.equations import approach_vector
+
+        n, sel = self.n, self.selector
+        q = self._per_world(arm_q, self.kin.narm)
+        qd = self._per_world(arm_qd, self.kin.narm)
+        fq = self._per_world(finger_q, len(self.hand_lo))
+        t0 = time.perf_counter()
+        palm_pos, palm_rot, jac = self.kin.fk(q)
+        palm_quat = mat_to_quat(palm_rot)
+        centre = palm_pos + np.einsum("nij,j->ni", palm_rot, self.grasp_local)
+        palm_linvel = np.einsum("nij,nj->ni", jac[:, :3], qd)
+        t1 = time.perf_counter()
+        # the target
+        hs = self.samples()
+        ready = hs["valid"].all(axis=1)
+        live = ready & (self.phase == 0) if self.mode == "switch" else ready
+        newest = hs["time"][:, -1]
+        if live.any():
+            sel.update(hs["pos"], hs["quat"], newest, centre, palm_quat, mask=live)
+            self.arrival_ref[live] = newest[live]
+        have = sel.have & ready
+        now = newest if t is None else self._per_world(t)
+        arrival = sel.arrival - (now - self.arrival_ref)
+        rot = quat_to_mat(sel.target_quat)
+        axis = np.einsum("nij,nj->ni", rot, self.axes_local)
+        has_axis = (np.linalg.norm(self.axes_local, axis=1) > 0.5).astype(np.int32)
+        v_a = approach_vector(sel.target_vel, axis, has_axis, gravity=C.GRAVITY)
+        t2 = time.perf_counter()
+        # the policies
+        sr = np.clip(reach_observation(palm_pos, palm_quat, sel.target_pos, sel.target_quat, v_a, self.reach_rotmat),
+                     -3.0, 3.0)
+        sr[~have] = 0.0
+        a_r6 = np.zeros((n, 6))
+        if have.any():
+            a_r6 = np.asarray(self.reach(sr), np.float64).copy()
+            a_r6[~have] = 0.0
+        sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, self.object_state(hs))
+        fingers = np.tile(self.hand_open, (n, 1))
+        if self.mode == "switch":
+            twist = action_to_twist(a_r6, palm_rot, *self.reach_speeds, self.reach_frame).astype(np.float64)
+            switch = (self.phase == 0) & have & (arrival <= self.switch_time)
+            self.phase[switch] = 1
+            after = (self.phase == 1) & ready
+            if after.any():
+                a_g = np.asarray(self.grasp(sg[after]), np.float64)
+                twist[after] = action_to_twist(a_g[:, :6], palm_rot[after], *self.grasp_speeds, "palm")
+                fingers[after] = self.fingers_from_action(a_g[:, 6:22])
+            self.w_g = self.phase.astype(np.float64)
+            hold = ~ready | ((self.phase == 0) & ~have)
+        else:
+            gate_obs = np.concatenate([self.prev_sr, sg], axis=1)
+            self.prev_sr = np.where(ready[:, None], sr, self.prev_sr)
+            hold = ~ready
+            w = np.zeros(n)
+            if ready.any():
+                w[ready] = np.clip((np.asarray(self.gate(gate_obs[ready]), np.float64)[:, 0] + 1.0) / 2.0, 0.0, 1.0)
+                a_g = np.zeros((n, 22))
+                a_g[ready] = np.asarray(self.grasp(sg[ready]), np.float64)
+            else:
+                a_g = np.zeros((n, 22))
+            self.w_g = w
+            a_r = np.concatenate([a_r6, np.tile(self.open_action, (n, 1))], axis=1)
+            a = w[:, None] * a_g + (1.0 - w[:, None]) * a_r
+            twist = action_to_twist(a[:, :6], palm_rot, *self.gate_speeds, "palm").astype(np.float64)
+            fingers[ready] = self.fingers_from_action(a[ready, 6:22])
+            self.phase[ready & (w > 0.5)] = 1
+        twist[hold] = 0.0
+        fingers[hold] = self.hand_open
+        t3 = time.perf_counter()
+        target, vel = self.joint_targets(q, jac, twist, hold)
+        target[hold] = q[hold]
+        t4 = time.perf_counter()
+        for key, dt in (("fk_s", t1 - t0), ("targets_s", t2 - t1), ("policies_s", t3 - t2), ("ik_s", t4 - t3)):
+            self.timings[key] += dt
+        return {"arm_q_target": target, "arm_qd_target": vel, "finger_target": fingers, "twist": twist,
+                "phase": self.phase.copy(), "w_g": self.w_g.copy(), "have_target": have, "hold": hold,
+                "target_pos": sel.target_pos.copy(), "target_quat": sel.target_quat.copy(),
+                "target_vel": sel.target_vel.copy(), "arrival": np.where(have, arrival, np.inf),
+                "palm_pos": palm_pos, "palm_quat": palm_quat, "grasp_centre": centre}
+
+
+# -- latency ------------------------------------------------------------------------------------
+def standin_policy(obs_dim: int, act_dim: int, net_arch=(256, 256), activation: str = "tanh", seed: int = 0):
+    """An untrained PPO policy of the shipped policies' size (SB3 MLP, ``net_arch``) as a
+    :class:`~warpcatch.policies.PolicyRunner`: for timing where a checkpoint is missing."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    from warpcatch.policies import PolicyRunner, activation_class
+
+    torch.manual_seed(seed)
+    obs_space = gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32)
+    act_space = gym.spaces.Box(-1.0, 1.0, (act_dim,), np.float32)
+    arch = list(net_arch)
+    policy = ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, net_arch={"pi": arch, "vf": arch},
+                               activation_fn=activation_class(activation)).eval()
+    extra = {"act_low": [-1.0] * act_dim, "act_high": [1.0] * act_dim, "standin": True}
+    return PolicyRunner(policy, np.zeros(obs_dim), np.ones(obs_dim), True, 10.0, 1e-8, {}, extra, None)
+
+
+def shipped_system(mode: str = "gate", **kwargs) -> tuple[CatchingSystem, list]:
+    """One world with the shipped predictor, quality network and reaching policy, and the
+    shipped grasping / gating policies, or stand-ins of their size where they are missing.
+    Returns (system, names of the stand-ins)."""
+    from warpcatch.paths import shipped_checkpoint
+    from warpcatch.policies import load_policy
+    from warpcatch.system.targets import load_modules
+
+    r, q, p = load_modules()
+    standins = []
+
+    def policy(name, obs_dim, act_dim):
+        try:
+            return load_policy(shipped_checkpoint(name))
+        except (WarpcatchError, OSError):
+            standins.append(name)
+            return standin_policy(obs_dim, act_dim)
+
+    g = policy("grasp", SG_DIM, 22)
+    gt = policy("gate", SR_DIM + SG_DIM, 1) if mode == "gate" else None
+    return CatchingSystem(r, q, p, g, gt, n=1, mode=mode, **kwargs), standins
+
+
+def measure_latency(system: CatchingSystem, ticks: int = 200, warmup: int = 10, throw_ticks: int = 35) -> dict:
+    """Wall time of one 50 Hz tick of one world (two ``observe_object`` calls and one
+    ``act``), on one torch thread, over ``ticks`` ticks of synthetic throws (the paper's
+    centre throw, a new one every ``throw_ticks``; the arm follows its targets exactly).
+    Returns median_ms, p99_ms, mean_ms, max_ms, ticks, target_share (ticks with a target),
+    and the per-stage mean ms (fk, targets, policies, ik)."""
+    import torch
+
+    from warpcatch.geometry import quat_mul, rotvec_to_quat
+    from warpcatch.system.targets import DT
+    from warpcatch.tasks.reach import ballistic_state
+
+    if system.n != 1:
+        raise WarpcatchError("measure_latency: a system of one world")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        throw = C.ThrowConfig().mean()
+        angvel = np.array([[0.0, 5.0, 0.0]])
+        q0 = np.asarray(system.scene.arm_start, np.float64)[None]
+        fq0 = system.hand_open[None]
+        out, have = [], 0
+        for key in system.timings:
+            system.timings[key] = 0.0
+        q, qd, fq = q0.copy(), np.zeros_like(q0), fq0.copy()
+        for i in range(warmup + ticks):
+            j = i % throw_ticks
+            if j == 0:
+                system.reset()
+                q, qd, fq = q0.copy(), np.zeros_like(q0), fq0.copy()
+            if i == warmup:
+                for key in system.timings:
+                    system.timings[key] = 0.0
+            ts = np.array([2 * j, 2 * j + 1]) * DT
+            pos, _ = ballistic_state(throw["pos"], throw["linvel"], ts[None])
+            quat = quat_mul(rotvec_to_quat(angvel * ts[:, None]), throw["quat"])
+            t0 = time.perf_counter()
+            system.observe_object(pos[:, 0], quat[None, 0], ts[:1])
+            system.observe_object(pos[:, 1], quat[None, 1], ts[1:])
+            res = system.act(q, qd, fq, ts[1:])
+            dt = time.perf_counter() - t0
+            if i >= warmup:
+                out.append(dt)
+                have += int(res["have_target"][0])
+            qd = (res["arm_q_target"] - q) / system.dt
+            q, fq = res["arm_q_target"], res["finger_target"]
+    finally:
+        torch.set_num_threads(threads)
+    ms = np.asarray(out) * 1e3
+    stages = {k[:-2] + "_ms": v * 1e3 / ticks for k, v in system.timings.items()}
+    return {"median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99)), "mean_ms": float(ms.mean()),
+            "max_ms": float(ms.max()), "ticks": int(ticks), "target_share": have / ticks, **stages}
+
+
+def main(argv=None) -> None:
+    import argparse
+    import json
+
+    ap = argparse.ArgumentParser(description="latency of one CatchingSystem tick, one world, one CPU thread")
+    ap.add_argument("--mode", choices=("gate", "switch"), default="gate")
+    ap.add_argument("--ticks", type=int, default=200)
+    ap.add_argument("--predict-every", type=int, default=1)
+    a = ap.parse_args(argv)
+    system, standins = shipped_system(a.mode, predict_every=a.predict_every)
+    res = measure_latency(system, a.ticks)
+    res.update({"mode": a.mode, "predict_every": a.predict_every, "standins": standins})
+    print(json.dumps(res, indent=1))
+
+
+if __name__ == "__main__":
+    main()
