@@ -266,3 +266,45 @@ def test_measure_latency_reports_median_and_p99(scene):
     res = measure_latency(s, ticks=20, warmup=2)
     assert res["ticks"] == 20 and 0.0 < res["median_ms"] <= res["p99_ms"] <= res["max_ms"]
     assert 0.0 < res["target_share"] <= 1.0
+
+
+def test_host_ik_matches_the_simulators_kernel(scene):
+    """dls_joint_velocity + limit_joint_velocity against ``state_kernels.ik_twist_to_targets``
+    on the same arm state: two steps, so the acceleration and jerk limits act on a history."""
+    import mujoco
+    import warp as wp
+
+    import warpcatch.sim  # noqa: F401 - Warp set up as the simulator does
+    from warpcatch.sim import state_kernels as SK
+    from warpcatch.system.controller import limit_joint_velocity
+
+    s = make(scene, nullspace_gain=2.0, accel_limits=True)
+    m, d = scene.mjm, mujoco.MjData(scene.mjm)
+    d.qpos[:] = scene.start_qpos()
+    q = scene.arm_start + np.array([0.1, -0.1, 0.05, 0.1, -0.1, 0.1, 0.2])
+    d.qpos[scene.arm_qpos] = q
+    mujoco.mj_forward(m, d)
+    f32 = lambda a: wp.array(np.asarray(a, np.float32), dtype=wp.float32, device="cpu")  # noqa: E731
+    v3 = lambda a: wp.array(np.asarray(a, np.float32)[None], dtype=wp.vec3, device="cpu")  # noqa: E731
+    i32 = lambda a: wp.array(np.asarray(a, np.int32), dtype=wp.int32, device="cpu")  # noqa: E731
+    z = lambda *shape: wp.zeros(shape, dtype=wp.float32, device="cpu")  # noqa: E731
+    jac, dq, cv, ca = z(1, 6, 7), z(1, 7), z(1, 7), z(1, 7)
+    _, _, J = s.kin.fk(q[None])
+    prev_v, prev_a = np.zeros((1, 7)), np.zeros((1, 7))
+    for twist in (np.array([[0.3, -0.2, 0.1, 0.5, -0.3, 0.2]]), np.array([[1.5, 0.4, -0.6, 1.0, 2.0, -1.0]])):
+        SK.launch_ik_twist_to_targets(
+            twist_in=f32(twist), joint_vel_in=z(1, 7), mode_in=i32([0]), active_in=i32([1]), damping=s.damping,
+            dt=s.dt, palm_site=int(scene.palm_site), arm_jnt_in=i32(scene.arm_joints), arm_qadr_in=i32(scene.arm_qpos),
+            vel_limit_in=f32(s.vel_limit), acc_limit_in=f32(s.acc_limit), jerk_limit_in=f32(s.jerk_limit),
+            posture_in=f32(s.posture), nullspace_gain=s.nullspace_gain, site_xpos_in=v3(d.site_xpos),
+            xaxis_in=v3(d.xaxis), xanchor_in=v3(d.xanchor), qpos_in=f32(d.qpos[None]), jac_out=jac, dq_out=dq,
+            cmd_vel_out=cv, cmd_acc_out=ca)
+        np.testing.assert_allclose(J, jac.numpy(), atol=1e-6)
+        want = dls_joint_velocity(J, twist, s.damping, q[None], s.posture, s.nullspace_gain)
+        np.testing.assert_allclose(limit_joint_velocity(want, s.vel_limit)[0], dq.numpy(), atol=1e-5)
+        vel, acc = limit_joint_velocity(want, s.vel_limit, prev_v, prev_a, s.acc_limit, s.jerk_limit, s.dt)
+        prev_v, prev_a = vel, acc
+        scale = np.abs(dq.numpy()).max()
+        np.testing.assert_allclose(vel, cv.numpy(), atol=1e-5 * max(scale, 1.0))
+        np.testing.assert_allclose(acc, ca.numpy(), atol=1e-4 * np.abs(acc).max())
+    assert np.abs(prev_a).max() > 1.0  # the limits were exercised on a history
