@@ -308,3 +308,35 @@ def test_host_ik_matches_the_simulators_kernel(scene):
         np.testing.assert_allclose(vel, cv.numpy(), atol=1e-5 * max(scale, 1.0))
         np.testing.assert_allclose(acc, ca.numpy(), atol=1e-4 * np.abs(acc).max())
     assert np.abs(prev_a).max() > 1.0  # the limits were exercised on a history
+
+
+def test_numpy_actor_gives_the_policy_runners_actions():
+    import torch
+
+    from warpcatch.system.controller import NumpyActor, standin_policy
+
+    for act in ("tanh", "relu", "elu"):
+        runner = standin_policy(39, 22, net_arch=(64, 32), activation=act, seed=4)
+        with torch.no_grad():  # a non-trivial head and normalisation: the stand-in's are ~0 and identity
+            runner.policy.action_net.weight.mul_(300.0)
+        runner.obs_mean[:] = np.linspace(-1.0, 1.0, 39)
+        runner.obs_var[:] = np.linspace(0.5, 2.0, 39)
+        fast = NumpyActor.wrap(runner)
+        assert isinstance(fast, NumpyActor)
+        obs = np.random.default_rng(0).normal(0.0, 3.0, (50, 39)).astype(np.float32)
+        want = runner(obs)
+        assert np.abs(want).max() > 0.5 and (np.abs(want) == 1.0).any()  # the clip is exercised
+        np.testing.assert_allclose(fast(obs), want, atol=2e-5)
+    assert NumpyActor.wrap(closest_scorer) is closest_scorer  # not a PolicyRunner: left as it is
+
+
+def test_numpy_actor_of_the_shipped_reaching_policy():
+    from warpcatch.paths import shipped_checkpoint
+    from warpcatch.policies import load_policy
+    from warpcatch.system.controller import NumpyActor
+
+    runner = load_policy(shipped_checkpoint("reach"))
+    fast = NumpyActor.wrap(runner)
+    assert isinstance(fast, NumpyActor) and fast.extra is runner.extra
+    obs = np.random.default_rng(1).uniform(-3.0, 3.0, (64, 19)).astype(np.float32)
+    np.testing.assert_allclose(fast(obs), runner(obs), atol=2e-5)

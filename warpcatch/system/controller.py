@@ -111,6 +111,59 @@ def limit_joint_velocity(dq, vel_limit, prev_vel=None, prev_acc=None, acc_limit=
     return prev_vel + acc * dt, acc
 
 
+class NumpyActor:
+    """A :class:`~warpcatch.policies.PolicyRunner`'s deterministic action in float64 numpy:
+    observation normalisation, the actor MLP, the mean action, the clip. The same actions as
+    the runner (SB3's ``predict``, up to float32 rounding) without torch's per-call overhead,
+    which dominates at one world. :meth:`wrap` returns the runner itself where its network is
+    not a plain MLP with a Gaussian head."""
+
+    _ACTS = {"Tanh": np.tanh, "ReLU": lambda x: np.maximum(x, 0.0),
+             "ELU": lambda x: np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0)))}
+
+    def __init__(self, runner, layers):
+        self.runner = runner
+        self.extra = runner.extra
+        self.layers = layers  # (W (in, out), b (out,), activation or None)
+        self.mean = runner.obs_mean.astype(np.float64)
+        self.std = np.sqrt(runner.obs_var.astype(np.float64) + runner.eps)
+        self.low = np.asarray(runner.extra["act_low"], np.float64)
+        self.high = np.asarray(runner.extra["act_high"], np.float64)
+
+    @classmethod
+    def wrap(cls, runner):
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+
+        from warpcatch.policies import PolicyRunner
+
+        if not isinstance(runner, PolicyRunner):
+            return runner
+        pol = runner.policy
+        if (not isinstance(pol.action_dist, DiagGaussianDistribution) or pol.squash_output
+                or type(pol.pi_features_extractor).__name__ != "FlattenExtractor"):
+            return runner
+        layers, mods = [], list(pol.mlp_extractor.policy_net) + [pol.action_net]
+        for m in mods:
+            kind = type(m).__name__
+            if kind == "Linear":
+                layers.append([m.weight.detach().double().numpy().T.copy(), m.bias.detach().double().numpy(), None])
+            elif kind in cls._ACTS and layers and layers[-1][2] is None:
+                layers[-1][2] = cls._ACTS[kind]
+            else:
+                return runner
+        return cls(runner, [tuple(x) for x in layers])
+
+    def __call__(self, obs) -> np.ndarray:
+        x = np.asarray(obs, np.float32).astype(np.float64)
+        if self.runner.normalize:
+            x = np.clip((x - self.mean) / self.std, -self.runner.clip_obs, self.runner.clip_obs)
+        for w, b, act in self.layers:
+            x = x @ w + b
+            if act is not None:
+                x = act(x)
+        return np.clip(x, self.low, self.high)
+
+
 def _task_config(policy) -> dict:
     return dict((getattr(policy, "extra", None) or {}).get("task_config") or {})
 
@@ -152,13 +205,15 @@ class CatchingSystem:
     ``mode``: "switch" or "gate" (default: "gate" when a gate is given). ``objects``: the
     object's catalog name (one, or one per world) or its major axis per world (zero: none).
     ``scene``: the robot's scene (:func:`~warpcatch.assets.scene.build_scene`, built when None).
+    ``numpy_policies``: PolicyRunners run as :class:`NumpyActor` (same actions, faster at n = 1).
     """
 
     def __init__(self, reach, quality, predictor, grasp, gate=None, *, n: int = 1, mode: str | None = None,
                  switch_time=0.15, objects="cylinder0", scene=None, horizon: int = 60, stride: int = 1,
                  predict_every: int = 1, repredict_distance: float = 0.02, stop_x: float = -0.3,
                  catch_region: str = "reach", ik_damping: float | None = None, nullspace_gain: float | None = None,
-                 speed_share: float | None = None, accel_limits: bool = False, dt: float = 1.0 / C.CONTROL_HZ):
+                 speed_share: float | None = None, accel_limits: bool = False, numpy_policies: bool = True,
+                 dt: float = 1.0 / C.CONTROL_HZ):
         import mujoco
 
         from warpcatch.sim.arm_kinematics import ArmKinematics
@@ -174,6 +229,9 @@ class CatchingSystem:
             raise WarpcatchError(f"CatchingSystem: catch_region must be 'reach' or 'all', not {catch_region!r}")
         self.n = n = int(n)
         self.mode = mode
+        if numpy_policies:  # the same actions, less overhead per call (NumpyActor)
+            reach, grasp = NumpyActor.wrap(reach), NumpyActor.wrap(grasp)
+            gate = None if gate is None else NumpyActor.wrap(gate)
         self.reach, self.quality, self.predictor, self.grasp, self.gate = reach, quality, predictor, grasp, gate
         self.dt = float(dt)
         if scene is None:
