@@ -340,3 +340,13 @@ def test_numpy_actor_of_the_shipped_reaching_policy():
     assert isinstance(fast, NumpyActor) and fast.extra is runner.extra
     obs = np.random.default_rng(1).uniform(-3.0, 3.0, (64, 19)).astype(np.float32)
     np.testing.assert_allclose(fast(obs), runner(obs), atol=2e-5)
+
+
+def test_palm_kinematics_equals_arm_kinematics(scene):
+    from warpcatch.system.controller import PalmKinematics
+
+    s = make(scene)
+    rng = np.random.default_rng(2)
+    q = rng.uniform(s.q_lo, s.q_hi, (20, 7))
+    for got, want in zip(PalmKinematics(s.kin).fk(q), s.kin.fk(q)):
+        np.testing.assert_allclose(got, want, atol=1e-12)

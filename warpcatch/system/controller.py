@@ -111,6 +111,45 @@ def limit_joint_velocity(dq, vel_limit, prev_vel=None, prev_acc=None, acc_limit=
     return prev_vel + acc * dt, acc
 
 
+class PalmKinematics:
+    """:meth:`ArmKinematics.fk <warpcatch.sim.arm_kinematics.ArmKinematics.fk>` (palm site
+    pose and 6 x narm Jacobian) with each joint's Rodrigues matrices precomputed: the same
+    chain walk, several times faster for one world."""
+
+    def __init__(self, kin):
+        self.kin = kin
+        self.steps = []
+        for lk in kin.links:
+            joints = []
+            for c, axis, anchor, q0 in lk.joints:
+                k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+                joints.append((c, axis, anchor, q0, k, k @ k))
+            self.steps.append((lk.pos, lk.rot, joints))
+
+    def fk(self, q):
+        q = np.atleast_2d(np.asarray(q, np.float64))
+        nb, na = q.shape[0], self.kin.narm
+        pos = np.zeros((nb, 3))
+        rot = np.broadcast_to(np.eye(3), (nb, 3, 3))
+        axes = np.empty((nb, na, 3))
+        anchors = np.empty((nb, na, 3))
+        eye = np.eye(3)
+        for lpos, lrot, joints in self.steps:
+            pos = pos + rot @ lpos
+            rot = rot @ lrot
+            for c, axis, anchor, q0, k, k2 in joints:
+                a = q[:, c] - q0
+                xa = pos + rot @ anchor
+                axes[:, c] = rot @ axis
+                anchors[:, c] = xa
+                rot = rot @ (eye + np.sin(a)[:, None, None] * k + (1.0 - np.cos(a))[:, None, None] * k2)
+                pos = xa - rot @ anchor
+        p = pos + rot @ self.kin.site_pos
+        r = rot @ self.kin.site_rot
+        jac = np.concatenate([np.cross(axes, p[:, None, :] - anchors), axes], axis=2).transpose(0, 2, 1)
+        return p, r, jac
+
+
 class NumpyActor:
     """A :class:`~warpcatch.policies.PolicyRunner`'s deterministic action in float64 numpy:
     observation normalisation, the actor MLP, the mean action, the clip. The same actions as
@@ -241,6 +280,7 @@ class CatchingSystem:
             scene = build_scene(TRAINING_OBJECTS, object_contacts=True)
         self.scene = sc = scene
         self.kin = ArmKinematics(sc)
+        self.fk = PalmKinematics(self.kin).fk
         simcfg = SimConfig()
         rcfg = _task_config(reach)
         self.reach_frame = rcfg.get("action_frame", "palm")
@@ -278,6 +318,9 @@ class CatchingSystem:
             region = {"centre": self.shoulder, "radius": float(rcfg.get("reach_radius", rd.reach_radius)),
                       "x_range": tuple(rcfg.get("target_x", rd.target_x)),
                       "min_z": float(rcfg.get("target_min_z", rd.target_min_z))}
+            # the throws fly towards -x: no state past the region's near edge can be a candidate,
+            # so the rollout stops there (a shorter rollout late in the flight)
+            stop_x = max(stop_x, region["x_range"][0])
         self.selector = TargetSelector(predictor, quality, n, horizon=horizon, stride=stride,
                                        predict_every=predict_every, repredict_distance=repredict_distance,
                                        stop_x=stop_x, **region)
@@ -426,7 +469,7 @@ class CatchingSystem:
         qd = self._per_world(arm_qd, self.kin.narm)
         fq = self._per_world(finger_q, len(self.hand_lo))
         t0 = time.perf_counter()
-        palm_pos, palm_rot, jac = self.kin.fk(q)
+        palm_pos, palm_rot, jac = self.fk(q)
         palm_quat = mat_to_quat(palm_rot)
         centre = palm_pos + np.einsum("nij,j->ni", palm_rot, self.grasp_local)
         palm_linvel = np.einsum("nij,nj->ni", jac[:, :3], qd)
