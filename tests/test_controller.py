@@ -134,6 +134,7 @@ def test_hard_switch_when_arrival_drops_below_switch_time_and_sticks(scene):
     for r in outs[:first]:
         np.testing.assert_allclose(r["finger_target"][0], s.hand_open)
     assert len(s.grasp.seen) == len(outs) - first
+    assert len(s.reach.seen) == sum(int(r["have_target"][0]) for r in outs[:first])  # not after the switch
     sg = s.grasp.seen[0]
     assert sg.shape == (1, 39) and sg[0, -1] == 1.0
     a_g = s.grasp(sg)

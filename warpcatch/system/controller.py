@@ -33,6 +33,7 @@ One ``act`` tick, batched over the worlds (no Python loop over them):
    gate was trained on; zero on a world's first tick) and w_g = (a + 1) / 2 blends the two
    policies' normalised actions, a = w_g a_g + (1 - w_g) a_r (a_r's fingers the open hand).
    ``phase`` turns 1 at the first tick with w_g > 0.5 (as the gate task's failure reasons).
+   S_r is zero in worlds without a target (the reaching policy does not run there).
 5. The hand twist -> arm joint targets on the host, as the simulator's IK kernel does it
    (:func:`dls_joint_velocity`): damped least squares with the simulator's lambda
    (``SimConfig.ik_damping``), the null-space posture term towards the start configuration
@@ -494,24 +495,28 @@ class CatchingSystem:
         sr = np.clip(reach_observation(palm_pos, palm_quat, sel.target_pos, sel.target_quat, v_a, self.reach_rotmat),
                      -3.0, 3.0)
         sr[~have] = 0.0
+        if self.mode == "switch":  # the hard switch, sticky
+            self.phase[(self.phase == 0) & have & (arrival <= self.switch_time)] = 1
+            reaching = have & (self.phase == 0)
+        else:
+            reaching = have
         a_r6 = np.zeros((n, 6))
-        if have.any():
-            a_r6 = np.asarray(self.reach(sr), np.float64).copy()
-            a_r6[~have] = 0.0
-        sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, self.object_state(hs))
+        if reaching.any():
+            a_r6[reaching] = np.asarray(self.reach(sr[reaching]), np.float64)
         fingers = np.tile(self.hand_open, (n, 1))
+        obj = self.object_state(hs)
         if self.mode == "switch":
             twist = action_to_twist(a_r6, palm_rot, *self.reach_speeds, self.reach_frame).astype(np.float64)
-            switch = (self.phase == 0) & have & (arrival <= self.switch_time)
-            self.phase[switch] = 1
             after = (self.phase == 1) & ready
             if after.any():
+                sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, obj)
                 a_g = np.asarray(self.grasp(sg[after]), np.float64)
                 twist[after] = action_to_twist(a_g[:, :6], palm_rot[after], *self.grasp_speeds, "palm")
                 fingers[after] = self.fingers_from_action(a_g[:, 6:22])
             self.w_g = self.phase.astype(np.float64)
             hold = ~ready | ((self.phase == 0) & ~have)
         else:
+            sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, obj)
             gate_obs = np.concatenate([self.prev_sr, sg], axis=1)
             self.prev_sr = np.where(ready[:, None], sr, self.prev_sr)
             hold = ~ready
