@@ -351,3 +351,57 @@ def test_palm_kinematics_equals_arm_kinematics(scene):
     q = rng.uniform(s.q_lo, s.q_hi, (20, 7))
     for got, want in zip(PalmKinematics(s.kin).fk(q), s.kin.fk(q)):
         np.testing.assert_allclose(got, want, atol=1e-12)
+
+
+@pytest.mark.slow
+def test_controller_matches_the_catching_task_on_the_same_state():
+    """Fed the simulator's 100 Hz samples and joint states, the controller computes the
+    catching task's palm pose, grasp centre, palm velocity, target, S_r and S_g (all but the
+    object's velocity: exact in the task, a backward difference here); ~7 s."""
+    import torch
+
+    from warpcatch.geometry import mat_to_quat
+    from warpcatch.tasks.catch import CatchConfig, CatchTask
+    from warpcatch.tasks.reach import reach_observation
+
+    torch.set_num_threads(1)
+    task = CatchTask(num_envs=2, config=CatchConfig(graph=False))
+    sim = task.sim
+    s = CatchingSystem(task.reach, task.scorer, task.predictor, lambda o: np.zeros((len(o), 22)), n=2,
+                       scene=sim.scene, objects=[task.cfg.objects[v] for v in task.variant], switch_time=0.0)
+    np.testing.assert_allclose(s.grasp_local, task.grasp_local, atol=1e-6)
+    np.testing.assert_allclose(s.shoulder, task.shoulder, atol=1e-9)
+    for step in range(14):
+        v = sim.views
+        hs = sim.estimator_samples(2)
+        for j in range(0 if step else 1, 2):  # the reset pose, then two samples a control step
+            s.observe_object(hs["pos"][:, j], hs["quat"][:, j], hs["time"][:, j])
+        q, fq = v["arm_q"].astype(np.float64), v["finger_q"].astype(np.float64)
+        qd = sim.d.qvel.numpy()[:, sim.scene.arm_dof].astype(np.float64)
+        res = s.act(q, qd, fq, hs["time"][:, -1])
+        sim.set_twist(res["twist"].astype(np.float32))
+        sim.set_fingers(res["finger_target"].astype(np.float32))
+        sim.step()
+    v = sim.views
+    hs = sim.estimator_samples(2)
+    for j in range(2):
+        s.observe_object(hs["pos"][:, j], hs["quat"][:, j], hs["time"][:, j])
+    q, fq = v["arm_q"].astype(np.float64), v["finger_q"].astype(np.float64)
+    qd = sim.d.qvel.numpy()[:, sim.scene.arm_dof].astype(np.float64)
+    p, r, jac = s.fk(q)
+    pq = mat_to_quat(r)
+    np.testing.assert_allclose(p, v["palm_pos"], atol=1e-5)
+    np.testing.assert_allclose(p + np.einsum("nij,j->ni", r, s.grasp_local), task.grasp_centre(), atol=1e-5)
+    lv = np.einsum("nij,nj->ni", jac[:, :3], qd)
+    np.testing.assert_allclose(lv, v["palm_linvel"], atol=1e-4)
+    assert np.abs(lv).max() > 0.05  # the arm is moving
+    sg = s.grasp_observation(p, r, pq, lv, fq, s.object_state(s.samples()))
+    tg = task.grasp_observation(np.ones(2))
+    np.testing.assert_allclose(np.delete(sg, [16, 17, 18], axis=1), np.delete(tg, [16, 17, 18], axis=1), atol=1e-4)
+    np.testing.assert_allclose(sg[:, 16:19], tg[:, 16:19], atol=0.05)
+    res = s.act(q, qd, fq, hs["time"][:, -1])
+    _, obs, have = task._reach_actions(np.ones(2, bool))
+    assert have.all() and res["have_target"].all()
+    np.testing.assert_allclose(res["target_pos"], task.selector.target_pos, atol=1e-9)
+    np.testing.assert_allclose(np.clip(reach_observation(p, pq, res["target_pos"], res["target_quat"], task.v_approach),
+                                       -3.0, 3.0), obs, atol=1e-5)
