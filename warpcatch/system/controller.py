@@ -596,7 +596,8 @@ def measure_latency(system: CatchingSystem, ticks: int = 200, warmup: int = 10, 
     ``act``), on one torch thread, over ``ticks`` ticks of synthetic throws (the paper's
     centre throw, a new one every ``throw_ticks``; the arm follows its targets exactly).
     Returns median_ms, p99_ms, mean_ms, max_ms, ticks, target_share (ticks with a target),
-    and the per-stage mean ms (fk, targets, policies, ik)."""
+    and the per-stage mean ms per tick (fk, targets, policies, ik; inside targets: predictor,
+    quality). BLAS threads are the process's: run with OMP_NUM_THREADS=1 for one thread."""
     import torch
 
     from warpcatch.geometry import quat_mul, rotvec_to_quat
@@ -622,8 +623,9 @@ def measure_latency(system: CatchingSystem, ticks: int = 200, warmup: int = 10, 
                 system.reset()
                 q, qd, fq = q0.copy(), np.zeros_like(q0), fq0.copy()
             if i == warmup:
-                for key in system.timings:
-                    system.timings[key] = 0.0
+                for tm in (system.timings, system.selector.timings):
+                    for key in tm:
+                        tm[key] = 0.0
             ts = np.array([2 * j, 2 * j + 1]) * DT
             pos, _ = ballistic_state(throw["pos"], throw["linvel"], ts[None])
             quat = quat_mul(rotvec_to_quat(angvel * ts[:, None]), throw["quat"])
@@ -640,7 +642,7 @@ def measure_latency(system: CatchingSystem, ticks: int = 200, warmup: int = 10, 
     finally:
         torch.set_num_threads(threads)
     ms = np.asarray(out) * 1e3
-    stages = {k[:-2] + "_ms": v * 1e3 / ticks for k, v in system.timings.items()}
+    stages = {k[:-2] + "_ms": v * 1e3 / ticks for k, v in (system.timings | system.selector.timings).items()}
     return {"median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99)), "mean_ms": float(ms.mean()),
             "max_ms": float(ms.max()), "ticks": int(ticks), "target_share": have / ticks, **stages}
 
