@@ -405,3 +405,12 @@ def test_controller_matches_the_catching_task_on_the_same_state():
     np.testing.assert_allclose(res["target_pos"], task.selector.target_pos, atol=1e-9)
     np.testing.assert_allclose(np.clip(reach_observation(p, pq, res["target_pos"], res["target_quat"], task.v_approach),
                                        -3.0, 3.0), obs, atol=1e-5)
+
+
+def test_from_checkpoints_checks_what_it_loads(tmp_path):
+    from warpcatch.paths import shipped_checkpoint
+
+    with pytest.raises(WarpcatchError, match="not a grasping policy"):
+        CatchingSystem.from_checkpoints(grasp=shipped_checkpoint("reach"))
+    with pytest.raises(WarpcatchError, match="no such checkpoint"):
+        CatchingSystem.from_checkpoints(grasp=tmp_path / "missing")
