@@ -19,6 +19,7 @@ import pytest
 
 from warpcatch import cli
 
+
 def _quality_files() -> dict:
     """A quality dataset (header, rows, index) of 4 rows, and its faulty twins."""
     import io

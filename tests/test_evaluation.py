@@ -65,12 +65,17 @@ def test_gate_task_blends_the_frozen_policies(tiny_grasp):
     t = make_task("gate", 4, seed=1, grasp_checkpoint=str(tiny_grasp), episode_time=0.4)
     obs = t.reset()
     assert obs.shape == (4, 58) and t.act_dim == 1
-    for step in range(t.max_episode_steps):
+    ret = np.zeros(4)
+    for _ in range(t.max_episode_steps):
         a = np.array([[-1.0], [1.0], [0.0], [-1.0]], np.float32)
         r = t.step(a)
+        ret += r.reward
         np.testing.assert_allclose(r.info["w_g"], [0.0, 1.0, 0.5, 0.0])
-        # the reward is the w-weighted blend of R_r and R_g (plus the hold reward)
-        terms = {k: r.info[f"reward/{k}"] for k in t.reward_term_names}
-        assert set(terms) == {"reach", "grasp", "hold"}
+    # the reward is (1 - w_g) R_r + w_g R_g (+ the hold reward): its parts sum to it, and
+    # w_g = 0 leaves no R_g, w_g = 1 no R_r
+    parts = {k: r.info[f"reward/{k}"] for k in t.reward_term_names}
+    assert set(parts) == {"reach", "grasp", "hold"}
+    np.testing.assert_allclose(sum(parts.values()), ret, rtol=1e-4, atol=1e-4)
+    assert (parts["grasp"][[0, 3]] == 0).all() and parts["reach"][1] == 0
     assert (r.info["phase"] == np.array([0, 1, 0, 0])).all()  # w_g > 0.5 counts as switched
     t.close()
