@@ -164,10 +164,10 @@ def test_gate_blends_the_two_policies_with_w_g_from_the_gate(scene):
     rot = quat_to_mat(r["palm_quat"])
     np.testing.assert_allclose(r["twist"], action_to_twist(a[:, :6], rot, 1.7, 2.5, "palm"), atol=1e-5)
     np.testing.assert_allclose(r["finger_target"], s.fingers_from_action(a[:, 6:22]))
-    # the gate saw S_r of the tick before (GateTask's order) ++ S_g of this tick
+    # the gate saw S_r ++ S_g of this tick
     g = s.gate.seen[-1]
     assert g.shape == (1, 58)
-    np.testing.assert_allclose(g[:, :19], s.reach.seen[-2])
+    np.testing.assert_allclose(g[:, :19], s.reach.seen[-1])
     np.testing.assert_allclose(g[:, 19:], s.grasp.seen[-1])
     # a gate saying -1 leaves the reaching policy in control (w_g = 0): fingers open
     s0 = make(scene, n=1, mode="gate", gate_bias=-50.0)

@@ -29,8 +29,8 @@ One ``act`` tick, batched over the worlds (no Python loop over them):
 4. ``mode="switch"``: the paper's hard switch, sticky per world, once the target is predicted
    to be reached within ``switch_time``: before it the reaching policy moves the open hand,
    after it the grasping policy moves hand and fingers. ``mode="gate"``: the gating network
-   sees S_r ++ S_g (as ``GateTask._observe``: the S_r part is the one of the tick before, as the
-   gate was trained on; zero on a world's first tick) and w_g = (a + 1) / 2 blends the two
+   sees S_r ++ S_g (as ``GateTask._observe``: S_r of the current hand pose against the newest
+   target; zero until a world has a target) and w_g = (a + 1) / 2 blends the two
    policies' normalised actions, a = w_g a_g + (1 - w_g) a_r (a_r's fingers the open hand).
    ``phase`` turns 1 at the first tick with w_g > 0.5 (as the gate task's failure reasons).
    S_r is zero in worlds without a target (the reaching policy does not run there).
@@ -517,8 +517,10 @@ class CatchingSystem:
             hold = ~ready | ((self.phase == 0) & ~have)
         else:
             sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, obj)
-            gate_obs = np.concatenate([self.prev_sr, sg], axis=1)
+            # S_r of this tick's hand pose against the newest target (the gate task observes S_r
+            # after each step for the hand pose then)
             self.prev_sr = np.where(ready[:, None], sr, self.prev_sr)
+            gate_obs = np.concatenate([self.prev_sr, sg], axis=1)
             hold = ~ready
             w = np.zeros(n)
             if ready.any():
