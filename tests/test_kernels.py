@@ -326,7 +326,7 @@ def test_contact_flags_kernel_counts_keypoints_as_the_numpy_definition():
     gpair = np.array([[5, g] if j % 2 else [g, 5] for j, g in enumerate(link)], np.int32)  # object either side
     pos = np.array([r[2] for r in rows], np.float32)
     dist = np.array([r[3] for r in rows], np.float32)
-    kpc = wp.zeros((n, k), dtype=wp.int32)
+    kpc, kplc = wp.zeros((n, k), dtype=wp.int32), wp.zeros((n, k), dtype=wp.int32)
     fc, rc = wp.zeros(n, dtype=wp.int32), wp.zeros(n, dtype=wp.int32)
     K.launch_contact_flags(
         naconmax=c, nacon_in=wp.array([c], dtype=wp.int32), contact_geom_in=wp.array(gpair, dtype=wp.vec2i),
@@ -335,8 +335,15 @@ def test_contact_flags_kernel_counts_keypoints_as_the_numpy_definition():
         obj_body=obj, floor_geom=0, kp_sites_in=wp.array(np.arange(k, dtype=np.int32), dtype=wp.int32),
         kp_bodies_in=wp.array(kp_body, dtype=wp.int32), kp_radius=radius,
         site_xpos_in=wp.array(kp_pos.astype(np.float32), dtype=wp.vec3),
-        kp_contact_out=kpc, floor_contact_out=fc, robot_contact_out=rc,
+        kp_contact_out=kpc, kp_link_contact_out=kplc, floor_contact_out=fc, robot_contact_out=rc,
     )
+    # a key-point's link touches the object wherever a penetrating contact lies on that link
+    link_want = np.zeros((n, k), bool)
+    for w_, l_, d_ in zip(world, link, dist):
+        if d_ <= 0:
+            link_want[w_] |= kp_body == l_
+    np.testing.assert_array_equal(kplc.numpy().astype(bool), link_want)
+    assert (link_want >= (kinds == 0)).all()
     want = eq.keypoint_contacts(world, geom_body[link], pos, dist, kp_pos, kp_body, radius)
     np.testing.assert_array_equal(want, kinds == 0)  # the definition does what it says
     np.testing.assert_array_equal(kpc.numpy().astype(bool), want)  # and the kernel is the definition

@@ -115,7 +115,8 @@ GRASP = PPORecipe(
                  "with r_p on unit velocities the contact term stayed flat (0.13 per episode) over 400k steps and "
                  "success at 0.00-0.01: a touch usually sends the object away, and the distance term then costs "
                  "more than flying alongside; a reward for each step the hand holds the object (the success rule's "
-                 "instant part) pays for the catch itself"),
+                 "instant part) pays for the catch itself; the hand's sides count any contact on a key-point's "
+                 "link (a ball pressed into the palm touches it between the palm's key-points)"),
     ),
     notes="docs/catch.md: the catching episode, the success rule and what the grasp recipe changes",
 )

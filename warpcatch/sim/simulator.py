@@ -275,6 +275,7 @@ class Simulator:
         self.palm_normal, self.palm_major = z(n, dtype=wp.vec3), z(n, dtype=wp.vec3)
         self.kp_pos = z(n, max(self.k, 1), dtype=wp.vec3)
         self.kp_contact = z(n, max(self.k, 1), dtype=wp.int32)
+        self.kp_link_contact = z(n, max(self.k, 1), dtype=wp.int32)  # the key-point's link touches it
         self.floor_contact = z(n, dtype=wp.int32)
         self.robot_contact = z(n, dtype=wp.int32)
         self.finger_q = z(n, max(self.nhand, 1))
@@ -291,7 +292,7 @@ class Simulator:
         names = [
             "obj_pos", "obj_quat", "obj_linvel", "obj_angvel", "obj_linacc", "obj_angacc",
             "palm_pos", "palm_quat", "palm_linvel", "palm_angvel", "palm_normal", "palm_major",
-            "kp_pos", "kp_contact", "floor_contact", "robot_contact", "finger_q", "arm_q",
+            "kp_pos", "kp_contact", "kp_link_contact", "floor_contact", "robot_contact", "finger_q", "arm_q",
             "manipulability", "flags", "variant", "hold", "arm_peak_qd",
         ]
         if self.device.is_cpu:
@@ -525,8 +526,8 @@ class Simulator:
         self._observe()
 
     def _clear_contacts(self):
-        K.launch_clear_contacts(kp_contact_out=self.kp_contact, floor_contact_out=self.floor_contact,
-                                robot_contact_out=self.robot_contact)
+        K.launch_clear_contacts(kp_contact_out=self.kp_contact, kp_link_contact_out=self.kp_link_contact,
+                                floor_contact_out=self.floor_contact, robot_contact_out=self.robot_contact)
 
     def _contacts(self):
         sc, d = self.scene, self.d
@@ -536,8 +537,8 @@ class Simulator:
             contact_pos_in=d.contact.pos, contact_dist_in=d.contact.dist, geom_bodyid_in=self.m.geom_bodyid,
             obj_body=sc.object_body, floor_geom=sc.floor_geom, kp_sites_in=self._kp_sites,
             kp_bodies_in=self._kp_bodies, kp_radius=self.cfg.kp_contact_radius, site_xpos_in=d.site_xpos,
-            kp_contact_out=self.kp_contact, floor_contact_out=self.floor_contact,
-            robot_contact_out=self.robot_contact,
+            kp_contact_out=self.kp_contact, kp_link_contact_out=self.kp_link_contact,
+            floor_contact_out=self.floor_contact, robot_contact_out=self.robot_contact,
         )
 
     def _observe(self):

@@ -647,11 +647,13 @@ def observe(
 def clear_contacts(
     # Out:
     kp_contact_out: wp.array2d(dtype=wp.int32),
+    kp_link_contact_out: wp.array2d(dtype=wp.int32),
     floor_contact_out: wp.array(dtype=wp.int32),
     robot_contact_out: wp.array(dtype=wp.int32),
 ):
     w, i = wp.tid()
     kp_contact_out[w, i] = 0
+    kp_link_contact_out[w, i] = 0
     if i == 0:
         floor_contact_out[w] = 0
         robot_contact_out[w] = 0
@@ -676,13 +678,15 @@ def contact_flags(
     site_xpos_in: wp.array2d(dtype=wp.vec3),
     # Out:
     kp_contact_out: wp.array2d(dtype=wp.int32),
+    kp_link_contact_out: wp.array2d(dtype=wp.int32),
     floor_contact_out: wp.array(dtype=wp.int32),
     robot_contact_out: wp.array(dtype=wp.int32),
 ):
     """Per contact: object–floor, object–robot, and which key-points it touches (n_c).
 
     A key-point touches the object when a contact between the object and the key-point's own
-    link lies within ``kp_radius`` of the key-point.
+    link lies within ``kp_radius`` of the key-point; ``kp_link_contact_out`` marks the
+    key-points whose link touches the object anywhere.
     """
     c = wp.tid()
     if c >= nacon_in[0]:
@@ -713,6 +717,7 @@ def contact_flags(
     p = contact_pos_in[c]
     for i in range(kp_sites_in.shape[0]):
         if kp_bodies_in[i] == other:
+            kp_link_contact_out[w, i] = 1
             if wp.length(site_xpos_in[w, kp_sites_in[i]] - p) < kp_radius:
                 kp_contact_out[w, i] = 1
 
@@ -876,11 +881,11 @@ def launch_observe(
     )
 
 
-def launch_clear_contacts(*, kp_contact_out, floor_contact_out, robot_contact_out):
+def launch_clear_contacts(*, kp_contact_out, kp_link_contact_out, floor_contact_out, robot_contact_out):
     """One thread per (world, key-point): ``kp_contact_out``'s shape."""
     wp.launch(
         clear_contacts, dim=kp_contact_out.shape,
-        outputs=[kp_contact_out, floor_contact_out, robot_contact_out],
+        outputs=[kp_contact_out, kp_link_contact_out, floor_contact_out, robot_contact_out],
     )
 
 
@@ -891,12 +896,12 @@ def launch_contact_flags(
     nacon_in, contact_geom_in, contact_worldid_in, contact_pos_in, contact_dist_in, geom_bodyid_in,
     obj_body, floor_geom, kp_sites_in, kp_bodies_in, kp_radius, site_xpos_in,
     # Out:
-    kp_contact_out, floor_contact_out, robot_contact_out,
+    kp_contact_out, kp_link_contact_out, floor_contact_out, robot_contact_out,
 ):
     """One thread per contact slot (``naconmax``, mujoco_warp's contact buffer size)."""
     wp.launch(
         contact_flags, dim=naconmax,
         inputs=[nacon_in, contact_geom_in, contact_worldid_in, contact_pos_in, contact_dist_in, geom_bodyid_in,
                 obj_body, floor_geom, kp_sites_in, kp_bodies_in, kp_radius, site_xpos_in],
-        outputs=[kp_contact_out, floor_contact_out, robot_contact_out],
+        outputs=[kp_contact_out, kp_link_contact_out, floor_contact_out, robot_contact_out],
     )

@@ -44,7 +44,7 @@ distance term) for dropping it.
 Success (ours: the paper gives no rule), at the end of the episode, all of: the object has never
 touched the floor; it
 touches key-points of at least two of the hand's three sides (palm, thumb, the other fingers:
-``kp_contact`` of the simulator, within 2.2 cm of a key-point); its centre is within
+any contact on a link that carries a key-point, ``kp_link_contact`` of the simulator); its centre is within
 ``grasp_radius`` of the grasp centre (the open hand's key-point median); it moves with the hand
 (speed relative to the palm below ``hold_speed``); and all this has held for the last
 ``hold_time`` without a break. Failure reasons (``info["failure"]`` at episode end, :data:`FAILURES`): ``floor`` (hit
@@ -141,7 +141,10 @@ def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, 
                    hold_speed: float):
     """Per world, whether the hand holds the object now (the success rule's instant part: two
     of the hand's three sides touch it, its centre within ``grasp_radius`` of the grasp centre,
-    relative speed below ``hold_speed``, never on the floor), and the number of sides touching."""
+    relative speed below ``hold_speed``, never on the floor), and the number of sides touching.
+
+    ``kp_contact`` (n, 16): per key-point, whether its link touches the object (the task passes
+    the simulator's ``kp_link_contact``: anywhere on the link, not only near the key-point)."""
     kc = np.asarray(kp_contact) != 0
     sides = kc[:, PALM_KP].any(1).astype(int) + kc[:, FINGER_KP].any(1) + kc[:, THUMB_KP].any(1)
     near = np.linalg.norm(np.asarray(obj_pos) - grasp_centre, axis=1) < grasp_radius
@@ -419,7 +422,7 @@ class CatchTask(BatchedTask):
         self.touched_before |= touch & ~after
         self.touched_after |= touch & after
         self.floor |= v["floor_contact"] != 0
-        held, sides = hold_condition(v["kp_contact"], v["obj_pos"], self.grasp_centre(), v["obj_linvel"],
+        held, sides = hold_condition(v["kp_link_contact"], v["obj_pos"], self.grasp_centre(), v["obj_linvel"],
                                      v["palm_linvel"], self.floor, cfg.grasp_radius, cfg.hold_speed)
         self.two_sided |= sides >= 2
         self.hold_count = np.where(held, self.hold_count + 1, 0)
