@@ -117,6 +117,11 @@ GRASP = PPORecipe(
                  "more than flying alongside; a reward for each step the hand holds the object (the success rule's "
                  "instant part) pays for the catch itself; the hand's sides count any contact on a key-point's "
                  "link (a ball pressed into the palm touches it between the palm's key-points)"),
+        Override("grasp_prior", "soft_catch",
+                 "with the hold reward too, after 1.5M steps success stayed 0.00 (hold 0.15-0.19 a episode) while "
+                 "the policy kept flying alongside; a scripted soft catch on S_g's own quantities (move to and "
+                 "with the object, close the fingers within 12 cm) catches 11 % of 64 throws, so the policy "
+                 "learns a residual on it"),
     ),
     notes="docs/catch.md: the catching episode, the success rule and what the grasp recipe changes",
 )

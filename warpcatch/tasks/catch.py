@@ -102,6 +102,12 @@ class CatchConfig(Config):
     # a reward for every step after the switch on which the hand holds the object (the success
     # rule's instant part, hold_condition); 0: eq. 3 alone (the paper). The grasp recipe says why
     hold_reward: float = spec(0.0, lo=0.0, hi=1e3, help="per held step after the switch (ours)")
+    # the agent's action after the switch is added to a scripted soft-catch prior ("soft_catch",
+    # ours: :func:`soft_catch_prior`, from S_g's own quantities) or used alone ("none": the paper)
+    grasp_prior: str = spec("none", choices=("none", "soft_catch"))
+    prior_close_distance: float = spec(0.12, lo=0.0, hi=1.0, help="m: the prior closes the fingers nearer")
+    prior_gain: float = spec(2.0, lo=0.0, hi=100.0, help="1/s: the prior's hand speed per metre to the object")
+    prior_follow: float = spec(0.35, lo=0.0, hi=1.0, help="share of the object's velocity the prior's hand follows")
     # the frozen modules ("" = the shipped checkpoints)
     reach_checkpoint: str = ""
     quality_checkpoint: str = ""
@@ -150,6 +156,23 @@ def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, 
     near = np.linalg.norm(np.asarray(obj_pos) - grasp_centre, axis=1) < grasp_radius
     slow = np.linalg.norm(np.asarray(obj_vel) - palm_vel, axis=1) < hold_speed
     return (sides >= 2) & near & slow & ~np.asarray(floor, bool), sides
+
+
+def soft_catch_prior(p_rel, v_obj, close_distance: float, gain: float, follow: float, max_linear_speed: float,
+                     open_action, closed_action) -> np.ndarray:
+    """A scripted soft catch in the grasping policy's action space (n, 22), from S_g's quantities:
+    ``p_rel`` the object relative to the grasp centre and ``v_obj`` its velocity, both in the palm
+    frame. The hand moves towards the object (``gain`` per metre) and along with it (``follow``
+    of its velocity), no rotation; the fingers close (``closed_action``) while the object is
+    within ``close_distance`` of the grasp centre, else stay open. Measured with the exact object
+    state on 64 throws of the training objects: 11 % caught (docs/catch.md)."""
+    p_rel = np.asarray(p_rel, np.float64)
+    lin = gain * p_rel + follow * np.asarray(v_obj, np.float64)
+    a = np.zeros((len(p_rel), 22))
+    a[:, :3] = lin / max_linear_speed
+    near = np.linalg.norm(p_rel, axis=1) < close_distance
+    a[:, 6:] = np.where(near[:, None], closed_action, open_action)
+    return np.clip(a, -1.0, 1.0)
 
 
 def failure_reason(success, floor, touched_before, held_at_end, two_sided, touched_after) -> np.ndarray:
@@ -351,6 +374,25 @@ class CatchTask(BatchedTask):
         act[~have] = 0.0
         return act, obs, have
 
+    def prior_action(self) -> np.ndarray:
+        """:func:`soft_catch_prior` for every world (from the object state the policies see)."""
+        cfg, v = self.cfg, self.sim.views
+        o = self.object_state()
+        rt = np.transpose(self._palm_rot(), (0, 2, 1))
+        p_rel = np.einsum("nij,nj->ni", rt, o["pos"] - v["palm_pos"]) - self.grasp_local
+        v_obj = np.einsum("nij,nj->ni", rt, o["linvel"])
+        span = np.maximum(self.hand_hi - self.hand_lo, 1e-6)
+        return soft_catch_prior(p_rel, v_obj, cfg.prior_close_distance, cfg.prior_gain, cfg.prior_follow,
+                                cfg.max_linear_speed, 2.0 * (self.hand_open - self.hand_lo) / span - 1.0,
+                                2.0 * (self.hand_closed - self.hand_lo) / span - 1.0)
+
+    def with_prior(self, action) -> np.ndarray:
+        """The grasping action executed: the agent's, plus the prior when ``grasp_prior`` is on."""
+        a = np.asarray(action, np.float64)
+        if self.cfg.grasp_prior == "soft_catch":
+            a = np.clip(a + self.prior_action(), -1.0, 1.0)
+        return a
+
     def reach_twist(self, act) -> np.ndarray:
         return action_to_twist(act, self._palm_rot(), *self.reach_speeds, self.reach_frame)
 
@@ -374,7 +416,7 @@ class CatchTask(BatchedTask):
         after = self.phase == 1
         fingers = np.tile(self.hand_open, (n, 1))
         if cfg.after_switch == "agent":
-            a = np.asarray(action, np.float64)
+            a = self.with_prior(action)
             twist[after] = action_to_twist(a[after, :6], self._palm_rot()[after], cfg.max_linear_speed,
                                            cfg.max_angular_speed, "palm")
             fingers[after] = self.fingers_from_action(a[after, 6:22])

@@ -55,6 +55,12 @@ class GateTask(CatchTask):
         self.w_g = np.zeros(n)
         self._reach_obs = np.zeros((n, 19), np.float32)
         self._have = np.zeros(n, bool)
+        # the grasping policy acts as it was trained: with its prior, if it had one
+        gcfg = self.grasp.extra.get("task_config") or {}
+        prior = {k: gcfg[k] for k in ("grasp_prior", "prior_close_distance", "prior_gain", "prior_follow",
+                                      "scripted_close") if k in gcfg}
+        if prior:
+            config = dataclasses.replace(config, **prior)
         super().__init__(num_envs, device, seed, config)
         self.reach_buf = RewardBuffers(self.num_envs, self.device)
 
@@ -81,7 +87,7 @@ class GateTask(CatchTask):
         a_r6, self._reach_obs, self._have = self._reach_actions(np.ones(n, bool))
         open_a = 2.0 * (self.hand_open - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0
         a_r = np.concatenate([a_r6, np.tile(open_a, (n, 1))], axis=1)
-        a_g = np.asarray(self.grasp(self.grasp_observation(np.ones(n))), np.float64)
+        a_g = self.with_prior(self.grasp(self.grasp_observation(np.ones(n))))
         w = np.clip((np.asarray(action, np.float64)[:, 0] + 1.0) / 2.0, 0.0, 1.0)
         self.w_g = w
         a = w[:, None] * a_g + (1.0 - w[:, None]) * a_r
