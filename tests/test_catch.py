@@ -139,3 +139,18 @@ def test_catch_episode_in_the_loop(catch_task):
     assert had_target.any() and switched.any()
     assert set(r.info["failure"].tolist()) <= set(range(len(FAILURES)))
     assert ((r.info["failure"] == 0) == r.success).all()
+
+
+def test_soft_catch_prior_moves_to_the_object_and_closes_near_it():
+    from warpcatch.tasks.catch import soft_catch_prior
+
+    open_a, closed_a = -np.ones(16) * 0.5, np.ones(16) * 0.4
+    p_rel = np.array([[0.3, 0.0, 0.0], [0.05, 0.0, 0.0]])
+    v = np.array([[-4.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    a = soft_catch_prior(p_rel, v, 0.12, 2.0, 0.35, 1.7, open_a, closed_a)
+    assert a.shape == (2, 22) and (np.abs(a) <= 1).all()
+    np.testing.assert_allclose(a[0, :3], [(2.0 * 0.3 - 0.35 * 4.0) / 1.7, 0.0, 0.0])  # follows the object
+    np.testing.assert_allclose(a[1, :3], [2.0 * 0.05 / 1.7, 0.0, 0.0])  # towards it
+    assert (a[:, 3:6] == 0).all()
+    np.testing.assert_allclose(a[0, 6:], open_a)  # far: open
+    np.testing.assert_allclose(a[1, 6:], closed_a)  # within 12 cm: closed

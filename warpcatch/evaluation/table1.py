@@ -141,8 +141,13 @@ class CellWorker:
                 raise fail(self.gate.path, "not a gating network (trained on the gate task)")
         self.without_gate = without_gate
 
-    def cell(self, scenario: str, obj: str, trials: int, seed: int, num_envs: int | None = None) -> dict:
+    def cell(self, scenario: str, obj: str, trials: int, seed: int, num_envs: int | None = None,
+             after_switch: str = "agent", switch_time=None) -> dict:
+        """One (scenario, object) cell; ``after_switch`` "scripted" / "none" (hand-coded switch
+        rows only) runs a baseline instead of the grasping policy, ``switch_time`` overrides T."""
         integrated, opts = SCENARIOS[scenario]
+        if switch_time is not None:
+            opts = {**opts, "switch_time": tuple(switch_time)}
         base = {k: v for k, v in (self.grasp.extra.get("task_config") or {}).items()
                 if k not in ("objects", "switch_time", "after_switch")}
         s = cell_seed(seed, scenario, obj)
@@ -154,10 +159,13 @@ class CellWorker:
             system = "integrated (gating network)"
         else:
             extra = {"switch_time": WITHOUT_GATE_SWITCH} if integrated else {}
-            res = run_episodes("catch", self.grasp, trials, seed=s, num_envs=num_envs,
-                               **{**base, "objects": (obj,), "after_switch": "agent", **extra, **opts})
+            res = run_episodes("catch", self.grasp if after_switch == "agent" else None, trials, seed=s,
+                               num_envs=num_envs, **{**base, "objects": (obj,), "after_switch": after_switch, **extra,
+                                                     **opts})
             system = (f"hand-coded switch T={WITHOUT_GATE_SWITCH[0]} s (no gating network)" if integrated
                       else "hand-coded switch")
+            if after_switch != "agent":
+                system += f", {after_switch} grasp"
         out = summarise(res)
         out.update({"scenario": scenario, "object": obj, "seed": s, "system": system})
         return out
@@ -165,7 +173,8 @@ class CellWorker:
 
 def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, shards: int = 1, progress=True,
               num_envs: int | None = None) -> list[dict]:
-    """Evaluate (scenario, object) ``cells`` over ``shards`` processes (in order)."""
+    """Evaluate ``cells`` over ``shards`` processes (in order): (scenario, object) tuples, optionally
+    with ``after_switch`` and ``switch_time`` for :meth:`CellWorker.cell`."""
     from tqdm import tqdm
 
     kw = {"grasp": str(grasp), "gate": None if gate is None else str(gate), "without_gate": without_gate}
@@ -173,8 +182,8 @@ def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, sh
     out = []
     if shards <= 1:
         w = CellWorker(**kw)
-        for sc, ob in cells:
-            out.append(w.cell(sc, ob, trials, seed, num_envs))
+        for c in cells:
+            out.append(w.cell(c[0], c[1], trials, seed, num_envs, *c[2:]))
             bar.update(1)
     else:
         from warpcatch.sim.shards import ShardPool
@@ -183,7 +192,7 @@ def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, sh
             for i in range(0, len(cells), shards):
                 part = list(cells[i:i + shards])
                 pad = part + [part[-1]] * (shards - len(part))
-                res = pool.call("cell", per_shard=[(sc, ob, trials, seed, num_envs) for sc, ob in pad])
+                res = pool.call("cell", per_shard=[(c[0], c[1], trials, seed, num_envs, *c[2:]) for c in pad])
                 out += res[:len(part)]
                 bar.update(len(part))
     bar.close()

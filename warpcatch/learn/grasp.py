@@ -30,35 +30,35 @@ DEFAULT_CHECKPOINT = shipped_checkpoint("grasp")
 MODES = ("agent", "scripted", "none")
 
 
-def evaluate_grasp(policy, episodes: int = 50, objects=None, switch_time=None, seed: int = EVAL_SEED,
+def evaluate_grasp(policy_path, episodes: int = 50, objects=None, switch_time=None, seed: int = EVAL_SEED,
                    num_envs: int | None = None, baselines: bool = True, progress: bool = False,
-                   **task_options) -> dict:
-    """Success of ``policy`` after the hard switch, per object (each in its own batch of worlds:
-    a mesh object needs a scene of its own), beside the scripted-grasp and no-grasp baselines."""
-    from warpcatch.evaluation.table1 import run_episodes, summarise
+                   shards: int = 1) -> dict:
+    """Success of the grasping policy at ``policy_path`` after the hard switch, per object (each
+    in its own batch of worlds: a mesh object needs a scene of its own), beside the
+    scripted-grasp and no-grasp baselines on the same throws; cells spread over ``shards``."""
+    from warpcatch.evaluation.table1 import run_cells
     from warpcatch.tasks.reach import TRAINING_OBJECTS
 
     objects = list(objects or TRAINING_OBJECTS)
     st = (0.05, 0.20) if switch_time is None else switch_time
     st = (float(st), float(st)) if np.ndim(st) == 0 else tuple(float(x) for x in st)
     modes = [("policy", "agent")] + ([("scripted", "scripted"), ("none", "none")] if baselines else [])
+    t0 = time.time()
+    cells = [("switch-random", ob, mode, st) for _, mode in modes for ob in objects]
+    res = run_cells(cells, episodes, seed, policy_path, None, False, shards=shards, progress=progress,
+                    num_envs=num_envs)
     out = {"switch_time_s": list(st), "episodes_per_object": int(episodes), "eval_seed": int(seed),
            "objects": objects}
-    t0 = time.time()
     for label, mode in modes:
-        per, allR = {}, []
-        for name in objects:
-            res = run_episodes("catch", policy if mode == "agent" else None, episodes, seed=seed, num_envs=num_envs,
-                               progress=progress, objects=(name,), switch_time=st, after_switch=mode,
-                               **task_options)
-            s = summarise(res)
-            per[name] = {"success_rate": s["success_rate"], "failures": s["failures"],
-                         "mean_switch_time_s": s["mean_switch_time_s"]}
-            allR.append(res["R"])
-        merged = {"R": {k: np.concatenate([r[k] for r in allR]) for k in allR[0]}, "objects": objects,
-                  "failures": res["failures"], "dt": res["dt"]}
-        block = {"success_rate": float(np.mean([p["success_rate"] for p in per.values()])),
-                 "per_object": per, "failures": summarise(merged)["failures"]}
+        rows = [r for r, c in zip(res, cells) if c[2] == mode]
+        per = {r["object"]: {"success_rate": r["success_rate"], "failures": r["failures"],
+                             "mean_switch_time_s": r["mean_switch_time_s"]} for r in rows}
+        fails: dict = {}
+        for r in rows:
+            for k, v in r["failures"].items():
+                fails[k] = fails.get(k, 0) + v
+        block = {"success_rate": float(np.mean([p["success_rate"] for p in per.values()])), "per_object": per,
+                 "failures": fails}
         if label == "policy":
             out.update(block)
         else:
@@ -96,8 +96,7 @@ def train_main(args) -> int:
         return make_vec_env("catch", run.num_envs, seed=run.seed, shards=run.shards, **tr.task_options)
 
     def evaluate(policy):
-        return evaluate_grasp(policy, episodes=run.eval_episodes, baselines=False,
-                              **{k: v for k, v in tr.task_options.items() if k not in ("objects", "switch_time")})
+        return evaluate_grasp(policy.path, episodes=run.eval_episodes, baselines=False, shards=run.shards)
 
     summary = train_ppo(make_env=make_env, cfg=tr.ppo, out_dir=args.out, task="catch", task_config=tr.task_config,
                         seed=run.seed, resume=args.resume, stop_after_steps=args.stop_after,
@@ -141,6 +140,7 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"evaluation seed (default {EVAL_SEED})")
     p.add_argument("--num-envs", type=int_flag(1, 100_000), default=None, help="worlds at once")
     p.add_argument("--no-baselines", action="store_true", help="skip the scripted-grasp and no-grasp baselines")
+    p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes (default 2)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -166,10 +166,10 @@ def eval_main(args) -> int:
     policy = load_policy(args.checkpoint or DEFAULT_CHECKPOINT)
     if policy.extra.get("task") != "catch":
         raise WarpcatchError(f"{policy.path}: a policy for task {policy.extra.get('task')!r}, not the catching task")
-    opts = {k: v for k, v in (policy.extra.get("task_config") or {}).items() if k not in ("objects", "switch_time")}
     st = args.switch_time if args.switch_time is not None else args.switch_time_range
-    res = evaluate_grasp(policy, episodes=args.episodes, objects=objects, switch_time=st, seed=args.seed,
-                         num_envs=args.num_envs, baselines=not args.no_baselines, progress=not args.json, **opts)
+    res = evaluate_grasp(policy.path, episodes=args.episodes, objects=objects, switch_time=st, seed=args.seed,
+                         num_envs=args.num_envs, baselines=not args.no_baselines, progress=not args.json,
+                         shards=args.shards)
     res["checkpoint"] = str(policy.path)
     if args.json:
         print(json_text(res, indent=None))

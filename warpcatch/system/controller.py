@@ -303,6 +303,16 @@ class CatchingSystem:
         self.hand_lo, self.hand_hi = hr[:, 0], hr[:, 1]
         self.hand_open = np.asarray(sc.hand_open, np.float64)
         self.open_action = 2.0 * (self.hand_open - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0
+        # the grasping policy acts as it was trained: a residual on the scripted soft catch when
+        # its task had one (CatchConfig.grasp_prior)
+        from warpcatch.tasks.catch import CatchConfig
+
+        gcfg, d0 = _task_config(grasp), CatchConfig()
+        self.grasp_prior = gcfg.get("grasp_prior", "none")
+        self.prior_params = tuple(float(gcfg.get(k, getattr(d0, k))) for k in (
+            "prior_close_distance", "prior_gain", "prior_follow"))
+        closed = self.hand_lo + float(gcfg.get("scripted_close", d0.scripted_close)) * (self.hand_hi - self.hand_lo)
+        self.closed_action = 2.0 * (closed - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0
         # the start configuration: grasp centre in the palm frame, the shoulder (joint 2's anchor)
         d = mujoco.MjData(m)
         d.qpos[:] = sc.start_qpos()
@@ -432,6 +442,18 @@ class CatchingSystem:
                  np.ones((self.n, 1))]
         return np.clip(np.concatenate(parts, axis=1).astype(np.float32), -5.0, 5.0)
 
+    def grasp_action(self, sg) -> np.ndarray:
+        """The grasping policy's action on S_g rows, plus its soft-catch prior if trained with one."""
+        a = np.asarray(self.grasp(sg), np.float64)
+        if self.grasp_prior == "soft_catch":
+            from warpcatch.tasks.catch import soft_catch_prior
+
+            sg = np.asarray(sg, np.float64)
+            prior = soft_catch_prior(sg[:, 0:3] - self.grasp_local, sg[:, 16:19], *self.prior_params,
+                                     self.grasp_speeds[0], self.open_action, self.closed_action)
+            a = np.clip(a + prior, -1.0, 1.0)
+        return a
+
     def fingers_from_action(self, a) -> np.ndarray:
         """[-1, 1]^16 -> finger joint targets over each joint's range."""
         return self.hand_lo + 0.5 * (np.asarray(a, np.float64) + 1.0) * (self.hand_hi - self.hand_lo)
@@ -510,7 +532,7 @@ class CatchingSystem:
             after = (self.phase == 1) & ready
             if after.any():
                 sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, obj)
-                a_g = np.asarray(self.grasp(sg[after]), np.float64)
+                a_g = self.grasp_action(sg[after])
                 twist[after] = action_to_twist(a_g[:, :6], palm_rot[after], *self.grasp_speeds, "palm")
                 fingers[after] = self.fingers_from_action(a_g[:, 6:22])
             self.w_g = self.phase.astype(np.float64)
@@ -526,7 +548,7 @@ class CatchingSystem:
             if ready.any():
                 w[ready] = np.clip((np.asarray(self.gate(gate_obs[ready]), np.float64)[:, 0] + 1.0) / 2.0, 0.0, 1.0)
                 a_g = np.zeros((n, 22))
-                a_g[ready] = np.asarray(self.grasp(sg[ready]), np.float64)
+                a_g[ready] = self.grasp_action(sg[ready])
             else:
                 a_g = np.zeros((n, 22))
             self.w_g = w
