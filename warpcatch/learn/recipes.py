@@ -95,8 +95,11 @@ REACH = PPORecipe(
 
 GRASP = PPORecipe(
     task="catch",
+    # log_std_init -1.6 (std 0.2; the reach recipe's -0.5 is std 0.6): the policy is a residual on
+    # the soft-catch prior, and with std 0.6 the exploration noise alone took the prior's 5 % catches
+    # to 0.1-0.3 % over the first 560k steps
     ppo=PPOConfig(total_steps=4_000_000, n_steps=64, batch_size=4096, n_epochs=10, learning_rate=3e-4,
-                  lr_schedule="linear", net_arch=(256, 256), log_std_init=-0.5, torch_threads=1,
+                  lr_schedule="linear", net_arch=(256, 256), log_std_init=-1.6, torch_threads=1,
                   torch_threads_update=2),
     run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=50),
     task_overrides=(
