@@ -184,3 +184,179 @@ def test_cli_train_and_eval_json(tmp_path, capsys):
     rc = cli.main(["eval", "predictor", "--checkpoint", str(tmp_path / "none"), "--data", str(data), "--json"])
     assert rc == 2
     assert "no such checkpoint" in capsys.readouterr().err
+
+
+# --- the stream mode: carried LSTM state --------------------------------------------------
+def _stream_model(seed=0, hidden=8, fc=8, window=4, out_scale=0.02):
+    """A small untrained stream model whose residual visibly moves the rollout (``out_scale``
+    of the normalised output) without throwing the object off a plausible path."""
+    torch.manual_seed(seed)
+    m = P.Predictor(P.PredictorConfig(mode="stream", window=window, hidden=hidden, fc=fc)).eval()
+    g = torch.Generator().manual_seed(seed)
+    m.set_normalization(0.01 * torch.randn(P.N_IN, generator=g), 0.5 + torch.rand(P.N_IN, generator=g),
+                        1e-3 * torch.randn(P.N_OUT, generator=g), torch.full((P.N_OUT,), out_scale))
+    return m
+
+
+def _histories(T=9, n=3, seed=0):
+    rng = np.random.default_rng(seed)
+    hs = [_damped_flight(0.03 + 0.02 * k, T=T + 2, spin=rng.uniform(-6, 6, 3))[0] for k in range(n)]
+    return torch.as_tensor(np.stack(hs), dtype=torch.float32)
+
+
+def _from_scratch_rollout(m, hist, horizon):
+    """Re-run the whole LSTM over the growing history for every prediction (no carried state)."""
+    h, out = hist.clone(), []
+    with torch.no_grad():
+        for _ in range(horizon):
+            nxt = m.step(h)
+            out.append(nxt)
+            h = torch.cat([h, nxt[:, None]], 1)
+    return torch.stack(out, 1)
+
+
+def test_stream_rollout_equals_from_scratch_recompute():
+    m = _stream_model()
+    hist = _histories()
+    st = m.stream(3)
+    st.observe(hist)
+    traj = st.rollout(8)
+    ref = _from_scratch_rollout(m, hist, 8)
+    assert traj.shape == (3, 8, 19)
+    torch.testing.assert_close(traj, ref, atol=2e-5, rtol=1e-5)
+    assert torch.allclose(traj[..., 3:7].norm(dim=-1), torch.ones(3, 8), atol=1e-5)
+    # the network matters here: another network's rollout is far outside that tolerance
+    other = _stream_model(seed=1).stream(3)
+    other.observe(hist)
+    assert (other.rollout(8) - traj).abs().max() > 1e-3
+    # Predictor.rollout takes the same path (numpy in, numpy out) and one state at a time is the same
+    np.testing.assert_allclose(m.rollout(hist.numpy(), 8), traj.double().numpy(), atol=1e-6)
+    one = m.stream(3)
+    for t in range(hist.shape[1]):
+        one.observe(hist[:, t])
+    torch.testing.assert_close(one.h, st.h, atol=1e-6, rtol=1e-6)
+    torch.testing.assert_close(one.rollout(8), traj, atol=1e-5, rtol=1e-6)
+    assert one.count.tolist() == [hist.shape[1]] * 3 and bool(one.ready.all())
+
+
+def test_stream_rollout_does_not_change_the_carried_state():
+    m = _stream_model()
+    hist = _histories()
+    st = m.stream(3)
+    st.observe(hist[:, :-1])
+    before = [t.clone() for t in (st.h, st.c, st.last, st.count)]
+    a = st.rollout(6)
+    tr, ok = st.predict_trajectory(max_horizon=30, stop_x=1.8)
+    for x, y in zip(before, (st.h, st.c, st.last, st.count)):
+        assert torch.equal(x, y)
+    assert torch.equal(st.rollout(6), a)  # and a rollout reused buffers without leaking into the next
+    # observing the last state afterwards gives what observing all of them at once gives
+    st.observe(hist[:, -1])
+    full = m.stream(3)
+    full.observe(hist)
+    torch.testing.assert_close(st.rollout(6), full.rollout(6), atol=1e-5, rtol=1e-6)
+    # predict_trajectory: stops once every object is past stop_x; valid through the first state past it
+    assert tr.shape[1] < 30 and ok.shape == tr.shape[:2]
+    for w in range(3):
+        past = np.flatnonzero(tr[w, :, 0].numpy() < 1.8)
+        assert len(past) and ok[w, : past[0] + 1].all() and not ok[w, past[0] + 1 :].any()
+    torch.testing.assert_close(tr[:, :6], _from_scratch_rollout(m, hist[:, :-1], 6), atol=2e-5, rtol=1e-5)
+
+
+def test_stream_masks_and_resets_are_per_world():
+    m = _stream_model()
+    hist = _histories(T=8, n=3)
+    st = m.stream(3)
+    st.observe(hist[:, :4])
+    keep = [t.clone() for t in (st.h[1], st.c[1], st.last[1])]
+    mask = torch.tensor([True, False, True])
+    st.observe(hist[:, 4:], mask)  # world 1 ignores these
+    assert st.count.tolist() == [8, 4, 8]
+    for x, y in zip(keep, (st.h[1], st.c[1], st.last[1])):
+        assert torch.equal(x, y)
+    # each world equals a stream that saw only its own states
+    for w, T in ((0, 8), (1, 4), (2, 8)):
+        solo = m.stream(1)
+        solo.observe(hist[w : w + 1, :T])
+        torch.testing.assert_close(st.rollout(5)[w], solo.rollout(5)[0], atol=1e-5, rtol=1e-6)
+    # a masked rollout: the same rows, NaN elsewhere
+    part = st.rollout(5, mask=torch.tensor([False, True, False]))
+    assert torch.isnan(part[[0, 2]]).all()
+    torch.testing.assert_close(part[1], st.rollout(5)[1])
+    tr, ok = st.predict_trajectory(max_horizon=20, stop_x=1.8, mask=torch.tensor([True, False, True]))
+    assert not ok[1].any() and ok[[0, 2], 0].all()
+    # reset world 0: it starts over like a new stream; the others keep their history
+    other = st.rollout(5)[2].clone()
+    st.reset(torch.tensor([True, False, False]))
+    assert st.count.tolist() == [0, 4, 8] and not bool(st.ready[0])
+    st.observe(hist[:, 2:6], torch.tensor([True, False, False]))
+    fresh = m.stream(1)
+    fresh.observe(hist[:1, 2:6])
+    torch.testing.assert_close(st.rollout(5)[0], fresh.rollout(5)[0], atol=1e-5, rtol=1e-6)
+    torch.testing.assert_close(st.rollout(5)[2], other)
+    st.reset()
+    assert st.count.tolist() == [0, 0, 0] and float(st.h.abs().sum()) == 0.0
+    with pytest.raises(WarpcatchError, match="mask"):
+        st.observe(hist[:, 0], torch.tensor([1, 0, 1]))
+    with pytest.raises(WarpcatchError, match="stream states"):
+        st.observe(hist[:2, 0])
+
+
+def test_window_checkpoint_still_loads_and_runs():
+    m = P.Predictor.load(P.DEFAULT_CHECKPOINT)
+    assert m.mode == "window" and "mode" not in m.manifest["config"]  # written before the stream mode
+    hist = _histories(T=12, n=2)
+    traj = m.rollout(hist, 4)
+    # a sliding window of the last n states, re-read for every prediction
+    h, ref = hist[:, -m.window :], []
+    with torch.no_grad():
+        for _ in range(4):
+            nxt = m.step(h)
+            ref.append(nxt)
+            h = torch.cat([h[:, 1:], nxt[:, None]], 1)
+    torch.testing.assert_close(traj, torch.stack(ref, 1))
+    assert torch.isfinite(traj).all() and (traj[:, :, 0] < hist[:, -1:, 0]).all()  # still flying towards -x
+    with pytest.raises(WarpcatchError, match="stream-mode"):
+        m.stream(2)
+
+
+def test_stream_training_and_checkpoint_round_trip(tmp_path):
+    data = _tiny_dataset(tmp_path / "flights")
+    cfg = P.PredictorConfig(mode="stream", window=4, seq_len=20, hidden=16, fc=16, epochs=5, batch_size=8, lr=3e-3,
+                            patience=10)
+    model, summary = P.train(cfg, data, tmp_path / "ck", show_progress=False, command="test", evaluate_flights=2)
+    ev = summary["evaluation"]
+    assert ev["test_loss"] < ev["initial_test_loss"]
+    assert "position_error_m" in ev  # the evaluation ran through the stream path
+    man = json.loads((tmp_path / "ck" / P.CHECKPOINT_NAME).with_suffix(".json").read_text())
+    assert man["config"]["mode"] == "stream" and man["config"]["seq_len"] == 20
+    loaded = P.Predictor.load(tmp_path / "ck")
+    assert loaded.mode == "stream"
+    hist = _histories(T=6, n=2)
+    torch.testing.assert_close(loaded.rollout(hist, 5), model.rollout(hist, 5))
+
+
+def test_sequence_loss_scores_only_after_the_warm_up_and_inside_the_flight(tmp_path):
+    data = _tiny_dataset(tmp_path / "flights", nflights=3)
+    ds = F.FlightDataset(data)
+    S = torch.from_numpy(ds.states())
+    m = _stream_model(window=4)
+    m.cfg = P.PredictorConfig(mode="stream", window=4, seq_len=10, hidden=8, fc=8)
+    ends = ds.row_ends()
+    off, ln = ds.index[1, 0], ds.index[1, 1]
+    starts = np.array([off, off + ln - 7])  # a full sequence; one running past its flight's end
+    x, nxt, scored = P._sequence_batch(m, S, ends, starts)
+    assert scored[0].tolist() == [False] * 3 + [True] * 7
+    assert scored[1].tolist() == [False] * 3 + [True] * 3 + [False] * 4  # 6 states left after the start
+    torch.testing.assert_close(nxt[0, :-1], x[0, 1:])
+    # the scored error is what one-step predictions after each history give
+    with torch.no_grad():
+        err, count = P.sequence_loss(m, S, ends, starts[:1], reduce=False)
+        seq = x[:1]
+        ref = []
+        for t in range(3, 10):
+            d = m(seq[:, : t + 1])
+            tgt = (m.encode(seq[:, t], nxt[:1, t]) - m.out_mean) / m.out_std
+            ref.append(((d - tgt) ** 2).mean())
+    assert count == 7
+    assert float(err) == pytest.approx(float(torch.stack(ref).sum()), rel=1e-4)

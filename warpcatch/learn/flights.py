@@ -427,6 +427,12 @@ class FlightDataset:
         :meth:`window_starts`, whose row numbers index this array."""
         return np.ascontiguousarray(self.records[:, 1:20])
 
+    def row_ends(self) -> np.ndarray:
+        """For every record of the whole file (rows of :meth:`states`), the row just past the
+        end of its flight."""
+        off, ln = self._index_all[:, 0], self._index_all[:, 1]
+        return np.repeat(off + ln, ln).astype(np.int64)
+
     # windows
     def window_starts(self, n: int, horizon: int = 1, stride: int = 1) -> np.ndarray:
         """Row numbers r (into :meth:`states`) such that rows r .. r+n+horizon-1 lie in one

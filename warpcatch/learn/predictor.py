@@ -53,7 +53,10 @@ REMAINING_STEPS = (1, 5, 10, 15, 20, 25, 30, 35, 40, 45, 50)  # 100 Hz records b
 
 @dataclasses.dataclass(frozen=True)
 class PredictorConfig(Config):
-    window: int = spec(10, lo=1, hi=100, help="past states n (0.1 s)")
+    mode: str = spec("window", choices=("window", "stream"),
+                     help="window: the LSTM re-reads the last n states per prediction; stream: its state is carried")
+    window: int = spec(10, lo=1, hi=100, help="past states n (0.1 s); stream mode: the unscored warm-up")
+    seq_len: int = spec(60, lo=2, hi=10_000, help="stream mode: states per training sequence")
     hidden: int = spec(100, lo=1, hi=4096, help="LSTM features (paper: 100)")
     fc: int = spec(100, lo=1, hi=4096, help="fully connected features (paper: 100)")
     target: str = spec("residual", choices=("residual", "delta"),
@@ -87,6 +90,8 @@ class Predictor(torch.nn.Module):
             raise WarpcatchError(f"unknown predictor target {cfg.target!r} (residual or delta)")
         if cfg.window < 1:
             raise WarpcatchError("predictor window must be >= 1")
+        if cfg.mode not in ("window", "stream"):
+            raise WarpcatchError(f"unknown predictor mode {cfg.mode!r} (window or stream)")
         self.cfg = cfg
         self.lstm = nn.LSTM(N_IN, cfg.hidden, num_layers=1, batch_first=True)
         self.fc = nn.Linear(cfg.hidden, cfg.fc)
@@ -100,10 +105,26 @@ class Predictor(torch.nn.Module):
     def window(self) -> int:
         return self.cfg.window
 
+    @property
+    def mode(self) -> str:
+        return self.cfg.mode
+
     # representation
-    def features(self, states):
+    def features(self, states, prev_pos=None):
+        """Per-step features (B, T, 21) of states (B, T, 19).
+
+        Window mode: position relative to the window's last one. Stream mode: the displacement
+        p_t - p_{t-1}, which does not depend on later states, so the LSTM state can be carried;
+        the first step's previous position is ``prev_pos`` (B, 3), or, without it,
+        p - (v dt - a dt^2/2) (exact for the finite-difference states of a flight)."""
         torch = _torch()
-        p = states[..., 0:3] - states[..., -1:, 0:3]
+        if self.cfg.mode == "window":
+            p = states[..., 0:3] - states[..., -1:, 0:3]
+        else:
+            p = states[..., 0:3]
+            if prev_pos is None:
+                prev_pos = p[:, 0] - (states[:, 0, 7:10] * DT - 0.5 * DT**2 * states[:, 0, 13:16])
+            p = p - torch.cat([prev_pos[:, None], p[:, :-1]], 1)
         return torch.cat([p, GT.quat_to_r6(states[..., 3:7]), states[..., 7:19]], -1)
 
     def _base(self, last):
@@ -131,15 +152,33 @@ class Predictor(torch.nn.Module):
                           alb + d[:, 15:18]], -1)
 
     def forward(self, states):
-        """Normalised deltas (B, 18) for windows ``states`` (B, n, 19)."""
+        """Normalised deltas (B, 18) for windows ``states`` (B, n, 19) (stream mode: whole
+        histories from a zero LSTM state)."""
+        if self.cfg.mode == "stream":
+            return self.sequence(states)[0][:, -1]
         x = (self.features(states) - self.in_mean) / self.in_std
         h, _ = self.lstm(x)
         return self.out(_torch().relu(self.fc(h[:, -1])))
 
+    def sequence(self, states, hc=None, prev_pos=None):
+        """Stream mode: normalised deltas (B, T, 18) predicting the state after each of
+        ``states`` (B, T, 19), and the LSTM state (h, c) after the last one; ``hc`` and
+        ``prev_pos`` carry on from earlier states (None: a fresh stream)."""
+        if self.cfg.mode != "stream":
+            raise WarpcatchError("Predictor.sequence needs a stream-mode predictor")
+        x = (self.features(states, prev_pos) - self.in_mean) / self.in_std
+        h, hc = self.lstm(x, hc)
+        return self.out(_torch().relu(self.fc(h))), hc
+
     def step(self, states):
-        """Next state (B, 19) after windows (B, n, 19)."""
+        """Next state (B, 19) after windows (B, n, 19) (stream mode: after whole histories,
+        recomputed from scratch; :meth:`stream` carries the state instead)."""
         d = self.forward(states) * self.out_std + self.out_mean
         return self.decode(states[:, -1], d)
+
+    def stream(self, n_worlds: int) -> PredictorStream:
+        """A carried LSTM state for ``n_worlds`` worlds (stream mode); see :class:`PredictorStream`."""
+        return PredictorStream(self, n_worlds)
 
     def _as_tensor(self, history):
         torch = _torch()
@@ -150,7 +189,7 @@ class Predictor(torch.nn.Module):
             raise WarpcatchError(f"predictor history must be (B, n, {STATE_DIM}), got {tuple(h.shape)}")
         if h.shape[1] < self.window:
             raise WarpcatchError(f"predictor needs {self.window} past states, got {h.shape[1]}")
-        return h[:, -self.window:], is_np
+        return (h if self.cfg.mode == "stream" else h[:, -self.window:]), is_np
 
     def rollout(self, history, horizon: int):
         """Predicted states (B, horizon, 19) at 100 Hz after ``history`` (B, >= n, 19).
@@ -158,6 +197,11 @@ class Predictor(torch.nn.Module):
         Accepts a torch tensor (returns one) or a numpy array (returns float64 numpy)."""
         torch = _torch()
         h, is_np = self._as_tensor(history)
+        if self.cfg.mode == "stream":
+            st = self.stream(len(h))
+            st.observe(h)
+            traj = st.rollout(int(horizon))
+            return traj.cpu().double().numpy() if is_np else traj
         out = []
         with torch.inference_mode():
             for _ in range(int(horizon)):
@@ -176,6 +220,11 @@ class Predictor(torch.nn.Module):
         max_horizon = self.cfg.max_horizon if max_horizon is None else max_horizon
         stop_x = self.cfg.stop_x if stop_x is None else stop_x
         h, is_np = self._as_tensor(history)
+        if self.cfg.mode == "stream":
+            st = self.stream(len(h))
+            st.observe(h)
+            traj, ok = st.predict_trajectory(max_horizon, stop_x)
+            return (traj.cpu().double().numpy(), ok.cpu().numpy()) if is_np else (traj, ok)
         out, valid = [], []
         alive = torch.ones(len(h), dtype=torch.bool, device=h.device)
         with torch.inference_mode():
@@ -211,7 +260,8 @@ class Predictor(torch.nn.Module):
         ck = load_checkpoint(path, default_name=CHECKPOINT_NAME, map_location=map_location)
         if ck.extra.get("kind") != "predictor":
             raise fail(ck.path, f"not a predictor checkpoint (kind {ck.extra.get('kind')!r})")
-        cfg = _config_from_dict(ck.extra.get("config", {}), ck.path)
+        # checkpoints from before the stream mode are window models
+        cfg = _config_from_dict({"mode": "window"} | dict(ck.extra.get("config", {})), ck.path)
         model = cls(cfg)
         load_state_into(model, ck.state_dict, ck.path)
         model.eval()
@@ -224,6 +274,321 @@ def _config_from_dict(d: dict, path=None) -> PredictorConfig:
     from warpcatch.configs import from_dict
 
     return from_dict(PredictorConfig, d, source=str(path) if path else "")
+
+
+# --- the streaming predictor --------------------------------------------------------------
+def _fused_weights(model: Predictor) -> dict:
+    """The stream-mode network folded into a few matrices (float64 algebra, float32 result).
+
+    One rollout step from the LSTM state (h, c) after state s (19; q its quaternion):
+
+    * y = relu(h @ W_fc + b_fc);
+    * ``z = y @ W_z + b_z + s @ M_z`` (25): the next state with its quaternion slots 0 (the
+      output layer, its de-normalisation and the residual base in one), the rotation
+      increment (3) and the displacement to the next position (3, the stream feature,
+      computed without cancelling two positions);
+    * q' = normalise(quat(z[19:22]) q) through the product tensor ``C`` (16, 4);
+    * gates = [z | q' q'^T | h] @ W_x + b_g, W_x = [G_z; Q; W_hh] (the input normalisation, the
+      features and the input weights folded, the rotation-matrix columns being quadratic in
+      q'), the gates reordered i, f, o, g with the g rows doubled (see :func:`_stream_rollout`).
+    """
+    torch = _torch()
+    f64 = torch.float64
+    H, cfg = model.cfg.hidden, model.cfg
+    w_ih = model.lstm.weight_ih_l0.detach().to(f64)
+    w_hh = model.lstm.weight_hh_l0.detach().to(f64)
+    b = (model.lstm.bias_ih_l0 + model.lstm.bias_hh_l0).detach().to(f64)
+    in_mean, in_std = model.in_mean.to(f64), model.in_std.to(f64)
+    w_in = w_ih / in_std  # (4H, 21): acts on raw features
+    b_gates = b - w_in @ in_mean
+    # gates i, f, g, o (torch's order) -> i, f, o, 2g: one sigmoid for all (tanh x = 2 sigmoid(2x) - 1)
+    order = torch.cat([torch.arange(0, 2 * H), torch.arange(3 * H, 4 * H), torch.arange(2 * H, 3 * H)])
+    scale = torch.ones(4 * H, 1, dtype=f64)
+    scale[3 * H :] = 2.0
+    w_in = w_in[order] * scale
+    w_hh = w_hh[order] * scale
+    b_gates = b_gates[order] * scale[:, 0]
+    # output layer -> z columns
+    out_w = model.out.weight.detach().to(f64) * model.out_std.to(f64)[:, None]  # (18, FC)
+    out_b = model.out.bias.detach().to(f64) * model.out_std.to(f64) + model.out_mean.to(f64)
+    cols = [0, 1, 2, 19, 20, 21] + list(range(7, 19))  # dp, dr, dv, dw, da, dal -> z
+    W_z = torch.zeros(cfg.fc, 25, dtype=f64)
+    b_z = torch.zeros(25, dtype=f64)
+    W_z[:, cols] = out_w.T
+    b_z[cols] = out_b
+    W_z[:, 22:25] = out_w[0:3].T  # the displacement gets the position delta too
+    b_z[22:25] = out_b[0:3]
+    M_z = torch.zeros(19, 25, dtype=f64)
+    eye3 = torch.eye(3, dtype=f64)
+    for k in (0, 7, 10, 13, 16):  # p, v, w, a, al carried over
+        M_z[k : k + 3, k : k + 3] = eye3
+    if cfg.target == "residual":
+        M_z[7:10, 0:3] = DT * eye3  # p + v dt + a dt^2/2
+        M_z[13:16, 0:3] = 0.5 * DT**2 * eye3
+        M_z[13:16, 7:10] = DT * eye3  # v + a dt
+        M_z[16:19, 10:13] = DT * eye3  # w + al dt
+        M_z[10:13, 19:22] = DT * eye3  # rotation w dt + al dt^2/2
+        M_z[16:19, 19:22] = 0.5 * DT**2 * eye3
+        M_z[7:10, 22:25] = DT * eye3  # displacement v dt + a dt^2/2
+        M_z[13:16, 22:25] = 0.5 * DT**2 * eye3
+    G_z = torch.zeros(25, 4 * H, dtype=f64)
+    G_z[7:19] = w_in[:, 9:21].T  # v, w, a, al
+    G_z[22:25] = w_in[:, 0:3].T  # displacement
+    # products of basis quaternions: C[i*4+j] = e_i (x) e_j; r6 = (q q^T) @ R (unit q)
+    e = torch.eye(4, dtype=f64)
+    C = GT.quat_mul(e[:, None, :].expand(4, 4, 4), e[None, :, :].expand(4, 4, 4)).reshape(16, 4)
+    R = _r6_quadratic().to(f64)
+    Q = R @ w_in[:, 3:9].T
+    W_x = torch.cat([G_z, Q, w_hh.T], 0)  # acts on [z | q' q'^T | h]
+    fused = {"W_x": W_x, "b_g": b_gates, "W_fc": model.fc.weight.detach().to(f64).T,
+             "b_fc": model.fc.bias.detach().to(f64), "W_z": W_z, "b_z": b_z, "M_z": M_z, "C": C}
+    f32 = {k: v.to(torch.float32).contiguous() for k, v in fused.items()}
+    return {k: v.to(model.in_mean.device) for k, v in f32.items()}
+
+
+def _r6_quadratic():
+    """R (16, 6) with quat_to_r6(q) = (q q^T).reshape(16) @ R for unit q (w^2 + x^2 + y^2 + z^2 = 1)."""
+    torch = _torch()
+    # quat_to_mat's entries written as quadratic forms; the "1 - 2(..)" diagonal uses |q| = 1
+    R = torch.zeros(4, 4, 6, dtype=torch.float64)
+    w, x, y, z = range(4)
+
+    def put(col, terms):
+        for coef, i, j in terms:
+            R[i, j, col] += coef
+
+    put(0, [(1, w, w), (1, x, x), (-1, y, y), (-1, z, z)])  # m00
+    put(1, [(2, x, y), (2, w, z)])  # m10
+    put(2, [(2, x, z), (-2, w, y)])  # m20
+    put(3, [(2, x, y), (-2, w, z)])  # m01
+    put(4, [(1, w, w), (-1, x, x), (1, y, y), (-1, z, z)])  # m11
+    put(5, [(2, y, z), (2, w, x)])  # m21
+    return R.reshape(16, 6)
+
+
+def _workspace(ws: dict[str, torch.Tensor], n: int, horizon: int, Hn: int, fc: int, like: torch.Tensor) -> None:
+    """Grow the rollout buffers in ``ws`` to ``n`` worlds and ``horizon`` steps. They are kept
+    between rollouts: freshly allocated memory costs a page fault per 4 KiB on first touch,
+    which for a 256-world rollout is as much time as its arithmetic."""
+    P = ws.get("P")
+    if P is None or P.shape[1] < n or P.shape[0] < horizon + 1:
+        rows = max(n, P.shape[1] if P is not None else 0)
+        steps = max(horizon + 1, P.shape[0] if P is not None else 0)
+        kw = {"dtype": like.dtype, "device": like.device}
+        ws.update(P=torch.zeros(steps, rows, 41 + Hn, **kw), c=torch.zeros(rows, Hn, **kw),
+                  y=torch.zeros(rows, fc, **kw), gates=torch.zeros(rows, 4 * Hn, **kw), dq=torch.zeros(rows, 4, **kw),
+                  valid=torch.ones(rows, steps - 1, dtype=torch.bool, device=like.device))
+
+
+def _rollout_loop(W_x: torch.Tensor, b_g: torch.Tensor, W_fc: torch.Tensor, b_fc: torch.Tensor, W_z: torch.Tensor,
+                  b_z: torch.Tensor, M_z: torch.Tensor, C: torch.Tensor, P: torch.Tensor, cb: torch.Tensor,
+                  y: torch.Tensor, gates: torch.Tensor, dq: torch.Tensor, valid: torch.Tensor, horizon: int,
+                  stop_x: float, stop: bool) -> int:
+    """The rollout's steps in the buffers (see :func:`_stream_rollout`); returns the steps made."""
+    Hn = W_fc.shape[0]
+    B = P.shape[1]
+    i, f, o, g = gates[:, :Hn], gates[:, Hn : 2 * Hn], gates[:, 2 * Hn : 3 * Hn], gates[:, 3 * Hn :]
+    alive = valid[:, 0].clone()
+    for k in range(horizon):
+        Pk, Pn = P[k], P[k + 1]
+        torch.addmm(b_fc, Pn[:, 41:], W_fc, out=y).relu_()
+        z = Pn[:, 0:25]
+        torch.addmm(b_z, y, W_z, out=z).addmm_(Pk[:, 0:19], M_z)
+        r = z[:, 19:22]
+        ang = torch.linalg.vector_norm(r, dim=1, keepdim=True)
+        half = ang * 0.5
+        torch.cos(half, out=dq[:, 0:1])
+        torch.mul(r, half.sin_().div_(ang.clamp_min_(1e-12)), out=dq[:, 1:4])
+        qn = Pn[:, 3:7]
+        torch.mm((dq.unsqueeze(2) * Pk[:, 3:7].unsqueeze(1)).view(B, 16), C, out=qn)
+        qn.div_(torch.linalg.vector_norm(qn, dim=1, keepdim=True))
+        if stop:
+            valid[:, k] = alive
+            alive = alive & (Pn[:, 0] >= stop_x)
+            if not bool(alive.any()):
+                return k + 1
+        if k + 1 == horizon:
+            break
+        torch.mul(qn.unsqueeze(2), qn.unsqueeze(1), out=Pn[:, 25:41].view(B, 4, 4))
+        torch.addmm(b_g, Pn, W_x, out=gates).sigmoid_()
+        cb.mul_(f).addcmul_(i, g, value=2.0).sub_(i)
+        torch.mul(o, cb.tanh(), out=P[k + 2, :, 41:])
+    return horizon
+
+
+_LOOP = {"fn": None}
+
+
+def _loop_fn():
+    """:func:`_rollout_loop` compiled by TorchScript where it can be (about 10 % less
+    per-op overhead), else the plain function."""
+    if _LOOP["fn"] is None:
+        import warnings
+
+        fn = _rollout_loop
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                fn = torch.jit.script(_rollout_loop)
+        except Exception:  # TorchScript is optional: any failure keeps the plain loop
+            fn = _rollout_loop
+        _LOOP["fn"] = fn
+    return _LOOP["fn"]
+
+
+def _stream_rollout(W: dict[str, torch.Tensor], ws: dict[str, torch.Tensor], h: torch.Tensor, c: torch.Tensor,
+                    s: torch.Tensor, horizon: int, stop_x: float, stop: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """``horizon`` predicted states (B, horizon, 19) from the LSTM state (h, c) after state s.
+
+    With ``stop``: ends early once every object has passed x < stop_x; the second result is
+    then the valid mask (B, H) (valid up to and including the first state past stop_x).
+
+    About 23 torch ops a step and no copies (see :func:`_fused_weights`): slot k of the
+    buffer P is the input of the LSTM step that reads predicted state k, [z_k | q q^T | h],
+    written in place by the ops that make its parts, so the gates are one product with the
+    stacked weights; the gates are ordered i, f, o, g with the g rows doubled, so one sigmoid
+    serves all four (tanh x = 2 sigmoid(2x) - 1)."""
+    Hn, B = W["W_fc"].shape[0], s.shape[0]
+    _workspace(ws, B, horizon, Hn, W["W_fc"].shape[1], s)
+    P, cb = ws["P"][: horizon + 1, :B], ws["c"][:B]
+    P[0, :, 0:19] = s
+    P[1, :, 41:] = h
+    cb.copy_(c)
+    valid = ws["valid"][:B, :horizon]
+    valid.fill_(True)
+    steps = _loop_fn()(W["W_x"], W["b_g"], W["W_fc"], W["b_fc"], W["W_z"], W["b_z"], W["M_z"], W["C"], P, cb,
+                       ws["y"][:B], ws["gates"][:B], ws["dq"][:B], valid, horizon, float(stop_x), bool(stop))
+    return P[1 : steps + 1, :, 0:19].transpose(0, 1).contiguous(), valid[:, :steps].clone()
+
+
+class PredictorStream:
+    """The carried LSTM state of a stream-mode :class:`Predictor` for ``n_worlds`` worlds.
+
+    The catching system feeds each world's newest observed state once (:meth:`observe`, one
+    LSTM step) and predicts from a copy of the carried state (:meth:`rollout`,
+    :meth:`predict_trajectory`: one LSTM step per predicted state), all worlds at once::
+
+        stream = model.stream(n_worlds)
+        stream.reset(done)                  # worlds whose episode restarted
+        stream.observe(states, mask)        # (B, 19) or (B, T, 19); only the masked worlds advance
+        traj = stream.rollout(50, mask)     # (B, 50, 19); the carried state is unchanged
+
+    ``count`` is the number of states each world has observed since its reset; ``ready``
+    says where it reached the model's ``window`` (the warm-up the model was trained with;
+    earlier predictions are allowed but were never scored). The network's weights are
+    folded into a few matrices when the stream is made: make a new stream after changing
+    the model. Inputs may be numpy or torch (on the model's device); results are float32
+    torch tensors, rows of worlds outside a rollout's mask NaN."""
+
+    def __init__(self, model: Predictor, n_worlds: int):
+        torch = _torch()
+        if model.cfg.mode != "stream":
+            raise WarpcatchError("a predictor stream needs a stream-mode predictor (this one re-reads windows)")
+        if int(n_worlds) < 1:
+            raise WarpcatchError(f"a predictor stream needs n_worlds >= 1, got {n_worlds}")
+        self.model = model
+        self.n_worlds = int(n_worlds)
+        dev = model.in_mean.device
+        self.device = dev
+        with torch.no_grad():
+            self._w = _fused_weights(model)
+        self._ws: dict = {}  # rollout buffers, kept between rollouts (see _workspace)
+        H = model.cfg.hidden
+        self.h = torch.zeros(self.n_worlds, H, device=dev)
+        self.c = torch.zeros(self.n_worlds, H, device=dev)
+        self.last = torch.zeros(self.n_worlds, STATE_DIM, device=dev)
+        self.last[:, 3] = 1.0
+        self.count = torch.zeros(self.n_worlds, dtype=torch.int64, device=dev)
+
+    @property
+    def ready(self):
+        return self.count >= self.model.window
+
+    def _mask(self, mask):
+        """Indices of the selected worlds (None: all) as a long tensor, or None for all."""
+        torch = _torch()
+        if mask is None:
+            return None
+        m = torch.as_tensor(mask, device=self.device)
+        if m.dtype != torch.bool or m.shape != (self.n_worlds,):
+            raise WarpcatchError(f"stream mask must be bool ({self.n_worlds},), got {m.dtype} {tuple(m.shape)}")
+        if bool(m.all()):
+            return None
+        return m.nonzero().squeeze(1)
+
+    def reset(self, mask=None) -> None:
+        """Forget the history of the masked worlds (None: all)."""
+        idx = self._mask(mask)
+        sel = slice(None) if idx is None else idx
+        self.h[sel] = 0.0
+        self.c[sel] = 0.0
+        self.last[sel] = 0.0
+        self.last[sel, 3] = 1.0
+        self.count[sel] = 0
+
+    def observe(self, states, mask=None) -> None:
+        """Feed the newest observed state(s) of the masked worlds (None: all): (B, 19), or
+        (B, T, 19) for T states in order. Rows of unmasked worlds are ignored."""
+        torch = _torch()
+        x = torch.as_tensor(np.asarray(states, np.float32) if not isinstance(states, torch.Tensor) else states,
+                            dtype=torch.float32, device=self.device)
+        if x.ndim == 2:
+            x = x[:, None]
+        if x.ndim != 3 or x.shape[0] != self.n_worlds or x.shape[2] != STATE_DIM:
+            raise WarpcatchError(f"stream states must be ({self.n_worlds}, {STATE_DIM}) or ({self.n_worlds}, T, "
+                                 f"{STATE_DIM}), got {tuple(x.shape)}")
+        if x.shape[1] == 0:
+            return
+        idx = self._mask(mask)
+        sel = slice(None) if idx is None else idx
+        if idx is not None and len(idx) == 0:
+            return
+        x, h, c, last, n = x[sel], self.h[sel], self.c[sel], self.last[sel], self.count[sel]
+        fresh = (n == 0)[:, None]
+        first = x[:, 0]
+        prev = torch.where(fresh, first[:, 0:3] - (first[:, 7:10] * DT - 0.5 * DT**2 * first[:, 13:16]), last[:, 0:3])
+        m = self.model
+        with torch.inference_mode():
+            f = (m.features(x, prev) - m.in_mean) / m.in_std
+            _, (h, c) = m.lstm(f, (h[None], c[None]))
+        self.h[sel] = h[0]
+        self.c[sel] = c[0]
+        self.last[sel] = x[:, -1]
+        self.count[sel] = n + x.shape[1]
+
+    def _predict(self, horizon: int, mask, stop_x: float, stop: bool):
+        torch = _torch()
+        idx = self._mask(mask)
+        horizon = int(horizon)
+        if horizon < 0:
+            raise WarpcatchError(f"rollout horizon must be >= 0, got {horizon}")
+        if idx is not None and len(idx) == 0 or horizon == 0:
+            return (torch.full((self.n_worlds, 0, STATE_DIM), float("nan"), device=self.device),
+                    torch.zeros(self.n_worlds, 0, dtype=torch.bool, device=self.device))
+        with torch.inference_mode():
+            if idx is None:
+                return _stream_rollout(self._w, self._ws, self.h, self.c, self.last, horizon, stop_x, stop)
+            h, c, last = self.h[idx], self.c[idx], self.last[idx]
+            traj, ok = _stream_rollout(self._w, self._ws, h, c, last, horizon, stop_x, stop)
+            full = torch.full((self.n_worlds,) + tuple(traj.shape[1:]), float("nan"), device=self.device)
+            full[idx] = traj
+            valid = torch.zeros((self.n_worlds, traj.shape[1]), dtype=torch.bool, device=self.device)
+            valid[idx] = ok
+            return full, valid
+
+    def rollout(self, horizon: int, mask=None):
+        """Predicted states (B, horizon, 19) at 100 Hz after each world's last observed state,
+        for the masked worlds (None: all; other rows NaN). The carried state is not changed."""
+        return self._predict(horizon, mask, 0.0, False)[0]
+
+    def predict_trajectory(self, max_horizon: int | None = None, stop_x: float | None = None, mask=None):
+        """Roll out until every (masked) object has passed the robot (x < stop_x) or ``max_horizon``.
+
+        Returns (trajectory (B, H, 19), valid (B, H) bool) as :meth:`Predictor.predict_trajectory`;
+        unmasked worlds are never valid."""
+        cfg = self.model.cfg
+        return self._predict(cfg.max_horizon if max_horizon is None else max_horizon, mask,
+                             cfg.stop_x if stop_x is None else float(stop_x), True)
 
 
 # --- training -----------------------------------------------------------------------------
@@ -256,6 +621,33 @@ def window_loss(model: Predictor, S, starts):
     return ((model(hist) - target) ** 2).mean()
 
 
+def _sequence_batch(model: Predictor, S, ends, starts):
+    """Training sequences from rows ``starts``: states (B, L, 19), the state after each
+    (B, L, 19) and which predictions are scored (B, L): inside the flight and after the
+    first ``window`` states (the warm-up)."""
+    torch = _torch()
+    L, n = model.cfg.seq_len, model.window
+    starts = torch.as_tensor(starts)
+    rows = starts[:, None] + torch.arange(L + 1)
+    end = torch.as_tensor(ends)[starts][:, None]
+    w = S[torch.minimum(rows, end - 1)]
+    scored = (rows[:, 1:] < end) & (torch.arange(L) >= n - 1)
+    return w[:, :L], w[:, 1:], scored
+
+
+def sequence_loss(model: Predictor, S, ends, starts, reduce: bool = True):
+    """Stream mode, teacher forcing: the mean squared normalised delta error of every scored
+    next-state prediction along the sequences from rows ``starts`` (``ends``:
+    :meth:`FlightDataset.row_ends`). ``reduce=False``: (error sum, count)."""
+    x, nxt, scored = _sequence_batch(model, S, ends, starts)
+    B, L = scored.shape
+    target = (model.encode(x.reshape(-1, STATE_DIM), nxt.reshape(-1, STATE_DIM)) - model.out_mean) / model.out_std
+    d, _ = model.sequence(x)
+    err = (((d.reshape(-1, N_OUT) - target) ** 2).mean(-1) * scored.reshape(-1)).sum()
+    count = scored.sum()
+    return err / count.clamp_min(1) if reduce else (err, int(count))
+
+
 def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_progress: bool = True,
           command: str | None = None, evaluate_flights: int = 100) -> tuple[Predictor, dict]:
     """Train on the flights in ``data`` (train split), early stopping on its test split.
@@ -278,9 +670,20 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
     if len(tr) == 0 or len(te) == 0:
         raise fail(data, f"no windows of {cfg.window}+1 states in the train or test flights")
     rng = np.random.default_rng(cfg.seed)
-    if len(te) > cfg.test_windows:
-        te = np.sort(rng.choice(te, cfg.test_windows, replace=False))
+    stream = cfg.mode == "stream"
+    # stream mode: sequences of seq_len states, each scoring up to seq_len - window + 1 predictions
+    per_item = max(1, cfg.seq_len - cfg.window + 1) if stream else 1
+    n_test = max(1, cfg.test_windows // per_item)
+    if len(te) > n_test:
+        te = np.sort(rng.choice(te, n_test, replace=False))
     model = Predictor(cfg)
+    if stream:
+        ends = train_ds.row_ends()
+        batch_loss = lambda sl, reduce=True: sequence_loss(model, S, ends, sl, reduce)
+    else:
+        def batch_loss(sl, reduce=True):
+            loss = window_loss(model, S, sl)
+            return loss if reduce else (loss * len(sl), len(sl))
     fit_normalization(model, S, tr, seed=cfg.seed)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=max(1, cfg.patience // 2))
@@ -296,14 +699,15 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
     def test_loss() -> float:
         model.eval()
         with torch.no_grad():
-            tot = 0.0
-            for b in range(0, len(te), 8192):
-                sl = te[b : b + 8192]
-                tot += float(window_loss(model, S, sl)) * len(sl)
+            tot, count = 0.0, 0
+            chunk = max(1, 8192 // per_item)
+            for b in range(0, len(te), chunk):
+                err, k = batch_loss(te[b : b + chunk], reduce=False)
+                tot, count = tot + float(err), count + k
         model.train()
-        return tot / len(te)
+        return tot / max(count, 1)
 
-    nb = math.ceil(len(tr) / cfg.batch_size)
+    nb = math.ceil(len(tr) / (cfg.batch_size * per_item))
     if cfg.max_batches_per_epoch > 0:
         nb = min(nb, cfg.max_batches_per_epoch)
     best, best_epoch, bad_epochs, steps = math.inf, -1, 0, 0
@@ -319,7 +723,7 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
             run = 0.0
             for b in range(nb):
                 sl = perm[b * cfg.batch_size : (b + 1) * cfg.batch_size]
-                loss = window_loss(model, S, sl)
+                loss = batch_loss(sl)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 if cfg.grad_clip > 0:
@@ -521,8 +925,8 @@ def _table(result: dict) -> tuple[str, str]:
 
 
 # --- commands -----------------------------------------------------------------------------
-TRAIN_FLAGS = ("epochs", "seed", "window", "batch_size", "lr", "patience", "hidden", "fc", "target",
-               "max_batches_per_epoch")
+TRAIN_FLAGS = ("mode", "epochs", "seed", "window", "seq_len", "batch_size", "lr", "patience", "hidden", "fc",
+               "target", "max_batches_per_epoch")
 
 
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
