@@ -239,6 +239,27 @@ def test_stream_rollout_equals_from_scratch_recompute():
     assert one.count.tolist() == [hist.shape[1]] * 3 and bool(one.ready.all())
 
 
+def test_stream_features_displacement_and_first_step():
+    from warpcatch import geometry_torch as GT
+
+    m = _stream_model()
+    hist = _histories()
+    f = m.features(hist)
+    torch.testing.assert_close(f[:, 1:, 0:3], hist[:, 1:, 0:3] - hist[:, :-1, 0:3])
+    torch.testing.assert_close(f[..., 3:], torch.cat([GT.quat_to_r6(hist[..., 3:7]), hist[..., 7:19]], -1))
+    # a stream's first state has no previous position: v dt - a dt^2/2 is the displacement of
+    # finite-difference states, so starting one state later gives the same features
+    later = m.features(hist[:, 1:])
+    torch.testing.assert_close(later[:, 0, 0:3], f[:, 1, 0:3], atol=2e-6, rtol=0)
+    torch.testing.assert_close(m.features(hist[:, 1:], prev_pos=hist[:, 0, 0:3]), f[:, 1:])
+    # and a stream fed from the second state on predicts what one fed from the first does,
+    # up to what one more LSTM step of memory changes (here: nothing of the features)
+    st = m.stream(3)
+    st.observe(hist[:, 1:2])
+    ref = m.sequence(hist[:, 1:2])[1]
+    torch.testing.assert_close(st.h, ref[0][0])
+
+
 def test_stream_rollout_does_not_change_the_carried_state():
     m = _stream_model()
     hist = _histories()
@@ -315,7 +336,12 @@ def test_window_checkpoint_still_loads_and_runs():
             ref.append(nxt)
             h = torch.cat([h[:, 1:], nxt[:, None]], 1)
     torch.testing.assert_close(traj, torch.stack(ref, 1))
-    assert torch.isfinite(traj).all() and (traj[:, :, 0] < hist[:, -1:, 0]).all()  # still flying towards -x
+    # and it still predicts: a flight under the simulator's drag (no spin), 10 records ahead
+    from warpcatch import config as C
+
+    S, _, _ = _damped_flight(C.LINEAR_DAMPING_RATE, T=30, spin=(0.0, 0.0, 0.0))
+    pred = m.rollout(S[None, :12], 10)
+    assert np.abs(pred[0, :, 0:3] - S[12:22, 0:3]).max() < 2e-6  # the shipped model: 4e-7 m
     with pytest.raises(WarpcatchError, match="stream-mode"):
         m.stream(2)
 
