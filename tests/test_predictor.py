@@ -346,7 +346,7 @@ def test_window_checkpoint_still_loads_and_runs():
         m.stream(2)
 
 
-def test_stream_training_and_checkpoint_round_trip(tmp_path):
+def test_stream_training_and_checkpoint_round_trip(tmp_path, capsys):
     data = _tiny_dataset(tmp_path / "flights")
     cfg = P.PredictorConfig(mode="stream", window=4, seq_len=20, hidden=16, fc=16, epochs=5, batch_size=8, lr=3e-3,
                             patience=10)
@@ -360,6 +360,17 @@ def test_stream_training_and_checkpoint_round_trip(tmp_path):
     assert loaded.mode == "stream"
     hist = _histories(T=6, n=2)
     torch.testing.assert_close(loaded.rollout(hist, 5), model.rollout(hist, 5))
+    # the commands: train in stream mode, then time it against the window model
+    rc = cli.main(["train", "predictor", "--mode", "stream", "--seq-len", "12", "--data", str(data), "--epochs", "1",
+                   "--out", str(tmp_path / "ck2"), "--window", "3", "--hidden", "8", "--fc", "8", "--batch-size", "8",
+                   "--quiet", "--logdir", str(tmp_path / "tb")])
+    assert rc == 0 and P.Predictor.load(tmp_path / "ck2").cfg.seq_len == 12
+    capsys.readouterr()
+    rc = cli.main(["bench", "predictor", "--checkpoint", str(tmp_path / "ck2"), "--reference",
+                   str(P.DEFAULT_CHECKPOINT), "--nworld", "4", "--horizon", "3", "--rounds", "1", "--json"])
+    res = json.loads(capsys.readouterr().out)
+    assert rc == 0 and res["mode"] == "stream" and res["reference_mode"] == "window"
+    assert set(res["speedup_median"]) == {"rollout", "stream_rollout"} and res["median_ms"]["stream_observe"] > 0
 
 
 def test_sequence_loss_scores_only_after_the_warm_up_and_inside_the_flight(tmp_path):

@@ -41,7 +41,8 @@ CATCH_FLAGS = ("throws", "seed", "start", "objects", "ik_seeds", "reaction_time"
 
 def add_arguments(p) -> None:
     sub = p.add_subparsers(dest="what", required=True, metavar="WHAT",
-                           help="sim (simulator speed) or catchability (the share of throws the arm could catch)")
+                           help="sim (simulator speed), predictor (rollout time) or catchability (the share of "
+                           "throws the arm could catch)")
     s = sub.add_parser("sim", help="simulator speed, as ratios against references measured in the same run")
     add_flags(s, BenchConfig, FLAGS, prefix="bench")
     s.add_argument("--no-pybullet", action="store_true")
@@ -50,10 +51,30 @@ def add_arguments(p) -> None:
     s.add_argument("--json", action="store_true", help="print one JSON object")
     from warpcatch.analysis.catchability import CatchabilityConfig
 
+    add_predictor_arguments(sub.add_parser("predictor", help="rollout time of a (stream) predictor against the "
+                                           "shipped window predictor, same run, one thread"))
     c = sub.add_parser("catchability", help="per object, the share of the paper's throws that some point of the "
                        "flight admits a pre-catch pose the arm reaches in time (docs/catchability.md)")
     add_flags(c, CatchabilityConfig, CATCH_FLAGS, prefix="catch")
     c.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def add_predictor_arguments(p) -> None:
+    """``warpcatch bench predictor`` (:func:`warpcatch.learn.predictor.bench_main`; torch is
+    imported only when it runs)."""
+    from pathlib import Path
+
+    from warpcatch.configs import int_flag
+    from warpcatch.paths import shipped_checkpoint
+
+    p.add_argument("--checkpoint", type=Path, default=shipped_checkpoint("predictor_stream"),
+                   help="the model timed (default checkpoints/predictor_stream)")
+    p.add_argument("--reference", type=Path, default=shipped_checkpoint("predictor"),
+                   help="the model it is compared with (default checkpoints/predictor)")
+    p.add_argument("--nworld", type=int_flag(1, 65536), default=256)
+    p.add_argument("--horizon", type=int_flag(1, 10_000), default=50, help="records rolled out (default 50)")
+    p.add_argument("--rounds", type=int_flag(1, 10_000), default=15, help="timed rounds (default 15)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 class BenchWorker:
@@ -340,6 +361,10 @@ def main(args) -> int:
 
     if args.what == "catchability":
         return catchability_main(args)
+    if args.what == "predictor":
+        from warpcatch.learn.predictor import bench_main
+
+        return bench_main(args)
     bc = resolve(BenchConfig, layers=[flag_layer(args, BenchConfig, FLAGS, prefix="bench")])
     load_catalog().check_names([bc.object], "--object")
     log = (lambda *a, **k: None) if args.json else print

@@ -16,6 +16,25 @@ training-set statistics kept as buffers, so they travel in the checkpoint.
 back as the newest state of a sliding window, for all worlds at once, at 100 Hz;
 ``predict_trajectory`` stops once every world's object has passed the robot (x < stop_x).
 
+Two modes (``PredictorConfig.mode``, recorded in the checkpoint; checkpoints from before it
+are window models):
+
+* ``window`` (the shipped ``checkpoints/predictor``): the features are relative to the
+  window's last position, so every prediction re-runs the LSTM over all n states (10 LSTM
+  steps per predicted state);
+* ``stream``: the position feature is the displacement p_t - p_(t-1) (the first state of a
+  stream uses v dt - a dt^2/2, which is that displacement for finite-difference states), so
+  no feature depends on later states and the LSTM state is *carried*: the observed states
+  are read once, and each predicted state costs one LSTM step. It is trained the way it is
+  used, by teacher forcing on flight sequences of ``seq_len`` states from random starts, a
+  prediction after every state, the first ``window`` - 1 (the warm-up) not scored.
+  :class:`PredictorStream` (``model.stream(n_worlds)``) carries that state for the catching
+  system, batched over worlds: ``observe`` / ``reset`` / ``rollout`` / ``predict_trajectory``
+  with per-world masks; its rollout runs the network folded into a few matrices
+  (:func:`_fused_weights`) in preallocated buffers, about 20 torch ops per step.
+  ``Predictor.rollout`` of a stream model encodes the whole given history, then rolls out.
+  ``warpcatch bench predictor`` times it against the shipped window model.
+
 Window ``n = 10`` (0.1 s) by default (ours; the paper leaves n open): the throws reach the
 robot about 0.6-0.7 s after release, and the first prediction needs n + 2 poses (two for the
 finite differences), so a longer window leaves less of the flight to act on (n = 20: 0.22 s
@@ -280,17 +299,19 @@ def _config_from_dict(d: dict, path=None) -> PredictorConfig:
 def _fused_weights(model: Predictor) -> dict:
     """The stream-mode network folded into a few matrices (float64 algebra, float32 result).
 
-    One rollout step from the LSTM state (h, c) after state s (19; q its quaternion):
+    One rollout step from the LSTM state (h, c) after state s, in z's layout (25 numbers:
+    p 0:3 | q 3:7 | u 7:10 | v, w, a, al 10:22 | displacement 22:25, u being half the
+    rotation increment):
 
     * y = relu(h @ W_fc + b_fc);
-    * ``z = y @ W_z + b_z + s @ M_z`` (25): the next state with its quaternion slots 0 (the
-      output layer, its de-normalisation and the residual base in one), the rotation
-      increment (3) and the displacement to the next position (3, the stream feature,
-      computed without cancelling two positions);
-    * q' = normalise(quat(z[19:22]) q) through the product tensor ``C`` (16, 4);
-    * gates = [z | q' q'^T | h] @ W_x + b_g, W_x = [G_z; Q; W_hh] (the input normalisation, the
-      features and the input weights folded, the rotation-matrix columns being quadratic in
-      q'), the gates reordered i, f, o, g with the g rows doubled (see :func:`_stream_rollout`).
+    * z' = [y | z[0:22]] @ W_z + b_z: the output layer, its de-normalisation and the residual
+      base in one product (z's quaternion and u rows are zero), giving the next state but its
+      quaternion, u and the displacement to the next position (the stream feature, computed
+      without cancelling two positions);
+    * q' = (cos|u|, u sin|u| / |u|) (x) q through the product tensor ``C`` (16, 4);
+    * gates = [z'[10:25] | q' q'^T | h] @ W_x + b_g: the input normalisation, the features and
+      the input weights folded (the rotation-matrix columns are quadratic in q'), the gates
+      reordered i, f, o, g with the g rows doubled (see :func:`_stream_rollout`).
     """
     torch = _torch()
     f64 = torch.float64
@@ -308,40 +329,40 @@ def _fused_weights(model: Predictor) -> dict:
     w_in = w_in[order] * scale
     w_hh = w_hh[order] * scale
     b_gates = b_gates[order] * scale[:, 0]
-    # output layer -> z columns
+    # the output layer, its de-normalisation and the residual base -> z (see the docstring)
     out_w = model.out.weight.detach().to(f64) * model.out_std.to(f64)[:, None]  # (18, FC)
     out_b = model.out.bias.detach().to(f64) * model.out_std.to(f64) + model.out_mean.to(f64)
-    cols = [0, 1, 2, 19, 20, 21] + list(range(7, 19))  # dp, dr, dv, dw, da, dal -> z
-    W_z = torch.zeros(cfg.fc, 25, dtype=f64)
+    half = torch.ones(18, dtype=f64)
+    half[3:6] = 0.5  # u = r / 2
+    out_w, out_b = out_w * half[:, None], out_b * half
+    cols = [0, 1, 2, 7, 8, 9] + list(range(10, 22))  # dp, dr/2, dv, dw, da, dal -> z
+    W_z = torch.zeros(cfg.fc + 22, 25, dtype=f64)  # acts on [y | z_prev[0:22]]
     b_z = torch.zeros(25, dtype=f64)
-    W_z[:, cols] = out_w.T
+    W_z[: cfg.fc, cols] = out_w.T
     b_z[cols] = out_b
-    W_z[:, 22:25] = out_w[0:3].T  # the displacement gets the position delta too
+    W_z[: cfg.fc, 22:25] = out_w[0:3].T  # the displacement gets the position delta too
     b_z[22:25] = out_b[0:3]
-    M_z = torch.zeros(19, 25, dtype=f64)
+    M = W_z[cfg.fc :]  # (22, 25): the previous state's part, in z's layout
     eye3 = torch.eye(3, dtype=f64)
-    for k in (0, 7, 10, 13, 16):  # p, v, w, a, al carried over
-        M_z[k : k + 3, k : k + 3] = eye3
+    for k in (0, 10, 13, 16, 19):  # p, v, w, a, al carried over
+        M[k : k + 3, k : k + 3] = eye3
     if cfg.target == "residual":
-        M_z[7:10, 0:3] = DT * eye3  # p + v dt + a dt^2/2
-        M_z[13:16, 0:3] = 0.5 * DT**2 * eye3
-        M_z[13:16, 7:10] = DT * eye3  # v + a dt
-        M_z[16:19, 10:13] = DT * eye3  # w + al dt
-        M_z[10:13, 19:22] = DT * eye3  # rotation w dt + al dt^2/2
-        M_z[16:19, 19:22] = 0.5 * DT**2 * eye3
-        M_z[7:10, 22:25] = DT * eye3  # displacement v dt + a dt^2/2
-        M_z[13:16, 22:25] = 0.5 * DT**2 * eye3
-    G_z = torch.zeros(25, 4 * H, dtype=f64)
-    G_z[7:19] = w_in[:, 9:21].T  # v, w, a, al
-    G_z[22:25] = w_in[:, 0:3].T  # displacement
+        M[10:13, 0:3] = DT * eye3  # p + v dt + a dt^2/2
+        M[16:19, 0:3] = 0.5 * DT**2 * eye3
+        M[16:19, 10:13] = DT * eye3  # v + a dt
+        M[19:22, 13:16] = DT * eye3  # w + al dt
+        M[13:16, 7:10] = 0.5 * DT * eye3  # half the rotation w dt + al dt^2/2
+        M[19:22, 7:10] = 0.25 * DT**2 * eye3
+        M[10:13, 22:25] = DT * eye3  # displacement v dt + a dt^2/2
+        M[16:19, 22:25] = 0.5 * DT**2 * eye3
     # products of basis quaternions: C[i*4+j] = e_i (x) e_j; r6 = (q q^T) @ R (unit q)
     e = torch.eye(4, dtype=f64)
     C = GT.quat_mul(e[:, None, :].expand(4, 4, 4), e[None, :, :].expand(4, 4, 4)).reshape(16, 4)
-    R = _r6_quadratic().to(f64)
-    Q = R @ w_in[:, 3:9].T
-    W_x = torch.cat([G_z, Q, w_hh.T], 0)  # acts on [z | q' q'^T | h]
+    Q = _r6_quadratic().to(f64) @ w_in[:, 3:9].T
+    # acts on [v, w, a, al | displacement | q q^T | h] = z[10:25], then the rest of the slot
+    W_x = torch.cat([w_in[:, 9:21].T, w_in[:, 0:3].T, Q, w_hh.T], 0)
     fused = {"W_x": W_x, "b_g": b_gates, "W_fc": model.fc.weight.detach().to(f64).T,
-             "b_fc": model.fc.bias.detach().to(f64), "W_z": W_z, "b_z": b_z, "M_z": M_z, "C": C}
+             "b_fc": model.fc.bias.detach().to(f64), "W_z": W_z, "b_z": b_z, "C": C}
     f32 = {k: v.to(torch.float32).contiguous() for k, v in fused.items()}
     return {k: v.to(model.in_mean.device) for k, v in f32.items()}
 
@@ -366,53 +387,50 @@ def _r6_quadratic():
     return R.reshape(16, 6)
 
 
-def _workspace(ws: dict[str, torch.Tensor], n: int, horizon: int, Hn: int, fc: int, like: torch.Tensor) -> None:
+def _workspace(ws: dict[str, torch.Tensor], n: int, horizon: int, width: int, Hn: int, like: torch.Tensor) -> None:
     """Grow the rollout buffers in ``ws`` to ``n`` worlds and ``horizon`` steps. They are kept
-    between rollouts: freshly allocated memory costs a page fault per 4 KiB on first touch,
-    which for a 256-world rollout is as much time as its arithmetic."""
+    between rollouts: freshly allocated memory costs a page fault per 4 KiB on first touch."""
     P = ws.get("P")
     if P is None or P.shape[1] < n or P.shape[0] < horizon + 1:
         rows = max(n, P.shape[1] if P is not None else 0)
         steps = max(horizon + 1, P.shape[0] if P is not None else 0)
         kw = {"dtype": like.dtype, "device": like.device}
-        ws.update(P=torch.zeros(steps, rows, 41 + Hn, **kw), c=torch.zeros(rows, Hn, **kw),
-                  y=torch.zeros(rows, fc, **kw), gates=torch.zeros(rows, 4 * Hn, **kw), dq=torch.zeros(rows, 4, **kw),
+        ws.update(P=torch.zeros(steps, rows, width, **kw), c=torch.zeros(rows, Hn, **kw),
+                  t=torch.zeros(rows, Hn, **kw), gates=torch.zeros(rows, 4 * Hn, **kw), dq=torch.zeros(rows, 4, **kw),
                   valid=torch.ones(rows, steps - 1, dtype=torch.bool, device=like.device))
 
 
 def _rollout_loop(W_x: torch.Tensor, b_g: torch.Tensor, W_fc: torch.Tensor, b_fc: torch.Tensor, W_z: torch.Tensor,
-                  b_z: torch.Tensor, M_z: torch.Tensor, C: torch.Tensor, P: torch.Tensor, cb: torch.Tensor,
-                  y: torch.Tensor, gates: torch.Tensor, dq: torch.Tensor, valid: torch.Tensor, horizon: int,
-                  stop_x: float, stop: bool) -> int:
+                  b_z: torch.Tensor, C: torch.Tensor, P: torch.Tensor, cb: torch.Tensor, tb: torch.Tensor,
+                  gates: torch.Tensor, dq: torch.Tensor, valid: torch.Tensor, horizon: int, stop_x: float,
+                  stop: bool) -> int:
     """The rollout's steps in the buffers (see :func:`_stream_rollout`); returns the steps made."""
-    Hn = W_fc.shape[0]
+    Hn, F = W_fc.shape[0], W_fc.shape[1]
     B = P.shape[1]
     i, f, o, g = gates[:, :Hn], gates[:, Hn : 2 * Hn], gates[:, 2 * Hn : 3 * Hn], gates[:, 3 * Hn :]
     alive = valid[:, 0].clone()
     for k in range(horizon):
         Pk, Pn = P[k], P[k + 1]
-        torch.addmm(b_fc, Pn[:, 41:], W_fc, out=y).relu_()
-        z = Pn[:, 0:25]
-        torch.addmm(b_z, y, W_z, out=z).addmm_(Pk[:, 0:19], M_z)
-        r = z[:, 19:22]
-        ang = torch.linalg.vector_norm(r, dim=1, keepdim=True)
-        half = ang * 0.5
-        torch.cos(half, out=dq[:, 0:1])
-        torch.mul(r, half.sin_().div_(ang.clamp_min_(1e-12)), out=dq[:, 1:4])
-        qn = Pn[:, 3:7]
-        torch.mm((dq.unsqueeze(2) * Pk[:, 3:7].unsqueeze(1)).view(B, 16), C, out=qn)
-        qn.div_(torch.linalg.vector_norm(qn, dim=1, keepdim=True))
+        torch.addmm(b_fc, Pn[:, F + 41 :], W_fc, out=Pk[:, :F]).relu_()
+        z = Pn[:, F : F + 25]
+        torch.addmm(b_z, Pk[:, : F + 22], W_z, out=z)
+        u = z[:, 7:10]
+        ang = torch.linalg.vector_norm(u, dim=1, keepdim=True)
+        torch.cos(ang, out=dq[:, 0:1])
+        torch.mul(u, ang.sin().div_(ang.clamp_min_(1e-12)), out=dq[:, 1:4])
+        qn = z[:, 3:7]
+        torch.mm((dq.unsqueeze(2) * Pk[:, F + 3 : F + 7].unsqueeze(1)).view(B, 16), C, out=qn)
         if stop:
             valid[:, k] = alive
-            alive = alive & (Pn[:, 0] >= stop_x)
+            alive = alive & (z[:, 0] >= stop_x)
             if not bool(alive.any()):
                 return k + 1
         if k + 1 == horizon:
             break
-        torch.mul(qn.unsqueeze(2), qn.unsqueeze(1), out=Pn[:, 25:41].view(B, 4, 4))
-        torch.addmm(b_g, Pn, W_x, out=gates).sigmoid_()
+        torch.mul(qn.unsqueeze(2), qn.unsqueeze(1), out=Pn[:, F + 25 : F + 41].view(B, 4, 4))
+        torch.addmm(b_g, Pn[:, F + 10 :], W_x, out=gates).sigmoid_()
         cb.mul_(f).addcmul_(i, g, value=2.0).sub_(i)
-        torch.mul(o, cb.tanh(), out=P[k + 2, :, 41:])
+        torch.mul(o, torch.tanh(cb, out=tb), out=P[k + 2, :, F + 41 :])
     return horizon
 
 
@@ -420,8 +438,8 @@ _LOOP = {"fn": None}
 
 
 def _loop_fn():
-    """:func:`_rollout_loop` compiled by TorchScript where it can be (about 10 % less
-    per-op overhead), else the plain function."""
+    """:func:`_rollout_loop` compiled by TorchScript where it can be (less per-op overhead),
+    else the plain function."""
     if _LOOP["fn"] is None:
         import warnings
 
@@ -443,22 +461,27 @@ def _stream_rollout(W: dict[str, torch.Tensor], ws: dict[str, torch.Tensor], h: 
     With ``stop``: ends early once every object has passed x < stop_x; the second result is
     then the valid mask (B, H) (valid up to and including the first state past stop_x).
 
-    About 23 torch ops a step and no copies (see :func:`_fused_weights`): slot k of the
-    buffer P is the input of the LSTM step that reads predicted state k, [z_k | q q^T | h],
-    written in place by the ops that make its parts, so the gates are one product with the
-    stacked weights; the gates are ordered i, f, o, g with the g rows doubled, so one sigmoid
-    serves all four (tanh x = 2 sigmoid(2x) - 1)."""
-    Hn, B = W["W_fc"].shape[0], s.shape[0]
-    _workspace(ws, B, horizon, Hn, W["W_fc"].shape[1], s)
+    About 20 torch ops a step and no copies (see :func:`_fused_weights`). Slot k of the
+    buffer P (B rows each) is [y_k | z_k | q_k q_k^T | h_(k-1)]: the ops write their results
+    in place, so the next state is one product with [y_k | z_k[0:22]] and the gates one with
+    [z_(k+1)[10:25] | q q^T | h_k]. The gates are ordered i, f, o, g with the g rows doubled,
+    so one sigmoid serves all four (tanh x = 2 sigmoid(2x) - 1). The quaternion is normalised
+    once at the end (each step's rotation is a unit quaternion)."""
+    Hn, F, B = W["W_fc"].shape[0], W["W_fc"].shape[1], s.shape[0]
+    _workspace(ws, B, horizon, F + 41 + Hn, Hn, s)
     P, cb = ws["P"][: horizon + 1, :B], ws["c"][:B]
-    P[0, :, 0:19] = s
-    P[1, :, 41:] = h
+    P[0, :, F : F + 7] = s[:, 0:7]
+    P[0, :, F + 10 : F + 22] = s[:, 7:19]
+    P[1, :, F + 41 :] = h
     cb.copy_(c)
     valid = ws["valid"][:B, :horizon]
     valid.fill_(True)
-    steps = _loop_fn()(W["W_x"], W["b_g"], W["W_fc"], W["b_fc"], W["W_z"], W["b_z"], W["M_z"], W["C"], P, cb,
-                       ws["y"][:B], ws["gates"][:B], ws["dq"][:B], valid, horizon, float(stop_x), bool(stop))
-    return P[1 : steps + 1, :, 0:19].transpose(0, 1).contiguous(), valid[:, :steps].clone()
+    steps = _loop_fn()(W["W_x"], W["b_g"], W["W_fc"], W["b_fc"], W["W_z"], W["b_z"], W["C"], P, cb, ws["t"][:B],
+                       ws["gates"][:B], ws["dq"][:B], valid, horizon, float(stop_x), bool(stop))
+    z = P[1 : steps + 1, :, F : F + 22].transpose(0, 1)
+    out = torch.cat([z[..., 0:7], z[..., 10:22]], -1)
+    out[..., 3:7] /= torch.linalg.vector_norm(out[..., 3:7], dim=-1, keepdim=True)
+    return out, valid[:, :steps].clone()
 
 
 class PredictorStream:
@@ -873,11 +896,76 @@ def measure_latency(model: Predictor, nworld: int, horizon: int = 50, repeats: i
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return {"lstm_ms": timed(lambda: model.rollout(ht, horizon)),
-                "damped_fit_ms": timed(lambda: B.damped_rollout(h, horizon)),
-                "horizon": horizon, "nworld": nworld, "torch_threads": 1}
+        res = {"lstm_ms": timed(lambda: model.rollout(ht, horizon)),
+               "damped_fit_ms": timed(lambda: B.damped_rollout(h, horizon)),
+               "horizon": horizon, "nworld": nworld, "torch_threads": 1, "mode": model.mode}
+        if model.mode == "stream":  # the running system's figures: from the carried state, and one new state
+            st = model.stream(nworld)
+            st.observe(ht)
+            res["stream_rollout_ms"] = timed(lambda: st.rollout(horizon))
+            res["observe_ms"] = timed(lambda: st.observe(ht[:, -1]))
+        return res
     finally:
         torch.set_num_threads(threads)
+
+
+def synthetic_history(nworld: int, n: int, seed: int = 0) -> np.ndarray:
+    """(nworld, n, 19) finite-difference states of drag-free spinning throws towards the robot
+    (for timing only)."""
+    from warpcatch.geometry import quat_mul, rotvec_to_quat
+    from warpcatch.learn.flights import finite_difference_states
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n + 2) * DT
+    p0 = np.array([2.7, -0.5, 0.9]) + rng.uniform(-0.2, 0.2, (nworld, 1, 3))
+    v0 = np.array([-4.4, 0.3, 2.8]) + rng.uniform(-0.3, 0.3, (nworld, 1, 3))
+    pos = p0 + v0 * t[:, None] + 0.5 * np.array([0.0, 0.0, -9.81]) * t[:, None] ** 2
+    spin = rng.uniform(-8.0, 8.0, (nworld, 1, 3))
+    quat = quat_mul(rotvec_to_quat(spin * t[:, None]), rotvec_to_quat(rng.uniform(-1, 1, (nworld, 1, 3))))
+    return finite_difference_states(pos, quat, DT).astype(np.float32)
+
+
+def compare_speed(model: Predictor, reference: Predictor, nworld: int = 256, horizon: int = 50, rounds: int = 15,
+                  history=None) -> dict:
+    """Wall time (ms, one thread) of a ``horizon``-record rollout for ``nworld`` worlds, the
+    models taking turns round by round (so a load on the machine hits them alike): the
+    ``reference`` (usually the shipped window model) through :meth:`Predictor.rollout`; a
+    stream-mode ``model`` both through :meth:`Predictor.rollout` (encoding the history first)
+    and from a carried :class:`PredictorStream` state, plus one :meth:`PredictorStream.observe`.
+    Medians, minima and the reference's time over each."""
+    torch = _torch()
+    n = max(model.window, reference.window)
+    h = torch.as_tensor(synthetic_history(nworld, n) if history is None else np.asarray(history, np.float32))
+    cases = {"reference_rollout": lambda: reference.rollout(h, horizon), "rollout": lambda: model.rollout(h, horizon)}
+    if model.mode == "stream":
+        st = model.stream(nworld)
+        st.observe(h)
+        cases["stream_rollout"] = lambda: st.rollout(horizon)
+        obs = model.stream(nworld)
+        cases["stream_observe"] = lambda: obs.observe(h[:, -1])
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    times = {k: [] for k in cases}
+    try:
+        for fn in cases.values():
+            fn()  # warm-up (buffers, TorchScript)
+        for _ in range(int(rounds)):
+            for k, fn in cases.items():
+                t = time.perf_counter()
+                fn()
+                times[k].append(1000.0 * (time.perf_counter() - t))
+    finally:
+        torch.set_num_threads(threads)
+    res = {"nworld": nworld, "horizon": horizon, "rounds": int(rounds), "torch_threads": 1,
+           "median_ms": {k: float(np.median(v)) for k, v in times.items()},
+           "min_ms": {k: float(np.min(v)) for k, v in times.items()}}
+    ref = res["median_ms"]["reference_rollout"]
+    res["speedup_median"] = {k: ref / v for k, v in res["median_ms"].items() if k.endswith("rollout")
+                             and k != "reference_rollout"}
+    ref = res["min_ms"]["reference_rollout"]
+    res["speedup_min"] = {k: ref / v for k, v in res["min_ms"].items() if k.endswith("rollout")
+                          and k != "reference_rollout"}
+    return res
 
 
 def plot_errors(result: dict, path, title: str = "") -> None:
@@ -976,6 +1064,26 @@ def train_main(args) -> int:
     return 0
 
 
+def bench_main(args) -> int:
+    """``warpcatch bench predictor`` (flags: :func:`warpcatch.bench.add_predictor_arguments`)."""
+    from warpcatch.io_util import json_text
+
+    model, ref = Predictor.load(args.checkpoint), Predictor.load(args.reference)
+    res = compare_speed(model, ref, nworld=args.nworld, horizon=args.horizon, rounds=args.rounds)
+    res.update({"checkpoint": str(model.checkpoint_path), "mode": model.mode,
+                "reference": str(ref.checkpoint_path), "reference_mode": ref.mode})
+    if args.json:
+        print(json_text(res, indent=None))
+        return 0
+    print(f"{args.nworld} worlds, {args.horizon} records, one thread, {args.rounds} rounds (median / min ms):")
+    for k in res["median_ms"]:
+        line = f"  {k:>18}: {res['median_ms'][k]:8.2f} / {res['min_ms'][k]:8.2f}"
+        if k in res["speedup_median"]:
+            line += f"   reference / this: {res['speedup_median'][k]:.1f}x / {res['speedup_min'][k]:.1f}x"
+        print(line)
+    return 0
+
+
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     from warpcatch.configs import int_flag
 
@@ -1025,7 +1133,11 @@ def eval_main(args) -> int:
         print(md, end="")
         if "latency" in res:
             for nw, lat in res["latency"].items():
-                print(f"latency, {nw} world(s), {lat['horizon']} records: LSTM {lat['lstm_ms']:.1f} ms, "
+                extra = ""
+                if "stream_rollout_ms" in lat:
+                    extra = (f", from the carried state {lat['stream_rollout_ms']:.1f} ms, "
+                             f"observe {lat['observe_ms']:.2f} ms")
+                print(f"latency, {nw} world(s), {lat['horizon']} records: LSTM {lat['lstm_ms']:.1f} ms{extra}, "
                       f"damped fit {lat['damped_fit_ms']:.2f} ms")
         print(f"wrote {', '.join(res['files'])}")
     return 0
