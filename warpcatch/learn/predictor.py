@@ -484,6 +484,23 @@ def _stream_rollout(W: dict[str, torch.Tensor], ws: dict[str, torch.Tensor], h: 
     return out, valid[:, :steps].clone()
 
 
+def _observe_step(W: dict[str, torch.Tensor], s: torch.Tensor, prev_pos: torch.Tensor, h: torch.Tensor,
+                  c: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The LSTM state (h, c) after reading state s (B, 19), whose previous position is
+    ``prev_pos`` (B, 3), with the folded weights of :func:`_fused_weights`."""
+    B, Hn = s.shape[0], h.shape[1]
+    X = torch.empty(B, 31 + Hn, dtype=s.dtype, device=s.device)  # [v, w, a, al | displacement | q q^T | h]
+    X[:, 0:12] = s[:, 7:19]
+    torch.sub(s[:, 0:3], prev_pos, out=X[:, 12:15])
+    q = s[:, 3:7]
+    torch.mul(q.unsqueeze(2), q.unsqueeze(1), out=X[:, 15:31].view(B, 4, 4))
+    X[:, 31:] = h
+    gates = torch.addmm(W["b_g"], X, W["W_x"]).sigmoid_()
+    i, f, o, g = gates[:, :Hn], gates[:, Hn : 2 * Hn], gates[:, 2 * Hn : 3 * Hn], gates[:, 3 * Hn :]
+    c = (f * c).addcmul_(i, g, value=2.0).sub_(i)
+    return o * c.tanh(), c
+
+
 class PredictorStream:
     """The carried LSTM state of a stream-mode :class:`Predictor` for ``n_worlds`` worlds.
 
@@ -572,10 +589,14 @@ class PredictorStream:
         prev = torch.where(fresh, first[:, 0:3] - (first[:, 7:10] * DT - 0.5 * DT**2 * first[:, 13:16]), last[:, 0:3])
         m = self.model
         with torch.inference_mode():
-            f = (m.features(x, prev) - m.in_mean) / m.in_std
-            _, (h, c) = m.lstm(f, (h[None], c[None]))
-        self.h[sel] = h[0]
-        self.c[sel] = c[0]
+            if x.shape[1] == 1:  # the running system's case: one LSTM step with the folded weights
+                h, c = _observe_step(self._w, x[:, 0], prev, h, c)
+            else:
+                f = (m.features(x, prev) - m.in_mean) / m.in_std
+                _, (h, c) = m.lstm(f, (h[None], c[None]))
+                h, c = h[0], c[0]
+        self.h[sel] = h
+        self.c[sel] = c
         self.last[sel] = x[:, -1]
         self.count[sel] = n + x.shape[1]
 
