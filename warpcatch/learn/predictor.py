@@ -466,7 +466,8 @@ def _stream_rollout(W: dict[str, torch.Tensor], ws: dict[str, torch.Tensor], h: 
     in place, so the next state is one product with [y_k | z_k[0:22]] and the gates one with
     [z_(k+1)[10:25] | q q^T | h_k]. The gates are ordered i, f, o, g with the g rows doubled,
     so one sigmoid serves all four (tanh x = 2 sigmoid(2x) - 1). The quaternion is normalised
-    once at the end (each step's rotation is a unit quaternion)."""
+    once at the end (each step's rotation is a unit quaternion), and the positions are summed
+    from the displacements there (in float64; inside the loop only the stop test reads them)."""
     Hn, F, B = W["W_fc"].shape[0], W["W_fc"].shape[1], s.shape[0]
     _workspace(ws, B, horizon, F + 41 + Hn, Hn, s)
     P, cb = ws["P"][: horizon + 1, :B], ws["c"][:B]
@@ -478,9 +479,12 @@ def _stream_rollout(W: dict[str, torch.Tensor], ws: dict[str, torch.Tensor], h: 
     valid.fill_(True)
     steps = _loop_fn()(W["W_x"], W["b_g"], W["W_fc"], W["b_fc"], W["W_z"], W["b_z"], W["C"], P, cb, ws["t"][:B],
                        ws["gates"][:B], ws["dq"][:B], valid, horizon, float(stop_x), bool(stop))
-    z = P[1 : steps + 1, :, F : F + 22].transpose(0, 1)
+    z = P[1 : steps + 1, :, F : F + 25].transpose(0, 1)
     out = torch.cat([z[..., 0:7], z[..., 10:22]], -1)
     out[..., 3:7] /= torch.linalg.vector_norm(out[..., 3:7], dim=-1, keepdim=True)
+    # positions as the last observed one plus the summed displacements, in float64: the same
+    # numbers, without float32's rounding of a metres-sized position at every step
+    out[..., 0:3] = (s[:, None, 0:3].double() + z[..., 22:25].double().cumsum(1)).to(out.dtype)
     return out, valid[:, :steps].clone()
 
 
