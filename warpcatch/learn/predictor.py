@@ -195,6 +195,17 @@ class Predictor(torch.nn.Module):
         d = self.forward(states) * self.out_std + self.out_mean
         return self.decode(states[:, -1], d)
 
+    def fused_weights(self) -> dict:
+        """The network folded for streaming (:func:`_fused_weights`), kept until a parameter or
+        buffer changes (training steps, ``load_state_dict``, ``set_normalization``, ``.to``)."""
+        key = tuple((t.data_ptr(), t._version) for t in (*self.parameters(), *self.buffers()))
+        cache = self.__dict__.get("_fused_cache")
+        if cache is None or cache[0] != key:
+            with _torch().no_grad():
+                cache = (key, _fused_weights(self))
+            self.__dict__["_fused_cache"] = cache
+        return cache[1]
+
     def stream(self, n_worlds: int) -> PredictorStream:
         """A carried LSTM state for ``n_worlds`` worlds (stream mode); see :class:`PredictorStream`."""
         return PredictorStream(self, n_worlds)
@@ -519,10 +530,10 @@ class PredictorStream:
 
     ``count`` is the number of states each world has observed since its reset; ``ready``
     says where it reached the model's ``window`` (the warm-up the model was trained with;
-    earlier predictions are allowed but were never scored). The network's weights are
-    folded into a few matrices when the stream is made: make a new stream after changing
-    the model. Inputs may be numpy or torch (on the model's device); results are float32
-    torch tensors, rows of worlds outside a rollout's mask NaN."""
+    earlier predictions are allowed but were never scored). The network runs folded into a
+    few matrices (:meth:`Predictor.fused_weights`, refolded when the model changes). Inputs
+    may be numpy or torch (on the model's device); results are float32 torch tensors, rows
+    of worlds outside a rollout's mask NaN."""
 
     def __init__(self, model: Predictor, n_worlds: int):
         torch = _torch()
@@ -534,8 +545,6 @@ class PredictorStream:
         self.n_worlds = int(n_worlds)
         dev = model.in_mean.device
         self.device = dev
-        with torch.no_grad():
-            self._w = _fused_weights(model)
         self._ws: dict = {}  # rollout buffers, kept between rollouts (see _workspace)
         H = model.cfg.hidden
         self.h = torch.zeros(self.n_worlds, H, device=dev)
@@ -543,6 +552,10 @@ class PredictorStream:
         self.last = torch.zeros(self.n_worlds, STATE_DIM, device=dev)
         self.last[:, 3] = 1.0
         self.count = torch.zeros(self.n_worlds, dtype=torch.int64, device=dev)
+
+    @property
+    def _w(self) -> dict:
+        return self.model.fused_weights()
 
     @property
     def ready(self):
