@@ -277,10 +277,11 @@ def test_stream_rollout_does_not_change_the_carried_state():
     full.observe(hist)
     torch.testing.assert_close(st.rollout(6), full.rollout(6), atol=1e-5, rtol=1e-6)
     # a changed model is refolded: the stream then predicts what the changed model predicts
+    unchanged = st.rollout(6)
     with torch.no_grad():
         m.out.bias.add_(0.5)
     moved = st.rollout(6)
-    assert (moved - full.rollout(6)).abs().max() > 1e-4
+    assert (moved - unchanged).abs().max() > 1e-4
     torch.testing.assert_close(moved, _from_scratch_rollout(m, hist, 6), atol=2e-5, rtol=1e-5)
     with torch.no_grad():
         m.out.bias.sub_(0.5)
