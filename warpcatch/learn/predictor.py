@@ -320,9 +320,10 @@ def _fused_weights(model: Predictor) -> dict:
       quaternion, u and the displacement to the next position (the stream feature, computed
       without cancelling two positions);
     * q' = (cos|u|, u sin|u| / |u|) (x) q through the product tensor ``C`` (16, 4);
-    * gates = [z'[10:25] | q' q'^T | h] @ W_x + b_g: the input normalisation, the features and
-      the input weights folded (the rotation-matrix columns are quadratic in q'), the gates
-      reordered i, f, o, g with the g rows doubled (see :func:`_stream_rollout`).
+    * r6 = (q' q'^T) @ R, the rotation-matrix columns (quadratic in q', :func:`_r6_quadratic`);
+    * gates = [z'[10:25] | r6 | h] @ W_x + b_g: the input normalisation, the features and the
+      input weights folded, the gates reordered i, f, o, g with the g rows doubled (see
+      :func:`_stream_rollout`).
     """
     torch = _torch()
     f64 = torch.float64
@@ -369,11 +370,10 @@ def _fused_weights(model: Predictor) -> dict:
     # products of basis quaternions: C[i*4+j] = e_i (x) e_j; r6 = (q q^T) @ R (unit q)
     e = torch.eye(4, dtype=f64)
     C = GT.quat_mul(e[:, None, :].expand(4, 4, 4), e[None, :, :].expand(4, 4, 4)).reshape(16, 4)
-    Q = _r6_quadratic().to(f64) @ w_in[:, 3:9].T
-    # acts on [v, w, a, al | displacement | q q^T | h] = z[10:25], then the rest of the slot
-    W_x = torch.cat([w_in[:, 9:21].T, w_in[:, 0:3].T, Q, w_hh.T], 0)
+    # acts on [v, w, a, al | displacement | r6 | h] = z[10:25], then the rest of the slot
+    W_x = torch.cat([w_in[:, 9:21].T, w_in[:, 0:3].T, w_in[:, 3:9].T, w_hh.T], 0)
     fused = {"W_x": W_x, "b_g": b_gates, "W_fc": model.fc.weight.detach().to(f64).T,
-             "b_fc": model.fc.bias.detach().to(f64), "W_z": W_z, "b_z": b_z, "C": C}
+             "b_fc": model.fc.bias.detach().to(f64), "W_z": W_z, "b_z": b_z, "C": C, "R": _r6_quadratic().to(f64)}
     f32 = {k: v.to(torch.float32).contiguous() for k, v in fused.items()}
     return {k: v.to(model.in_mean.device) for k, v in f32.items()}
 
@@ -412,9 +412,9 @@ def _workspace(ws: dict[str, torch.Tensor], n: int, horizon: int, width: int, Hn
 
 
 def _rollout_loop(W_x: torch.Tensor, b_g: torch.Tensor, W_fc: torch.Tensor, b_fc: torch.Tensor, W_z: torch.Tensor,
-                  b_z: torch.Tensor, C: torch.Tensor, P: torch.Tensor, cb: torch.Tensor, tb: torch.Tensor,
-                  gates: torch.Tensor, dq: torch.Tensor, valid: torch.Tensor, horizon: int, stop_x: float,
-                  stop: bool) -> int:
+                  b_z: torch.Tensor, C: torch.Tensor, R: torch.Tensor, P: torch.Tensor, cb: torch.Tensor,
+                  tb: torch.Tensor, gates: torch.Tensor, dq: torch.Tensor, valid: torch.Tensor, horizon: int,
+                  stop_x: float, stop: bool) -> int:
     """The rollout's steps in the buffers (see :func:`_stream_rollout`); returns the steps made."""
     Hn, F = W_fc.shape[0], W_fc.shape[1]
     B = P.shape[1]
@@ -422,7 +422,7 @@ def _rollout_loop(W_x: torch.Tensor, b_g: torch.Tensor, W_fc: torch.Tensor, b_fc
     alive = valid[:, 0].clone()
     for k in range(horizon):
         Pk, Pn = P[k], P[k + 1]
-        torch.addmm(b_fc, Pn[:, F + 41 :], W_fc, out=Pk[:, :F]).relu_()
+        torch.addmm(b_fc, Pn[:, F + 31 :], W_fc, out=Pk[:, :F]).relu_()
         z = Pn[:, F : F + 25]
         torch.addmm(b_z, Pk[:, : F + 22], W_z, out=z)
         u = z[:, 7:10]
@@ -438,10 +438,10 @@ def _rollout_loop(W_x: torch.Tensor, b_g: torch.Tensor, W_fc: torch.Tensor, b_fc
                 return k + 1
         if k + 1 == horizon:
             break
-        torch.mul(qn.unsqueeze(2), qn.unsqueeze(1), out=Pn[:, F + 25 : F + 41].view(B, 4, 4))
+        torch.mm((qn.unsqueeze(2) * qn.unsqueeze(1)).view(B, 16), R, out=Pn[:, F + 25 : F + 31])
         torch.addmm(b_g, Pn[:, F + 10 :], W_x, out=gates).sigmoid_()
         cb.mul_(f).addcmul_(i, g, value=2.0).sub_(i)
-        torch.mul(o, torch.tanh(cb, out=tb), out=P[k + 2, :, F + 41 :])
+        torch.mul(o, torch.tanh(cb, out=tb), out=P[k + 2, :, F + 31 :])
     return horizon
 
 
@@ -473,22 +473,22 @@ def _stream_rollout(W: dict[str, torch.Tensor], ws: dict[str, torch.Tensor], h: 
     then the valid mask (B, H) (valid up to and including the first state past stop_x).
 
     About 20 torch ops a step and no copies (see :func:`_fused_weights`). Slot k of the
-    buffer P (B rows each) is [y_k | z_k | q_k q_k^T | h_(k-1)]: the ops write their results
+    buffer P (B rows each) is [y_k | z_k | r6_k | h_(k-1)]: the ops write their results
     in place, so the next state is one product with [y_k | z_k[0:22]] and the gates one with
-    [z_(k+1)[10:25] | q q^T | h_k]. The gates are ordered i, f, o, g with the g rows doubled,
+    [z_(k+1)[10:25] | r6_(k+1) | h_k]. The gates are ordered i, f, o, g with the g rows doubled,
     so one sigmoid serves all four (tanh x = 2 sigmoid(2x) - 1). The quaternion is normalised
     once at the end (each step's rotation is a unit quaternion), and the positions are summed
     from the displacements there (in float64; inside the loop only the stop test reads them)."""
     Hn, F, B = W["W_fc"].shape[0], W["W_fc"].shape[1], s.shape[0]
-    _workspace(ws, B, horizon, F + 41 + Hn, Hn, s)
+    _workspace(ws, B, horizon, F + 31 + Hn, Hn, s)
     P, cb = ws["P"][: horizon + 1, :B], ws["c"][:B]
     P[0, :, F : F + 7] = s[:, 0:7]
     P[0, :, F + 10 : F + 22] = s[:, 7:19]
-    P[1, :, F + 41 :] = h
+    P[1, :, F + 31 :] = h
     cb.copy_(c)
     valid = ws["valid"][:B, :horizon]
     valid.fill_(True)
-    steps = _loop_fn()(W["W_x"], W["b_g"], W["W_fc"], W["b_fc"], W["W_z"], W["b_z"], W["C"], P, cb, ws["t"][:B],
+    steps = _loop_fn()(W["W_x"], W["b_g"], W["W_fc"], W["b_fc"], W["W_z"], W["b_z"], W["C"], W["R"], P, cb, ws["t"][:B],
                        ws["gates"][:B], ws["dq"][:B], valid, horizon, float(stop_x), bool(stop))
     z = P[1 : steps + 1, :, F : F + 25].transpose(0, 1)
     out = torch.cat([z[..., 0:7], z[..., 10:22]], -1)
@@ -504,12 +504,12 @@ def _observe_step(W: dict[str, torch.Tensor], s: torch.Tensor, prev_pos: torch.T
     """The LSTM state (h, c) after reading state s (B, 19), whose previous position is
     ``prev_pos`` (B, 3), with the folded weights of :func:`_fused_weights`."""
     B, Hn = s.shape[0], h.shape[1]
-    X = torch.empty(B, 31 + Hn, dtype=s.dtype, device=s.device)  # [v, w, a, al | displacement | q q^T | h]
+    X = torch.empty(B, 21 + Hn, dtype=s.dtype, device=s.device)  # [v, w, a, al | displacement | r6 | h]
     X[:, 0:12] = s[:, 7:19]
     torch.sub(s[:, 0:3], prev_pos, out=X[:, 12:15])
     q = s[:, 3:7]
-    torch.mul(q.unsqueeze(2), q.unsqueeze(1), out=X[:, 15:31].view(B, 4, 4))
-    X[:, 31:] = h
+    torch.mm((q.unsqueeze(2) * q.unsqueeze(1)).view(B, 16), W["R"], out=X[:, 15:21])
+    X[:, 21:] = h
     gates = torch.addmm(W["b_g"], X, W["W_x"]).sigmoid_()
     i, f, o, g = gates[:, :Hn], gates[:, Hn : 2 * Hn], gates[:, 2 * Hn : 3 * Hn], gates[:, 3 * Hn :]
     c = (f * c).addcmul_(i, g, value=2.0).sub_(i)
