@@ -406,3 +406,16 @@ def test_sequence_loss_scores_only_after_the_warm_up_and_inside_the_flight(tmp_p
             ref.append(((d - tgt) ** 2).mean())
     assert count == 7
     assert float(err) == pytest.approx(float(torch.stack(ref).sum()), rel=1e-4)
+
+
+def test_evaluate_with_the_flight_history(tmp_path):
+    ds = F.FlightDataset(_tiny_dataset(tmp_path / "flights", nflights=4))
+    win = P.Predictor(P.PredictorConfig(window=4, hidden=8, fc=8)).eval()
+    a, b = (P.evaluate(win, ds, max_flights=2, history=h) for h in ("window", "flight"))
+    assert a["position_error_m"] == b["position_error_m"]  # a window model reads its last n states either way
+    st = _stream_model(window=4)
+    a, b = (P.evaluate(st, ds, max_flights=2, history=h) for h in ("window", "flight"))
+    assert a["n_predictions"] == b["n_predictions"] and a["position_error_m"]["lstm"] != b["position_error_m"]["lstm"]
+    assert a["position_error_m"]["damped_fit"] == b["position_error_m"]["damped_fit"]
+    with pytest.raises(WarpcatchError, match="history"):
+        P.evaluate(st, ds, history="all")

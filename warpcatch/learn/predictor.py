@@ -843,14 +843,19 @@ def _nan_to_none(x):
 
 
 def evaluate(model: Predictor, ds: FlightDataset, max_flights: int = 200, seed: int = 0,
-             remaining_steps=REMAINING_STEPS, chunk: int = 4096, window: int | None = None) -> dict:
+             remaining_steps=REMAINING_STEPS, chunk: int = 4096, window: int | None = None,
+             history: str = "window") -> dict:
     """Pose error of the prediction *for* a target moment against the time remaining to it.
 
     Targets are every record j of a flight with j >= window-1 + max(remaining); the prediction
     for j at remaining time h dt is made from the window ending at j - h (so every remaining
     time is measured on the same targets: the late part of the flight, where catches happen).
     The LSTM and both baselines see exactly the same windows. ``window`` (>= the model's)
-    fixes the target set when comparing models of different n."""
+    fixes the target set when comparing models of different n. ``history="flight"`` gives
+    the LSTM every state of the flight up to j - h instead of the window (what a stream
+    observing from the throw on has seen; a window model still reads only its last n)."""
+    if history not in ("window", "flight"):
+        raise WarpcatchError(f"unknown evaluation history {history!r} (window or flight)")
     H = max(remaining_steps)
     n = model.window
     n_t = max(n, window or n)
@@ -880,8 +885,8 @@ def evaluate(model: Predictor, ds: FlightDataset, max_flights: int = 200, seed: 
         fl = np.asarray(fl_states)
         for b in range(0, len(hist), chunk):
             hb, eb, fb = hist[b : b + chunk], ends[b : b + chunk], fl[b : b + chunk]
-            preds = {"lstm": model.rollout(hb, H), "projectile": B.projectile_rollout(hb, H),
-                     "damped_fit": B.damped_rollout(hb, H)}
+            lstm = model.rollout(hb, H) if history == "window" else _flight_rollout(model, tgt_rows, fb, eb, H)
+            preds = {"lstm": lstm, "projectile": B.projectile_rollout(hb, H), "damped_fit": B.damped_rollout(hb, H)}
             for k, h in enumerate(hs):
                 sel, truth = [], []
                 for w in range(len(hb)):
@@ -909,6 +914,16 @@ def evaluate(model: Predictor, ds: FlightDataset, max_flights: int = 200, seed: 
         "n_predictions": [int(c) for c in counts],
         "window": n,
     }
+
+
+def _flight_rollout(model: Predictor, flights, fb, eb, H: int) -> np.ndarray:
+    """Rollouts from each flight's states 0..i (flight ``flights[fb[w]][0]``, i = ``eb[w]``),
+    batched by history length."""
+    out = np.zeros((len(eb), H, STATE_DIM))
+    for i in np.unique(eb):
+        sel = np.flatnonzero(eb == i)
+        out[sel] = model.rollout(np.stack([flights[f][0][: i + 1] for f in fb[sel]]), H)
+    return out
 
 
 def measure_latency(model: Predictor, nworld: int, horizon: int = 50, repeats: int = 5, history=None) -> dict:
@@ -1134,6 +1149,8 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-flights", type=int_flag(1, 1_000_000), default=200, help="flights evaluated (default 200)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-latency", action="store_true", help="skip the latency measurement")
+    p.add_argument("--history", choices=["window", "flight"], default="window",
+                   help="what the LSTM is given: the last n states (default), or the flight from its start")
     p.add_argument("--threads", type=int_flag(1, 1_000_000), default=None, help="torch CPU threads")
 
 
@@ -1151,8 +1168,9 @@ def eval_main(args) -> int:
     if len(ds) == 0:
         raise fail(data, "no flights to evaluate")
     out = prepare_dir(args.out)  # before the evaluation's work
-    res = evaluate(model, ds, max_flights=args.max_flights, seed=args.seed)
-    res.update({"objects": args.objects, "data": str(data), "checkpoint": str(model.checkpoint_path),
+    res = evaluate(model, ds, max_flights=args.max_flights, seed=args.seed, history=args.history)
+    res.update({"objects": args.objects, "history": args.history, "data": str(data),
+                "checkpoint": str(model.checkpoint_path),
                 "object_names": sorted({ds.object_name(i) for i in range(len(ds))})})
     if not args.no_latency:
         hist = ds[0][None, : model.window] if len(ds[0]) >= model.window else None
