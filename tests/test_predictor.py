@@ -412,7 +412,8 @@ def test_evaluate_with_the_flight_history(tmp_path):
     ds = F.FlightDataset(_tiny_dataset(tmp_path / "flights", nflights=4))
     win = P.Predictor(P.PredictorConfig(window=4, hidden=8, fc=8)).eval()
     a, b = (P.evaluate(win, ds, max_flights=2, history=h) for h in ("window", "flight"))
-    assert a["position_error_m"] == b["position_error_m"]  # a window model reads its last n states either way
+    # a window model reads its last n states either way (batched differently: float32 rounding apart)
+    np.testing.assert_allclose(a["position_error_m"]["lstm"], b["position_error_m"]["lstm"], rtol=1e-5)
     st = _stream_model(window=4)
     a, b = (P.evaluate(st, ds, max_flights=2, history=h) for h in ("window", "flight"))
     assert a["n_predictions"] == b["n_predictions"] and a["position_error_m"]["lstm"] != b["position_error_m"]["lstm"]
