@@ -130,6 +130,12 @@ CASES = [
     ("eval-predictor-max-flights-negative", [], ["eval", "predictor", "--max-flights", "-3"], "--max-flights"),
     ("eval-predictor-max-flights-0", [], ["eval", "predictor", "--max-flights", "0"], "--max-flights"),
     ("eval-predictor-empty-checkpoint", ["empty.pt"], ["eval", "predictor", "--checkpoint", "empty.pt"], "empty.pt"),
+    ("eval-predictor-history-unknown", [], ["eval", "predictor", "--history", "all"], "invalid choice"),
+    ("predictor-mode-unknown", [], ["train", "predictor", "--mode", "online", "--out", "p"], "invalid choice"),
+    ("predictor-seq-len-1", [], ["train", "predictor", "--mode", "stream", "--seq-len", "1", "--out", "p"],
+     "--seq-len 1"),
+    ("bench-predictor-no-checkpoint", [], ["bench", "predictor", "--checkpoint", "nothere"], "nothere"),
+    ("bench-predictor-nworld-0", [], ["bench", "predictor", "--nworld", "0"], "--nworld"),
 ]
 
 
