@@ -73,6 +73,7 @@ COLUMNS = {"t": [0, 1], "state": [1, 20], "sim_linvel": [20, 23], "sim_angvel": 
 NCOL = 26
 SPLIT_NAMES = ("train", "test")
 DT = 1.0 / C.ESTIMATOR_HZ
+FLIGHT_NCONMAX, FLIGHT_NJMAX = 64, 256  # contact and constraint rows per world (see simulate_flights)
 
 
 # --- the state vector ---------------------------------------------------------------------
@@ -196,7 +197,10 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
     with wp.ScopedDevice(cfg.device):
         m = mjw.put_model(mjm)
         m.opt.warn_overflow = int(BUFFER_OVERFLOWS)  # solver limits are counted, not printed
-        d = mjw.make_data(mjm, nworld=nworld)
+        # contact buffers: a flight is contact-free, but a world whose flight has ended keeps
+        # falling and may rest on the floor; a mesh object's convex parts (up to 8) then
+        # overflow the defaults, which is an error below
+        d = mjw.make_data(mjm, nworld=nworld, nconmax=FLIGHT_NCONMAX, njmax=FLIGHT_NJMAX)
         # the object's drag exactly as the simulator runs it (per principal axis), not joint damping
         drop_object_damping(m, dadr)
         drag = {"variant_in": wp.zeros(nworld, dtype=wp.int32),
