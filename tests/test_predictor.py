@@ -420,3 +420,18 @@ def test_evaluate_with_the_flight_history(tmp_path):
     assert a["position_error_m"]["damped_fit"] == b["position_error_m"]["damped_fit"]
     with pytest.raises(WarpcatchError, match="history"):
         P.evaluate(st, ds, history="all")
+
+
+def test_shipped_stream_checkpoint_loads_and_predicts():
+    m = P.Predictor.load(P.shipped_checkpoint("predictor_stream"))
+    assert m.mode == "stream" and m.manifest["config"]["mode"] == "stream"
+    from warpcatch import config as C
+
+    # a drag-damped throw (isotropic drag: close to, not exactly, the simulator's per-axis drag)
+    S, _, _ = _damped_flight(C.LINEAR_DAMPING_RATE, T=64, spin=(0.0, 0.0, 0.0))
+    st = m.stream(1)
+    st.observe(S[None, :12])
+    traj = st.rollout(50)
+    err = np.abs(traj[0, :, 0:3].double().numpy() - S[12:62, 0:3]).max(1)
+    assert err[9] < 2e-5 and err[49] < 3e-4  # 0.1 s and 0.5 s ahead (measured: 3.6e-6, 5.6e-5 m)
+    np.testing.assert_allclose(m.rollout(S[None, :12], 50), traj.double().numpy(), atol=1e-6)
