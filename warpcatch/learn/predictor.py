@@ -33,7 +33,10 @@ are window models):
   with per-world masks; its rollout runs the network folded into a few matrices
   (:func:`_fused_weights`) in preallocated buffers, about 20 torch ops per step.
   ``Predictor.rollout`` of a stream model encodes the whole given history, then rolls out.
-  ``warpcatch bench predictor`` times it against the shipped window model.
+  ``warpcatch bench predictor`` times it against the shipped window model. The shipped
+  stream model (``checkpoints/predictor_stream``) has 64 LSTM and 64 FC features, not the
+  paper's 100: with 100 the gate products alone keep its rollout near 10x the window
+  model's speed, with 64 it is 14x (``docs/predictor.md``, with its accuracy).
 
 Window ``n = 10`` (0.1 s) by default (ours; the paper leaves n open): the throws reach the
 robot about 0.6-0.7 s after release, and the first prediction needs n + 2 poses (two for the
