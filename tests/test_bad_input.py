@@ -202,6 +202,12 @@ CASES = [
     ("eval-quality-not-a-quality-net", [], ["eval", "quality", "--checkpoint",
                                             str(Path(__file__).resolve().parents[1] / "checkpoints/reach/model.pt")],
      "not a quality network"),
+    ("eval-predictor-history-unknown", [], ["eval", "predictor", "--history", "all"], "invalid choice"),
+    ("predictor-mode-unknown", [], ["train", "predictor", "--mode", "online", "--out", "p"], "invalid choice"),
+    ("predictor-seq-len-1", [], ["train", "predictor", "--mode", "stream", "--seq-len", "1", "--out", "p"],
+     "--seq-len 1"),
+    ("bench-predictor-no-checkpoint", [], ["bench", "predictor", "--checkpoint", "nothere"], "nothere"),
+    ("bench-predictor-nworld-0", [], ["bench", "predictor", "--nworld", "0"], "--nworld"),
 ]
 
 
@@ -307,9 +313,16 @@ def test_config_layering_train_reach(tmp_path):
 def test_config_layering_data_flights(tmp_path):
     cfg = tmp_path / "f.toml"
     cfg.write_text("n = 7\nnworld = 3\n[throw]\npos_half = [0.1, 0.1, 0.1]\n")
-    mod, args = _parse(["data", "flights", "--config", str(cfg), "--nworld", "5"])
-    c = mod.config_from_args(args)
+    from warpcatch.learn import flights, quality
+
+    _, args = _parse(["data", "flights", "--config", str(cfg), "--nworld", "5"])
+    c = flights.config_from_args(args)
     assert c.n == 7 and c.nworld == 5 and c.seed == 0 and c.throw.pos_half == (0.1, 0.1, 0.1)
+    q = tmp_path / "q.toml"
+    q.write_text("n = 7\nk = 3\n")
+    _, args = _parse(["data", "quality", "--config", str(q), "--k", "4"])
+    c = quality._data_config(args)
+    assert c.n == 7 and c.k == 4 and c.m == 20
 
 
 def test_config_layering_train_predictor(tmp_path):

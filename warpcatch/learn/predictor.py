@@ -16,6 +16,28 @@ training-set statistics kept as buffers, so they travel in the checkpoint.
 back as the newest state of a sliding window, for all worlds at once, at 100 Hz;
 ``predict_trajectory`` stops once every world's object has passed the robot (x < stop_x).
 
+Two modes (``PredictorConfig.mode``, recorded in the checkpoint; checkpoints from before it
+are window models):
+
+* ``window`` (the shipped ``checkpoints/predictor``): the features are relative to the
+  window's last position, so every prediction re-runs the LSTM over all n states (10 LSTM
+  steps per predicted state);
+* ``stream``: the position feature is the displacement p_t - p_(t-1) (the first state of a
+  stream uses v dt - a dt^2/2, which is that displacement for finite-difference states), so
+  no feature depends on later states and the LSTM state is *carried*: the observed states
+  are read once, and each predicted state costs one LSTM step. It is trained the way it is
+  used, by teacher forcing on flight sequences of ``seq_len`` states from random starts, a
+  prediction after every state, the first ``window`` - 1 (the warm-up) not scored.
+  :class:`PredictorStream` (``model.stream(n_worlds)``) carries that state for the catching
+  system, batched over worlds: ``observe`` / ``reset`` / ``rollout`` / ``predict_trajectory``
+  with per-world masks; its rollout runs the network folded into a few matrices
+  (:func:`_fused_weights`) in preallocated buffers, about 20 torch ops per step.
+  ``Predictor.rollout`` of a stream model encodes the whole given history, then rolls out.
+  ``warpcatch bench predictor`` times it against the shipped window model. The shipped
+  stream model (``checkpoints/predictor_stream``) has 64 LSTM and 64 FC features, not the
+  paper's 100: with 100 the gate products alone keep its rollout near 10x the window
+  model's speed, with 64 it is 14x (``docs/predictor.md``, with its accuracy).
+
 Window ``n = 10`` (0.1 s) by default (ours; the paper leaves n open): the throws reach the
 robot about 0.6-0.7 s after release, and the first prediction needs n + 2 poses (two for the
 finite differences), so a longer window leaves less of the flight to act on (n = 20: 0.22 s
@@ -53,7 +75,10 @@ REMAINING_STEPS = (1, 5, 10, 15, 20, 25, 30, 35, 40, 45, 50)  # 100 Hz records b
 
 @dataclasses.dataclass(frozen=True)
 class PredictorConfig(Config):
-    window: int = spec(10, lo=1, hi=100, help="past states n (0.1 s)")
+    mode: str = spec("window", choices=("window", "stream"),
+                     help="window: the LSTM re-reads the last n states per prediction; stream: its state is carried")
+    window: int = spec(10, lo=1, hi=100, help="past states n (0.1 s); stream mode: the unscored warm-up")
+    seq_len: int = spec(60, lo=2, hi=10_000, help="stream mode: states per training sequence")
     hidden: int = spec(100, lo=1, hi=4096, help="LSTM features (paper: 100)")
     fc: int = spec(100, lo=1, hi=4096, help="fully connected features (paper: 100)")
     target: str = spec("residual", choices=("residual", "delta"),
@@ -87,6 +112,8 @@ class Predictor(torch.nn.Module):
             raise WarpcatchError(f"unknown predictor target {cfg.target!r} (residual or delta)")
         if cfg.window < 1:
             raise WarpcatchError("predictor window must be >= 1")
+        if cfg.mode not in ("window", "stream"):
+            raise WarpcatchError(f"unknown predictor mode {cfg.mode!r} (window or stream)")
         self.cfg = cfg
         self.lstm = nn.LSTM(N_IN, cfg.hidden, num_layers=1, batch_first=True)
         self.fc = nn.Linear(cfg.hidden, cfg.fc)
@@ -100,10 +127,26 @@ class Predictor(torch.nn.Module):
     def window(self) -> int:
         return self.cfg.window
 
+    @property
+    def mode(self) -> str:
+        return self.cfg.mode
+
     # representation
-    def features(self, states):
+    def features(self, states, prev_pos=None):
+        """Per-step features (B, T, 21) of states (B, T, 19).
+
+        Window mode: position relative to the window's last one. Stream mode: the displacement
+        p_t - p_{t-1}, which does not depend on later states, so the LSTM state can be carried;
+        the first step's previous position is ``prev_pos`` (B, 3), or, without it,
+        p - (v dt - a dt^2/2) (exact for the finite-difference states of a flight)."""
         torch = _torch()
-        p = states[..., 0:3] - states[..., -1:, 0:3]
+        if self.cfg.mode == "window":
+            p = states[..., 0:3] - states[..., -1:, 0:3]
+        else:
+            p = states[..., 0:3]
+            if prev_pos is None:
+                prev_pos = p[:, 0] - (states[:, 0, 7:10] * DT - 0.5 * DT**2 * states[:, 0, 13:16])
+            p = p - torch.cat([prev_pos[:, None], p[:, :-1]], 1)
         return torch.cat([p, GT.quat_to_r6(states[..., 3:7]), states[..., 7:19]], -1)
 
     def _base(self, last):
@@ -131,15 +174,44 @@ class Predictor(torch.nn.Module):
                           alb + d[:, 15:18]], -1)
 
     def forward(self, states):
-        """Normalised deltas (B, 18) for windows ``states`` (B, n, 19)."""
+        """Normalised deltas (B, 18) for windows ``states`` (B, n, 19) (stream mode: whole
+        histories from a zero LSTM state)."""
+        if self.cfg.mode == "stream":
+            return self.sequence(states)[0][:, -1]
         x = (self.features(states) - self.in_mean) / self.in_std
         h, _ = self.lstm(x)
         return self.out(_torch().relu(self.fc(h[:, -1])))
 
+    def sequence(self, states, hc=None, prev_pos=None):
+        """Stream mode: normalised deltas (B, T, 18) predicting the state after each of
+        ``states`` (B, T, 19), and the LSTM state (h, c) after the last one; ``hc`` and
+        ``prev_pos`` carry on from earlier states (None: a fresh stream)."""
+        if self.cfg.mode != "stream":
+            raise WarpcatchError("Predictor.sequence needs a stream-mode predictor")
+        x = (self.features(states, prev_pos) - self.in_mean) / self.in_std
+        h, hc = self.lstm(x, hc)
+        return self.out(_torch().relu(self.fc(h))), hc
+
     def step(self, states):
-        """Next state (B, 19) after windows (B, n, 19)."""
+        """Next state (B, 19) after windows (B, n, 19) (stream mode: after whole histories,
+        recomputed from scratch; :meth:`stream` carries the state instead)."""
         d = self.forward(states) * self.out_std + self.out_mean
         return self.decode(states[:, -1], d)
+
+    def fused_weights(self) -> dict:
+        """The network folded for streaming (:func:`_fused_weights`), kept until a parameter or
+        buffer changes (training steps, ``load_state_dict``, ``set_normalization``, ``.to``)."""
+        key = tuple((t.data_ptr(), t._version) for t in (*self.parameters(), *self.buffers()))
+        cache = self.__dict__.get("_fused_cache")
+        if cache is None or cache[0] != key:
+            with _torch().no_grad():
+                cache = (key, _fused_weights(self))
+            self.__dict__["_fused_cache"] = cache
+        return cache[1]
+
+    def stream(self, n_worlds: int) -> PredictorStream:
+        """A carried LSTM state for ``n_worlds`` worlds (stream mode); see :class:`PredictorStream`."""
+        return PredictorStream(self, n_worlds)
 
     def _as_tensor(self, history):
         torch = _torch()
@@ -150,7 +222,7 @@ class Predictor(torch.nn.Module):
             raise WarpcatchError(f"predictor history must be (B, n, {STATE_DIM}), got {tuple(h.shape)}")
         if h.shape[1] < self.window:
             raise WarpcatchError(f"predictor needs {self.window} past states, got {h.shape[1]}")
-        return h[:, -self.window:], is_np
+        return (h if self.cfg.mode == "stream" else h[:, -self.window:]), is_np
 
     def rollout(self, history, horizon: int):
         """Predicted states (B, horizon, 19) at 100 Hz after ``history`` (B, >= n, 19).
@@ -158,6 +230,11 @@ class Predictor(torch.nn.Module):
         Accepts a torch tensor (returns one) or a numpy array (returns float64 numpy)."""
         torch = _torch()
         h, is_np = self._as_tensor(history)
+        if self.cfg.mode == "stream":
+            st = self.stream(len(h))
+            st.observe(h)
+            traj = st.rollout(int(horizon))
+            return traj.cpu().double().numpy() if is_np else traj
         out = []
         with torch.inference_mode():
             for _ in range(int(horizon)):
@@ -176,6 +253,11 @@ class Predictor(torch.nn.Module):
         max_horizon = self.cfg.max_horizon if max_horizon is None else max_horizon
         stop_x = self.cfg.stop_x if stop_x is None else stop_x
         h, is_np = self._as_tensor(history)
+        if self.cfg.mode == "stream":
+            st = self.stream(len(h))
+            st.observe(h)
+            traj, ok = st.predict_trajectory(max_horizon, stop_x)
+            return (traj.cpu().double().numpy(), ok.cpu().numpy()) if is_np else (traj, ok)
         out, valid = [], []
         alive = torch.ones(len(h), dtype=torch.bool, device=h.device)
         with torch.inference_mode():
@@ -211,7 +293,8 @@ class Predictor(torch.nn.Module):
         ck = load_checkpoint(path, default_name=CHECKPOINT_NAME, map_location=map_location)
         if ck.extra.get("kind") != "predictor":
             raise fail(ck.path, f"not a predictor checkpoint (kind {ck.extra.get('kind')!r})")
-        cfg = _config_from_dict(ck.extra.get("config", {}), ck.path)
+        # checkpoints from before the stream mode are window models
+        cfg = _config_from_dict({"mode": "window"} | dict(ck.extra.get("config", {})), ck.path)
         model = cls(cfg)
         load_state_into(model, ck.state_dict, ck.path)
         model.eval()
@@ -224,6 +307,352 @@ def _config_from_dict(d: dict, path=None) -> PredictorConfig:
     from warpcatch.configs import from_dict
 
     return from_dict(PredictorConfig, d, source=str(path) if path else "")
+
+
+# --- the streaming predictor --------------------------------------------------------------
+def _fused_weights(model: Predictor) -> dict:
+    """The stream-mode network folded into a few matrices (float64 algebra, float32 result).
+
+    One rollout step from the LSTM state (h, c) after state s, in z's layout (25 numbers:
+    p 0:3 | q 3:7 | u 7:10 | v, w, a, al 10:22 | displacement 22:25, u being half the
+    rotation increment):
+
+    * y = relu(h @ W_fc + b_fc);
+    * z' = [y | z[0:22]] @ W_z + b_z: the output layer, its de-normalisation and the residual
+      base in one product (z's quaternion and u rows are zero), giving the next state but its
+      quaternion, u and the displacement to the next position (the stream feature, computed
+      without cancelling two positions);
+    * q' = (cos|u|, u sin|u| / |u|) (x) q through the product tensor ``C`` (16, 4);
+    * r6 = (q' q'^T) @ R, the rotation-matrix columns (quadratic in q', :func:`_r6_quadratic`);
+    * gates = [z'[10:25] | r6 | h] @ W_x + b_g: the input normalisation, the features and the
+      input weights folded, the gates reordered i, f, o, g with the g rows doubled (see
+      :func:`_stream_rollout`).
+    """
+    torch = _torch()
+    f64 = torch.float64
+    H, cfg = model.cfg.hidden, model.cfg
+    w_ih = model.lstm.weight_ih_l0.detach().to(f64)
+    w_hh = model.lstm.weight_hh_l0.detach().to(f64)
+    b = (model.lstm.bias_ih_l0 + model.lstm.bias_hh_l0).detach().to(f64)
+    in_mean, in_std = model.in_mean.to(f64), model.in_std.to(f64)
+    w_in = w_ih / in_std  # (4H, 21): acts on raw features
+    b_gates = b - w_in @ in_mean
+    # gates i, f, g, o (torch's order) -> i, f, o, 2g: one sigmoid for all (tanh x = 2 sigmoid(2x) - 1)
+    order = torch.cat([torch.arange(0, 2 * H), torch.arange(3 * H, 4 * H), torch.arange(2 * H, 3 * H)])
+    scale = torch.ones(4 * H, 1, dtype=f64)
+    scale[3 * H :] = 2.0
+    w_in = w_in[order] * scale
+    w_hh = w_hh[order] * scale
+    b_gates = b_gates[order] * scale[:, 0]
+    # the output layer, its de-normalisation and the residual base -> z (see the docstring)
+    out_w = model.out.weight.detach().to(f64) * model.out_std.to(f64)[:, None]  # (18, FC)
+    out_b = model.out.bias.detach().to(f64) * model.out_std.to(f64) + model.out_mean.to(f64)
+    half = torch.ones(18, dtype=f64)
+    half[3:6] = 0.5  # u = r / 2
+    out_w, out_b = out_w * half[:, None], out_b * half
+    cols = [0, 1, 2, 7, 8, 9] + list(range(10, 22))  # dp, dr/2, dv, dw, da, dal -> z
+    W_z = torch.zeros(cfg.fc + 22, 25, dtype=f64)  # acts on [y | z_prev[0:22]]
+    b_z = torch.zeros(25, dtype=f64)
+    W_z[: cfg.fc, cols] = out_w.T
+    b_z[cols] = out_b
+    W_z[: cfg.fc, 22:25] = out_w[0:3].T  # the displacement gets the position delta too
+    b_z[22:25] = out_b[0:3]
+    M = W_z[cfg.fc :]  # (22, 25): the previous state's part, in z's layout
+    eye3 = torch.eye(3, dtype=f64)
+    for k in (0, 10, 13, 16, 19):  # p, v, w, a, al carried over
+        M[k : k + 3, k : k + 3] = eye3
+    if cfg.target == "residual":
+        M[10:13, 0:3] = DT * eye3  # p + v dt + a dt^2/2
+        M[16:19, 0:3] = 0.5 * DT**2 * eye3
+        M[16:19, 10:13] = DT * eye3  # v + a dt
+        M[19:22, 13:16] = DT * eye3  # w + al dt
+        M[13:16, 7:10] = 0.5 * DT * eye3  # half the rotation w dt + al dt^2/2
+        M[19:22, 7:10] = 0.25 * DT**2 * eye3
+        M[10:13, 22:25] = DT * eye3  # displacement v dt + a dt^2/2
+        M[16:19, 22:25] = 0.5 * DT**2 * eye3
+    # products of basis quaternions: C[i*4+j] = e_i (x) e_j; r6 = (q q^T) @ R (unit q)
+    e = torch.eye(4, dtype=f64)
+    C = GT.quat_mul(e[:, None, :].expand(4, 4, 4), e[None, :, :].expand(4, 4, 4)).reshape(16, 4)
+    # acts on [v, w, a, al | displacement | r6 | h] = z[10:25], then the rest of the slot
+    W_x = torch.cat([w_in[:, 9:21].T, w_in[:, 0:3].T, w_in[:, 3:9].T, w_hh.T], 0)
+    fused = {"W_x": W_x, "b_g": b_gates, "W_fc": model.fc.weight.detach().to(f64).T,
+             "b_fc": model.fc.bias.detach().to(f64), "W_z": W_z, "b_z": b_z, "C": C, "R": _r6_quadratic().to(f64)}
+    f32 = {k: v.to(torch.float32).contiguous() for k, v in fused.items()}
+    return {k: v.to(model.in_mean.device) for k, v in f32.items()}
+
+
+def _r6_quadratic():
+    """R (16, 6) with quat_to_r6(q) = (q q^T).reshape(16) @ R for unit q (w^2 + x^2 + y^2 + z^2 = 1)."""
+    torch = _torch()
+    # quat_to_mat's entries written as quadratic forms; the "1 - 2(..)" diagonal uses |q| = 1
+    R = torch.zeros(4, 4, 6, dtype=torch.float64)
+    w, x, y, z = range(4)
+
+    def put(col, terms):
+        for coef, i, j in terms:
+            R[i, j, col] += coef
+
+    put(0, [(1, w, w), (1, x, x), (-1, y, y), (-1, z, z)])  # m00
+    put(1, [(2, x, y), (2, w, z)])  # m10
+    put(2, [(2, x, z), (-2, w, y)])  # m20
+    put(3, [(2, x, y), (-2, w, z)])  # m01
+    put(4, [(1, w, w), (-1, x, x), (1, y, y), (-1, z, z)])  # m11
+    put(5, [(2, y, z), (2, w, x)])  # m21
+    return R.reshape(16, 6)
+
+
+def _workspace(ws: dict[str, torch.Tensor], n: int, horizon: int, width: int, Hn: int, like: torch.Tensor) -> None:
+    """Grow the rollout buffers in ``ws`` to ``n`` worlds and ``horizon`` steps. They are kept
+    between rollouts: freshly allocated memory costs a page fault per 4 KiB on first touch."""
+    P = ws.get("P")
+    if P is None or P.shape[1] < n or P.shape[0] < horizon + 1:
+        rows = max(n, P.shape[1] if P is not None else 0)
+        steps = max(horizon + 1, P.shape[0] if P is not None else 0)
+        kw = {"dtype": like.dtype, "device": like.device}
+        ws.update(P=torch.zeros(steps, rows, width, **kw), c=torch.zeros(rows, Hn, **kw),
+                  t=torch.zeros(rows, Hn, **kw), gates=torch.zeros(rows, 4 * Hn, **kw), dq=torch.zeros(rows, 4, **kw),
+                  valid=torch.ones(rows, steps - 1, dtype=torch.bool, device=like.device))
+
+
+def _rollout_loop(W_x: torch.Tensor, b_g: torch.Tensor, W_fc: torch.Tensor, b_fc: torch.Tensor, W_z: torch.Tensor,
+                  b_z: torch.Tensor, C: torch.Tensor, R: torch.Tensor, P: torch.Tensor, cb: torch.Tensor,
+                  tb: torch.Tensor, gates: torch.Tensor, dq: torch.Tensor, valid: torch.Tensor, horizon: int,
+                  stop_x: float, stop: bool) -> int:
+    """The rollout's steps in the buffers (see :func:`_stream_rollout`); returns the steps made."""
+    Hn, F = W_fc.shape[0], W_fc.shape[1]
+    B = P.shape[1]
+    i, f, o, g = gates[:, :Hn], gates[:, Hn : 2 * Hn], gates[:, 2 * Hn : 3 * Hn], gates[:, 3 * Hn :]
+    alive = valid[:, 0].clone()
+    for k in range(horizon):
+        Pk, Pn = P[k], P[k + 1]
+        torch.addmm(b_fc, Pn[:, F + 31 :], W_fc, out=Pk[:, :F]).relu_()
+        z = Pn[:, F : F + 25]
+        torch.addmm(b_z, Pk[:, : F + 22], W_z, out=z)
+        u = z[:, 7:10]
+        ang = torch.linalg.vector_norm(u, dim=1, keepdim=True)
+        torch.cos(ang, out=dq[:, 0:1])
+        torch.mul(u, ang.sin().div_(ang.clamp_min_(1e-12)), out=dq[:, 1:4])
+        qn = z[:, 3:7]
+        torch.mm((dq.unsqueeze(2) * Pk[:, F + 3 : F + 7].unsqueeze(1)).view(B, 16), C, out=qn)
+        if stop:
+            valid[:, k] = alive
+            alive = alive & (z[:, 0] >= stop_x)
+            if not bool(alive.any()):
+                return k + 1
+        if k + 1 == horizon:
+            break
+        torch.mm((qn.unsqueeze(2) * qn.unsqueeze(1)).view(B, 16), R, out=Pn[:, F + 25 : F + 31])
+        torch.addmm(b_g, Pn[:, F + 10 :], W_x, out=gates).sigmoid_()
+        cb.mul_(f).addcmul_(i, g, value=2.0).sub_(i)
+        torch.mul(o, torch.tanh(cb, out=tb), out=P[k + 2, :, F + 31 :])
+    return horizon
+
+
+_LOOP = {"fn": None}
+
+
+def _loop_fn():
+    """:func:`_rollout_loop` compiled by TorchScript where it can be (less per-op overhead),
+    else the plain function."""
+    if _LOOP["fn"] is None:
+        import warnings
+
+        fn = _rollout_loop
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                fn = torch.jit.script(_rollout_loop)
+        except Exception:  # TorchScript is optional: any failure keeps the plain loop
+            fn = _rollout_loop
+        _LOOP["fn"] = fn
+    return _LOOP["fn"]
+
+
+def _stream_rollout(W: dict[str, torch.Tensor], ws: dict[str, torch.Tensor], h: torch.Tensor, c: torch.Tensor,
+                    s: torch.Tensor, horizon: int, stop_x: float, stop: bool) -> tuple[torch.Tensor, torch.Tensor]:
+    """``horizon`` predicted states (B, horizon, 19) from the LSTM state (h, c) after state s.
+
+    With ``stop``: ends early once every object has passed x < stop_x; the second result is
+    then the valid mask (B, H) (valid up to and including the first state past stop_x).
+
+    About 20 torch ops a step and no copies (see :func:`_fused_weights`). Slot k of the
+    buffer P (B rows each) is [y_k | z_k | r6_k | h_(k-1)]: the ops write their results
+    in place, so the next state is one product with [y_k | z_k[0:22]] and the gates one with
+    [z_(k+1)[10:25] | r6_(k+1) | h_k]. The gates are ordered i, f, o, g with the g rows doubled,
+    so one sigmoid serves all four (tanh x = 2 sigmoid(2x) - 1). The quaternion is normalised
+    once at the end (each step's rotation is a unit quaternion), and the positions are summed
+    from the displacements there (in float64; inside the loop only the stop test reads them)."""
+    Hn, F, B = W["W_fc"].shape[0], W["W_fc"].shape[1], s.shape[0]
+    _workspace(ws, B, horizon, F + 31 + Hn, Hn, s)
+    P, cb = ws["P"][: horizon + 1, :B], ws["c"][:B]
+    P[0, :, F : F + 7] = s[:, 0:7]
+    P[0, :, F + 10 : F + 22] = s[:, 7:19]
+    P[1, :, F + 31 :] = h
+    cb.copy_(c)
+    valid = ws["valid"][:B, :horizon]
+    valid.fill_(True)
+    steps = _loop_fn()(W["W_x"], W["b_g"], W["W_fc"], W["b_fc"], W["W_z"], W["b_z"], W["C"], W["R"], P, cb, ws["t"][:B],
+                       ws["gates"][:B], ws["dq"][:B], valid, horizon, float(stop_x), bool(stop))
+    z = P[1 : steps + 1, :, F : F + 25].transpose(0, 1)
+    out = torch.cat([z[..., 0:7], z[..., 10:22]], -1)
+    out[..., 3:7] /= torch.linalg.vector_norm(out[..., 3:7], dim=-1, keepdim=True)
+    # positions as the last observed one plus the summed displacements, in float64: the same
+    # numbers, without float32's rounding of a metres-sized position at every step
+    out[..., 0:3] = (s[:, None, 0:3].double() + z[..., 22:25].double().cumsum(1)).to(out.dtype)
+    return out, valid[:, :steps].clone()
+
+
+def _observe_step(W: dict[str, torch.Tensor], s: torch.Tensor, prev_pos: torch.Tensor, h: torch.Tensor,
+                  c: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The LSTM state (h, c) after reading state s (B, 19), whose previous position is
+    ``prev_pos`` (B, 3), with the folded weights of :func:`_fused_weights`."""
+    B, Hn = s.shape[0], h.shape[1]
+    X = torch.empty(B, 21 + Hn, dtype=s.dtype, device=s.device)  # [v, w, a, al | displacement | r6 | h]
+    X[:, 0:12] = s[:, 7:19]
+    torch.sub(s[:, 0:3], prev_pos, out=X[:, 12:15])
+    q = s[:, 3:7]
+    torch.mm((q.unsqueeze(2) * q.unsqueeze(1)).view(B, 16), W["R"], out=X[:, 15:21])
+    X[:, 21:] = h
+    gates = torch.addmm(W["b_g"], X, W["W_x"]).sigmoid_()
+    i, f, o, g = gates[:, :Hn], gates[:, Hn : 2 * Hn], gates[:, 2 * Hn : 3 * Hn], gates[:, 3 * Hn :]
+    c = (f * c).addcmul_(i, g, value=2.0).sub_(i)
+    return o * c.tanh(), c
+
+
+class PredictorStream:
+    """The carried LSTM state of a stream-mode :class:`Predictor` for ``n_worlds`` worlds.
+
+    The catching system feeds each world's newest observed state once (:meth:`observe`, one
+    LSTM step) and predicts from a copy of the carried state (:meth:`rollout`,
+    :meth:`predict_trajectory`: one LSTM step per predicted state), all worlds at once::
+
+        stream = model.stream(n_worlds)
+        stream.reset(done)                  # worlds whose episode restarted
+        stream.observe(states, mask)        # (B, 19) or (B, T, 19); only the masked worlds advance
+        traj = stream.rollout(50, mask)     # (B, 50, 19); the carried state is unchanged
+
+    ``count`` is the number of states each world has observed since its reset; ``ready``
+    says where it reached the model's ``window`` (the warm-up the model was trained with;
+    earlier predictions are allowed but were never scored). The network runs folded into a
+    few matrices (:meth:`Predictor.fused_weights`, refolded when the model changes). Inputs
+    may be numpy or torch (on the model's device); results are float32 torch tensors, rows
+    of worlds outside a rollout's mask NaN."""
+
+    def __init__(self, model: Predictor, n_worlds: int):
+        torch = _torch()
+        if model.cfg.mode != "stream":
+            raise WarpcatchError("a predictor stream needs a stream-mode predictor (this one re-reads windows)")
+        if int(n_worlds) < 1:
+            raise WarpcatchError(f"a predictor stream needs n_worlds >= 1, got {n_worlds}")
+        self.model = model
+        self.n_worlds = int(n_worlds)
+        dev = model.in_mean.device
+        self.device = dev
+        self._ws: dict = {}  # rollout buffers, kept between rollouts (see _workspace)
+        H = model.cfg.hidden
+        self.h = torch.zeros(self.n_worlds, H, device=dev)
+        self.c = torch.zeros(self.n_worlds, H, device=dev)
+        self.last = torch.zeros(self.n_worlds, STATE_DIM, device=dev)
+        self.last[:, 3] = 1.0
+        self.count = torch.zeros(self.n_worlds, dtype=torch.int64, device=dev)
+
+    @property
+    def _w(self) -> dict:
+        return self.model.fused_weights()
+
+    @property
+    def ready(self):
+        return self.count >= self.model.window
+
+    def _mask(self, mask):
+        """Indices of the selected worlds (None: all) as a long tensor, or None for all."""
+        torch = _torch()
+        if mask is None:
+            return None
+        m = torch.as_tensor(mask, device=self.device)
+        if m.dtype != torch.bool or m.shape != (self.n_worlds,):
+            raise WarpcatchError(f"stream mask must be bool ({self.n_worlds},), got {m.dtype} {tuple(m.shape)}")
+        if bool(m.all()):
+            return None
+        return m.nonzero().squeeze(1)
+
+    def reset(self, mask=None) -> None:
+        """Forget the history of the masked worlds (None: all)."""
+        idx = self._mask(mask)
+        sel = slice(None) if idx is None else idx
+        self.h[sel] = 0.0
+        self.c[sel] = 0.0
+        self.last[sel] = 0.0
+        self.last[sel, 3] = 1.0
+        self.count[sel] = 0
+
+    def observe(self, states, mask=None) -> None:
+        """Feed the newest observed state(s) of the masked worlds (None: all): (B, 19), or
+        (B, T, 19) for T states in order. Rows of unmasked worlds are ignored."""
+        torch = _torch()
+        x = torch.as_tensor(np.asarray(states, np.float32) if not isinstance(states, torch.Tensor) else states,
+                            dtype=torch.float32, device=self.device)
+        if x.ndim == 2:
+            x = x[:, None]
+        if x.ndim != 3 or x.shape[0] != self.n_worlds or x.shape[2] != STATE_DIM:
+            raise WarpcatchError(f"stream states must be ({self.n_worlds}, {STATE_DIM}) or ({self.n_worlds}, T, "
+                                 f"{STATE_DIM}), got {tuple(x.shape)}")
+        if x.shape[1] == 0:
+            return
+        idx = self._mask(mask)
+        sel = slice(None) if idx is None else idx
+        if idx is not None and len(idx) == 0:
+            return
+        x, h, c, last, n = x[sel], self.h[sel], self.c[sel], self.last[sel], self.count[sel]
+        fresh = (n == 0)[:, None]
+        first = x[:, 0]
+        prev = torch.where(fresh, first[:, 0:3] - (first[:, 7:10] * DT - 0.5 * DT**2 * first[:, 13:16]), last[:, 0:3])
+        m = self.model
+        with torch.inference_mode():
+            if x.shape[1] == 1:  # the running system's case: one LSTM step with the folded weights
+                h, c = _observe_step(self._w, x[:, 0], prev, h, c)
+            else:
+                f = (m.features(x, prev) - m.in_mean) / m.in_std
+                _, (h, c) = m.lstm(f, (h[None], c[None]))
+                h, c = h[0], c[0]
+        self.h[sel] = h
+        self.c[sel] = c
+        self.last[sel] = x[:, -1]
+        self.count[sel] = n + x.shape[1]
+
+    def _predict(self, horizon: int, mask, stop_x: float, stop: bool):
+        torch = _torch()
+        idx = self._mask(mask)
+        horizon = int(horizon)
+        if horizon < 0:
+            raise WarpcatchError(f"rollout horizon must be >= 0, got {horizon}")
+        if idx is not None and len(idx) == 0 or horizon == 0:
+            return (torch.full((self.n_worlds, 0, STATE_DIM), float("nan"), device=self.device),
+                    torch.zeros(self.n_worlds, 0, dtype=torch.bool, device=self.device))
+        with torch.inference_mode():
+            if idx is None:
+                return _stream_rollout(self._w, self._ws, self.h, self.c, self.last, horizon, stop_x, stop)
+            h, c, last = self.h[idx], self.c[idx], self.last[idx]
+            traj, ok = _stream_rollout(self._w, self._ws, h, c, last, horizon, stop_x, stop)
+            full = torch.full((self.n_worlds,) + tuple(traj.shape[1:]), float("nan"), device=self.device)
+            full[idx] = traj
+            valid = torch.zeros((self.n_worlds, traj.shape[1]), dtype=torch.bool, device=self.device)
+            valid[idx] = ok
+            return full, valid
+
+    def rollout(self, horizon: int, mask=None):
+        """Predicted states (B, horizon, 19) at 100 Hz after each world's last observed state,
+        for the masked worlds (None: all; other rows NaN). The carried state is not changed."""
+        return self._predict(horizon, mask, 0.0, False)[0]
+
+    def predict_trajectory(self, max_horizon: int | None = None, stop_x: float | None = None, mask=None):
+        """Roll out until every (masked) object has passed the robot (x < stop_x) or ``max_horizon``.
+
+        Returns (trajectory (B, H, 19), valid (B, H) bool) as :meth:`Predictor.predict_trajectory`;
+        unmasked worlds are never valid."""
+        cfg = self.model.cfg
+        return self._predict(cfg.max_horizon if max_horizon is None else max_horizon, mask,
+                             cfg.stop_x if stop_x is None else float(stop_x), True)
 
 
 # --- training -----------------------------------------------------------------------------
@@ -256,6 +685,33 @@ def window_loss(model: Predictor, S, starts):
     return ((model(hist) - target) ** 2).mean()
 
 
+def _sequence_batch(model: Predictor, S, ends, starts):
+    """Training sequences from rows ``starts``: states (B, L, 19), the state after each
+    (B, L, 19) and which predictions are scored (B, L): inside the flight and after the
+    first ``window`` states (the warm-up)."""
+    torch = _torch()
+    L, n = model.cfg.seq_len, model.window
+    starts = torch.as_tensor(starts)
+    rows = starts[:, None] + torch.arange(L + 1)
+    end = torch.as_tensor(ends)[starts][:, None]
+    w = S[torch.minimum(rows, end - 1)]
+    scored = (rows[:, 1:] < end) & (torch.arange(L) >= n - 1)
+    return w[:, :L], w[:, 1:], scored
+
+
+def sequence_loss(model: Predictor, S, ends, starts, reduce: bool = True):
+    """Stream mode, teacher forcing: the mean squared normalised delta error of every scored
+    next-state prediction along the sequences from rows ``starts`` (``ends``:
+    :meth:`FlightDataset.row_ends`). ``reduce=False``: (error sum, count)."""
+    x, nxt, scored = _sequence_batch(model, S, ends, starts)
+    B, L = scored.shape
+    target = (model.encode(x.reshape(-1, STATE_DIM), nxt.reshape(-1, STATE_DIM)) - model.out_mean) / model.out_std
+    d, _ = model.sequence(x)
+    err = (((d.reshape(-1, N_OUT) - target) ** 2).mean(-1) * scored.reshape(-1)).sum()
+    count = scored.sum()
+    return err / count.clamp_min(1) if reduce else (err, int(count))
+
+
 def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_progress: bool = True,
           command: str | None = None, evaluate_flights: int = 100) -> tuple[Predictor, dict]:
     """Train on the flights in ``data`` (train split), early stopping on its test split.
@@ -278,9 +734,20 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
     if len(tr) == 0 or len(te) == 0:
         raise fail(data, f"no windows of {cfg.window}+1 states in the train or test flights")
     rng = np.random.default_rng(cfg.seed)
-    if len(te) > cfg.test_windows:
-        te = np.sort(rng.choice(te, cfg.test_windows, replace=False))
+    stream = cfg.mode == "stream"
+    # stream mode: sequences of seq_len states, each scoring up to seq_len - window + 1 predictions
+    per_item = max(1, cfg.seq_len - cfg.window + 1) if stream else 1
+    n_test = max(1, cfg.test_windows // per_item)
+    if len(te) > n_test:
+        te = np.sort(rng.choice(te, n_test, replace=False))
     model = Predictor(cfg)
+    if stream:
+        ends = train_ds.row_ends()
+        batch_loss = lambda sl, reduce=True: sequence_loss(model, S, ends, sl, reduce)
+    else:
+        def batch_loss(sl, reduce=True):
+            loss = window_loss(model, S, sl)
+            return loss if reduce else (loss * len(sl), len(sl))
     fit_normalization(model, S, tr, seed=cfg.seed)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.ReduceLROnPlateau(opt, factor=0.5, patience=max(1, cfg.patience // 2))
@@ -296,14 +763,15 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
     def test_loss() -> float:
         model.eval()
         with torch.no_grad():
-            tot = 0.0
-            for b in range(0, len(te), 8192):
-                sl = te[b : b + 8192]
-                tot += float(window_loss(model, S, sl)) * len(sl)
+            tot, count = 0.0, 0
+            chunk = max(1, 8192 // per_item)
+            for b in range(0, len(te), chunk):
+                err, k = batch_loss(te[b : b + chunk], reduce=False)
+                tot, count = tot + float(err), count + k
         model.train()
-        return tot / len(te)
+        return tot / max(count, 1)
 
-    nb = math.ceil(len(tr) / cfg.batch_size)
+    nb = math.ceil(len(tr) / (cfg.batch_size * per_item))
     if cfg.max_batches_per_epoch > 0:
         nb = min(nb, cfg.max_batches_per_epoch)
     best, best_epoch, bad_epochs, steps = math.inf, -1, 0, 0
@@ -319,7 +787,7 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
             run = 0.0
             for b in range(nb):
                 sl = perm[b * cfg.batch_size : (b + 1) * cfg.batch_size]
-                loss = window_loss(model, S, sl)
+                loss = batch_loss(sl)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 if cfg.grad_clip > 0:
@@ -378,14 +846,19 @@ def _nan_to_none(x):
 
 
 def evaluate(model: Predictor, ds: FlightDataset, max_flights: int = 200, seed: int = 0,
-             remaining_steps=REMAINING_STEPS, chunk: int = 4096, window: int | None = None) -> dict:
+             remaining_steps=REMAINING_STEPS, chunk: int = 4096, window: int | None = None,
+             history: str = "window") -> dict:
     """Pose error of the prediction *for* a target moment against the time remaining to it.
 
     Targets are every record j of a flight with j >= window-1 + max(remaining); the prediction
     for j at remaining time h dt is made from the window ending at j - h (so every remaining
     time is measured on the same targets: the late part of the flight, where catches happen).
     The LSTM and both baselines see exactly the same windows. ``window`` (>= the model's)
-    fixes the target set when comparing models of different n."""
+    fixes the target set when comparing models of different n. ``history="flight"`` gives
+    the LSTM every state of the flight up to j - h instead of the window (what a stream
+    observing from the throw on has seen; a window model still reads only its last n)."""
+    if history not in ("window", "flight"):
+        raise WarpcatchError(f"unknown evaluation history {history!r} (window or flight)")
     H = max(remaining_steps)
     n = model.window
     n_t = max(n, window or n)
@@ -415,8 +888,8 @@ def evaluate(model: Predictor, ds: FlightDataset, max_flights: int = 200, seed: 
         fl = np.asarray(fl_states)
         for b in range(0, len(hist), chunk):
             hb, eb, fb = hist[b : b + chunk], ends[b : b + chunk], fl[b : b + chunk]
-            preds = {"lstm": model.rollout(hb, H), "projectile": B.projectile_rollout(hb, H),
-                     "damped_fit": B.damped_rollout(hb, H)}
+            lstm = model.rollout(hb, H) if history == "window" else _flight_rollout(model, tgt_rows, fb, eb, H)
+            preds = {"lstm": lstm, "projectile": B.projectile_rollout(hb, H), "damped_fit": B.damped_rollout(hb, H)}
             for k, h in enumerate(hs):
                 sel, truth = [], []
                 for w in range(len(hb)):
@@ -446,6 +919,16 @@ def evaluate(model: Predictor, ds: FlightDataset, max_flights: int = 200, seed: 
     }
 
 
+def _flight_rollout(model: Predictor, flights, fb, eb, H: int) -> np.ndarray:
+    """Rollouts from each flight's states 0..i (flight ``flights[fb[w]][0]``, i = ``eb[w]``),
+    batched by history length."""
+    out = np.zeros((len(eb), H, STATE_DIM))
+    for i in np.unique(eb):
+        sel = np.flatnonzero(eb == i)
+        out[sel] = model.rollout(np.stack([flights[f][0][: i + 1] for f in fb[sel]]), H)
+    return out
+
+
 def measure_latency(model: Predictor, nworld: int, horizon: int = 50, repeats: int = 5, history=None) -> dict:
     """Median wall time (ms) of one rollout of ``horizon`` records for ``nworld`` worlds,
     LSTM and damped-fit baseline (the reference) in the same run."""
@@ -469,11 +952,76 @@ def measure_latency(model: Predictor, nworld: int, horizon: int = 50, repeats: i
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        return {"lstm_ms": timed(lambda: model.rollout(ht, horizon)),
-                "damped_fit_ms": timed(lambda: B.damped_rollout(h, horizon)),
-                "horizon": horizon, "nworld": nworld, "torch_threads": 1}
+        res = {"lstm_ms": timed(lambda: model.rollout(ht, horizon)),
+               "damped_fit_ms": timed(lambda: B.damped_rollout(h, horizon)),
+               "horizon": horizon, "nworld": nworld, "torch_threads": 1, "mode": model.mode}
+        if model.mode == "stream":  # the running system's figures: from the carried state, and one new state
+            st = model.stream(nworld)
+            st.observe(ht)
+            res["stream_rollout_ms"] = timed(lambda: st.rollout(horizon))
+            res["observe_ms"] = timed(lambda: st.observe(ht[:, -1]))
+        return res
     finally:
         torch.set_num_threads(threads)
+
+
+def synthetic_history(nworld: int, n: int, seed: int = 0) -> np.ndarray:
+    """(nworld, n, 19) finite-difference states of drag-free spinning throws towards the robot
+    (for timing only)."""
+    from warpcatch.geometry import quat_mul, rotvec_to_quat
+    from warpcatch.learn.flights import finite_difference_states
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(n + 2) * DT
+    p0 = np.array([2.7, -0.5, 0.9]) + rng.uniform(-0.2, 0.2, (nworld, 1, 3))
+    v0 = np.array([-4.4, 0.3, 2.8]) + rng.uniform(-0.3, 0.3, (nworld, 1, 3))
+    pos = p0 + v0 * t[:, None] + 0.5 * np.array([0.0, 0.0, -9.81]) * t[:, None] ** 2
+    spin = rng.uniform(-8.0, 8.0, (nworld, 1, 3))
+    quat = quat_mul(rotvec_to_quat(spin * t[:, None]), rotvec_to_quat(rng.uniform(-1, 1, (nworld, 1, 3))))
+    return finite_difference_states(pos, quat, DT).astype(np.float32)
+
+
+def compare_speed(model: Predictor, reference: Predictor, nworld: int = 256, horizon: int = 50, rounds: int = 15,
+                  history=None) -> dict:
+    """Wall time (ms, one thread) of a ``horizon``-record rollout for ``nworld`` worlds, the
+    models taking turns round by round (so a load on the machine hits them alike): the
+    ``reference`` (usually the shipped window model) through :meth:`Predictor.rollout`; a
+    stream-mode ``model`` both through :meth:`Predictor.rollout` (encoding the history first)
+    and from a carried :class:`PredictorStream` state, plus one :meth:`PredictorStream.observe`.
+    Medians, minima and the reference's time over each."""
+    torch = _torch()
+    n = max(model.window, reference.window)
+    h = torch.as_tensor(synthetic_history(nworld, n) if history is None else np.asarray(history, np.float32))
+    cases = {"reference_rollout": lambda: reference.rollout(h, horizon), "rollout": lambda: model.rollout(h, horizon)}
+    if model.mode == "stream":
+        st = model.stream(nworld)
+        st.observe(h)
+        cases["stream_rollout"] = lambda: st.rollout(horizon)
+        obs = model.stream(nworld)
+        cases["stream_observe"] = lambda: obs.observe(h[:, -1])
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    times = {k: [] for k in cases}
+    try:
+        for fn in cases.values():
+            fn()  # warm-up (buffers, TorchScript)
+        for _ in range(int(rounds)):
+            for k, fn in cases.items():
+                t = time.perf_counter()
+                fn()
+                times[k].append(1000.0 * (time.perf_counter() - t))
+    finally:
+        torch.set_num_threads(threads)
+    res = {"nworld": nworld, "horizon": horizon, "rounds": int(rounds), "torch_threads": 1,
+           "median_ms": {k: float(np.median(v)) for k, v in times.items()},
+           "min_ms": {k: float(np.min(v)) for k, v in times.items()}}
+    ref = res["median_ms"]["reference_rollout"]
+    res["speedup_median"] = {k: ref / v for k, v in res["median_ms"].items() if k.endswith("rollout")
+                             and k != "reference_rollout"}
+    ref = res["min_ms"]["reference_rollout"]
+    res["speedup_min"] = {k: ref / v for k, v in res["min_ms"].items() if k.endswith("rollout")
+                          and k != "reference_rollout"}
+    return res
 
 
 def plot_errors(result: dict, path, title: str = "") -> None:
@@ -521,8 +1069,8 @@ def _table(result: dict) -> tuple[str, str]:
 
 
 # --- commands -----------------------------------------------------------------------------
-TRAIN_FLAGS = ("epochs", "seed", "window", "batch_size", "lr", "patience", "hidden", "fc", "target",
-               "max_batches_per_epoch")
+TRAIN_FLAGS = ("mode", "epochs", "seed", "window", "seq_len", "batch_size", "lr", "patience", "hidden", "fc",
+               "target", "max_batches_per_epoch")
 
 
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
@@ -572,6 +1120,26 @@ def train_main(args) -> int:
     return 0
 
 
+def bench_main(args) -> int:
+    """``warpcatch bench predictor`` (flags: :func:`warpcatch.bench.add_predictor_arguments`)."""
+    from warpcatch.io_util import json_text
+
+    model, ref = Predictor.load(args.checkpoint), Predictor.load(args.reference)
+    res = compare_speed(model, ref, nworld=args.nworld, horizon=args.horizon, rounds=args.rounds)
+    res.update({"checkpoint": str(model.checkpoint_path), "mode": model.mode,
+                "reference": str(ref.checkpoint_path), "reference_mode": ref.mode})
+    if args.json:
+        print(json_text(res, indent=None))
+        return 0
+    print(f"{args.nworld} worlds, {args.horizon} records, one thread, {args.rounds} rounds (median / min ms):")
+    for k in res["median_ms"]:
+        line = f"  {k:>18}: {res['median_ms'][k]:8.2f} / {res['min_ms'][k]:8.2f}"
+        if k in res["speedup_median"]:
+            line += f"   reference / this: {res['speedup_median'][k]:.1f}x / {res['speedup_min'][k]:.1f}x"
+        print(line)
+    return 0
+
+
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     from warpcatch.configs import int_flag
 
@@ -584,6 +1152,8 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-flights", type=int_flag(1, 1_000_000), default=200, help="flights evaluated (default 200)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-latency", action="store_true", help="skip the latency measurement")
+    p.add_argument("--history", choices=["window", "flight"], default="window",
+                   help="what the LSTM is given: the last n states (default), or the flight from its start")
     p.add_argument("--threads", type=int_flag(1, 1_000_000), default=None, help="torch CPU threads")
 
 
@@ -601,8 +1171,9 @@ def eval_main(args) -> int:
     if len(ds) == 0:
         raise fail(data, "no flights to evaluate")
     out = prepare_dir(args.out)  # before the evaluation's work
-    res = evaluate(model, ds, max_flights=args.max_flights, seed=args.seed)
-    res.update({"objects": args.objects, "data": str(data), "checkpoint": str(model.checkpoint_path),
+    res = evaluate(model, ds, max_flights=args.max_flights, seed=args.seed, history=args.history)
+    res.update({"objects": args.objects, "history": args.history, "data": str(data),
+                "checkpoint": str(model.checkpoint_path),
                 "object_names": sorted({ds.object_name(i) for i in range(len(ds))})})
     if not args.no_latency:
         hist = ds[0][None, : model.window] if len(ds[0]) >= model.window else None
@@ -621,7 +1192,11 @@ def eval_main(args) -> int:
         print(md, end="")
         if "latency" in res:
             for nw, lat in res["latency"].items():
-                print(f"latency, {nw} world(s), {lat['horizon']} records: LSTM {lat['lstm_ms']:.1f} ms, "
+                extra = ""
+                if "stream_rollout_ms" in lat:
+                    extra = (f", from the carried state {lat['stream_rollout_ms']:.1f} ms, "
+                             f"observe {lat['observe_ms']:.2f} ms")
+                print(f"latency, {nw} world(s), {lat['horizon']} records: LSTM {lat['lstm_ms']:.1f} ms{extra}, "
                       f"damped fit {lat['damped_fit_ms']:.2f} ms")
         print(f"wrote {', '.join(res['files'])}")
     return 0
