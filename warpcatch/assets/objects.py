@@ -171,6 +171,16 @@ class Catalog:
                 f"unknown object '{name}'; valid: {', '.join(self._objects)}"
             ) from None
 
+    def unit_axes(self, names) -> np.ndarray:
+        """(len(names), 3) the objects' major axes as unit vectors in the object frame; a zero
+        row where an object has none."""
+        out = np.zeros((len(names), 3))
+        for i, name in enumerate(names):
+            ax = self[name].major_axis
+            if ax is not None:
+                out[i] = np.asarray(ax, np.float64) / np.linalg.norm(ax)
+        return out
+
     def check_names(self, names, flag: str) -> tuple:
         """``names`` (a sequence or a comma-separated string) if all are in the catalog, else one line."""
         if isinstance(names, str):

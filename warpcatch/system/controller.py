@@ -226,7 +226,7 @@ def object_axes(objects, n: int) -> np.ndarray:
         unknown = [o for o in objects if o not in cat]
         if unknown:
             raise WarpcatchError(f"CatchingSystem: unknown objects {unknown}")
-        ax = [(0.0, 0.0, 0.0) if cat[o].major_axis is None else cat[o].major_axis for o in objects]
+        ax = cat.unit_axes(objects)
     else:
         ax = objects
     ax = np.broadcast_to(np.asarray(ax, np.float64), (n, 3)).copy()

@@ -231,12 +231,7 @@ class CatchTask(BatchedTask):
         self.timings = {"sim_s": 0.0, "reach_policy_s": 0.0, "host_s": 0.0}
         if sim.cfg.estimator_history < self.selector.samples_needed:
             raise WarpcatchError("catch: the simulator keeps fewer pose samples than the predictor needs")
-        cat = load_catalog()
-        axes = []
-        for name in cfg.objects:
-            ax = cat[name].major_axis
-            axes.append((0.0, 0.0, 0.0) if ax is None else tuple(np.asarray(ax, float) / np.linalg.norm(ax)))
-        self.object_axes_local = np.asarray(axes, np.float64)
+        self.object_axes_local = load_catalog().unit_axes(cfg.objects)
         self.object_has_axis = np.linalg.norm(self.object_axes_local, axis=1) > 0.5
         v = sim.views
         kp0 = v["kp_pos"][0].astype(np.float64)

@@ -350,12 +350,7 @@ class ReachTask(BatchedTask):
         self.device = sim.device
         self.max_episode_steps = max(1, int(round(cfg.episode_time / sim.control_dt)))
         self.success_steps = int(round(cfg.success_time / sim.control_dt))
-        cat = load_catalog()
-        axes = []
-        for name in cfg.objects:
-            ax = cat[name].major_axis
-            axes.append((0.0, 0.0, 0.0) if ax is None else tuple(np.asarray(ax, float) / np.linalg.norm(ax)))
-        self.object_axes_local = np.asarray(axes, np.float64)  # (nvariant, 3)
+        self.object_axes_local = load_catalog().unit_axes(cfg.objects)  # (nvariant, 3)
         self.object_has_axis = np.linalg.norm(self.object_axes_local, axis=1) > 0.5
         mjm, mjd = sim.to_mujoco(0)
         self.shoulder = np.array(mjd.xanchor[sim.scene.arm_joints[1]], np.float64)
