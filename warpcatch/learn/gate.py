@@ -33,41 +33,16 @@ def evaluate_gate(policy, episodes: int = 50, objects=None, seed: int = 900_001,
 
 
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
-    from warpcatch.learn.recipes import add_training_flags, get_recipe
+    from warpcatch.learn.recipes import add_train_command_arguments
 
-    p.description = "Train the gating network with its recipe (warpcatch/learn/recipes.py)."
-    add_training_flags(p, get_recipe("gate"))
-    p.add_argument("--out", default="runs/gate", help="output folder (default runs/gate)")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--resume", action="store_true", default=None, help="resume from OUT/last.pt")
-    g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_train_command_arguments(p, "gate", "the gating network")
 
 
 def train_main(args) -> int:
-    from warpcatch.io_util import json_text
-    from warpcatch.learn.ppo import train_ppo
-    from warpcatch.learn.recipes import get_recipe, resolve_training
-    from warpcatch.vec_env import make_vec_env
+    from warpcatch.learn.recipes import train_command
 
-    recipe = get_recipe("gate")
-    tr = resolve_training(recipe, args)
-    run = tr.run
-
-    def make_env():
-        return make_vec_env("gate", run.num_envs, seed=run.seed, shards=run.shards, **tr.task_options)
-
-    def evaluate(policy):
-        return evaluate_gate(policy, episodes=run.eval_episodes,
-                             **{k: v for k, v in tr.task_options.items() if k != "objects"})
-
-    summary = train_ppo(make_env=make_env, cfg=tr.ppo, out_dir=args.out, task="gate", task_config=tr.task_config,
-                        seed=run.seed, resume=args.resume, evaluate=evaluate if run.eval_episodes > 0 else None,
-                        progress=not args.no_progress,
-                        run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,
-                                  "recipe": recipe.describe()})
-    print(json_text(summary))
-    return 0
+    return train_command(args, "gate", lambda policy, tr: evaluate_gate(
+        policy, episodes=tr.run.eval_episodes, **{k: v for k, v in tr.task_options.items() if k != "objects"}))
 
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:

@@ -69,42 +69,16 @@ def evaluate_grasp(policy_path, episodes: int = 50, objects=None, switch_time=No
 
 # --- CLI ----------------------------------------------------------------------------------------
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
-    from warpcatch.learn.recipes import add_training_flags, get_recipe
+    from warpcatch.learn.recipes import add_train_command_arguments
 
-    p.description = ("Train the grasping policy with its recipe (warpcatch/learn/recipes.py); flags and --config "
-                     "override it.")
-    add_training_flags(p, get_recipe("grasp"))
-    p.add_argument("--out", default="runs/grasp", help="output folder (default runs/grasp)")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--resume", action="store_true", default=None, help="resume from OUT/last.pt")
-    g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh")
-    p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_train_command_arguments(p, "grasp", "the grasping policy")
 
 
 def train_main(args) -> int:
-    from warpcatch.io_util import json_text
-    from warpcatch.learn.ppo import train_ppo
-    from warpcatch.learn.recipes import get_recipe, resolve_training
-    from warpcatch.vec_env import make_vec_env
+    from warpcatch.learn.recipes import train_command
 
-    recipe = get_recipe("grasp")
-    tr = resolve_training(recipe, args)
-    run = tr.run
-
-    def make_env():
-        return make_vec_env("catch", run.num_envs, seed=run.seed, shards=run.shards, **tr.task_options)
-
-    def evaluate(policy):
-        return evaluate_grasp(policy.path, episodes=run.eval_episodes, baselines=False, shards=run.shards)
-
-    summary = train_ppo(make_env=make_env, cfg=tr.ppo, out_dir=args.out, task="catch", task_config=tr.task_config,
-                        seed=run.seed, resume=args.resume, stop_after_steps=args.stop_after,
-                        evaluate=evaluate if run.eval_episodes > 0 else None, progress=not args.no_progress,
-                        run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,
-                                  "recipe": recipe.describe()})
-    print(json_text(summary))
-    return 0
+    return train_command(args, "grasp", lambda policy, tr: evaluate_grasp(
+        policy.path, episodes=tr.run.eval_episodes, baselines=False, shards=tr.run.shards))
 
 
 def _switch_range(text: str):

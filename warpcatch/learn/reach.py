@@ -164,43 +164,16 @@ class ScriptedReach:
 
 # --- CLI: train ---------------------------------------------------------------------------
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
-    from warpcatch.learn.recipes import add_training_flags, get_recipe
+    from warpcatch.learn.recipes import add_train_command_arguments
 
-    p.description = ("Train the reaching policy with its recipe (warpcatch/learn/recipes.py); "
-                     "flags and --config override it.")
-    add_training_flags(p, get_recipe("reach"))
-    p.add_argument("--out", default="runs/reach", help="output folder (checkpoints, logs, curve; default runs/reach)")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--resume", action="store_true", default=None,
-                   help="resume from OUT/last.pt (automatic when it exists)")
-    g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh even if OUT has a checkpoint")
-    p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)  # simulate an interruption
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_train_command_arguments(p, "reach", "the reaching policy")
 
 
 def train_main(args) -> int:
-    from warpcatch.io_util import json_text
-    from warpcatch.learn.ppo import train_ppo
-    from warpcatch.learn.recipes import get_recipe, resolve_training
-    from warpcatch.vec_env import make_vec_env
+    from warpcatch.learn.recipes import train_command
 
-    recipe = get_recipe("reach")
-    tr = resolve_training(recipe, args)
-    run = tr.run
-
-    def make_env():
-        return make_vec_env("reach", run.num_envs, seed=run.seed, shards=run.shards, **tr.task_options)
-
-    def evaluate(policy):
-        return evaluate_reach(policy, episodes=run.eval_episodes, **tr.task_options)
-
-    summary = train_ppo(make_env=make_env, cfg=tr.ppo, out_dir=args.out, task="reach", task_config=tr.task_config,
-                        seed=run.seed, resume=args.resume, stop_after_steps=args.stop_after,
-                        evaluate=evaluate if run.eval_episodes > 0 else None, progress=not args.no_progress,
-                        run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,
-                                  "recipe": recipe.describe()})
-    print(json_text(summary))
-    return 0
+    return train_command(args, "reach", lambda policy, tr: evaluate_reach(policy, episodes=tr.run.eval_episodes,
+                                                                          **tr.task_options))
 
 
 # --- CLI: eval ----------------------------------------------------------------------------

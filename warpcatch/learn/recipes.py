@@ -199,3 +199,47 @@ def resolve_training(recipe: PPORecipe, args) -> Training:
                              f"(--n-steps {ppo.n_steps} x --num-envs {run.num_envs})")
     # plain data (crosses the shard processes' boundary; make_config reads it back exactly)
     return Training(ppo=ppo, run=run, task_config=task_cfg, task_options=to_dict(task_cfg))
+
+
+# --- the `warpcatch train NAME` command, shared by every PPO module -----------------------------
+def add_train_command_arguments(p, name: str, what: str) -> None:
+    """The flags of ``warpcatch train NAME``: the recipe's (:func:`add_training_flags`), the output
+    folder (default ``runs/NAME``), resuming, and the progress bar. ``what`` names the module."""
+    import argparse
+
+    p.description = f"Train {what} with its recipe (warpcatch/learn/recipes.py); flags and --config override it."
+    add_training_flags(p, get_recipe(name))
+    p.add_argument("--out", default=f"runs/{name}",
+                   help=f"output folder (checkpoints, logs, curve; default runs/{name})")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--resume", action="store_true", default=None,
+                   help="resume from OUT/last.pt (automatic when it exists)")
+    g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh even if OUT has a checkpoint")
+    p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)  # simulate an interruption
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def train_command(args, name: str, evaluate=None) -> int:
+    """Run ``warpcatch train NAME``: recipe < ``--config`` < flags, PPO over the recipe's task as
+    a sharded VecEnv, the final ``evaluate(policy, training)`` into the manifest (when the run asks
+    for evaluation episodes), the summary printed as JSON."""
+    from warpcatch.io_util import json_text
+    from warpcatch.learn.ppo import train_ppo
+    from warpcatch.vec_env import make_vec_env
+
+    recipe = get_recipe(name)
+    tr = resolve_training(recipe, args)
+    run = tr.run
+
+    def make_env():
+        return make_vec_env(recipe.task, run.num_envs, seed=run.seed, shards=run.shards, **tr.task_options)
+
+    summary = train_ppo(make_env=make_env, cfg=tr.ppo, out_dir=args.out, task=recipe.task,
+                        task_config=tr.task_config, seed=run.seed, resume=args.resume,
+                        stop_after_steps=args.stop_after,
+                        evaluate=(lambda policy: evaluate(policy, tr)) if evaluate and run.eval_episodes > 0 else None,
+                        progress=not args.no_progress,
+                        run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,
+                                  "recipe": recipe.describe()})
+    print(json_text(summary))
+    return 0
