@@ -63,6 +63,9 @@ class GateTask(CatchTask):
             config = dataclasses.replace(config, **prior)
         super().__init__(num_envs, device, seed, config)
         self.reach_buf = RewardBuffers(self.num_envs, self.device)
+        # eq. 2's inputs on the device, allocated once and refilled every step
+        z = lambda dt: wp.zeros(self.num_envs, dtype=dt, device=self.device)  # noqa: E731
+        self._reach_in = {"target": z(wp.vec3), "v_approach": z(wp.vec3), "axis": z(wp.vec3), "has_axis": z(wp.int32)}
 
     def _reset_worlds(self, mask: np.ndarray) -> None:
         super()._reset_worlds(mask)
@@ -102,15 +105,14 @@ class GateTask(CatchTask):
         return twist, fingers, self.phase == 1
 
     def _rewards(self, after: np.ndarray):
-        sim, sel = self.sim, self.selector
-        d = self.device
-        vec = lambda a: wp.array(np.ascontiguousarray(a, np.float32), dtype=wp.vec3, device=d)  # noqa: E731
-        RK.launch_reach_reward(keypoints=sim.kp_pos, p_object=vec(sel.target_pos), palm_normal=sim.palm_normal,
-                               v_approach=vec(self.v_approach), hand_axis=sim.palm_major,
-                               object_axis=vec(self.target_axis),
-                               has_axis=wp.array(self.object_has_axis[self.variant].astype(np.int32), dtype=wp.int32,
-                                                 device=d),
-                               reward=self.reach_buf.reward, terms=self.reach_buf.terms,
+        sim, sel, b = self.sim, self.selector, self._reach_in
+        b["target"].assign(sel.target_pos.astype(np.float32))
+        b["v_approach"].assign(self.v_approach.astype(np.float32))
+        b["axis"].assign(self.target_axis.astype(np.float32))
+        b["has_axis"].assign(self.object_has_axis[self.variant].astype(np.int32))
+        RK.launch_reach_reward(keypoints=sim.kp_pos, p_object=b["target"], palm_normal=sim.palm_normal,
+                               v_approach=b["v_approach"], hand_axis=sim.palm_major, object_axis=b["axis"],
+                               has_axis=b["has_axis"], reward=self.reach_buf.reward, terms=self.reach_buf.terms,
                                weights=self.cfg.reach_reward_weights)
         r_r = np.where(self._have, self.reach_buf.reward.numpy(), 0.0)
         terms = self.grasp_terms()
