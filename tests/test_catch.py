@@ -4,31 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from stand_ins import Ballistic, closest_scorer
 
 from warpcatch.system.targets import DT, TargetSelector
 from warpcatch.tasks.catch import FAILURES, failure_reason, hold_condition
-
-
-class Ballistic:
-    """A stand-in predictor: constant velocity from the last state, counting its calls."""
-
-    window = 10
-
-    def __init__(self):
-        self.calls = 0
-
-    def predict_trajectory(self, states, max_horizon, stop_x):
-        self.calls += 1
-        last = states[:, -1]
-        t = (np.arange(max_horizon) + 1) * DT
-        traj = np.repeat(last[:, None], max_horizon, axis=1)
-        traj[:, :, 0:3] = last[:, None, 0:3] + last[:, None, 7:10] * t[None, :, None]
-        return traj, traj[:, :, 0] >= stop_x
-
-
-def closest_scorer(obj_pos, obj_quat, obj_vel, hand_pos, hand_quat):
-    hp = np.asarray(hand_pos)[:, None] if np.ndim(hand_pos) == 2 else hand_pos
-    return -np.linalg.norm(np.asarray(obj_pos) - hp, axis=-1)
 
 
 def history(n, x0, vx, t_now):

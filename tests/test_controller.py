@@ -5,28 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from stand_ins import Ballistic, closest_scorer
 
 from warpcatch.errors import WarpcatchError
 from warpcatch.system.controller import CatchingSystem, dls_joint_velocity, measure_latency
 from warpcatch.system.targets import DT
 from warpcatch.tasks.reach import action_to_twist
-
-
-class Ballistic:
-    """A stand-in predictor: constant velocity from the newest state."""
-
-    window = 10
-
-    def predict_trajectory(self, states, max_horizon, stop_x):
-        last = states[:, -1]
-        t = (np.arange(max_horizon) + 1) * DT
-        traj = np.repeat(last[:, None], max_horizon, axis=1)
-        traj[:, :, 0:3] = last[:, None, 0:3] + last[:, None, 7:10] * t[None, :, None]
-        return traj, traj[:, :, 0] >= stop_x
-
-
-def closest_scorer(obj_pos, obj_quat, obj_vel, hand_pos, hand_quat):
-    return -np.linalg.norm(np.asarray(obj_pos) - np.asarray(hand_pos)[:, None], axis=-1)
 
 
 class Linear:
