@@ -171,6 +171,13 @@ class Catalog:
                 f"unknown object '{name}'; valid: {', '.join(self._objects)}"
             ) from None
 
+    def select(self, spec: str, flag: str = "--objects") -> list[str]:
+        """The objects a user named: a split (``train``, ``test``), ``all``, or a comma-separated
+        list of names (checked: an unknown name is one line naming ``flag``)."""
+        if spec in (*SPLITS, "all"):
+            return self.names(None if spec == "all" else spec)
+        return list(self.check_names(spec, flag))
+
     def unit_axes(self, names) -> np.ndarray:
         """(len(names), 3) the objects' major axes as unit vectors in the object frame; a zero
         row where an object has none."""

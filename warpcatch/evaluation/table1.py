@@ -296,9 +296,9 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _checkpoints(args, scenarios):
-    from warpcatch.learn.grasp import object_list
+    from warpcatch.assets.objects import load_catalog
 
-    objects = object_list(args.objects)
+    objects = load_catalog().select(args.objects)
     grasp = Path(args.grasp or shipped_checkpoint("grasp"))
     gate = Path(args.gate) if args.gate else shipped_checkpoint("gate")
     need_gate = any(SCENARIOS[s][0] for s in scenarios) and not args.without_gate

@@ -123,8 +123,7 @@ def default_out(objects: str) -> Path:
 def object_names(objects: str) -> list[str]:
     from warpcatch.assets.objects import load_catalog
 
-    cat = load_catalog()
-    names = cat.names(None if objects == "all" else objects)
+    names = load_catalog().select(objects)
     if not names:
         raise WarpcatchError(f"the object catalog has no '{objects}' objects")
     return names

@@ -55,11 +55,11 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def eval_main(args) -> int:
+    from warpcatch.assets.objects import load_catalog
     from warpcatch.io_util import json_text
-    from warpcatch.learn.grasp import object_list
     from warpcatch.policies import load_policy
 
-    objects = object_list(args.objects)
+    objects = load_catalog().select(args.objects)
     policy = load_policy(args.checkpoint or DEFAULT_CHECKPOINT)
     if policy.extra.get("task") != "gate":
         raise WarpcatchError(f"{policy.path}: a policy for task {policy.extra.get('task')!r}, not the gate task")

@@ -118,25 +118,12 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def object_list(spec_: str) -> list[str]:
-    from warpcatch.assets.objects import load_catalog
-
-    cat = load_catalog()
-    if spec_ in ("train", "test", "all"):
-        return cat.names(None if spec_ == "all" else spec_)
-    names = [s.strip() for s in spec_.split(",") if s.strip()]
-    unknown = [nm for nm in names if nm not in cat.names(None)]
-    if unknown or not names:
-        raise WarpcatchError(f"--objects: unknown object(s) {', '.join(unknown) or spec_!r}; "
-                             f"known: {', '.join(cat.names(None))}")
-    return names
-
-
 def eval_main(args) -> int:
+    from warpcatch.assets.objects import load_catalog
     from warpcatch.io_util import json_text
     from warpcatch.policies import load_policy
 
-    objects = object_list(args.objects)
+    objects = load_catalog().select(args.objects)
     policy = load_policy(args.checkpoint or DEFAULT_CHECKPOINT)
     if policy.extra.get("task") != "catch":
         raise WarpcatchError(f"{policy.path}: a policy for task {policy.extra.get('task')!r}, not the catching task")
