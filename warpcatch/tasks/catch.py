@@ -228,7 +228,7 @@ class CatchTask(BatchedTask):
         self.selector = TargetSelector(self.predictor, self.scorer, n, horizon=cfg.horizon,
                                        stride=cfg.candidate_stride, predict_every=cfg.predict_every,
                                        repredict_distance=cfg.repredict_distance, stop_x=cfg.stop_x, **region)
-        self.timings = {"sim_s": 0.0, "reach_policy_s": 0.0, "host_s": 0.0}
+        self.timings = {"sim_s": 0.0, "reach_policy_s": 0.0}  # seconds, summed (warpcatch bench catch)
         if sim.cfg.estimator_history < self.selector.samples_needed:
             raise WarpcatchError("catch: the simulator keeps fewer pose samples than the predictor needs")
         self.object_axes_local = load_catalog().unit_axes(cfg.objects)
