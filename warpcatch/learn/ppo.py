@@ -173,13 +173,17 @@ def train_ppo(
     command: str | None = None,
     progress: bool = True,
     run_info: dict | None = None,
+    init_from=None,
 ) -> dict:
     """Train (or resume) a PPO policy; see the module docstring for what lands in ``out_dir``.
 
     ``resume``: None = resume when ``out_dir/last.pt`` exists; True = require it; False =
     start afresh (overwriting). ``stop_after_steps`` stops (as an interruption would, after a
     checkpoint) once the run's step count reaches it. ``evaluate`` gets the final policy and
-    returns the evaluation dict for the manifest. Returns a summary dict.
+    returns the evaluation dict for the manifest. ``init_from``: a policy checkpoint (``model.pt``
+    or ``last.pt`` of the same task and network) whose weights (its exploration noise included)
+    and observation normalisation a fresh run starts from (fine-tuning, e.g. on a widened task);
+    steps, optimizer and curve start at zero. Ignored when the run resumes. Returns a summary dict.
     """
     import torch
     from stable_baselines3 import PPO
@@ -215,11 +219,22 @@ def train_ppo(
         saved_arch = list(state.extra.get("net_arch", []))
         if saved_arch != [int(x) for x in cfg.net_arch]:
             raise WarpcatchError(f"{last}: checkpoint network {saved_arch} does not fit net_arch {list(cfg.net_arch)}")
+    init = None
+    if init_from is not None and not resuming:
+        init = load_checkpoint(init_from)
+        if init.extra.get("task") != task:
+            raise WarpcatchError(f"{init.path}: --init-from checkpoint is for task {init.extra.get('task')!r}, "
+                                 f"not {task!r}")
+        if list(init.extra.get("net_arch", [])) != [int(x) for x in cfg.net_arch]:
+            raise WarpcatchError(f"{init.path}: --init-from network {init.extra.get('net_arch')} does not fit "
+                                 f"net_arch {list(cfg.net_arch)}")
     torch.set_num_threads(max(1, int(cfg.torch_threads)))
     torch.manual_seed(seed)
 
     config_doc = {"task": task, "task_config": _plain(task_config), "ppo": _plain(cfg), "seed": seed,
                   "command": command, **(_plain(run_info or {}))}
+    if init is not None:
+        config_doc["init_from"] = str(init.path)
 
     raw = make_env()
     write_json_atomic(out / "config.json", config_doc)
@@ -253,6 +268,14 @@ def train_ppo(
         wall0 = float(state.extra.get("wall_time_s", 0.0))
         curve = list(state.extra.get("curve", []))
         model.num_timesteps = steps0
+    elif init is not None:  # fine-tune: the weights and normalisation, nothing of the old run's progress
+        from warpcatch.learn.checkpoint import load_state_into
+
+        sd = init.state_dict
+        pol = {k[len("policy."):]: v for k, v in sd.items() if k.startswith("policy.")}
+        load_state_into(model.policy, pol, init.path)
+        if cfg.normalize_obs and "obs_rms.mean" in sd:
+            _load_rms(venv.obs_rms, sd, "obs_rms")
 
     t_start = time.time()
 

@@ -215,6 +215,9 @@ def add_train_command_arguments(p, name: str, what: str) -> None:
     g.add_argument("--resume", action="store_true", default=None,
                    help="resume from OUT/last.pt (automatic when it exists)")
     g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh even if OUT has a checkpoint")
+    p.add_argument("--init-from", default=None, metavar="CKPT",
+                   help="start from this policy's weights and observation normalisation (fine-tuning; "
+                        "ignored when resuming)")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)  # simulate an interruption
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -236,7 +239,7 @@ def train_command(args, name: str, evaluate=None) -> int:
 
     summary = train_ppo(make_env=make_env, cfg=tr.ppo, out_dir=args.out, task=recipe.task,
                         task_config=tr.task_config, seed=run.seed, resume=args.resume,
-                        stop_after_steps=args.stop_after,
+                        stop_after_steps=args.stop_after, init_from=getattr(args, "init_from", None),
                         evaluate=(lambda policy: evaluate(policy, tr)) if evaluate and run.eval_episodes > 0 else None,
                         progress=not args.no_progress,
                         run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,

@@ -305,13 +305,13 @@ class CatchingSystem:
         self.open_action = 2.0 * (self.hand_open - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0
         # the grasping policy acts as it was trained: a residual on the scripted soft catch when
         # its task had one (CatchConfig.grasp_prior)
-        from warpcatch.tasks.catch import CatchConfig
+        from warpcatch.tasks.catch import CatchConfig, prior_settings
 
-        gcfg, d0 = _task_config(grasp), CatchConfig()
+        gcfg, d0 = prior_settings(_task_config(grasp)), CatchConfig()
         self.grasp_prior = gcfg.get("grasp_prior", "none")
         self.prior_params = tuple(float(gcfg.get(k, getattr(d0, k))) for k in (
             "prior_close_distance", "prior_gain", "prior_follow"))
-        closed = self.hand_lo + float(gcfg.get("scripted_close", d0.scripted_close)) * (self.hand_hi - self.hand_lo)
+        closed = self.hand_lo + float(gcfg.get("prior_close", d0.prior_close)) * (self.hand_hi - self.hand_lo)
         self.closed_action = 2.0 * (closed - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0
         # the start configuration: grasp centre in the palm frame, the shoulder (joint 2's anchor)
         d = mujoco.MjData(m)

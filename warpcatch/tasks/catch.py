@@ -106,6 +106,7 @@ class CatchConfig(Config):
     # ours: :func:`soft_catch_prior`, from S_g's own quantities) or used alone ("none": the paper)
     grasp_prior: str = spec("none", choices=("none", "soft_catch"))
     prior_close_distance: float = spec(0.12, lo=0.0, hi=1.0, help="m: the prior closes the fingers nearer")
+    prior_close: float = spec(0.7, lo=0.0, hi=1.0, help="share of each finger joint's range the prior closes to")
     prior_gain: float = spec(2.0, lo=0.0, hi=100.0, help="1/s: the prior's hand speed per metre to the object")
     prior_follow: float = spec(0.35, lo=0.0, hi=1.0, help="share of the object's velocity the prior's hand follows")
     # the frozen modules ("" = the shipped checkpoints)
@@ -123,6 +124,9 @@ class CatchConfig(Config):
     # measured: with every pose a candidate the quality network picked poses at x < 0.25 m, which
     # the policy never learned to reach, and the hand stayed ~0.2 m off them (docs/catch.md)
     catch_region: str = spec("reach", choices=("reach", "all"), help="reach: the reaching policy's target region")
+    # ... with its x range replaced (m; None: the reaching policy's own target_x). The grasp recipe
+    # widens it to where the shipped reaching policy was measured to reach (docs/catch.md)
+    catch_x: tuple | None = spec(None, lo=-5.0, hi=5.0, length=2, help="m; None: the reaching policy's target_x")
     # success (ours)
     grasp_radius: float = spec(0.10, lo=0.0, lo_open=True, hi=1.0, help="m, object centre to grasp centre")
     hold_speed: float = spec(0.3, lo=0.0, lo_open=True, hi=10.0, help="m/s, object relative to the palm")
@@ -140,21 +144,38 @@ class CatchConfig(Config):
             return "switch_time", "expected (low, high)"
         if not self.objects:
             return "objects", "at least one object"
+        if self.catch_x is not None and self.catch_x[0] > self.catch_x[1]:
+            return "catch_x", "expected (low, high)"
         return None
 
 
+def hand_velocity_at(point, palm_pos, palm_vel, palm_angvel=None) -> np.ndarray:
+    """(n, 3) velocity of the palm frame's material point at ``point`` (rigid motion: the palm's
+    linear velocity plus its angular velocity crossed with the offset; no rotation if
+    ``palm_angvel`` is None)."""
+    v = np.asarray(palm_vel, np.float64)
+    if palm_angvel is None:
+        return v
+    return v + np.cross(np.asarray(palm_angvel, np.float64), np.asarray(point, np.float64) - palm_pos)
+
+
 def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, grasp_radius: float,
-                   hold_speed: float):
+                   hold_speed: float, palm_pos=None, palm_angvel=None):
     """Per world, whether the hand holds the object now (the success rule's instant part: two
     of the hand's three sides touch it, its centre within ``grasp_radius`` of the grasp centre,
-    relative speed below ``hold_speed``, never on the floor), and the number of sides touching.
+    moving with the hand: its speed relative to the hand's material point where it is
+    (:func:`hand_velocity_at`) below ``hold_speed``, never on the floor), and the number of
+    sides touching.
 
     ``kp_contact`` (n, 16): per key-point, whether its link touches the object (the task passes
-    the simulator's ``kp_link_contact``: anywhere on the link, not only near the key-point)."""
+    the simulator's ``kp_link_contact``: anywhere on the link, not only near the key-point).
+    ``palm_pos``/``palm_angvel`` (n, 3): without them the palm's linear velocity alone is the
+    reference, and an object held still in a turning hand would count as moving."""
     kc = np.asarray(kp_contact) != 0
     sides = kc[:, PALM_KP].any(1).astype(int) + kc[:, FINGER_KP].any(1) + kc[:, THUMB_KP].any(1)
     near = np.linalg.norm(np.asarray(obj_pos) - grasp_centre, axis=1) < grasp_radius
-    slow = np.linalg.norm(np.asarray(obj_vel) - palm_vel, axis=1) < hold_speed
+    ref = hand_velocity_at(obj_pos, palm_pos, palm_vel, palm_angvel if palm_pos is not None else None)
+    slow = np.linalg.norm(np.asarray(obj_vel) - ref, axis=1) < hold_speed
     return (sides >= 2) & near & slow & ~np.asarray(floor, bool), sides
 
 
@@ -173,6 +194,19 @@ def soft_catch_prior(p_rel, v_obj, close_distance: float, gain: float, follow: f
     near = np.linalg.norm(p_rel, axis=1) < close_distance
     a[:, 6:] = np.where(near[:, None], closed_action, open_action)
     return np.clip(a, -1.0, 1.0)
+
+
+PRIOR_KEYS = ("grasp_prior", "prior_close_distance", "prior_gain", "prior_follow", "prior_close")
+
+
+def prior_settings(task_config: dict) -> dict:
+    """The soft-catch prior's settings a grasping policy was trained with, from its checkpoint's
+    task config (only the keys it has); checkpoints from before ``prior_close`` existed closed
+    the prior's fingers to ``scripted_close``."""
+    out = {k: task_config[k] for k in PRIOR_KEYS if k in task_config}
+    if "prior_close" not in task_config and "scripted_close" in task_config:
+        out["prior_close"] = task_config["scripted_close"]
+    return out
 
 
 def failure_reason(success, floor, touched_before, held_at_end, two_sided, touched_after) -> np.ndarray:
@@ -223,7 +257,7 @@ class CatchTask(BatchedTask):
 
             d = ReachConfig()
             region = {"centre": self.shoulder, "radius": float(rcfg.get("reach_radius", d.reach_radius)),
-                      "x_range": tuple(rcfg.get("target_x", d.target_x)),
+                      "x_range": tuple(cfg.catch_x or rcfg.get("target_x", d.target_x)),
                       "min_z": float(rcfg.get("target_min_z", d.target_min_z))}
         self.selector = TargetSelector(self.predictor, self.scorer, n, horizon=cfg.horizon,
                                        stride=cfg.candidate_stride, predict_every=cfg.predict_every,
@@ -240,6 +274,7 @@ class CatchTask(BatchedTask):
         self.hand_lo, self.hand_hi = sim.hand_lo.astype(np.float64), sim.hand_hi.astype(np.float64)
         self.hand_open = np.asarray(sim.scene.hand_open, np.float64)
         self.hand_closed = self.hand_lo + cfg.scripted_close * (self.hand_hi - self.hand_lo)
+        self.prior_closed = self.hand_lo + cfg.prior_close * (self.hand_hi - self.hand_lo)
         self.buf = RewardBuffers(n, self.device)
         self.world_objects = None  # (n,) object index per world, or random per episode (None)
         self.observer = None
@@ -379,7 +414,7 @@ class CatchTask(BatchedTask):
         span = np.maximum(self.hand_hi - self.hand_lo, 1e-6)
         return soft_catch_prior(p_rel, v_obj, cfg.prior_close_distance, cfg.prior_gain, cfg.prior_follow,
                                 cfg.max_linear_speed, 2.0 * (self.hand_open - self.hand_lo) / span - 1.0,
-                                2.0 * (self.hand_closed - self.hand_lo) / span - 1.0)
+                                2.0 * (self.prior_closed - self.hand_lo) / span - 1.0)
 
     def with_prior(self, action) -> np.ndarray:
         """The grasping action executed: the agent's, plus the prior when ``grasp_prior`` is on."""
@@ -460,7 +495,8 @@ class CatchTask(BatchedTask):
         self.touched_after |= touch & after
         self.floor |= v["floor_contact"] != 0
         held, sides = hold_condition(v["kp_link_contact"], v["obj_pos"], self.grasp_centre(), v["obj_linvel"],
-                                     v["palm_linvel"], self.floor, cfg.grasp_radius, cfg.hold_speed)
+                                     v["palm_linvel"], self.floor, cfg.grasp_radius, cfg.hold_speed,
+                                     palm_pos=v["palm_pos"], palm_angvel=v["palm_angvel"])
         self.two_sided |= sides >= 2
         self.hold_count = np.where(held, self.hold_count + 1, 0)
         bonus = np.where(after & held, cfg.hold_reward, 0.0).astype(np.float32)

@@ -26,7 +26,7 @@ import warp as wp
 from warpcatch.configs import spec
 from warpcatch.errors import fail
 from warpcatch.sim import kernels as RK
-from warpcatch.tasks.catch import CatchConfig, CatchTask
+from warpcatch.tasks.catch import CatchConfig, CatchTask, prior_settings
 from warpcatch.tasks.common import RewardBuffers
 
 
@@ -57,8 +57,7 @@ class GateTask(CatchTask):
         self._have = np.zeros(n, bool)
         # the grasping policy acts as it was trained: with its prior, if it had one
         gcfg = self.grasp.extra.get("task_config") or {}
-        prior = {k: gcfg[k] for k in ("grasp_prior", "prior_close_distance", "prior_gain", "prior_follow",
-                                      "scripted_close") if k in gcfg}
+        prior = prior_settings(gcfg)
         if prior:
             config = dataclasses.replace(config, **prior)
         super().__init__(num_envs, device, seed, config)
