@@ -5,7 +5,8 @@ predicted and the target pose the quality network chose on it:
 
 1. ``update(...)`` takes the last ``window + 2`` object poses at 100 Hz (two more than the
    predictor's window, for the finite-difference velocities and accelerations of
-   :func:`warpcatch.learn.flights.finite_difference_states`) and the current hand pose.
+   :func:`warpcatch.learn.flights.finite_difference_states`), the newest one's time, and the
+   current hand pose.
 2. A world's trajectory is predicted again when ``predict_every`` updates have passed since
    its last prediction, or at once when the newest measured position is more than
    ``repredict_distance`` from where the last prediction put the object at that time (a
@@ -18,6 +19,32 @@ predicted and the target pose the quality network chose on it:
    hand pose, every update: the hand moves even when the trajectory does not. The best
    one is the target: position, orientation, velocity and the time until the object is
    predicted to be there (``arrival``).
+
+The predictor's two modes (``predictor.mode``, :mod:`warpcatch.learn.predictor`):
+
+* ``window`` (the shipped ``checkpoints/predictor``; also any predictor without a ``mode``):
+  a prediction reads the ``window`` finite-difference states of the given poses afresh
+  (``predictor.predict_trajectory(states, ...)``).
+* ``stream`` (``checkpoints/predictor_stream``): the selector keeps one
+  :class:`~warpcatch.learn.predictor.PredictorStream` for its ``n`` worlds, and every update
+  advances it, whether or not the world predicts then: each world observes, in time order,
+  exactly the 100 Hz states it has not read yet (``observed_time`` is the time of the newest
+  pose it read; the given poses are 100 Hz apart, so the newest ``round((time -
+  observed_time) / 0.01)`` of them are new). A state needs the two poses before it, so the
+  given ``window + 2`` poses make ``window`` states: the first update after a reset observes
+  all of them (the stream is then ``ready``, count >= window, in the same update in which a
+  window model first predicts: the same readiness); later updates observe the new ones
+  (two per 50 Hz control step). Where more poses are new than the given ones make states
+  for (a gap longer than ``window`` samples: the world was left out of updates), or the
+  newest time is older than the last observed one (time restarted without a ``reset``), the
+  world's stream is reset and observes the ``window`` states given, as after a reset
+  (counted in ``stats["stream_restarts"]``). Predictions roll out from the carried state (one
+  LSTM step per predicted state) and only from ready streams; ``predict_every`` and
+  ``repredict_distance`` decide when, as for the window mode. ``timings["predictor_s"]``
+  counts the observing too. The states observed are those the window mode would build from
+  the same poses (their quaternions' sign made continuous over the given poses, as there), so
+  the newest state, from which a rollout starts, is the window mode's newest state.
+  ``reset(mask)`` resets the masked worlds' streams.
 
 The hand pose given to the quality network is the grasp centre and the palm orientation (as in
 its training data, :mod:`warpcatch.quality`).
@@ -64,6 +91,14 @@ class TargetSelector:
         self.arrival = np.full(n, np.inf)  # s from the newest sample until the object is at the target
         self.stats = {"predictions": 0, "updates": 0, "repredict_deviation": 0}
         self.timings = {"predictor_s": 0.0, "quality_s": 0.0}
+        self.mode = getattr(predictor, "mode", "window")
+        if self.mode not in ("window", "stream"):
+            raise WarpcatchError(f"TargetSelector: unknown predictor mode {self.mode!r} (window or stream)")
+        self.stream = None
+        if self.mode == "stream":  # the carried LSTM state (module docstring)
+            self.stream = predictor.stream(n)
+            self.observed_time = np.full(n, np.nan)  # newest pose each world's stream has read; NaN: none
+            self.stats.update(observed_states=0, stream_restarts=0)
 
     @property
     def samples_needed(self) -> int:
@@ -75,6 +110,39 @@ class TargetSelector:
         self.traj_valid[m] = False
         self.since[m] = 10**9
         self.arrival[m] = np.inf
+        if self.stream is not None:
+            m = np.broadcast_to(m, (self.n,)).copy()
+            self.stream.reset(m)
+            self.observed_time[m] = np.nan
+
+    def _observe(self, pos, quat, time, m) -> None:
+        """Stream mode: the masked worlds' streams read the states of the given poses they have
+        not read yet, in time order (module docstring)."""
+        from warpcatch.learn.flights import finite_difference_states
+
+        n, k = self.n, self.window  # the given poses make ``window`` states
+        with np.errstate(invalid="ignore"):
+            new = np.rint((time - self.observed_time) / DT)
+        inside = np.isfinite(new) & (new >= 0) & (new <= k)
+        fresh = m & ~inside  # nothing read since the reset, a gap longer than the window, or time went back
+        self.stats["stream_restarts"] += int((fresh & np.isfinite(self.observed_time)).sum())
+        new = np.where(fresh, k, np.where(m & inside, new, 0)).astype(np.int64)
+        if fresh.any():
+            self.stream.reset(fresh)
+        idx = np.flatnonzero(new > 0)
+        if idx.size == 0:
+            return
+        states = finite_difference_states(pos[idx], quat[idx]).astype(np.float32)  # (b, window, 19)
+        counts = new[idx]
+        for t in np.unique(counts):  # usually one group: every world has the same new samples
+            sel = counts == t
+            x = np.zeros((n, int(t), states.shape[2]), np.float32)
+            x[idx[sel]] = states[sel, k - t:]
+            mask = np.zeros(n, bool)
+            mask[idx[sel]] = True
+            self.stream.observe(x, mask)
+        self.observed_time[idx] = time[idx]
+        self.stats["observed_states"] += int(counts.sum())
 
     def update(self, pos, quat, time, hand_pos, hand_quat, mask=None) -> np.ndarray:
         """Update the worlds in ``mask`` (default all) from their last ``window + 2`` poses
@@ -87,6 +155,16 @@ class TargetSelector:
         k = self.samples_needed
         if pos.shape[:2] != (n, k):
             raise WarpcatchError(f"TargetSelector.update: expected {k} samples of {n} worlds, got {pos.shape[:2]}")
+        if self.stream is not None:
+            time = np.asarray(time, np.float64)
+            if time.shape != (n,) or quat.shape[:2] != (n, k) or m.shape != (n,):
+                raise WarpcatchError(f"TargetSelector.update: expected times ({n},), quaternions ({n}, {k}, 4) and a "
+                                     f"mask ({n},), got {time.shape}, {quat.shape}, {m.shape}")
+            if not np.isfinite(time[m]).all():
+                raise WarpcatchError("TargetSelector.update: a world's newest sample time is not finite")
+            t0 = perf_counter()
+            self._observe(pos, quat, time, m)
+            self.timings["predictor_s"] += perf_counter() - t0
         self.stats["updates"] += int(m.sum())
         self.since[m] += 1
         # cached trajectory's state at the newest sample's time: deviation check
@@ -98,11 +176,17 @@ class TargetSelector:
         deviates = usable & (dev > self.repredict_distance)
         redo = m & (~usable | (self.since >= self.predict_every) | deviates)
         self.stats["repredict_deviation"] += int((m & deviates & (self.since < self.predict_every)).sum())
+        if self.stream is not None:
+            redo &= self.stream.ready.cpu().numpy()  # always true here (module docstring); a guard
         if redo.any():
             idx = np.flatnonzero(redo)
             t0 = perf_counter()
-            states = finite_difference_states(pos[idx], quat[idx])  # (b, window, 19)
-            traj, valid = self.predictor.predict_trajectory(states, max_horizon=self.horizon, stop_x=self.stop_x)
+            if self.stream is None:
+                states = finite_difference_states(pos[idx], quat[idx])  # (b, window, 19)
+                traj, valid = self.predictor.predict_trajectory(states, max_horizon=self.horizon, stop_x=self.stop_x)
+            else:  # from the carried state
+                traj, valid = self.stream.predict_trajectory(self.horizon, self.stop_x, mask=redo)
+                traj, valid = traj[idx].cpu().double().numpy(), valid[idx].cpu().numpy()
             self.timings["predictor_s"] += perf_counter() - t0
             h = traj.shape[1]
             self.traj[idx] = 0.0
