@@ -50,6 +50,8 @@ def add_arguments(p) -> None:
     s.add_argument("--profile", action="store_true",
                    help="also report ms per physics step by stage and ms per control step by part")
     s.add_argument("--json", action="store_true", help="print one JSON object")
+    from pathlib import Path
+
     from warpcatch.analysis.catchability import CatchabilityConfig
 
     k = sub.add_parser("catch", help="the catching task's control step split into simulator, predictor, quality "
@@ -60,6 +62,15 @@ def add_arguments(p) -> None:
     k.add_argument("--seconds", type=float, default=10.0, help="measuring time of the sharded figure, s")
     k.add_argument("--checkpoint", default=None, help="grasping policy (default the shipped one; random actions "
                    "when there is none)")
+    k.add_argument("--predictor", type=Path, default=None,
+                   help="object state predictor checkpoint, window or stream mode (default the task's, the shipped "
+                   "window model checkpoints/predictor; the stream model: checkpoints/predictor_stream)")
+    k.add_argument("--predict-every", type=_int_flag(), default=None,
+                   help="control steps between a world's predictions (default the grasp recipe's or policy's)")
+    k.add_argument("--no-sharded", action="store_true", help="skip the sharded control-steps/s figure")
+    k.add_argument("--latency", type=_int_flag(0), default=0, metavar="TICKS",
+                   help="also time TICKS ticks of the one-world CatchingSystem (gate mode, the same predictor, "
+                   "--predict-every or else 1: python -m warpcatch.system.controller); default 0: not")
     k.add_argument("--json", action="store_true", help="print one JSON object")
     add_predictor_arguments(sub.add_parser("predictor", help="rollout time of a (stream) predictor against the "
                                            "shipped window predictor, same run, one thread"))
@@ -339,15 +350,23 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
     return res
 
 
-def _int_flag():
+def _int_flag(lo: int = 1):
     from warpcatch.configs import int_flag
 
-    return int_flag(1, 1_000_000)
+    return int_flag(lo, 1_000_000)
 
 
-def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkpoint=None, log=print) -> dict:
+def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkpoint=None, log=print,
+                    predictor=None, predict_every: int | None = None, sharded: bool = True,
+                    latency_ticks: int = 0) -> dict:
     """ms per control step of the catching task by part (one process, one thread), then
-    control-steps/s of the sharded VecEnv with the policy acting (world-steps at 50 Hz)."""
+    control-steps/s of the sharded VecEnv with the policy acting (world-steps at 50 Hz).
+
+    ``predictor``: the predictor checkpoint (window or stream mode; None: the task's, the shipped
+    window model); ``predict_every``: overrides the recipe's (or the policy's) value;
+    ``sharded=False`` skips the sharded figure; ``latency_ticks`` > 0 also times that many
+    ticks of the one-world :class:`~warpcatch.system.controller.CatchingSystem` (gate mode,
+    the same predictor, ``predict_every`` or else 1)."""
     import torch
 
     from warpcatch.learn.recipes import get_recipe
@@ -365,15 +384,28 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
 
         policy = load_policy(path)
         opts = {k: v for k, v in (policy.extra.get("task_config") or opts).items() if k != "switch_time"}
+    if predictor is not None:
+        from warpcatch.learn.predictor import Predictor
+
+        Predictor.load(predictor)  # a missing or broken checkpoint fails now, in one line
+        opts["predictor_checkpoint"] = str(predictor)
+    if predict_every is not None:
+        opts["predict_every"] = int(predict_every)
     rng = np.random.default_rng(0)
     act = (lambda o: policy(o)) if policy is not None else (lambda o: rng.uniform(-1, 1, (len(o), 22)).astype(
         np.float32))
     log(f"catch bench: {nworld} worlds in one process, {steps} control steps, "
         f"{'policy ' + str(policy.path) if policy else 'random actions (no grasping policy)'}")
     task = make_task("catch", nworld, seed=0, **opts)
+    log(f"  predictor {task.predictor.checkpoint_path} ({task.predictor.mode} mode), predict_every "
+        f"{task.cfg.predict_every}")
     obs = task.reset()
     for _ in range(5):
         obs = task.step(act(obs)).obs
+    if task.selector.stream is not None:  # TorchScript compiles the rollout loop in its first calls: not a step's cost
+        st = task.predictor.stream(nworld)
+        for _ in range(3):
+            st.predict_trajectory(task.cfg.horizon, task.cfg.stop_x)
     for d in (task.timings, task.selector.timings):
         for key in d:
             d[key] = 0.0
@@ -392,10 +424,24 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
     parts["other_host"] = per(total) - sum(parts.values())
     task.close()
     res = {"nworld": nworld, "steps": steps, "policy": str(policy.path) if policy else None, "task_options": opts,
+           "predictor": str(task.predictor.checkpoint_path), "predictor_mode": task.predictor.mode,
+           "predict_every": task.cfg.predict_every,
            "ms_per_control_step": per(total), "ms_per_control_step_parts": parts,
            "predictor_quality_share": (parts["predictor"] + parts["quality_network"]) / per(total)}
     log(f"  {res['ms_per_control_step']:.1f} ms per control step: " +
         ", ".join(f"{k} {v:.1f}" for k, v in parts.items()))
+    if latency_ticks:
+        from warpcatch.system.controller import measure_latency, shipped_system
+
+        pe = 1 if predict_every is None else int(predict_every)
+        system, standins = shipped_system("gate", predictor=predictor, predict_every=pe)
+        lat = measure_latency(system, int(latency_ticks))
+        res["controller_latency"] = lat | {"mode": "gate", "predict_every": pe, "standins": standins,
+                                           "predictor_mode": system.selector.mode}
+        log(f"  CatchingSystem, one world, gate mode, predict_every {pe}: median {lat['median_ms']:.2f} ms, "
+            f"p99 {lat['p99_ms']:.2f} ms per tick (predictor {lat['predictor_ms']:.2f} ms)")
+    if not sharded:
+        return res
     from warpcatch.vec_env import make_vec_env
 
     venv = make_vec_env("catch", nworld, seed=0, shards=shards, **opts)
@@ -449,7 +495,9 @@ def main(args) -> int:
         return catchability_main(args)
     if args.what == "catch":
         log = (lambda *a, **k: None) if args.json else print
-        res = run_catch_bench(args.nworld, args.steps, args.shards, args.seconds, args.checkpoint, log=log)
+        res = run_catch_bench(args.nworld, args.steps, args.shards, args.seconds, args.checkpoint, log=log,
+                              predictor=args.predictor, predict_every=args.predict_every,
+                              sharded=not args.no_sharded, latency_ticks=args.latency)
         if args.json:
             print(json_text(res, indent=None))
         return 0

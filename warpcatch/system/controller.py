@@ -19,9 +19,11 @@ One ``act`` tick, batched over the worlds (no Python loop over them):
 2. The target (:class:`~warpcatch.system.targets.TargetSelector`, every tick: the
    predictor's trajectory from the last ``window + 2`` samples, the quality network's best pose
    on it inside the reaching policy's catch region, for the current grasp centre and palm
-   orientation). ``arrival`` is counted from ``t`` (from the newest sample when ``t`` is None);
-   after the hard switch the target is no longer updated and ``arrival`` counts down from the
-   last update (negative once the predicted time has passed).
+   orientation; a stream-mode predictor reads each sample's state once, carrying its LSTM
+   state from tick to tick, and rolls out from it). ``arrival`` is counted from ``t`` (from
+   the newest sample when ``t`` is None); after the hard switch the target is no longer
+   updated and ``arrival`` counts down from the last update (negative once the predicted time
+   has passed).
 3. The reaching policy's S_r (:func:`~warpcatch.tasks.reach.reach_observation`, clipped to
    +-3 as in the catching task) and action; the grasping policy's S_g
    (:meth:`CatchTask.grasp_observation`'s layout, phase flag 1, the object's velocity the
@@ -241,7 +243,9 @@ class CatchingSystem:
     :class:`~warpcatch.policies.PolicyRunner` or a stand-in; their ``extra["task_config"]``,
     where present, gives action speeds, the catch region and the IK's null-space gain);
     ``quality``: a scorer as :class:`~warpcatch.quality.QualityScorer`; ``predictor``: with
-    ``window`` and ``predict_trajectory`` (:class:`~warpcatch.learn.predictor.Predictor`).
+    ``window`` and ``predict_trajectory`` (:class:`~warpcatch.learn.predictor.Predictor`), or a
+    stream-mode ``Predictor`` (``mode == "stream"``, its ``stream(n)``: see
+    :mod:`warpcatch.system.targets`).
     ``mode``: "switch" or "gate" (default: "gate" when a gate is given). ``objects``: the
     object's catalog name (one, or one per world) or its major axis per world (zero: none).
     ``scene``: the robot's scene (:func:`~warpcatch.assets.scene.build_scene`, built when None).
@@ -592,15 +596,16 @@ def standin_policy(obs_dim: int, act_dim: int, net_arch=(256, 256), activation: 
     return PolicyRunner(policy, np.zeros(obs_dim), np.ones(obs_dim), True, 10.0, 1e-8, {}, extra, None)
 
 
-def shipped_system(mode: str = "gate", **kwargs) -> tuple[CatchingSystem, list]:
-    """One world with the shipped predictor, quality network and reaching policy, and the
-    shipped grasping / gating policies, or stand-ins of their size where they are missing.
-    Returns (system, names of the stand-ins)."""
+def shipped_system(mode: str = "gate", predictor=None, **kwargs) -> tuple[CatchingSystem, list]:
+    """One world with the shipped predictor (or the ``predictor`` checkpoint given, window or
+    stream mode), quality network and reaching policy, and the shipped grasping / gating
+    policies, or stand-ins of their size where they are missing. Returns (system, names of
+    the stand-ins)."""
     from warpcatch.paths import shipped_checkpoint
     from warpcatch.policies import load_policy
     from warpcatch.system.targets import load_modules
 
-    r, q, p = load_modules()
+    r, q, p = load_modules(predictor=predictor)
     standins = []
 
     def policy(name, obs_dim, act_dim):
@@ -679,10 +684,15 @@ def main(argv=None) -> None:
     ap.add_argument("--mode", choices=("gate", "switch"), default="gate")
     ap.add_argument("--ticks", type=int, default=200)
     ap.add_argument("--predict-every", type=int, default=1)
+    ap.add_argument("--predictor", default=None,
+                    help="predictor checkpoint, window or stream mode (default the shipped window model "
+                    "checkpoints/predictor; the stream model: checkpoints/predictor_stream)")
     a = ap.parse_args(argv)
-    system, standins = shipped_system(a.mode, predict_every=a.predict_every)
+    system, standins = shipped_system(a.mode, predictor=a.predictor, predict_every=a.predict_every)
     res = measure_latency(system, a.ticks)
-    res.update({"mode": a.mode, "predict_every": a.predict_every, "standins": standins})
+    res.update({"mode": a.mode, "predict_every": a.predict_every, "standins": standins,
+                "predictor": str(getattr(system.predictor, "checkpoint_path", a.predictor)),
+                "predictor_mode": system.selector.mode})
     print(json.dumps(res, indent=1))
 
 
