@@ -175,6 +175,10 @@ CASES = [
                                      str(Path(__file__).resolve().parents[1] / "checkpoints/reach/model.pt")],
      "not the catching task"),
     ("bench-catch-nworld-0", [], ["bench", "catch", "--nworld", "0"], "--nworld"),
+    ("bench-catch-predict-every-0", [], ["bench", "catch", "--predict-every", "0"], "--predict-every"),
+    ("bench-catch-latency-text", [], ["bench", "catch", "--latency", "some"], "--latency"),
+    ("bench-catch-no-predictor", [], ["bench", "catch", "--predictor", "nothere"], "nothere"),
+    ("bench-catch-empty-predictor", ["empty.pt"], ["bench", "catch", "--predictor", "empty.pt"], "empty.pt"),
     # train / eval gate, eval catch / table1
     ("gate-epochs-0", [], ["train", "gate", *R, "--epochs", "0", "--out", "g"], "--epochs 0"),
     ("gate-task-unknown", [], ["train", "gate", *R, "--task", "colour=1", "--out", "g"], "colour"),

@@ -133,3 +133,45 @@ def test_soft_catch_prior_moves_to_the_object_and_closes_near_it():
     assert (a[:, 3:6] == 0).all()
     np.testing.assert_allclose(a[0, 6:], open_a)  # far: open
     np.testing.assert_allclose(a[1, 6:], closed_a)  # within 12 cm: closed
+
+
+@pytest.mark.parametrize("name,noise", [("catch", (0.005, 5.0)), ("gate", (0.0, 0.0))])
+def test_tasks_with_the_stream_predictor_read_each_sample_once(name, noise):
+    """CatchConfig(predictor_checkpoint=<the stream model>, predict_every=1) in the catching task
+    (noisy, filtered samples through the NoisyObserver) and the gate task (exact samples): every
+    update the worlds' streams read exactly the samples that are new, the newest state the one
+    the window mode would build from the samples the task gave; ~6 s each."""
+    import torch
+
+    from warpcatch.learn.flights import finite_difference_states
+    from warpcatch.paths import shipped_checkpoint
+    from warpcatch.tasks.registry import make_task
+
+    torch.set_num_threads(1)
+    n = 2
+    task = make_task(name, n, seed=1, predictor_checkpoint=str(shipped_checkpoint("predictor_stream")),
+                     predict_every=1, obs_noise=noise)
+    try:
+        sel = task.selector
+        assert sel.mode == "stream" and task.cfg.predict_every == 1 and (task.observer is not None) == any(noise)
+        task.reset(seed=1)
+        k, window = sel.samples_needed, task.predictor.window
+        updates = np.zeros(n, int)
+        for _ in range(14):
+            hs = task.object_samples(k)
+            before = sel.stream.count.numpy().copy()
+            live = hs["valid"].all(axis=1) & ((task.phase == 0) | (name == "gate"))
+            task.step(np.zeros((n, task.act_dim), np.float32))
+            count = sel.stream.count.numpy()
+            assert (count[~live] == before[~live]).all()
+            new = np.where(updates == 0, window, 2)  # the first update reads the window, then 2 a step
+            assert (count[live] == before[live] + new[live]).all()
+            np.testing.assert_allclose(sel.observed_time[live], hs["time"][live, -1])
+            if live.any():
+                last = finite_difference_states(hs["pos"][live], hs["quat"][live])[:, -1]
+                np.testing.assert_allclose(sel.stream.last.numpy()[live], last, atol=1e-5)
+            updates += live
+        assert updates.min() >= 5 and sel.stats["stream_restarts"] == 0
+        assert sel.stats["observed_states"] == int(sel.stream.count.sum()) and sel.have.any()
+    finally:
+        task.close()

@@ -398,3 +398,37 @@ def test_from_checkpoints_checks_what_it_loads(tmp_path):
         CatchingSystem.from_checkpoints(grasp=shipped_checkpoint("reach"))
     with pytest.raises(WarpcatchError, match="no such checkpoint"):
         CatchingSystem.from_checkpoints(grasp=tmp_path / "missing")
+
+
+def test_controller_with_the_stream_predictor_reads_each_measurement_once(scene):
+    """The shipped stream predictor in the controller: two measurements then one act per tick;
+    the target appears with the 12th measurement (as with a window model), and the carried
+    LSTM state is a fresh stream's after every measured state; a reset world starts afresh."""
+    import torch
+
+    from warpcatch.learn.flights import finite_difference_states
+    from warpcatch.learn.predictor import Predictor
+    from warpcatch.paths import shipped_checkpoint
+
+    model = Predictor.load(shipped_checkpoint("predictor_stream"))
+    s = CatchingSystem(Linear(19, 6, 1, bias=0.3), closest_scorer, model, Linear(39, 22, 2, bias=0.2), n=2,
+                       scene=scene, catch_region="all")
+    assert s.selector.mode == "stream" and s.k == model.window + 2
+    outs = run(s, 10, vx=np.array([-4.5, -4.0]))
+    have = np.array([r["have_target"] for r in outs])
+    assert not have[:5].any() and have[5:].all()  # the 12th measurement is tick 5's second
+    st = s.selector.stream
+    assert st.count.tolist() == [2 * 10 - 2] * 2 and s.selector.stats["stream_restarts"] == 0
+    np.testing.assert_allclose(s.selector.observed_time, 19 * DT)
+    ts = np.arange(20) * DT
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (20, 1))
+    for w, vx in enumerate((-4.5, -4.0)):
+        pos = np.stack([flight(1, t, vx=vx)[0] for t in ts])
+        S = torch.as_tensor(finite_difference_states(pos[None], quat[None]), dtype=torch.float32)
+        with torch.no_grad():
+            _, (h, c) = model.sequence(S)
+        torch.testing.assert_close(st.h[w], h[0, 0], atol=1e-4, rtol=0)
+    s.reset(np.array([False, True]))
+    assert st.count.tolist() == [18, 0]
+    outs = run(s, 1, start_tick=10, vx=np.array([-4.5, -4.0]))
+    assert st.count.tolist() == [20, 0] and outs[0]["have_target"].tolist() == [True, False]
