@@ -103,11 +103,6 @@ GRASP = PPORecipe(
                   torch_threads_update=2),
     run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=50),
     task_overrides=(
-        Override("predict_every", 5,
-                 "the shipped LSTM costs ~1.8 ms per predicted 100 Hz state for 32 worlds on one thread (a "
-                 "60-state trajectory: ~90 ms a control step, 4x the physics); predicting each world again "
-                 "every 5th control step (10 Hz), and at once when the newest measurement is 2 cm off the "
-                 "prediction, makes training affordable; the quality network still re-scores every step"),
         Override("soft_catch", "unit",
                  "with eq. 4's velocities as given, r_p = exp(-d) v_h.v_o reached ~7 a step (object 4.5 m/s, "
                  "hand 1.7 m/s) while eq. 3's other terms stay within 1, and it drops to exp(-|v_h|) <= 1 at the "
@@ -125,6 +120,19 @@ GRASP = PPORecipe(
                  "the policy kept flying alongside; a scripted soft catch on S_g's own quantities (move to and "
                  "with the object, close the fingers within 12 cm) catches 11 % of 64 throws, so the policy "
                  "learns a residual on it"),
+        Override("catch_x", (0.0, 0.7),
+                 "the reaching policy's own targets start at x = 0.25 m, where the catchability ceiling of the "
+                 "start pose is ~0.25 (docs/catchability.md): 45 % of the throws had no candidate pose at all; the "
+                 "shipped reaching policy reaches 0.88 of targets from x = -0.3 m (eval reach, 256 poses), and with "
+                 "candidates from x = 0 the prior alone caught 0.055 of 256 throws against 0.027 (x from 0.25) and "
+                 "0.035 (x from -0.3, beside the base, where the forearm is in the way)"),
+        Override("prior_close", 1.0,
+                 "the prior's fingers close to their full range (the object stops them; the servo's force then "
+                 "grows with the remaining error): 0.074 of 256 throws with prior_close_distance 0.2 against 0.055 "
+                 "at 0.7 and 0.12 (x from 0)"),
+        Override("prior_close_distance", 0.2,
+                 "close earlier: the fingers need 0.1-0.2 s to wrap, the object covers 12 cm in ~30 ms (with "
+                 "prior_close 1.0, above)"),
     ),
     notes="docs/catch.md: the catching episode, the success rule and what the grasp recipe changes",
 )
@@ -134,7 +142,7 @@ GATE = PPORecipe(
     ppo=GRASP.ppo,
     run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=50),
     task_overrides=(
-        Override("predict_every", 5, "as the grasp recipe (the predictor's cost)"),
+        Override("catch_x", (0.0, 0.7), "as the grasp recipe: the catch region the grasping policy was trained on"),
         Override("soft_catch", "unit", "as the grasp recipe: R_g the grasping policy was trained on"),
         Override("hold_reward", 2.0, "as the grasp recipe"),
     ),

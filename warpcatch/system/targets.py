@@ -231,8 +231,16 @@ class TargetSelector:
         return self.have.copy()
 
 
+# The system's object state predictor: the stream-mode LSTM (docs/predictor.md: 14x faster
+# rollouts than the window model and more accurate on the same flights), which lets every world
+# predict at every control step; the grasping policy and the gate are trained with it. The window
+# model (checkpoints/predictor, the paper's n = 10 window) stays shipped and selectable.
+SYSTEM_PREDICTOR = "predictor_stream"
+
+
 def load_modules(reach=None, quality=None, predictor=None, quality_dtype: str = "float32"):
-    """The shipped (or given) reaching policy, quality network and predictor, frozen."""
+    """The shipped (or given) reaching policy, quality network and predictor
+    (:data:`SYSTEM_PREDICTOR` by default), frozen."""
     from warpcatch.learn.predictor import Predictor
     from warpcatch.paths import shipped_checkpoint
     from warpcatch.policies import load_policy
@@ -244,5 +252,5 @@ def load_modules(reach=None, quality=None, predictor=None, quality_dtype: str = 
 
         raise fail(pol.path, "not a reaching policy")
     q = load_quality(quality or shipped_checkpoint("quality"), dtype=quality_dtype)
-    p = Predictor.load(predictor or shipped_checkpoint("predictor"))
+    p = Predictor.load(predictor or shipped_checkpoint(SYSTEM_PREDICTOR))
     return pol, q, p

@@ -4,12 +4,13 @@ Task: an object is thrown from the paper's ranges (``ThrowConfig``; the training
 default) at the arm in its start configuration, object-robot contact on. Every control step
 (50 Hz) the frozen modules run for every world still in its reaching phase
 (:class:`warpcatch.system.targets.TargetSelector`): the object state predictor (the shipped
-window LSTM, or the ``predictor_checkpoint`` given: a stream-mode model carries its LSTM state
-and reads each new sample once) predicts the trajectory from the last 100 Hz pose samples, the
-quality network scores its poses for the current hand pose and picks the target, and the
-shipped reaching policy moves the open hand towards the pre-catch pose for it. When the object is predicted to reach the
-target within the preparation time T (per episode, uniform in ``switch_time``: paper III-D,
-[0.05, 0.25] s), control switches for the rest of the episode (the paper's hard switch) to:
+stream LSTM, ``targets.SYSTEM_PREDICTOR``, or the ``predictor_checkpoint`` given: a stream-mode
+model carries its LSTM state and reads each new sample once) predicts the trajectory from the
+last 100 Hz pose samples, the quality network scores its poses for the current hand pose and
+picks the target, and the shipped reaching policy moves the open hand towards the pre-catch
+pose for it. When the object is predicted to reach the target within the preparation time T
+(per episode, uniform in ``switch_time``: paper III-D, [0.05, 0.25] s), control switches for
+the rest of the episode (the paper's hard switch) to:
 
 * ``after_switch = "agent"``: the caller's action (the grasping policy being trained or run);
 * ``"scripted"``: the reaching policy keeps moving the hand and the fingers close towards
