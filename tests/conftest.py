@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import os
+import tempfile
 
 import pytest
 
 # MuJoCo picks its OpenGL backend when it is first imported (before any test module imports
 # it): EGL renders offscreen without a display.
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The user catalog (warpcatch objects import, eval catch --mesh) lives in the per-user data
+# folder: tests get a fresh one, never the real one, and no --catalog left over from a shell.
+os.environ["WARPCATCH_DATA"] = tempfile.mkdtemp(prefix="warpcatch-test-data-")
+os.environ.pop("WARPCATCH_CATALOG", None)
 
 
 def mujoco_gl_error() -> str | None:

@@ -229,9 +229,8 @@ def _write(path: Path, text: str) -> Path:
     "case, message",
     [
         ("missing", "file not found"),
-        ("extension", "unsupported mesh format"),
+        ("extension", "unsupported mesh format"),  # (open surfaces import: tests/test_meshes.py)
         ("garbage", "cannot read mesh|empty"),
-        ("open", "not watertight"),
         ("flat", "no volume|not watertight|thick"),
         ("scale", "scale must be a positive"),
         ("mass", r"mass must be a number of kg in \[0.001, 10\]"),
@@ -246,15 +245,9 @@ def test_import_errors(tmp_path, case, message):
     if case == "missing":
         src = tmp_path / "nope.obj"
     elif case == "extension":
-        src = _write(tmp_path / "box.ply", "ply\n")
+        src = _write(tmp_path / "box.3ds", "3ds\n")
     elif case == "garbage":
         src = _write(tmp_path / "bad.stl", "this is not a mesh\n")
-    elif case == "open":
-        box = trimesh.creation.box((0.05, 0.05, 0.05))
-        box.update_faces(np.arange(len(box.faces)) > 1)  # drop one side: a hole fill_holes can fix
-        box.update_faces(np.arange(len(box.faces)) > 3)  # drop more: no longer repairable
-        src = tmp_path / "open.obj"
-        box.export(src)
     elif case == "flat":
         src = _write(tmp_path / "flat.obj", "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nf 1 2 3\nf 2 4 3\n")
     elif case == "huge":

@@ -41,6 +41,8 @@ CATCH_FLAGS = ("throws", "seed", "start", "objects", "ik_seeds", "reaction_time"
 
 
 def add_arguments(p) -> None:
+    from warpcatch.assets.objects import add_catalog_argument
+
     sub = p.add_subparsers(dest="what", required=True, metavar="WHAT",
                            help="sim (simulator speed), predictor (rollout time) or catchability (the share of "
                            "throws the arm could catch)")
@@ -50,6 +52,7 @@ def add_arguments(p) -> None:
     s.add_argument("--profile", action="store_true",
                    help="also report ms per physics step by stage and ms per control step by part")
     s.add_argument("--json", action="store_true", help="print one JSON object")
+    add_catalog_argument(s)
     from warpcatch.analysis.catchability import CatchabilityConfig
 
     k = sub.add_parser("catch", help="the catching task's control step split into simulator, predictor, quality "
@@ -67,6 +70,7 @@ def add_arguments(p) -> None:
                        "flight admits a pre-catch pose the arm reaches in time (docs/catchability.md)")
     add_flags(c, CatchabilityConfig, CATCH_FLAGS, prefix="catch")
     c.add_argument("--json", action="store_true", help="print one JSON object")
+    add_catalog_argument(c)
 
 
 def add_predictor_arguments(p) -> None:

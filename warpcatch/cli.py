@@ -127,18 +127,24 @@ def main(argv: list[str] | None = None) -> int:
 
 def run_command(run, args) -> int:
     """Run one command under the shared bad-input handling (see the module docstring)."""
+    import os
+
+    from warpcatch.assets.objects import USER_CATALOG_ENV
     from warpcatch.io_util import command_outputs
 
     warnings = _count_mujoco_warnings()
+    catalog_env = os.environ.get(USER_CATALOG_ENV)
     try:
         with command_outputs():
+            if getattr(args, "catalog", None) is not None:  # --catalog: the user catalog, shards inherit it
+                from warpcatch.assets.objects import use_user_catalog
+
+                use_user_catalog(args.catalog)
             return int(run(args) or 0)
     except WarpcatchError as e:
         return _fail(str(e))
     except OSError as e:
         if isinstance(e, BrokenPipeError):  # `warpcatch objects list | head`
-            import os
-
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             return 0
         if e.filename is None:
@@ -151,6 +157,10 @@ def run_command(run, args) -> int:
         print("warpcatch: interrupted", file=sys.stderr)
         return 130
     finally:
+        if catalog_env is None:  # the command's --catalog ends with it (in-process callers, tests)
+            os.environ.pop(USER_CATALOG_ENV, None)
+        else:
+            os.environ[USER_CATALOG_ENV] = catalog_env
         if warnings["count"]:
             first = warnings["first"].strip().splitlines()[0] if warnings["first"] else ""
             print(f"warpcatch: note: MuJoCo warned {warnings['count']} time(s) (first: {first})", file=sys.stderr)

@@ -43,7 +43,10 @@ FLAGS = ("objects", "throws", "seed", "device", "video")
 
 
 def add_arguments(p) -> None:
+    from warpcatch.assets.objects import add_catalog_argument
+
     add_flags(p, DemoConfig, FLAGS, prefix="demo")
+    add_catalog_argument(p)
     p.add_argument("--out", default="out/demo", help="folder for the MJCF, the video, the figure and the report")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 

@@ -1,9 +1,12 @@
 """The catalog of catchable objects (paper IV-B, Table I, Fig. objects).
 
 The shipped catalog ``objects/catalog.toml`` holds the 4 training objects (3 cylinders and a
-ball) and the 14 household test objects after the YCB set; ``objects/user.toml``, when it
-exists, extends it with meshes added by ``warpcatch objects import``. Every object is a rigid
-body of uniform density at the catalog mass (0.3 kg in the paper).
+ball) and the 14 household test objects after the YCB set; it is read-only. A *user catalog*
+outside the package (:func:`default_user_catalog_path`: ``$WARPCATCH_CATALOG``, else
+``catalog.toml`` in the per-user data folder), when it exists, extends it with meshes added by
+``warpcatch objects import`` or ``eval catch --mesh``. Every object is a rigid body of uniform
+density at the catalog mass (0.3 kg in the paper). Importing arbitrary meshes (formats, the
+non-watertight rule, the major-axis rule, the content-hash cache): ``docs/meshes.md``.
 
 An object is a list of *parts*, each a MuJoCo collision geom placed in the object frame:
 primitives (sphere, cylinder, box, capsule, ellipsoid; MuJoCo ``size`` semantics, half
@@ -20,6 +23,7 @@ Catalog format (TOML)::
     major_axis = [0.0, 0.0, 1.0]  # unit vector in the object frame; omit when none
     mass = 0.3                  # kg
     solid = "meshes/x_solid.obj"  # optional, relative to the catalog file
+    source_sha256 = "..."       # optional: the import's content hash (file bytes + settings)
     rgba = [0.8, 0.1, 0.1, 1.0]   # optional display colour
     note = "..."                # optional provenance (dimensions and their source)
     [[object.part]]
@@ -74,8 +78,49 @@ def default_catalog_path() -> Path:
     return objects_dir() / "catalog.toml"
 
 
+USER_CATALOG_ENV = "WARPCATCH_CATALOG"  # the user catalog file (set by --catalog; shards inherit it)
+USER_DATA_ENV = "WARPCATCH_DATA"  # the per-user data folder
+
+
+def user_data_dir() -> Path:
+    """The per-user data folder: ``$WARPCATCH_DATA``, else ``$XDG_DATA_HOME/warpcatch``, else
+    ``~/.local/share/warpcatch`` (the XDG base-directory default)."""
+    env = os.environ.get(USER_DATA_ENV)
+    if env:
+        return Path(env).expanduser().resolve()
+    xdg = os.environ.get("XDG_DATA_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".local" / "share"
+    return (base / "warpcatch").resolve()
+
+
 def default_user_catalog_path() -> Path:
-    return objects_dir() / "user.toml"
+    """The user catalog: ``$WARPCATCH_CATALOG`` (what ``--catalog`` sets), else
+    ``<user data folder>/catalog.toml``. Never inside the shipped ``objects/`` folder."""
+    env = os.environ.get(USER_CATALOG_ENV)
+    if env:
+        return Path(env).expanduser().resolve()
+    return user_data_dir() / "catalog.toml"
+
+
+def use_user_catalog(path) -> Path | None:
+    """Make ``path`` the user catalog of this process and of the processes it starts (shards,
+    local Ray workers inherit the environment); ``None`` keeps the default. Returns the path."""
+    if path is None:
+        return None
+    p = Path(path).expanduser().resolve()
+    if p.suffix.lower() != ".toml":
+        raise fail(path, "a catalog must be a .toml file")
+    if p.exists() and not p.is_file():
+        raise fail(path, "catalog is not a file")
+    os.environ[USER_CATALOG_ENV] = str(p)
+    return p
+
+
+def add_catalog_argument(parser, help_extra: str = "") -> None:
+    """The ``--catalog PATH`` flag every command that takes objects shares."""
+    parser.add_argument("--catalog", default=None,
+                        help="user catalog (.toml) merged after the shipped one (default $WARPCATCH_CATALOG or "
+                             "the per-user data folder's catalog.toml)" + help_extra)
 
 
 # --------------------------------------------------------------------------------------------
@@ -107,6 +152,7 @@ class ObjectSpec:
     rgba: tuple | None = None
     note: str = ""
     catalog: Path | None = None  # the file the entry came from
+    source_sha256: str = ""  # an imported object's content hash (file bytes + import settings)
 
     def inertial(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(com (3,), principal inertia (3,), iquat (4,) w x y z) at uniform density, kg m^2."""
@@ -221,9 +267,9 @@ def load_catalog(path=None, *, user=None) -> Catalog:
     """Load a catalog.
 
     ``path``: the main catalog file (default: the shipped ``objects/catalog.toml``).
-    ``user``: an extension catalog merged after it; by default ``objects/user.toml`` when
-    ``path`` is the default and that file exists; ``False`` for none. A name may appear once
-    across the merged files.
+    ``user``: an extension catalog merged after it; by default the user catalog
+    (:func:`default_user_catalog_path`) when ``path`` is the default and that file exists;
+    ``False`` for none. A name may appear once across the merged files.
     """
     main = Path(path) if path is not None else default_catalog_path()
     files = [main]
@@ -231,6 +277,8 @@ def load_catalog(path=None, *, user=None) -> Catalog:
         u = default_user_catalog_path()
         if path is None and u.exists():
             files.append(u)
+        elif path is None and os.environ.get(USER_CATALOG_ENV):
+            raise fail(u, "catalog file not found (named by --catalog or $WARPCATCH_CATALOG)")
     elif user is not False:
         u = Path(user)
         if u.resolve() != main.resolve():
@@ -326,6 +374,9 @@ def _parse_entry(e, path: Path, k: int) -> ObjectSpec:
     if rgba is not None:
         rgba = _floats(rgba, 4, f"{where}: rgba", path)
     note = e.get("note", "")
+    sha = e.get("source_sha256", "")
+    if not isinstance(sha, str) or not re.fullmatch(r"[0-9a-f]{0,64}", sha):
+        raise fail(path, f"{where}: source_sha256 must be a hex string")
     parts_raw = e.get("part")
     if not isinstance(parts_raw, list) or not parts_raw:
         raise fail(path, f"{where}: needs at least one [[object.part]]")
@@ -366,6 +417,7 @@ def _parse_entry(e, path: Path, k: int) -> ObjectSpec:
         rgba=rgba,
         note=str(note),
         catalog=path.resolve(),
+        source_sha256=sha,
     )
 
 
@@ -620,13 +672,15 @@ def decompose(
     threshold: float = 0.04,
     seed: int = 0,
     fast: bool = False,
+    closed: bool = True,
 ) -> list:
-    """Convex parts (trimeshes, each <= ``max_vertices``) approximating a closed ``mesh``.
+    """Convex parts (trimeshes, each <= ``max_vertices``) approximating ``mesh``.
 
-    A nearly convex mesh is one part (its hull); otherwise CoACD (seeded, deterministic)
-    with at most ``max_parts`` hulls. ``fast`` lowers CoACD's search effort (for import).
+    A closed, nearly convex mesh is one part (its hull); otherwise CoACD (seeded,
+    deterministic) with at most ``max_parts`` hulls; CoACD makes a surface that is not closed
+    (``closed=False``) manifold first. ``fast`` lowers CoACD's search effort (for import).
     """
-    if is_nearly_convex(mesh):
+    if closed and is_nearly_convex(mesh):
         return [limit_hull_vertices(mesh.vertices, max_vertices)]
     import coacd
 
@@ -695,16 +749,26 @@ def mesh_obj_text(mesh, title: str) -> str:
 
 
 # --------------------------------------------------------------------------------------------
-# import: any closed mesh as a catchable object
+# import: any household mesh (or a URDF object) as a catchable object (docs/meshes.md)
 
 
-IMPORT_EXTENSIONS = (".obj", ".stl")
+IMPORT_EXTENSIONS = (".obj", ".stl", ".dae", ".ply")
+OBJECT_FILE_EXTENSIONS = IMPORT_EXTENSIONS + (".urdf",)
 MAX_OBJECT_EXTENT = 1.0  # m; larger is almost surely a unit mistake (mm or cm meshes)
 MIN_OBJECT_EXTENT = 0.005  # m
 # Our bounds on a catchable object's mass (the paper's objects are all 0.3 kg): a 1e30 kg
 # object falls through the floor, a milligram one makes the solver stiff; both are mistakes.
 MIN_OBJECT_MASS = 0.001  # kg
 MAX_OBJECT_MASS = 10.0  # kg
+# The major-axis rule (ours; the paper gives the training objects' axes and is silent on how to
+# find one): the principal axis of the smallest moment of inertia when the middle moment is at
+# least this many times the smallest, i.e. the body is clearly longer along one axis; otherwise
+# none, and the approach is the velocity direction (paper III-C). 1.5 reproduces every axis of
+# the shipped catalog but the mug's (1.09: handle and body balance; its z axis was given by
+# hand) — blue_can, the stubbiest object with an axis, is 1.74; lemon, the most elongated one
+# without, 1.29.
+MAJOR_AXIS_RATIO = 1.5
+IMPORT_FORMAT = 2  # part of the content hash: bump when the import's output changes
 
 
 def check_mass(mass, where: str) -> float:
@@ -716,114 +780,409 @@ def check_mass(mass, where: str) -> float:
     return float(mass)
 
 
-def load_user_mesh(path, scale: float = 1.0):
-    """Read, check and scale a mesh file; a WarpcatchError naming the file for any fault."""
+def estimate_major_axis(tensor, ratio: float = MAJOR_AXIS_RATIO) -> tuple | None:
+    """The major axis (unit, object frame) of a body with inertia ``tensor``, or None (see
+    :data:`MAJOR_AXIS_RATIO`). Sign: the largest component positive (an axis has no direction)."""
+    t = 0.5 * (np.asarray(tensor, float) + np.asarray(tensor, float).T)
+    w, V = np.linalg.eigh(t)
+    if not (w[0] > 0 and w[1] >= ratio * w[0]):
+        return None
+    a = V[:, 0]
+    a = a if a[np.abs(a).argmax()] > 0 else -a
+    a = np.where(np.abs(a) < 1e-9, 0.0, a)
+    return tuple(float(x) for x in a / np.linalg.norm(a))
+
+
+def _positive(v, what: str, where) -> float:
+    if not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+        raise fail(where, f"{what} must be a positive number, got {v!r}")
+    return float(v)
+
+
+def _read_raw_mesh(path: Path):
+    """One mesh file, unprocessed (so NaN vertices are reported, not silently dropped)."""
     import trimesh
 
-    path = Path(path)
     if not path.exists():
         raise fail(path, "file not found")
     if not path.is_file():
         raise fail(path, "not a file")
-    if path.suffix.lower() not in IMPORT_EXTENSIONS:
-        raise fail(path, f"unsupported mesh format '{path.suffix}'; use {' or '.join(IMPORT_EXTENSIONS)}")
-    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0):
-        raise fail(path, f"scale must be a positive number, got {scale!r}")
-    try:  # unprocessed first: processing drops NaN vertices, and the fault would read "empty"
-        mesh = trimesh.load(str(path), file_type=path.suffix[1:].lower(), force="mesh", process=False)
+    ext = path.suffix.lower()
+    if ext not in IMPORT_EXTENSIONS:
+        raise fail(path, f"unsupported mesh format '{path.suffix}'; use {', '.join(OBJECT_FILE_EXTENSIONS)}")
+    try:
+        mesh = trimesh.load(str(path), file_type=ext[1:], force="mesh", process=False)
     except Exception as e:  # trimesh raises many types on bad files
         raise fail(path, f"cannot read mesh ({type(e).__name__}: {e})".replace("\n", " ")) from None
-    if isinstance(mesh, trimesh.Trimesh) and len(mesh.vertices) and not np.isfinite(mesh.vertices).all():
-        raise fail(path, "mesh has non-finite (NaN or infinite) vertex coordinates")
-    if isinstance(mesh, trimesh.Trimesh):
-        mesh.process()
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0 or len(mesh.vertices) < 4:
         raise fail(path, "mesh is empty (no triangles)")
-    mesh = mesh.copy()
+    if not np.isfinite(mesh.vertices).all():
+        raise fail(path, "mesh has non-finite (NaN or infinite) vertex coordinates")
+    return mesh
+
+
+def _urdf_meshes(path: Path, root: Path | None) -> tuple[list, list[Path]]:
+    """The raw meshes of a one-body URDF object (links welded by fixed joints), placed in the
+    root link's frame, and the files read. Collision geometry, else visual; mesh files must lie
+    inside ``root`` (default: the URDF's folder)."""
+    import trimesh
+    from lxml import etree
+
+    root = (root or path.parent).resolve()
+    parser = etree.XMLParser(resolve_entities=False, no_network=True, load_dtd=False)
+    try:
+        tree = etree.parse(str(path), parser)
+    except (OSError, etree.XMLSyntaxError) as e:
+        raise fail(path, f"cannot read URDF ({e})".replace("\n", " ")) from None
+    robot = tree.getroot()
+    if robot.tag != "robot":
+        raise fail(path, "not a URDF (no <robot>)")
+    links = {ln.get("name"): ln for ln in robot.findall("link")}
+    if not links:
+        raise fail(path, "URDF has no <link>")
+
+    def origin(el) -> np.ndarray:
+        o = el.find("origin") if el is not None else None
+        if o is None:
+            return np.eye(4)
+        try:
+            xyz = [float(x) for x in (o.get("xyz") or "0 0 0").split()]
+            rpy = [float(x) for x in (o.get("rpy") or "0 0 0").split()]
+        except ValueError:
+            raise fail(path, "an <origin> has non-numeric xyz/rpy") from None
+        if len(xyz) != 3 or len(rpy) != 3 or not np.isfinite(xyz + rpy).all():
+            raise fail(path, "an <origin> needs three finite xyz and rpy values")
+        T = trimesh.transformations.euler_matrix(*rpy, axes="sxyz")
+        T[:3, 3] = xyz
+        return T
+
+    child_of = {}
+    for j in robot.findall("joint"):
+        if j.get("type") != "fixed":
+            raise fail(path, f"joint '{j.get('name')}' is {j.get('type')}: an object must be one rigid body")
+        par, ch = j.find("parent"), j.find("child")
+        if par is None or ch is None or par.get("link") not in links or ch.get("link") not in links:
+            raise fail(path, f"joint '{j.get('name')}' names a link that does not exist")
+        child_of[ch.get("link")] = (par.get("link"), origin(j))
+    poses: dict[str, np.ndarray] = {}
+
+    def pose(name, depth=0):
+        if name not in poses:
+            if depth > len(links):
+                raise fail(path, "the joints form a loop")
+            par = child_of.get(name)
+            poses[name] = np.eye(4) if par is None else pose(par[0], depth + 1) @ par[1]
+        return poses[name]
+
+    meshes, files = [], []
+    for name, link in links.items():
+        elems = link.findall("collision") or link.findall("visual")
+        for el in elems:
+            g = el.find("geometry")
+            if g is None or len(g) == 0:
+                continue
+            shape = g[0]
+            T = pose(name) @ origin(el)
+            if shape.tag == "mesh":
+                fn = shape.get("filename") or ""
+                rel = fn.split("://", 1)[1] if "://" in fn else fn
+                if fn.startswith("package://"):  # no ROS package path here: package/rest under root
+                    rel = rel.split("/", 1)[1] if "/" in rel else rel
+                target = (path.parent / rel).resolve() if not Path(rel).is_absolute() else Path(rel).resolve()
+                if root not in target.parents:
+                    raise fail(path, f"mesh '{fn}' lies outside {root}")
+                m = _read_raw_mesh(target)
+                files.append(target)
+                try:
+                    sc = [float(x) for x in (shape.get("scale") or "1 1 1").split()]
+                except ValueError:
+                    raise fail(path, f"mesh '{fn}': scale is not numeric") from None
+                if len(sc) != 3 or not all(math.isfinite(x) and x > 0 for x in sc):
+                    raise fail(path, f"mesh '{fn}': scale needs three positive numbers")
+                m = m.copy()
+                m.apply_transform(np.diag([*sc, 1.0]))
+            elif shape.tag in ("box", "sphere", "cylinder"):
+                try:
+                    if shape.tag == "box":
+                        m = trimesh.creation.box([float(x) for x in shape.get("size", "").split()])
+                    elif shape.tag == "sphere":
+                        m = trimesh.creation.icosphere(3, float(shape.get("radius")))
+                    else:
+                        m = trimesh.creation.cylinder(float(shape.get("radius")), float(shape.get("length")), 32)
+                except (TypeError, ValueError):
+                    raise fail(path, f"link '{name}': bad <{shape.tag}> size") from None
+            else:
+                raise fail(path, f"link '{name}': unsupported geometry <{shape.tag}>")
+            m.apply_transform(T)
+            meshes.append(m)
+    if not meshes:
+        raise fail(path, "URDF has no collision or visual geometry")
+    return meshes, files
+
+
+def read_object_file(path, root=None) -> tuple:
+    """(raw trimesh, files read) of an object file: OBJ/STL/DAE/PLY, or a URDF with its meshes."""
+    import trimesh
+
+    path = Path(path)
+    if path.suffix.lower() == ".urdf":
+        if not path.is_file():
+            raise fail(path, "file not found" if not path.exists() else "not a file")
+        meshes, files = _urdf_meshes(path, None if root is None else Path(root))
+        return trimesh.util.concatenate(meshes), [path.resolve(), *files]
+    return _read_raw_mesh(path), [path.resolve()]
+
+
+def _closed(m) -> bool:
+    import trimesh
+
+    if not m.is_watertight:
+        return False
+    trimesh.repair.fix_normals(m)
+    return bool(m.volume > 0)
+
+
+def prepare_mesh(raw, path, scale: float | None = None, fit_size: float | None = None) -> dict:
+    """Check and scale a raw mesh; say what its surface is.
+
+    Returns ``{"mesh", "scale", "closed", "hulls"}``: the cleaned, scaled mesh; the scale applied
+    (``fit_size``: the longest side's length in m); ``closed``: it bounds a volume (watertight
+    after merging vertices and filling simple holes); ``hulls``: where it is not closed but is a
+    union of closed, nearly convex pieces (a mug made of hulls, whose vertex merge joins pieces
+    at shared vertices), those pieces, else None. A one-line error naming ``path`` for a fault.
+    """
+    import trimesh
+
+    if scale is not None and fit_size is not None:
+        raise fail(path, "give a scale or a fit size, not both")
+    raw = raw.copy()
+    raw.remove_unreferenced_vertices()
+    ext = raw.extents
+    if not (ext.max() > 0):
+        raise fail(path, "mesh is degenerate (all vertices in one point)")
+    s = _positive(fit_size, "fit size", path) / float(ext.max()) if fit_size is not None else \
+        _positive(1.0 if scale is None else scale, "scale", path)
+    raw.apply_scale(s)
+    ext = raw.extents
+    how = f"fit size {fit_size:g} m" if fit_size is not None else f"scale {s:g}"
+    if ext.max() > MAX_OBJECT_EXTENT:
+        raise fail(path, f"object is {ext.max():.3g} m across after {how}; "
+                         f"at most {MAX_OBJECT_EXTENT:g} m (mesh in mm? try --scale 0.001 or --fit-size)")
+    mesh = raw.copy()
     mesh.update_faces(mesh.nondegenerate_faces())
     mesh.update_faces(mesh.unique_faces())
     mesh.remove_unreferenced_vertices()
     mesh.merge_vertices()
+    if len(mesh.faces) == 0:
+        raise fail(path, "mesh is degenerate (no triangle has an area)")
+    hull_volume = 0.0
+    if ext.min() >= MIN_OBJECT_EXTENT and len(mesh.vertices) >= 4:
+        with np.errstate(all="ignore"):  # a flat set's hull: trimesh divides by its zero volume
+            hull_volume = float(mesh.convex_hull.volume)
+    if ext.min() < MIN_OBJECT_EXTENT or not hull_volume > MIN_OBJECT_EXTENT ** 3:
+        raise fail(path, f"object is only {ext.min():.3g} m thick after {how}; at least {MIN_OBJECT_EXTENT:g} m "
+                         "(degenerate: flat or a line)")
     if not mesh.is_watertight:
         trimesh.repair.fill_holes(mesh)
-    if not mesh.is_watertight:
+    closed = _closed(mesh)
+    hulls = None
+    if not closed:
+        pieces = raw.split(only_watertight=False)
+        if 1 < len(pieces) <= MAX_PARTS:
+            pieces = [p.copy() for p in pieces]
+            for p in pieces:
+                p.merge_vertices()
+            if all(_closed(p) and is_nearly_convex(p) for p in pieces):
+                hulls = pieces
+    return {"mesh": mesh, "scale": s, "closed": closed, "hulls": hulls}
+
+
+def load_user_mesh(path, scale: float = 1.0):
+    """Read, check and scale a closed mesh file (a WarpcatchError naming the file for any fault,
+    an open surface included); :func:`import_object` takes open ones too."""
+    raw, _ = read_object_file(path)
+    prep = prepare_mesh(raw, path, scale=scale)
+    if not prep["closed"]:
         raise fail(path, "mesh is not watertight (open or non-manifold) and could not be repaired")
-    trimesh.repair.fix_normals(mesh)
-    if not mesh.volume > 0:
-        raise fail(path, "mesh encloses no volume (degenerate)")
-    mesh.apply_scale(float(scale))
-    ext = mesh.extents
-    if ext.max() > MAX_OBJECT_EXTENT:
-        raise fail(path, f"object is {ext.max():.3g} m across after scale {scale:g}; "
-                   f"at most {MAX_OBJECT_EXTENT:g} m (mesh in mm? try --scale 0.001)")
-    if ext.min() < MIN_OBJECT_EXTENT:
-        raise fail(path, f"object is only {ext.min():.3g} m thick after scale {scale:g}; "
-                   f"at least {MIN_OBJECT_EXTENT:g} m")
-    return mesh
+    return prep["mesh"]
 
 
-def import_mesh(
-    mesh_path,
-    name: str,
+def _parts_properties(parts) -> tuple[float, np.ndarray, np.ndarray]:
+    """(volume, com, inertia tensor about com per unit density) of convex parts, summed."""
+    items = [_mesh_unit_props(p) for p in parts]
+    vol = sum(v for v, _, _ in items)
+    com = sum(v * c for v, c, _ in items) / vol
+    tensor = np.zeros((3, 3))
+    for v, c, inertia in items:
+        d = c - com
+        tensor += inertia + v * (d @ d * np.eye(3) - np.outer(d, d))
+    return vol, com, tensor
+
+
+def name_from_file(path) -> str:
+    """An object name from a file name: lower case, [a-z0-9_], starting with a letter."""
+    stem = re.sub(r"[^a-z0-9_]+", "_", Path(path).stem.lower()).strip("_") or "mesh"
+    if not stem[0].isalpha():
+        stem = "m_" + stem
+    return stem[:40]
+
+
+def _hash(files, settings: dict) -> str:
+    import hashlib
+    import json
+
+    h = hashlib.sha256(json.dumps({"format": IMPORT_FORMAT, **settings}, sort_keys=True).encode())
+    for f in files:
+        h.update(b"\0file\0")
+        h.update(Path(f).read_bytes())
+    return h.hexdigest()
+
+
+def print_warning(message: str) -> None:
+    import sys
+
+    print("warpcatch: warning: " + " ".join(str(message).split()), file=sys.stderr)
+
+
+@dataclasses.dataclass(frozen=True)
+class Imported:
+    spec: ObjectSpec
+    cached: bool  # the same file with the same settings was imported before: nothing written
+    warnings: tuple = ()
+
+
+def import_object(
+    path,
+    name: str | None = None,
     *,
-    scale: float = 1.0,
+    scale: float | None = None,
+    fit_size: float | None = None,
     mass: float | None = None,
     split: str = "test",
     label: str | None = None,
+    major_axis="auto",
     catalog=None,
-) -> ObjectSpec:
-    """Add a mesh file to a catalog as a catchable object; returns its spec.
+    root=None,
+    warn=print_warning,
+) -> Imported:
+    """Add an object file (OBJ, STL, DAE, PLY, or a URDF with its meshes) to a user catalog.
 
-    The mesh is checked (non-empty, finite, watertight or repairable), scaled, moved so its
-    centre of mass is the origin, decomposed into convex parts where non-convex, and written
-    (solid + parts) to ``<catalog folder>/meshes/``; the entry is appended to ``catalog``
-    (default ``objects/user.toml``, merged by :func:`load_catalog`; the shipped catalog stays
-    untouched). Names must be new across the shipped and the target catalog. On any fault
-    nothing is written (files already written by this call are removed).
+    The mesh is checked (non-empty, finite, not degenerate, a sane size after ``scale`` or
+    ``fit_size``), moved so its centre of mass is the origin, and decomposed into convex parts
+    (collision). A closed surface is also written as the object's solid (mass properties); a
+    surface without an inside (open, or non-manifold) gets its mass properties from the convex
+    parts instead, and ``warn`` says so in one line. ``mass`` defaults to the paper's 0.3 kg,
+    uniform density. ``major_axis``: "auto" (:func:`estimate_major_axis`), None / "none", or a
+    vector. ``catalog``: the user catalog file (default :func:`default_user_catalog_path`),
+    never the shipped one nor inside its folder. Re-importing the same content with the same
+    settings returns the earlier entry (content hash, ``source_sha256``). On any fault nothing
+    is written.
     """
     from warpcatch.config import OBJECT_MASS
 
-    mass = OBJECT_MASS if mass is None else mass
-    if not isinstance(name, str) or not NAME_RE.match(name):
+    path = Path(path)
+    mass = check_mass(OBJECT_MASS if mass is None else mass, "--mass")
+    if name is not None and (not isinstance(name, str) or not NAME_RE.match(name)):
         raise WarpcatchError(f"object name {name!r} must match {NAME_RE.pattern}")
     if split not in SPLITS:
         raise WarpcatchError(f"split {split!r} must be one of {', '.join(SPLITS)}")
-    mass = check_mass(mass, "--mass")
-    target = Path(catalog) if catalog is not None else default_user_catalog_path()
+    if isinstance(major_axis, str) and major_axis not in ("auto", "none"):
+        raise WarpcatchError(f"major axis {major_axis!r}: use auto, none or three numbers")
+    if major_axis is not None and not isinstance(major_axis, str):
+        a = np.asarray(major_axis, float)
+        if a.shape != (3,) or not np.isfinite(a).all() or np.linalg.norm(a) < 1e-9:
+            raise WarpcatchError(f"major axis {major_axis!r} must be three finite numbers, not all zero")
+        major_axis = tuple(float(x) for x in a / np.linalg.norm(a))
+    target = (Path(catalog) if catalog is not None else default_user_catalog_path()).expanduser().resolve()
     if target.suffix.lower() != ".toml":
         raise fail(target, "a catalog must be a .toml file")
-    shipped = default_catalog_path()
-    existing = load_catalog(shipped, user=target if target.exists() else False)
+    shipped_dir = objects_dir()
+    if target == default_catalog_path() or shipped_dir in target.parents:
+        raise fail(target, f"is in the shipped catalog's folder {shipped_dir}, which stays read-only; "
+                           "use a user catalog (--catalog PATH outside it)")
+    raw, files = read_object_file(path, root)
+    settings = {"scale": scale, "fit_size": fit_size, "mass": mass, "split": split, "label": label,
+                "major_axis": major_axis, "max_parts": MAX_PARTS, "max_vertices": MAX_HULL_VERTICES}
+    sha = _hash(files, settings)
+    existing = load_catalog(default_catalog_path(), user=target if target.exists() else False)
+    for s in existing:
+        if s.source_sha256 == sha and s.catalog == target and (name is None or name == s.name):
+            return Imported(s, True)
+    if name is None:
+        name = name_from_file(path)
+        if name in existing:
+            name = f"{name[:40]}_{sha[:6]}"
     if name in existing:
         raise WarpcatchError(f"object '{name}' already exists in the catalog ({existing[name].catalog})")
-    mesh = load_user_mesh(mesh_path, scale)
-    mesh.apply_translation(-mesh.center_mass)
-    parts = decompose(mesh, fast=True)
+
+    prep = prepare_mesh(raw, path, scale=scale, fit_size=fit_size)
+    mesh, warnings = prep["mesh"], []
+    if prep["closed"]:
+        mesh.apply_translation(-mesh.center_mass)
+        parts = decompose(mesh, fast=True)
+        tensor = mesh.moment_inertia
+        solid = mesh
+    else:
+        if prep["hulls"] is not None:
+            parts = [limit_hull_vertices(p.vertices) for p in prep["hulls"]]
+            what = f"a union of {len(parts)} closed convex pieces"
+        else:
+            parts = decompose(mesh, fast=True, closed=False)
+            what = "open or non-manifold"
+        if not parts:
+            raise fail(path, "convex decomposition produced no parts")
+        vol, com, tensor = _parts_properties(parts)
+        if not vol > MIN_OBJECT_EXTENT ** 3:
+            raise fail(path, "mesh encloses no volume (degenerate)")
+        for p in parts:
+            p.apply_translation(-com)
+        mesh.apply_translation(-com)
+        solid = None
+        warnings.append(f"{path}: surface is not watertight ({what}); collision from its {len(parts)} convex "
+                        f"part(s), mass properties from their volume ({vol * 1e6:.4g} cm^3, overlaps counted twice)")
     if not parts:
-        raise fail(mesh_path, "convex decomposition produced no parts")
+        raise fail(path, "convex decomposition produced no parts")
+    axis = estimate_major_axis(tensor) if major_axis == "auto" else (None if major_axis in (None, "none")
+                                                                       else major_axis)
     base = target.parent
-    mesh_dir = base / "meshes"
-    rels = [f"meshes/{name}_solid.obj"] + [f"meshes/{name}_part{i}.obj" for i in range(len(parts))]
+    rels = ([f"meshes/{name}_solid.obj"] if solid is not None else []) + \
+        [f"meshes/{name}_part{i}.obj" for i in range(len(parts))]
     for r in rels:
         if (base / r).exists():
             raise fail(base / r, "already exists; choose another name")
-    entry = {"name": name, "split": split, "label": label or name, "mass": float(mass),
-             "solid": rels[0], "note": f"imported from {Path(mesh_path).name}, scale {scale:g}",
-             "part": [{"type": "mesh", "file": r} for r in rels[1:]]}
+    how = f"fit size {fit_size:g} m" if fit_size is not None else f"scale {prep['scale']:g}"
+    entry = {"name": name, "split": split, "label": label or name, "mass": float(mass)}
+    if axis is not None:
+        entry["major_axis"] = [round(x, 9) for x in axis]
+    if solid is not None:
+        entry["solid"] = rels[0]
+    entry.update({"note": f"imported from {path.name}, {how}" + ("" if solid is not None else
+                                                                  ", mass properties from the convex parts"),
+                  "source_sha256": sha,
+                  "part": [{"type": "mesh", "file": r} for r in rels[len(rels) - len(parts):]]})
     old = target.read_text() if target.exists() else (
-        "# User objects, added by `warpcatch objects import`; merged after objects/catalog.toml.\n"
-        "version = 1\n")
+        "# User objects, added by `warpcatch objects import` or `eval catch --mesh`; merged after the shipped\n"
+        "# catalog (objects/catalog.toml in the repository).\nversion = 1\n")
     text = old.rstrip("\n") + "\n\n" + entry_toml(entry, f"{name}: {entry['note']}")
+    meshes = ([solid] if solid is not None else []) + list(parts)
+    titles = (["solid (mass properties)"] if solid is not None else []) + \
+        [f"convex part {i}" for i in range(len(parts))]
     # Every file and folder the import creates is removed again if any step fails (the
     # shipped catalog and an existing user catalog stay as they were).
     with command_outputs():
-        prepare_dir(mesh_dir, "catalog mesh folder")
-        for i, r in enumerate(rels):
-            write_file_atomic(base / r, mesh_obj_text(mesh if i == 0 else parts[i - 1],
-                                                     f"{name}: solid (mass properties)" if i == 0
-                                                     else f"{name}: convex part {i - 1}"))
+        prepare_dir(base / "meshes", "catalog mesh folder")
+        for r, m, t in zip(rels, meshes, titles):
+            write_file_atomic(base / r, mesh_obj_text(m, f"{name}: {t}"))
         specs = parse_catalog(tomllib.loads(text), target)  # validate before replacing
         spec = next(s for s in specs if s.name == name)
         spec.inertial()
         write_file_atomic(target, text)
-    return spec
+    for w in warnings:
+        warn(w)
+    return Imported(spec, False, tuple(warnings))
+
+
+def import_mesh(mesh_path, name: str, *, scale: float = 1.0, mass: float | None = None, split: str = "test",
+                label: str | None = None, catalog=None) -> ObjectSpec:
+    """:func:`import_object` with a name, returning the spec (the older entry point)."""
+    return import_object(mesh_path, name, scale=scale, mass=mass, split=split, label=label, catalog=catalog).spec

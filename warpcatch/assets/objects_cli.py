@@ -1,11 +1,13 @@
 """``warpcatch objects``: list the catchable objects, or import a mesh as a new one.
 
     warpcatch objects list [--json] [--split train|test] [--catalog PATH]
-    warpcatch objects import MESH.(obj|stl) --name NAME [--scale S] [--mass KG]
-                             [--split test] [--label L] [--catalog PATH]
+    warpcatch objects import FILE.(obj|stl|dae|ply|urdf) [--name NAME] [--scale S | --fit-size M]
+                             [--mass KG] [--major-axis auto|none|X,Y,Z] [--split test] [--label L]
+                             [--catalog PATH]
 
-``import`` writes to ``objects/user.toml`` (merged after the shipped catalog) unless
-``--catalog`` names another file; meshes go to the ``meshes/`` folder beside that file.
+``--catalog`` is the user catalog (default ``$WARPCATCH_CATALOG``, else ``catalog.toml`` in the
+per-user data folder), merged after the shipped one; ``import`` appends to it, meshes go to the
+``meshes/`` folder beside it. The shipped catalog stays read-only (docs/meshes.md).
 """
 
 from __future__ import annotations
@@ -18,19 +20,38 @@ from warpcatch.errors import WarpcatchError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from warpcatch.assets.objects import add_catalog_argument
+
     sub = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     lp = sub.add_parser("list", help="print the catalog")
     lp.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
     lp.add_argument("--split", choices=("train", "test"), help="only this split")
-    lp.add_argument("--catalog", help="catalog file (default: shipped catalog + objects/user.toml)")
-    ip = sub.add_parser("import", help="add a mesh (OBJ or STL) as a catchable object")
-    ip.add_argument("mesh", help="mesh file, .obj or .stl")
-    ip.add_argument("--name", required=True, help="object name: [a-z][a-z0-9_]*, new")
-    ip.add_argument("--scale", type=_number, default=1.0, help="scale to metres (default 1)")
+    add_catalog_argument(lp)
+    ip = sub.add_parser("import", help="add a mesh (OBJ, STL, DAE, PLY) or a URDF object as a catchable object")
+    ip.add_argument("mesh", help="object file: .obj, .stl, .dae, .ply, or .urdf with its meshes")
+    ip.add_argument("--name", default=None, help="object name: [a-z][a-z0-9_]*, new (default: from the file name)")
+    g = ip.add_mutually_exclusive_group()
+    g.add_argument("--scale", type=_number, default=None, help="scale to metres (default 1)")
+    g.add_argument("--fit-size", type=_number, default=None, metavar="METRES",
+                   help="scale so the longest side is this long")
     ip.add_argument("--mass", type=_number, default=None, help="kg (default 0.3, the paper's)")
+    ip.add_argument("--major-axis", default="auto", help="auto (principal axes of inertia), none, or X,Y,Z")
     ip.add_argument("--split", default="test", help="train or test (default test)")
     ip.add_argument("--label", help="short label for tables (default: the name)")
-    ip.add_argument("--catalog", help="catalog file to append to (default objects/user.toml)")
+    add_catalog_argument(ip, "; the import is appended to it")
+
+
+def parse_axis(text: str):
+    """``--major-axis``: auto, none, or three numbers."""
+    if text in ("auto", "none"):
+        return text
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise WarpcatchError(f"--major-axis {text!r}: use auto, none or X,Y,Z") from None
+    if len(v) != 3:
+        raise WarpcatchError(f"--major-axis {text!r}: use auto, none or X,Y,Z")
+    return v
 
 
 def _number(text: str) -> float:
@@ -71,7 +92,7 @@ def describe(spec) -> dict:
 def _list(args) -> int:
     from warpcatch.assets.objects import load_catalog
 
-    cat = load_catalog(args.catalog) if args.catalog else load_catalog()
+    cat = load_catalog(user=args.catalog) if args.catalog else load_catalog()
     names = cat.names(args.split)
     if args.json:
         print(json.dumps([describe(cat[n]) for n in names], indent=2))
@@ -91,23 +112,29 @@ def _list(args) -> int:
 
 
 def _import(args) -> int:
-    from warpcatch.assets.objects import import_mesh
+    from warpcatch.assets.objects import import_object
 
-    if not (math.isfinite(args.scale) and args.scale > 0):
-        raise WarpcatchError(f"--scale must be a positive number, got {args.scale:g}")
-    spec = import_mesh(
+    for flag, v in (("--scale", args.scale), ("--fit-size", args.fit_size)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            raise WarpcatchError(f"{flag} must be a positive number, got {v:g}")
+    res = import_object(
         args.mesh,
         args.name,
         scale=args.scale,
+        fit_size=args.fit_size,
         mass=args.mass,
         split=args.split,
         label=args.label,
+        major_axis=parse_axis(args.major_axis),
         catalog=args.catalog,
     )
+    spec = res.spec
     ext = " x ".join(f"{x * 100:.1f}" for x in spec.extents())
+    verb = "already imported (same content and settings):" if res.cached else "added"
     print(
-        f"added '{spec.name}' ({spec.split}, {spec.mass:g} kg, {ext} cm, "
-        f"{len(spec.parts)} convex part{'s' if len(spec.parts) != 1 else ''}) to {spec.catalog}"
+        f"{verb} '{spec.name}' ({spec.split}, {spec.mass:g} kg, {ext} cm, "
+        f"{len(spec.parts)} convex part{'s' if len(spec.parts) != 1 else ''}, major axis "
+        f"{_fmt_vec(spec.major_axis)}) in {spec.catalog}"
     )
     return 0
 

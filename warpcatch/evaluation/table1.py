@@ -274,9 +274,12 @@ def _heatmap(path, tab: dict, objects) -> None:
 
 # --- CLI ----------------------------------------------------------------------------------------
 def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
+    from warpcatch.assets.objects import add_catalog_argument
     from warpcatch.configs import int_flag
 
-    p.add_argument("--objects", default="all", help="train, test, all, or a comma-separated list of names")
+    p.add_argument("--objects", default=None, help="train, test, all, or a comma-separated list of names "
+                   "(default all, or only the --mesh / --objects-dir objects when there are any)")
+    add_catalog_argument(p, "; --mesh imports go to it")
     p.add_argument("--trials", type=int_flag(1, 100_000), default=trials_default, help="throws per object")
     p.add_argument("--seed", type=int_flag(0, 2**31 - 1), default=EVAL_SEED, help=f"evaluation seed ({EVAL_SEED})")
     p.add_argument("--grasp", default=None, help=f"grasping policy (default {shipped_checkpoint('grasp')})")
@@ -298,7 +301,7 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
 def _checkpoints(args, scenarios):
     from warpcatch.assets.objects import load_catalog
 
-    objects = load_catalog().select(args.objects)
+    objects = load_catalog().select(args.objects or "all")
     grasp = Path(args.grasp or shipped_checkpoint("grasp"))
     gate = Path(args.gate) if args.gate else shipped_checkpoint("gate")
     need_gate = any(SCENARIOS[s][0] for s in scenarios) and not args.without_gate

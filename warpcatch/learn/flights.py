@@ -467,9 +467,11 @@ FLAGS = ("n", "objects", "seed", "nworld", "device")
 
 def add_data_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of ``warpcatch data flights`` (the ``data`` command is :mod:`warpcatch.learn.data`)."""
+    from warpcatch.assets.objects import add_catalog_argument
     from warpcatch.configs import add_flags
 
     add_flags(p, FlightsConfig, FLAGS, prefix="flights")
+    add_catalog_argument(p)
     p.add_argument("--out", type=Path, default=None, help="dataset folder (default runs/flights/OBJECTS)")
     p.add_argument("--config", type=Path, default=None, help="TOML file with FlightsConfig fields (flags win)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -50,6 +50,9 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--checkpoint", default=None, help=f"gating network (default {DEFAULT_CHECKPOINT})")
     p.add_argument("--objects", default="train", help="train, test, all, or a comma-separated list of names")
+    from warpcatch.assets.objects import add_catalog_argument
+
+    add_catalog_argument(p)
     p.add_argument("--episodes", type=int_flag(1, 100_000), default=50, help="throws per object (default 50)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 

@@ -110,6 +110,9 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--switch-time-range", type=_switch_range, default=None,
                    help="A,B: T uniform in [A, B] s (default 0.05,0.20, the paper's Table I)")
     p.add_argument("--objects", default="train", help="train, test, all, or a comma-separated list of names")
+    from warpcatch.assets.objects import add_catalog_argument
+
+    add_catalog_argument(p)
     p.add_argument("--episodes", type=int_flag(1, 100_000), default=50, help="throws per object (default 50)")
     p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"evaluation seed (default {EVAL_SEED})")
     p.add_argument("--num-envs", type=int_flag(1, 100_000), default=None, help="worlds at once")
