@@ -199,3 +199,43 @@ def test_formats(tmp_path, ext):
     s = O.import_object(src, catalog=tmp_path / "c.toml").spec
     assert s.extents() == pytest.approx([0.09, 0.045, 0.03], abs=1e-6) and s.solid is not None
     assert abs(s.major_axis[0]) == pytest.approx(1.0)
+
+
+# --- eval catch on meshes the project does not ship ------------------------------------------
+def test_eval_catch_on_three_new_meshes_and_a_bad_one(tmp_path, capfd):
+    """The issue's test: a box, a torus and a long ellipsoid written here, imported and thrown
+    (2 throws each, hand-coded switch); a NaN mesh beside them is one line and skipped."""
+    import json
+
+    from warpcatch import cli
+    from warpcatch.tasks.catch import FAILURES
+
+    trimesh.creation.box((0.1, 0.06, 0.05)).export(tmp_path / "box.obj")
+    trimesh.creation.torus(major_radius=0.045, minor_radius=0.018, major_sections=20,
+                           minor_sections=10).export(tmp_path / "torus.stl")
+    e = trimesh.creation.icosphere(3, 1.0)
+    e.apply_scale((0.025, 0.025, 0.07))
+    e.export(tmp_path / "ellipsoid.ply")
+    (tmp_path / "broken.obj").write_text("v 0 0 0\nv nan 0 0\nv 0 0.05 0\nv 0 0 0.05\nf 1 3 2\nf 1 2 4\nf 1 4 3\n"
+                                         "f 2 3 4\n")
+    cat = tmp_path / "user" / "catalog.toml"
+    files = [str(tmp_path / f) for f in ("box.obj", "broken.obj", "torus.stl", "ellipsoid.ply")]
+    rc = cli.main(["eval", "catch", "--scenario", "switch-0.15", "--mesh", *files, "--trials", "2",
+                   "--num-envs", "2", "--shards", "1", "--json", "--catalog", str(cat), "--out", str(tmp_path / "o")])
+    out, err = capfd.readouterr()
+    assert rc == 0, err
+    errors = [ln for ln in err.splitlines() if ln.startswith("warpcatch: error")]
+    assert len(errors) == 1 and "broken.obj" in errors[0] and "non-finite" in errors[0]
+    doc = json.loads(out.strip().splitlines()[-1])
+    assert list(doc["per_object"]) == ["box", "torus", "ellipsoid"]
+    assert [s["file"] for s in doc["skipped"]] == [files[1]]
+    for name, fails in doc["failures_per_object"].items():
+        assert set(fails) == set(FAILURES[1:])
+        succeeded = round(doc["per_object"][name] / 100 * 2)
+        assert sum(fails.values()) + succeeded == 2, (name, fails)
+    table = (tmp_path / "o" / "eval_switch-0.15.md").read_text()
+    assert "| torus |" in table and "broken.obj" in table and "not imported" in table
+    c = O.load_catalog(user=cat)
+    assert c["box"].major_axis == (1.0, 0.0, 0.0) and c["torus"].major_axis is None
+    assert abs(c["ellipsoid"].major_axis[2]) == pytest.approx(1.0)
+    assert O.objects_dir() not in c["box"].parts[0].file.parents  # nothing in the shipped folder

@@ -1063,6 +1063,7 @@ def import_object(
     major_axis="auto",
     catalog=None,
     root=None,
+    name_hint: str | None = None,
     warn=print_warning,
 ) -> Imported:
     """Add an object file (OBJ, STL, DAE, PLY, or a URDF with its meshes) to a user catalog.
@@ -1073,7 +1074,8 @@ def import_object(
     surface without an inside (open, or non-manifold) gets its mass properties from the convex
     parts instead, and ``warn`` says so in one line. ``mass`` defaults to the paper's 0.3 kg,
     uniform density. ``major_axis``: "auto" (:func:`estimate_major_axis`), None / "none", or a
-    vector. ``catalog``: the user catalog file (default :func:`default_user_catalog_path`),
+    vector. ``name`` defaults to one made of ``name_hint`` or the file name. ``catalog``: the
+    user catalog file (default :func:`default_user_catalog_path`),
     never the shipped one nor inside its folder. Re-importing the same content with the same
     settings returns the earlier entry (content hash, ``source_sha256``). On any fault nothing
     is written.
@@ -1109,7 +1111,7 @@ def import_object(
         if s.source_sha256 == sha and s.catalog == target and (name is None or name == s.name):
             return Imported(s, True)
     if name is None:
-        name = name_from_file(path)
+        name = name_from_file(name_hint or path)
         if name in existing:
             name = f"{name[:40]}_{sha[:6]}"
     if name in existing:
@@ -1186,3 +1188,32 @@ def import_mesh(mesh_path, name: str, *, scale: float = 1.0, mass: float | None 
                 label: str | None = None, catalog=None) -> ObjectSpec:
     """:func:`import_object` with a name, returning the spec (the older entry point)."""
     return import_object(mesh_path, name, scale=scale, mass=mass, split=split, label=label, catalog=catalog).spec
+
+
+def discover_object_files(folder) -> list[tuple[Path, str]]:
+    """The objects of a downloaded folder (a YCB or Google Scanned Objects set): (file, name hint).
+
+    Each file directly in ``folder`` is an object (files of one stem in several formats are
+    one: URDF first, then OBJ, PLY, STL, DAE), named after the file; each subfolder is one
+    object, named after the subfolder, read from its best file (the same order, then the
+    shallowest, then by name): ``ycb/025_mug/google_16k/textured.obj`` is ``025_mug``.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise fail(folder, "not a folder" if folder.exists() else "folder not found")
+    rank = {e: i for i, e in enumerate((".urdf", ".obj", ".ply", ".stl", ".dae"))}
+
+    def key(f: Path, base: Path):
+        return rank[f.suffix.lower()], len(f.relative_to(base).parts), str(f)
+
+    out = []
+    top = [f for f in folder.iterdir() if f.is_file() and f.suffix.lower() in rank]
+    for stem in sorted({f.stem for f in top}):
+        out.append((min((f for f in top if f.stem == stem), key=lambda f: key(f, folder)), stem))
+    for sub in sorted(d for d in folder.iterdir() if d.is_dir() and not d.name.startswith(".")):
+        files = [f for f in sub.rglob("*") if f.is_file() and f.suffix.lower() in rank]
+        if files:
+            out.append((min(files, key=lambda f: key(f, sub)), sub.name))
+    if not out:
+        raise fail(folder, f"holds no object files ({', '.join(OBJECT_FILE_EXTENSIONS)})")
+    return out

@@ -292,16 +292,70 @@ def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
+def _positive_number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return v
+
+
+def _mesh_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mesh", nargs="+", default=None, metavar="FILE",
+                   help="object files (OBJ, STL, DAE, PLY, or URDF with its meshes) to import and catch")
+    p.add_argument("--objects-dir", type=Path, default=None, metavar="DIR",
+                   help="a folder of objects (e.g. a YCB or Google Scanned Objects download): one per file or "
+                   "subfolder")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scale", type=_positive_number, default=None, help="scale the meshes to metres (default 1)")
+    g.add_argument("--fit-size", type=_positive_number, default=None, metavar="METRES",
+                   help="scale each mesh so its longest side is this long")
+    p.add_argument("--mass", type=_positive_number, default=None, help="kg (default 0.3, the paper's)")
+
+
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     """``warpcatch eval catch``."""
     p.add_argument("--scenario", required=True, choices=tuple(SCENARIOS), help="a scenario of the paper's Table I")
     _common(p, 100)
+    _mesh_arguments(p)
 
 
-def _checkpoints(args, scenarios):
+def import_objects(args) -> tuple[list[dict], list[dict]]:
+    """``--mesh`` / ``--objects-dir``: import each object file into the user catalog (cached by
+    content hash). Returns (imported: name, file, cached, warnings; skipped: file, error). A
+    bad file is skipped and the others still run; when none imports, the one-line error."""
+    from warpcatch.assets.objects import discover_object_files, import_object
+
+    files = [(Path(f), None, None) for f in (getattr(args, "mesh", None) or [])]
+    if getattr(args, "objects_dir", None) is not None:
+        root = Path(args.objects_dir)
+        files += [(f, hint, root) for f, hint in discover_object_files(root)]
+    imported, skipped = [], []
+    for f, hint, root in files:
+        try:
+            res = import_object(f, scale=args.scale, fit_size=args.fit_size, mass=args.mass, catalog=args.catalog,
+                                root=root, name_hint=hint)
+        except WarpcatchError as e:
+            skipped.append({"file": str(f), "error": str(e)})
+            continue
+        imported.append({"name": res.spec.name, "file": str(f), "cached": res.cached, "warnings": list(res.warnings)})
+    if files and not imported:
+        if len(skipped) == 1:
+            raise WarpcatchError(skipped[0]["error"])
+        raise WarpcatchError(f"no object could be imported ({len(skipped)} files); first: {skipped[0]['error']}")
+    return imported, skipped
+
+
+def _checkpoints(args, scenarios, extra=()):
     from warpcatch.assets.objects import load_catalog
 
-    objects = load_catalog().select(args.objects or "all")
+    if args.objects is None and extra:
+        objects = []
+    else:
+        objects = load_catalog().select(args.objects or "all")
+    objects += [n for n in extra if n not in objects]
     grasp = Path(args.grasp or shipped_checkpoint("grasp"))
     gate = Path(args.gate) if args.gate else shipped_checkpoint("gate")
     need_gate = any(SCENARIOS[s][0] for s in scenarios) and not args.without_gate
@@ -313,9 +367,14 @@ def _checkpoints(args, scenarios):
 
 
 def eval_main(args) -> int:
-    from warpcatch.io_util import json_text, prepare_dir, write_json_atomic
+    import sys
 
-    objects, grasp, gate = _checkpoints(args, [args.scenario])
+    from warpcatch.io_util import json_text, prepare_dir, write_json_atomic, write_text_atomic
+
+    imported, skipped = import_objects(args)
+    for sk in skipped:  # one line each; the other objects still run
+        print(f"warpcatch: error: {' '.join(sk['error'].split())} (skipped; the other objects run)", file=sys.stderr)
+    objects, grasp, gate = _checkpoints(args, [args.scenario], [m["name"] for m in imported])
     out = prepare_dir(args.out) if args.out else None
     t0 = time.time()
     res = run_cells([(args.scenario, ob) for ob in objects], args.trials, args.seed, grasp, gate, args.without_gate,
@@ -324,29 +383,54 @@ def eval_main(args) -> int:
     doc = {"scenario": args.scenario, "trials": args.trials, "seed": args.seed, "success_rate": tab["avg"],
            "per_object": tab["per_object"], "failures": tab["failures"], "failures_per_object":
            tab["failures_per_object"], "system": tab["system"], "paper_avg": paper_value(args.scenario),
-           "wall_time_s": round(time.time() - t0, 1)}
+           "wall_time_s": round(time.time() - t0, 1), "imported": imported, "skipped": skipped}
     if out is not None:
         write_json_atomic(out / f"eval_{args.scenario}.json", doc)
+        write_text_atomic(out / f"eval_{args.scenario}.md", object_table_md(doc) + "\n")
     if args.json:
         print(json_text(doc, indent=None))
         return 0
     print(f"{args.scenario} ({tab['system']}), {args.trials} throws per object: success {tab['avg']:.1f} % "
-          f"(paper {paper_value(args.scenario)} %); failures {tab['failures']}")
-    for ob, v in tab["per_object"].items():
-        print(f"  {ob:14s} {v:5.1f} %  (paper {paper_value(args.scenario, ob)})")
+          f"(paper {paper_value(args.scenario)} %)")
+    print(object_table_md(doc))
     return 0
+
+
+def object_table_md(doc: dict) -> str:
+    """The per-object table of ``eval catch`` (Markdown): success, the paper's, failure reasons."""
+    from warpcatch.tasks.catch import FAILURES
+
+    reasons = [f for f in FAILURES[1:]]
+    src = {m["name"]: Path(m["file"]).name for m in doc.get("imported", [])}
+    head = ["object", "success %", "paper %", *reasons, "source"]
+    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for ob, v in doc["per_object"].items():
+        f = doc["failures_per_object"].get(ob, {})
+        paper = paper_value(doc["scenario"], ob)
+        rows.append("| " + " | ".join([ob, f"{v:.0f}", "" if paper is None else str(paper),
+                                        *[str(f.get(r, 0)) for r in reasons], src.get(ob, "catalog")]) + " |")
+    for sk in doc.get("skipped", []):
+        rows.append("| " + " | ".join([Path(sk["file"]).name, "-", "", *[""] * len(reasons),
+                                        "not imported: " + " ".join(sk["error"].split()).replace("|", "/")]) + " |")
+    return "\n".join(rows)
 
 
 def add_table1_arguments(p: argparse.ArgumentParser) -> None:
     """``warpcatch eval table1``."""
     _common(p, 100)
+    _mesh_arguments(p)
 
 
 def table1_main(args) -> int:
+    import sys
+
     from warpcatch.io_util import json_text, prepare_dir
 
     scenarios = list(SCENARIOS)
-    objects, grasp, gate = _checkpoints(args, scenarios)
+    imported, skipped = import_objects(args)
+    for sk in skipped:
+        print(f"warpcatch: error: {' '.join(sk['error'].split())} (skipped; the other objects run)", file=sys.stderr)
+    objects, grasp, gate = _checkpoints(args, scenarios, [m["name"] for m in imported])
     out = prepare_dir(args.out or Path("runs") / "table1")
     t0 = time.time()
     res = run_cells([(sc, ob) for sc in scenarios for ob in objects], args.trials, args.seed, grasp, gate,
@@ -354,7 +438,7 @@ def table1_main(args) -> int:
     tab = table(res, scenarios, objects)
     meta = {"trials": args.trials, "seed": args.seed, "objects": objects, "grasp": str(grasp),
             "gate": None if gate is None else str(gate), "without_gate": bool(args.without_gate),
-            "wall_time_s": round(time.time() - t0, 1), "cells": res}
+            "wall_time_s": round(time.time() - t0, 1), "cells": res, "imported": imported, "skipped": skipped}
     doc = write_outputs(out, tab, objects, meta)
     if args.json:
         print(json_text(doc, indent=None))
