@@ -55,6 +55,12 @@ FILES = {
     "nan.obj": MESH_OK.replace("v 0.05 0 0", "v nan 0 0"),
     "huge_sphere.toml": 'version = 1\n[[object]]\nname = "big"\nsplit = "test"\nlabel = "big"\nmass = 0.3\n'
                         '[[object.part]]\ntype = "sphere"\nsize = [1e300]\n',
+    "empty.obj": "",
+    "garbage.stl": "this is not a mesh\n",
+    "flat.obj": "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nf 1 2 3\nf 2 4 3\n",
+    "ok.obj": MESH_OK,
+    "objs/evil/evil.urdf": '<robot name="e"><link name="b"><collision><geometry><mesh filename="../../ok.obj"/>'
+                           '</geometry></collision></link></robot>',
     "n_nan.toml": "n = nan\n",
     "n_text.toml": 'n = "ten"\n',
     "n_huge.toml": "n = 1e30\n",
@@ -184,6 +190,23 @@ CASES = [
     ("eval-catch-no-grasp", [], ["eval", "catch", "--scenario", "switch-0.15", "--grasp", "nothere"], "nothere"),
     ("eval-catch-unknown-object", [], ["eval", "catch", "--scenario", "switch-0.15", "--objects", "teapot"],
      "teapot"),
+    # eval catch on meshes: each bad file is one line naming it (tests/test_meshes.py: with good ones beside it)
+    *[(f"eval-catch-mesh-{k}", fs, ["eval", "catch", "--scenario", "switch-0.15", "--catalog", "c/u.toml", *a], t)
+      for k, fs, a, t in [
+          ("nan", ["nan.obj"], ["--mesh", "nan.obj"], "nan.obj: mesh has non-finite"),
+          ("empty", ["empty.obj"], ["--mesh", "empty.obj"], "empty.obj"),
+          ("not-a-mesh", ["garbage.stl"], ["--mesh", "garbage.stl"], "garbage.stl"),
+          ("degenerate", ["flat.obj"], ["--mesh", "flat.obj"], "flat.obj: object is only 0 m thick"),
+          ("absurd-size", ["ok.obj"], ["--mesh", "ok.obj", "--scale", "1000"], "ok.obj: object is 50 m across"),
+          ("absurd-mass", ["ok.obj"], ["--mesh", "ok.obj", "--mass", "1e30"], "mass must be a number of kg"),
+          ("missing", [], ["--mesh", "nothere.stl"], "nothere.stl: file not found"),
+          ("format", ["afile"], ["--mesh", "afile"], "unsupported mesh format"),
+          ("urdf-outside", ["ok.obj", "objs/evil/evil.urdf"], ["--objects-dir", "objs"], "lies outside"),
+          ("dir-missing", [], ["--objects-dir", "nodir"], "nodir: folder not found"),
+          ("scale-and-fit", ["ok.obj"], ["--mesh", "ok.obj", "--scale", "2", "--fit-size", "0.1"], "not allowed with"),
+          ("fit-size-nan", ["ok.obj"], ["--mesh", "ok.obj", "--fit-size", "nan"], "--fit-size"),
+      ]],
+    ("demo-catalog-missing", [], ["demo", "--catalog", "nothere.toml"], "nothere.toml: catalog file not found"),
     ("eval-table1-no-gate", [], ["eval", "table1", "--gate", "nogate", "--grasp",
                                  str(Path(__file__).resolve().parents[1] / "checkpoints/reach")], "nogate"),
     ("eval-table1-shards-0", [], ["eval", "table1", "--shards", "0"], "--shards"),
