@@ -17,7 +17,6 @@ from warpcatch.assets.scene import (
     SELF_BIT,
     build_scene,
 )
-from warpcatch.errors import WarpcatchError
 
 
 @pytest.fixture(scope="module")
@@ -93,9 +92,12 @@ def test_reach_scene_object_collides_with_nothing():
         assert dc.ncon > 0, where
 
 
-def test_mesh_objects_do_not_share_a_batch():
-    with pytest.raises(WarpcatchError, match="mesh"):
-        build_scene(("cylinder0", "mug"))
+def test_mesh_and_primitive_objects_share_a_scene():
+    """A mixed scene carries the tiny mesh inactive mesh geoms show (tests/test_mixed_meshes.py
+    runs it); a primitive-only scene does not."""
+    sc = build_scene(("cylinder0", "mug"))
+    assert sc.inactive_mesh >= 0 and sc.mjm.mesh_vertnum[sc.inactive_mesh] == 4
+    assert build_scene(("cylinder0", "ball")).inactive_mesh == -1
 
 
 def _palm_ik(scene, target, iters=300):

@@ -4,8 +4,10 @@ One function, :func:`build_scene`, makes it. The object body carries the geoms o
 named in ``objects`` (its *variants*); the simulator picks one variant per world by shrinking
 the others' geoms to a point at the body origin, inside the active object (``geom_pos``,
 ``geom_size``, ``geom_rbound`` and the inertial fields are batched per world in MuJoCo Warp), so
-one compiled model serves a batch that mixes objects. Geom sizes do not scale meshes, so only
-primitive objects mix in one batch; a mesh object gets a scene of its own.
+one compiled model serves a batch that mixes objects. Geom sizes do not scale meshes: an
+inactive mesh geom instead points at a tiny tetrahedron (``object_inactive_mesh``, batched
+``geom_dataid``), so mesh and primitive objects mix in one batch too (its cost:
+docs/meshes.md).
 
 Contacts are limited to the pairs that matter for catching (hand/arm–object, object–floor):
 
@@ -49,6 +51,8 @@ ROBOT_SPEC = REPO / "robots" / "panda_allegro" / "panda_allegro.toml"
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 1, 0
 OBJECT_CONTYPE, OBJECT_CONAFFINITY = 3, 1
 FLOOR_CONTYPE, FLOOR_CONAFFINITY = 0, 2
+INACTIVE_MESH = "object_inactive_mesh"
+INACTIVE_MESH_SIZE = 1e-4  # m, the edge of the tetrahedron an inactive mesh geom shows
 SELF_BIT = 4  # robot self-collision: hand with hand and forearm (SceneConfig.self_collision)
 
 
@@ -100,6 +104,7 @@ class Scene:
     variant_geoms: tuple  # per variant: tuple of geom ids
     variant_inertial: np.ndarray  # (nvariant, 10): ipos(3) iquat(4) inertia(3)
     floor_geom: int
+    inactive_mesh: int = -1  # mesh id of the tiny tetrahedron of inactive mesh geoms (mixed batches)
     # robot (empty when robot=False)
     arm_qpos: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     arm_dof: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
@@ -162,12 +167,7 @@ def build_scene(
         raise WarpcatchError("build_scene: at least one object is needed")
     catalog = load_catalog()
     specs = tuple(catalog[name] for name in cfg.objects)
-    if len(specs) > 1:
-        meshy = [s.name for s in specs if any(p.type == "mesh" for p in s.parts)]
-        if meshy:
-            raise WarpcatchError(
-                f"objects {meshy} are meshes: only primitive objects can share one batch; build a scene per mesh object"
-            )
+    mixed_meshes = len(specs) > 1 and any(p.type == "mesh" for s in specs for p in s.parts)
 
     root = ET.Element("mujoco", model="warpcatch_scene")
     # fusestatic as the converter sets it: links welded by fixed joints are one body
@@ -240,6 +240,9 @@ def build_scene(
         if inertial0 is None:
             inertial0 = inertial
     ob.insert(0, inertial0)
+    if mixed_meshes:  # what an inactive mesh geom shows (see the module docstring)
+        s = repr(INACTIVE_MESH_SIZE)
+        ET.SubElement(asset, "mesh", name=INACTIVE_MESH, vertex=f"0 0 0 {s} 0 0 0 {s} 0 0 0 {s}")
     if len(asset) == 0:
         root.remove(asset)
     xml = ET.tostring(root, encoding="unicode")
@@ -283,6 +286,7 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
         variant_geoms=tuple(variant_geoms),
         variant_inertial=np.asarray(variant_inertial),
         floor_geom=name2id(mujoco.mjtObj.mjOBJ_GEOM, "floor"),
+        inactive_mesh=name2id(mujoco.mjtObj.mjOBJ_MESH, INACTIVE_MESH),
     )
     if cfg.robot:
         from warpcatch.assets.spec import load_spec

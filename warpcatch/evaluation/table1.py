@@ -12,7 +12,8 @@ A scenario is a named configuration of the catching episode (:data:`SCENARIOS`):
 | ``noise-15`` | the same with sigma = [15 cm, 15 deg] |
 | ``perturbation`` | the integrated system; a velocity change along [1, 0, 1] of 0.5-1.5 m/s after 0.1-0.2 s of flight |
 
-Each object runs in its own batch of worlds (a mesh object needs a scene of its own), ``trials``
+Each object runs in its own batch of worlds (so a cell's throws do not depend on which other
+objects run; mesh and primitive objects could share one batch, docs/meshes.md), ``trials``
 throws each, seeded per (scenario, object) from ``seed`` so any cell can be rerun alone. The
 work is spread over process shards, one (scenario, object) cell at a time. Without a gating
 network checkpoint, ``--without-gate`` runs the rows that use the integrated system with the

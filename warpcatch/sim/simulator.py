@@ -110,6 +110,7 @@ BUFFER_OVERFLOWS = _buffer_overflow_bits()
 SOLVER_LIMITS = int(mjw_overflow.ITERATIONS) | int(mjw_overflow.LS_ITERATIONS)  # counted, not faults
 # model fields batched per world when one batch mixes objects (see set_variants)
 VARIANT_FIELDS = ("geom_pos", "geom_size", "geom_rbound", "body_mass", "body_ipos", "body_iquat", "body_inertia")
+MESH_VARIANT_FIELDS = ("geom_dataid", "geom_aabb")  # and these when the batch mixes in mesh objects
 INACTIVE_SIZE = 1e-4  # m: an inactive variant's geoms shrink to this, at the body origin
 
 
@@ -138,7 +139,8 @@ class Simulator:
         self.rng = np.random.default_rng(cfg.seed)
         self.control_dt = cfg.decimation * sc.mjm.opt.timestep
         mjm = sc.mjm
-        batched = {f: n for f in VARIANT_FIELDS} if sc.nvariant > 1 else {}
+        batched = {f: n for f in VARIANT_FIELDS + (MESH_VARIANT_FIELDS if sc.inactive_mesh >= 0 else ())} \
+            if sc.nvariant > 1 else {}
         with wp.ScopedDevice(self.device):
             self.m = mjw.put_model(mjm, batch_sizes=batched)
             # Buffer overflows are faults (a silently wrong trajectory); solver iteration
@@ -216,6 +218,9 @@ class Simulator:
         self._var_base = vec3s(mjm.geom_pos[gids])
         self._var_size = vec3s(mjm.geom_size[gids])
         self._var_rbound = _f32(mjm.geom_rbound[gids], dev)
+        self._var_dataid = _i32(mjm.geom_dataid[gids], dev)
+        self._var_aabb = wp.array(np.asarray(mjm.geom_aabb[gids], np.float32).reshape(-1, 2, 3), dtype=wp.vec3,
+                                  device=dev)
         self._var_inertial = wp.array(sc.variant_inertial.astype(np.float32), dtype=wp.float32, device=dev)
         self._var_mass_dev = _f32([o.mass for o in sc.objects], dev)
         # gravity on the object alone (see SimConfig.gravity_compensation), set at each reset
@@ -434,8 +439,10 @@ class Simulator:
                 geom_variant_in=self._var_of_geom, geom_base_pos_in=self._var_base,
                 geom_base_size_in=self._var_size, geom_base_rbound_in=self._var_rbound,
                 inactive_size=INACTIVE_SIZE, inertial_in=self._var_inertial, mass_in=self._var_mass_dev,
-                body=sc.object_body,
+                body=sc.object_body, geom_base_dataid_in=self._var_dataid, geom_base_aabb_in=self._var_aabb,
+                inactive_mesh=sc.inactive_mesh,
                 geom_pos_out=m.geom_pos, geom_size_out=m.geom_size, geom_rbound_out=m.geom_rbound,
+                geom_dataid_out=m.geom_dataid, geom_aabb_out=m.geom_aabb,
                 body_mass_out=m.body_mass, body_ipos_out=m.body_ipos, body_iquat_out=m.body_iquat,
                 body_inertia_out=m.body_inertia,
             )
@@ -716,6 +723,9 @@ def _model_for_variant(scene: Scene, v: int) -> mujoco.MjModel:
             mjm.geom_pos[g] = 0.0
             mjm.geom_size[g] = INACTIVE_SIZE
             mjm.geom_rbound[g] = INACTIVE_SIZE
+            if scene.mjm.geom_dataid[g] >= 0 and scene.inactive_mesh >= 0:
+                mjm.geom_dataid[g] = scene.inactive_mesh
+                mjm.geom_aabb[g] = [0, 0, 0, INACTIVE_SIZE, INACTIVE_SIZE, INACTIVE_SIZE]
     iner = scene.variant_inertial[v]
     b = scene.object_body
     mjm.body_ipos[b], mjm.body_iquat[b], mjm.body_inertia[b] = iner[:3], iner[3:7], iner[7:]

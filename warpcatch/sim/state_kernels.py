@@ -144,11 +144,16 @@ def set_variants(
     inertial_in: wp.array2d(dtype=wp.float32),  # (nvariant, 10): ipos iquat inertia
     mass_in: wp.array(dtype=wp.float32),  # (nvariant,)
     body: int,
+    geom_base_dataid_in: wp.array(dtype=wp.int32),  # -1: not a mesh
+    geom_base_aabb_in: wp.array2d(dtype=wp.vec3),  # (ngeom_var, 2): centre, half size
+    inactive_mesh: int,  # mesh id of the tiny tetrahedron; -1: no mesh variants
     # Out:
     #   mujoco_warp Model
     geom_pos_out: wp.array2d(dtype=wp.vec3),
     geom_size_out: wp.array2d(dtype=wp.vec3),
     geom_rbound_out: wp.array2d(dtype=wp.float32),
+    geom_dataid_out: wp.array2d(dtype=wp.int32),
+    geom_aabb_out: wp.array3d(dtype=wp.vec3),
     body_mass_out: wp.array2d(dtype=wp.float32),
     body_ipos_out: wp.array2d(dtype=wp.vec3),
     body_iquat_out: wp.array2d(dtype=wp.quat),
@@ -156,20 +161,30 @@ def set_variants(
 ):
     """Pick each reset world's object: its geoms at full size, the other variants' geoms
     shrunk to a point at the body origin (inside the active object, so they never touch
-    anything), and the body's inertial frame set to the active object's."""
+    anything), and the body's inertial frame set to the active object's. A mesh geom (sizes do
+    not scale meshes) shows its own mesh when active and the tiny ``inactive_mesh`` otherwise."""
     w, j = wp.tid()
     if mask_in[w] == 0:
         return
     v = variant_in[w]
     g = geom_ids_in[j]
+    mesh = inactive_mesh >= 0 and geom_base_dataid_in[j] >= 0
     if geom_variant_in[j] == v:
         geom_pos_out[w, g] = geom_base_pos_in[j]
         geom_size_out[w, g] = geom_base_size_in[j]
         geom_rbound_out[w, g] = geom_base_rbound_in[j]
+        if mesh:
+            geom_dataid_out[w, g] = geom_base_dataid_in[j]
+            geom_aabb_out[w, g, 0] = geom_base_aabb_in[j, 0]
+            geom_aabb_out[w, g, 1] = geom_base_aabb_in[j, 1]
     else:
         geom_pos_out[w, g] = wp.vec3(0.0)
         geom_size_out[w, g] = wp.vec3(inactive_size)
         geom_rbound_out[w, g] = inactive_size
+        if mesh:
+            geom_dataid_out[w, g] = inactive_mesh
+            geom_aabb_out[w, g, 0] = wp.vec3(0.0)
+            geom_aabb_out[w, g, 1] = wp.vec3(inactive_size)
     if j == 0:
         body_mass_out[w, body] = mass_in[v]
         body_ipos_out[w, body] = wp.vec3(inertial_in[v, 0], inertial_in[v, 1], inertial_in[v, 2])
@@ -754,18 +769,20 @@ def launch_set_variants(
     *,
     # In:
     mask_in, variant_in, geom_ids_in, geom_variant_in, geom_base_pos_in, geom_base_size_in,
-    geom_base_rbound_in, inactive_size, inertial_in, mass_in, body,
+    geom_base_rbound_in, inactive_size, inertial_in, mass_in, body, geom_base_dataid_in, geom_base_aabb_in,
+    inactive_mesh,
     # Out:
-    geom_pos_out, geom_size_out, geom_rbound_out, body_mass_out, body_ipos_out, body_iquat_out,
-    body_inertia_out,
+    geom_pos_out, geom_size_out, geom_rbound_out, geom_dataid_out, geom_aabb_out, body_mass_out, body_ipos_out,
+    body_iquat_out, body_inertia_out,
 ):
     """One thread per (world, variant geom)."""
     wp.launch(
         set_variants, dim=(mask_in.shape[0], geom_ids_in.shape[0]),
         inputs=[mask_in, variant_in, geom_ids_in, geom_variant_in, geom_base_pos_in, geom_base_size_in,
-                geom_base_rbound_in, inactive_size, inertial_in, mass_in, body],
-        outputs=[geom_pos_out, geom_size_out, geom_rbound_out, body_mass_out, body_ipos_out, body_iquat_out,
-                 body_inertia_out],
+                geom_base_rbound_in, inactive_size, inertial_in, mass_in, body, geom_base_dataid_in,
+                geom_base_aabb_in, inactive_mesh],
+        outputs=[geom_pos_out, geom_size_out, geom_rbound_out, geom_dataid_out, geom_aabb_out, body_mass_out,
+                 body_ipos_out, body_iquat_out, body_inertia_out],
     )
 
 
