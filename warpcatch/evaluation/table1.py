@@ -61,10 +61,11 @@ WITHOUT_GATE_SWITCH = (0.15, 0.15)
 
 
 def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None,
-                 progress: bool = False, **task_options) -> dict:
+                 progress: bool = False, batches: tuple | None = None, **task_options) -> dict:
     """``episodes`` catching episodes of task ``catch`` or ``gate`` (each world's first episode),
     ``policy`` acting (None: zero actions, for the baselines). Per episode: success, failure
-    reason, object, switch step."""
+    reason, object, switch step. ``batches`` (first, stop): only those batches of ``num_envs``
+    worlds (batch b is seeded ``seed + b``), so a cell split into chunks gives the whole cell's."""
     from tqdm import tqdm
 
     from warpcatch.tasks.catch import FAILURES
@@ -83,7 +84,7 @@ def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, n
     rec = {k: [] for k in ("success", "failure", "variant", "switch_step")}
     bar = tqdm(total=episodes, desc=f"eval {task_name}", unit="ep", disable=not progress)
     zero = np.zeros((n, task.act_dim), np.float32)
-    for b in range(math.ceil(episodes / n)):
+    for b in range(*(batches or (0, math.ceil(episodes / n)))):
         obs = task.reset(seed=seed + b)
         variant = task.variant.copy()
         alive = np.ones(n, bool)
@@ -143,7 +144,7 @@ class CellWorker:
         self.without_gate = without_gate
 
     def cell(self, scenario: str, obj: str, trials: int, seed: int, num_envs: int | None = None,
-             after_switch: str = "agent", switch_time=None) -> dict:
+             after_switch: str = "agent", switch_time=None, batches: tuple | None = None) -> dict:
         """One (scenario, object) cell; ``after_switch`` "scripted" / "none" (hand-coded switch
         rows only) runs a baseline instead of the grasping policy, ``switch_time`` overrides T."""
         integrated, opts = SCENARIOS[scenario]
@@ -155,30 +156,99 @@ class CellWorker:
         if integrated and not self.without_gate:
             gate_opts = {k: v for k, v in (self.gate.extra.get("task_config") or {}).items()
                          if k not in ("objects", "switch_time")}
-            res = run_episodes("gate", self.gate, trials, seed=s, num_envs=num_envs,
+            res = run_episodes("gate", self.gate, trials, seed=s, num_envs=num_envs, batches=batches,
                                **{**gate_opts, "objects": (obj,), "grasp_checkpoint": str(self.grasp_path), **opts})
             system = "integrated (gating network)"
         else:
             extra = {"switch_time": WITHOUT_GATE_SWITCH} if integrated else {}
             res = run_episodes("catch", self.grasp if after_switch == "agent" else None, trials, seed=s,
-                               num_envs=num_envs, **{**base, "objects": (obj,), "after_switch": after_switch, **extra,
-                                                     **opts})
+                               num_envs=num_envs, batches=batches,
+                               **{**base, "objects": (obj,), "after_switch": after_switch, **extra, **opts})
             system = (f"hand-coded switch T={WITHOUT_GATE_SWITCH[0]} s (no gating network)" if integrated
                       else "hand-coded switch")
             if after_switch != "agent":
                 system += f", {after_switch} grasp"
+        if batches is not None:  # a chunk: the raw episodes, merged by merge_chunks
+            return {"R": {k: v.tolist() for k, v in res["R"].items()}, "failures": res["failures"], "dt": res["dt"],
+                    "scenario": scenario, "object": obj, "seed": s, "system": system}
         out = summarise(res)
         out.update({"scenario": scenario, "object": obj, "seed": s, "system": system})
         return out
 
 
+def merge_chunks(chunks: list[dict]) -> dict:
+    """One cell's summary from its chunks (in batch order): the same as the cell run whole."""
+    R = {k: np.concatenate([np.asarray(c["R"][k]) for c in chunks]) for k in chunks[0]["R"]}
+    out = summarise({"R": R, "failures": chunks[0]["failures"], "dt": chunks[0]["dt"]})
+    out.update({k: chunks[0][k] for k in ("scenario", "object", "seed", "system")})
+    return out
+
+
+def run_cells_ray(cells, trials: int, seed: int, kw: dict, num_envs: int | None, address: str,
+                  progress: bool = True) -> list[dict]:
+    """The cells as Ray tasks of (scenario, object, seed chunk): a chunk is one batch of
+    ``num_envs`` worlds (seeded as in a local run), run by one of a pool of CellWorker actors
+    (one per CPU Ray offers). Results are keyed by (cell, chunk), so a task Ray retries after its
+    worker died is counted once. ``address``: "auto" (a running cluster, else a local one
+    started here) or a cluster address (``ray://host:10001`` or ``host:6379``)."""
+    import os
+
+    from tqdm import tqdm
+
+    from warpcatch.assets.objects import USER_CATALOG_ENV
+
+    try:
+        import ray
+        from ray.util import ActorPool
+    except ImportError:
+        raise WarpcatchError("--ray needs Ray: pip install 'warpcatch[ray]'") from None
+    env = {k: os.environ[k] for k in (USER_CATALOG_ENV, "WARPCATCH_DATA", "WARPCATCH_OBJECTS") if k in os.environ}
+    runtime_env = {"env_vars": env} if env else None
+    started = False
+    if not ray.is_initialized():
+        try:
+            ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+        except ConnectionError:
+            if address != "auto":
+                raise WarpcatchError(f"--ray {address}: no Ray cluster there") from None
+            ray.init(runtime_env=runtime_env, log_to_driver=False, include_dashboard=False)
+        started = True
+    try:
+        n = int(num_envs or min(trials, 128))
+        nb = math.ceil(trials / n)
+        tasks = [(i, b) for i in range(len(cells)) for b in range(nb)]
+        nactors = max(1, min(len(tasks), int(ray.available_resources().get("CPU", 1))))
+        # a worker that dies: its actor is restarted and the task retried (max_task_retries)
+        worker = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=3)(CellWorker)
+        pool = ActorPool([worker.options(runtime_env=runtime_env).remote(**kw) for _ in range(nactors)])
+
+        def call(actor, ib):
+            c = cells[ib[0]]
+            extra = (list(c[2:4]) + [None, None])[:2] if len(c) > 2 else ["agent", None]
+            return actor.cell.remote(c[0], c[1], trials, seed, n, *extra, (ib[1], ib[1] + 1))
+
+        got: dict = {}
+        bar = tqdm(total=len(tasks), desc="ray chunks", unit="chunk", disable=not progress)
+        for key, r in zip(tasks, pool.map(call, tasks)):
+            got[key] = r  # keyed by (cell, chunk): a retried task replaces, never adds
+            bar.update(1)
+        bar.close()
+        return [merge_chunks([got[(i, b)] for b in range(nb)]) for i in range(len(cells))]
+    finally:
+        if started:
+            ray.shutdown()
+
+
 def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, shards: int = 1, progress=True,
-              num_envs: int | None = None) -> list[dict]:
+              num_envs: int | None = None, ray: str | None = None) -> list[dict]:
     """Evaluate ``cells`` over ``shards`` processes (in order): (scenario, object) tuples, optionally
-    with ``after_switch`` and ``switch_time`` for :meth:`CellWorker.cell`."""
+    with ``after_switch`` and ``switch_time`` for :meth:`CellWorker.cell`; with ``ray`` (an
+    address or "auto") as Ray tasks instead (:func:`run_cells_ray`), with the same results."""
     from tqdm import tqdm
 
     kw = {"grasp": str(grasp), "gate": None if gate is None else str(gate), "without_gate": without_gate}
+    if ray is not None:
+        return run_cells_ray(cells, trials, seed, kw, num_envs, ray, progress)
     bar = tqdm(total=len(cells), desc="cells", unit="cell", disable=not progress)
     out = []
     if shards <= 1:
@@ -288,6 +358,9 @@ def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
     p.add_argument("--without-gate", action="store_true",
                    help="run the integrated system's rows with the hand-coded switch at T = 0.15 s")
     p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes (default 2)")
+    p.add_argument("--ray", default=None, metavar="auto|ADDRESS",
+                   help="run the (scenario, object, seed chunk) tasks on Ray: auto (a running cluster, else a "
+                   "local one) or a cluster address; needs warpcatch[ray]")
     p.add_argument("--num-envs", type=int_flag(1, 100_000), default=None, help="worlds per cell at once")
     p.add_argument("--out", type=Path, default=None, help="output folder")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -379,7 +452,7 @@ def eval_main(args) -> int:
     out = prepare_dir(args.out) if args.out else None
     t0 = time.time()
     res = run_cells([(args.scenario, ob) for ob in objects], args.trials, args.seed, grasp, gate, args.without_gate,
-                    shards=args.shards, progress=not args.json, num_envs=args.num_envs)
+                    shards=args.shards, progress=not args.json, num_envs=args.num_envs, ray=args.ray)
     tab = table(res, [args.scenario], objects)[args.scenario]
     doc = {"scenario": args.scenario, "trials": args.trials, "seed": args.seed, "success_rate": tab["avg"],
            "per_object": tab["per_object"], "failures": tab["failures"], "failures_per_object":
@@ -435,7 +508,8 @@ def table1_main(args) -> int:
     out = prepare_dir(args.out or Path("runs") / "table1")
     t0 = time.time()
     res = run_cells([(sc, ob) for sc in scenarios for ob in objects], args.trials, args.seed, grasp, gate,
-                    args.without_gate, shards=args.shards, progress=not args.json, num_envs=args.num_envs)
+                    args.without_gate, shards=args.shards, progress=not args.json, num_envs=args.num_envs,
+                    ray=args.ray)
     tab = table(res, scenarios, objects)
     meta = {"trials": args.trials, "seed": args.seed, "objects": objects, "grasp": str(grasp),
             "gate": None if gate is None else str(gate), "without_gate": bool(args.without_gate),
