@@ -80,7 +80,8 @@ def test_major_axis_rule_against_the_shipped_catalog():
 # --- the user catalog ------------------------------------------------------------------------
 def test_user_catalog_is_outside_the_package(tmp_path, monkeypatch):
     monkeypatch.setenv("WARPCATCH_DATA", str(tmp_path / "data"))
-    monkeypatch.delenv("WARPCATCH_CATALOG", raising=False)
+    monkeypatch.setenv("WARPCATCH_CATALOG", "unset-after-the-test")  # recorded, so undone at the end
+    monkeypatch.delenv("WARPCATCH_CATALOG")
     assert O.default_user_catalog_path() == (tmp_path / "data" / "catalog.toml").resolve()
     assert O.objects_dir() not in O.default_user_catalog_path().parents
     src = tmp_path / "cube.obj"
@@ -94,7 +95,12 @@ def test_user_catalog_is_outside_the_package(tmp_path, monkeypatch):
     # --catalog (use_user_catalog) moves it, for this process and the ones it starts
     other = tmp_path / "elsewhere" / "c.toml"
     O.use_user_catalog(other)
-    assert O.default_user_catalog_path() == other.resolve() and "cube" not in O.load_catalog()
+    assert O.default_user_catalog_path() == other.resolve()
+    with pytest.raises(WarpcatchError, match="catalog file not found"):  # named, so it must exist
+        O.load_catalog()
+    other.parent.mkdir()
+    other.write_text("version = 1\n")
+    assert "cube" not in O.load_catalog() and len(O.load_catalog()) == 18
 
 
 def test_reimport_is_cached_by_content_hash(tmp_path):
