@@ -12,7 +12,8 @@ A scenario is a named configuration of the catching episode (:data:`SCENARIOS`):
 | ``noise-15`` | the same with sigma = [15 cm, 15 deg] |
 | ``perturbation`` | the integrated system; a velocity change along [1, 0, 1] of 0.5-1.5 m/s after 0.1-0.2 s of flight |
 
-Each object runs in its own batch of worlds (a mesh object needs a scene of its own), ``trials``
+Each object runs in its own batch of worlds (so a cell's throws do not depend on which other
+objects run; mesh and primitive objects could share one batch, docs/meshes.md), ``trials``
 throws each, seeded per (scenario, object) from ``seed`` so any cell can be rerun alone. The
 work is spread over process shards, one (scenario, object) cell at a time. Without a gating
 network checkpoint, ``--without-gate`` runs the rows that use the integrated system with the
@@ -60,10 +61,11 @@ WITHOUT_GATE_SWITCH = (0.15, 0.15)
 
 
 def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None,
-                 progress: bool = False, **task_options) -> dict:
+                 progress: bool = False, batches: tuple | None = None, **task_options) -> dict:
     """``episodes`` catching episodes of task ``catch`` or ``gate`` (each world's first episode),
     ``policy`` acting (None: zero actions, for the baselines). Per episode: success, failure
-    reason, object, switch step."""
+    reason, object, switch step. ``batches`` (first, stop): only those batches of ``num_envs``
+    worlds (batch b is seeded ``seed + b``), so a cell split into chunks gives the whole cell's."""
     from tqdm import tqdm
 
     from warpcatch.tasks.catch import FAILURES
@@ -82,7 +84,7 @@ def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, n
     rec = {k: [] for k in ("success", "failure", "variant", "switch_step")}
     bar = tqdm(total=episodes, desc=f"eval {task_name}", unit="ep", disable=not progress)
     zero = np.zeros((n, task.act_dim), np.float32)
-    for b in range(math.ceil(episodes / n)):
+    for b in range(*(batches or (0, math.ceil(episodes / n)))):
         obs = task.reset(seed=seed + b)
         variant = task.variant.copy()
         alive = np.ones(n, bool)
@@ -142,7 +144,7 @@ class CellWorker:
         self.without_gate = without_gate
 
     def cell(self, scenario: str, obj: str, trials: int, seed: int, num_envs: int | None = None,
-             after_switch: str = "agent", switch_time=None) -> dict:
+             after_switch: str = "agent", switch_time=None, batches: tuple | None = None) -> dict:
         """One (scenario, object) cell; ``after_switch`` "scripted" / "none" (hand-coded switch
         rows only) runs a baseline instead of the grasping policy, ``switch_time`` overrides T."""
         integrated, opts = SCENARIOS[scenario]
@@ -154,30 +156,99 @@ class CellWorker:
         if integrated and not self.without_gate:
             gate_opts = {k: v for k, v in (self.gate.extra.get("task_config") or {}).items()
                          if k not in ("objects", "switch_time")}
-            res = run_episodes("gate", self.gate, trials, seed=s, num_envs=num_envs,
+            res = run_episodes("gate", self.gate, trials, seed=s, num_envs=num_envs, batches=batches,
                                **{**gate_opts, "objects": (obj,), "grasp_checkpoint": str(self.grasp_path), **opts})
             system = "integrated (gating network)"
         else:
             extra = {"switch_time": WITHOUT_GATE_SWITCH} if integrated else {}
             res = run_episodes("catch", self.grasp if after_switch == "agent" else None, trials, seed=s,
-                               num_envs=num_envs, **{**base, "objects": (obj,), "after_switch": after_switch, **extra,
-                                                     **opts})
+                               num_envs=num_envs, batches=batches,
+                               **{**base, "objects": (obj,), "after_switch": after_switch, **extra, **opts})
             system = (f"hand-coded switch T={WITHOUT_GATE_SWITCH[0]} s (no gating network)" if integrated
                       else "hand-coded switch")
             if after_switch != "agent":
                 system += f", {after_switch} grasp"
+        if batches is not None:  # a chunk: the raw episodes, merged by merge_chunks
+            return {"R": {k: v.tolist() for k, v in res["R"].items()}, "failures": res["failures"], "dt": res["dt"],
+                    "scenario": scenario, "object": obj, "seed": s, "system": system}
         out = summarise(res)
         out.update({"scenario": scenario, "object": obj, "seed": s, "system": system})
         return out
 
 
+def merge_chunks(chunks: list[dict]) -> dict:
+    """One cell's summary from its chunks (in batch order): the same as the cell run whole."""
+    R = {k: np.concatenate([np.asarray(c["R"][k]) for c in chunks]) for k in chunks[0]["R"]}
+    out = summarise({"R": R, "failures": chunks[0]["failures"], "dt": chunks[0]["dt"]})
+    out.update({k: chunks[0][k] for k in ("scenario", "object", "seed", "system")})
+    return out
+
+
+def run_cells_ray(cells, trials: int, seed: int, kw: dict, num_envs: int | None, address: str,
+                  progress: bool = True) -> list[dict]:
+    """The cells as Ray tasks of (scenario, object, seed chunk): a chunk is one batch of
+    ``num_envs`` worlds (seeded as in a local run), run by one of a pool of CellWorker actors
+    (one per CPU Ray offers). Results are keyed by (cell, chunk), so a task Ray retries after its
+    worker died is counted once. ``address``: "auto" (a running cluster, else a local one
+    started here) or a cluster address (``ray://host:10001`` or ``host:6379``)."""
+    import os
+
+    from tqdm import tqdm
+
+    from warpcatch.assets.objects import USER_CATALOG_ENV
+
+    try:
+        import ray
+        from ray.util import ActorPool
+    except ImportError:
+        raise WarpcatchError("--ray needs Ray: pip install 'warpcatch[ray]'") from None
+    env = {k: os.environ[k] for k in (USER_CATALOG_ENV, "WARPCATCH_DATA", "WARPCATCH_OBJECTS") if k in os.environ}
+    runtime_env = {"env_vars": env} if env else None
+    started = False
+    if not ray.is_initialized():
+        try:
+            ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+        except ConnectionError:
+            if address != "auto":
+                raise WarpcatchError(f"--ray {address}: no Ray cluster there") from None
+            ray.init(runtime_env=runtime_env, log_to_driver=False, include_dashboard=False)
+        started = True
+    try:
+        n = int(num_envs or min(trials, 128))
+        nb = math.ceil(trials / n)
+        tasks = [(i, b) for i in range(len(cells)) for b in range(nb)]
+        nactors = max(1, min(len(tasks), int(ray.available_resources().get("CPU", 1))))
+        # a worker that dies: its actor is restarted and the task retried (max_task_retries)
+        worker = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=3)(CellWorker)
+        pool = ActorPool([worker.options(runtime_env=runtime_env).remote(**kw) for _ in range(nactors)])
+
+        def call(actor, ib):
+            c = cells[ib[0]]
+            extra = (list(c[2:4]) + [None, None])[:2] if len(c) > 2 else ["agent", None]
+            return actor.cell.remote(c[0], c[1], trials, seed, n, *extra, (ib[1], ib[1] + 1))
+
+        got: dict = {}
+        bar = tqdm(total=len(tasks), desc="ray chunks", unit="chunk", disable=not progress)
+        for key, r in zip(tasks, pool.map(call, tasks)):
+            got[key] = r  # keyed by (cell, chunk): a retried task replaces, never adds
+            bar.update(1)
+        bar.close()
+        return [merge_chunks([got[(i, b)] for b in range(nb)]) for i in range(len(cells))]
+    finally:
+        if started:
+            ray.shutdown()
+
+
 def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, shards: int = 1, progress=True,
-              num_envs: int | None = None) -> list[dict]:
+              num_envs: int | None = None, ray: str | None = None) -> list[dict]:
     """Evaluate ``cells`` over ``shards`` processes (in order): (scenario, object) tuples, optionally
-    with ``after_switch`` and ``switch_time`` for :meth:`CellWorker.cell`."""
+    with ``after_switch`` and ``switch_time`` for :meth:`CellWorker.cell`; with ``ray`` (an
+    address or "auto") as Ray tasks instead (:func:`run_cells_ray`), with the same results."""
     from tqdm import tqdm
 
     kw = {"grasp": str(grasp), "gate": None if gate is None else str(gate), "without_gate": without_gate}
+    if ray is not None:
+        return run_cells_ray(cells, trials, seed, kw, num_envs, ray, progress)
     bar = tqdm(total=len(cells), desc="cells", unit="cell", disable=not progress)
     out = []
     if shards <= 1:
@@ -274,9 +345,12 @@ def _heatmap(path, tab: dict, objects) -> None:
 
 # --- CLI ----------------------------------------------------------------------------------------
 def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
+    from warpcatch.assets.objects import add_catalog_argument
     from warpcatch.configs import int_flag
 
-    p.add_argument("--objects", default="all", help="train, test, all, or a comma-separated list of names")
+    p.add_argument("--objects", default=None, help="train, test, all, or a comma-separated list of names "
+                   "(default all, or only the --mesh / --objects-dir objects when there are any)")
+    add_catalog_argument(p, "; --mesh imports go to it")
     p.add_argument("--trials", type=int_flag(1, 100_000), default=trials_default, help="throws per object")
     p.add_argument("--seed", type=int_flag(0, 2**31 - 1), default=EVAL_SEED, help=f"evaluation seed ({EVAL_SEED})")
     p.add_argument("--grasp", default=None, help=f"grasping policy (default {shipped_checkpoint('grasp')})")
@@ -284,21 +358,78 @@ def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
     p.add_argument("--without-gate", action="store_true",
                    help="run the integrated system's rows with the hand-coded switch at T = 0.15 s")
     p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes (default 2)")
+    p.add_argument("--ray", default=None, metavar="auto|ADDRESS",
+                   help="run the (scenario, object, seed chunk) tasks on Ray: auto (a running cluster, else a "
+                   "local one) or a cluster address; needs warpcatch[ray]")
     p.add_argument("--num-envs", type=int_flag(1, 100_000), default=None, help="worlds per cell at once")
     p.add_argument("--out", type=Path, default=None, help="output folder")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _positive_number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return v
+
+
+def _mesh_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mesh", nargs="+", default=None, metavar="FILE",
+                   help="object files (OBJ, STL, DAE, PLY, or URDF with its meshes) to import and catch")
+    p.add_argument("--objects-dir", type=Path, default=None, metavar="DIR",
+                   help="a folder of objects (e.g. a YCB or Google Scanned Objects download): one per file or "
+                   "subfolder")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scale", type=_positive_number, default=None, help="scale the meshes to metres (default 1)")
+    g.add_argument("--fit-size", type=_positive_number, default=None, metavar="METRES",
+                   help="scale each mesh so its longest side is this long")
+    p.add_argument("--mass", type=_positive_number, default=None, help="kg (default 0.3, the paper's)")
 
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     """``warpcatch eval catch``."""
     p.add_argument("--scenario", required=True, choices=tuple(SCENARIOS), help="a scenario of the paper's Table I")
     _common(p, 100)
+    _mesh_arguments(p)
 
 
-def _checkpoints(args, scenarios):
+def import_objects(args) -> tuple[list[dict], list[dict]]:
+    """``--mesh`` / ``--objects-dir``: import each object file into the user catalog (cached by
+    content hash). Returns (imported: name, file, cached, warnings; skipped: file, error). A
+    bad file is skipped and the others still run; when none imports, the one-line error."""
+    from warpcatch.assets.objects import discover_object_files, import_object
+
+    files = [(Path(f), None, None) for f in (getattr(args, "mesh", None) or [])]
+    if getattr(args, "objects_dir", None) is not None:
+        root = Path(args.objects_dir)
+        files += [(f, hint, root) for f, hint in discover_object_files(root)]
+    imported, skipped = [], []
+    for f, hint, root in files:
+        try:
+            res = import_object(f, scale=args.scale, fit_size=args.fit_size, mass=args.mass, catalog=args.catalog,
+                                root=root, name_hint=hint)
+        except WarpcatchError as e:
+            skipped.append({"file": str(f), "error": str(e)})
+            continue
+        imported.append({"name": res.spec.name, "file": str(f), "cached": res.cached, "warnings": list(res.warnings)})
+    if files and not imported:
+        if len(skipped) == 1:
+            raise WarpcatchError(skipped[0]["error"])
+        raise WarpcatchError(f"no object could be imported ({len(skipped)} files); first: {skipped[0]['error']}")
+    return imported, skipped
+
+
+def _checkpoints(args, scenarios, extra=()):
     from warpcatch.assets.objects import load_catalog
 
-    objects = load_catalog().select(args.objects)
+    if args.objects is None and extra:
+        objects = []
+    else:
+        objects = load_catalog().select(args.objects or "all")
+    objects += [n for n in extra if n not in objects]
     grasp = Path(args.grasp or shipped_checkpoint("grasp"))
     gate = Path(args.gate) if args.gate else shipped_checkpoint("gate")
     need_gate = any(SCENARIOS[s][0] for s in scenarios) and not args.without_gate
@@ -310,48 +441,79 @@ def _checkpoints(args, scenarios):
 
 
 def eval_main(args) -> int:
-    from warpcatch.io_util import json_text, prepare_dir, write_json_atomic
+    import sys
 
-    objects, grasp, gate = _checkpoints(args, [args.scenario])
+    from warpcatch.io_util import json_text, prepare_dir, write_json_atomic, write_text_atomic
+
+    imported, skipped = import_objects(args)
+    for sk in skipped:  # one line each; the other objects still run
+        print(f"warpcatch: error: {' '.join(sk['error'].split())} (skipped; the other objects run)", file=sys.stderr)
+    objects, grasp, gate = _checkpoints(args, [args.scenario], [m["name"] for m in imported])
     out = prepare_dir(args.out) if args.out else None
     t0 = time.time()
     res = run_cells([(args.scenario, ob) for ob in objects], args.trials, args.seed, grasp, gate, args.without_gate,
-                    shards=args.shards, progress=not args.json, num_envs=args.num_envs)
+                    shards=args.shards, progress=not args.json, num_envs=args.num_envs, ray=args.ray)
     tab = table(res, [args.scenario], objects)[args.scenario]
     doc = {"scenario": args.scenario, "trials": args.trials, "seed": args.seed, "success_rate": tab["avg"],
            "per_object": tab["per_object"], "failures": tab["failures"], "failures_per_object":
            tab["failures_per_object"], "system": tab["system"], "paper_avg": paper_value(args.scenario),
-           "wall_time_s": round(time.time() - t0, 1)}
+           "wall_time_s": round(time.time() - t0, 1), "imported": imported, "skipped": skipped}
     if out is not None:
         write_json_atomic(out / f"eval_{args.scenario}.json", doc)
+        write_text_atomic(out / f"eval_{args.scenario}.md", object_table_md(doc) + "\n")
     if args.json:
         print(json_text(doc, indent=None))
         return 0
     print(f"{args.scenario} ({tab['system']}), {args.trials} throws per object: success {tab['avg']:.1f} % "
-          f"(paper {paper_value(args.scenario)} %); failures {tab['failures']}")
-    for ob, v in tab["per_object"].items():
-        print(f"  {ob:14s} {v:5.1f} %  (paper {paper_value(args.scenario, ob)})")
+          f"(paper {paper_value(args.scenario)} %)")
+    print(object_table_md(doc))
     return 0
+
+
+def object_table_md(doc: dict) -> str:
+    """The per-object table of ``eval catch`` (Markdown): success, the paper's, failure reasons."""
+    from warpcatch.tasks.catch import FAILURES
+
+    reasons = [f for f in FAILURES[1:]]
+    src = {m["name"]: Path(m["file"]).name for m in doc.get("imported", [])}
+    head = ["object", "success %", "paper %", *reasons, "source"]
+    rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for ob, v in doc["per_object"].items():
+        f = doc["failures_per_object"].get(ob, {})
+        paper = paper_value(doc["scenario"], ob)
+        rows.append("| " + " | ".join([ob, f"{v:.0f}", "" if paper is None else str(paper),
+                                        *[str(f.get(r, 0)) for r in reasons], src.get(ob, "catalog")]) + " |")
+    for sk in doc.get("skipped", []):
+        rows.append("| " + " | ".join([Path(sk["file"]).name, "-", "", *[""] * len(reasons),
+                                        "not imported: " + " ".join(sk["error"].split()).replace("|", "/")]) + " |")
+    return "\n".join(rows)
 
 
 def add_table1_arguments(p: argparse.ArgumentParser) -> None:
     """``warpcatch eval table1``."""
     _common(p, 100)
+    _mesh_arguments(p)
 
 
 def table1_main(args) -> int:
+    import sys
+
     from warpcatch.io_util import json_text, prepare_dir
 
     scenarios = list(SCENARIOS)
-    objects, grasp, gate = _checkpoints(args, scenarios)
+    imported, skipped = import_objects(args)
+    for sk in skipped:
+        print(f"warpcatch: error: {' '.join(sk['error'].split())} (skipped; the other objects run)", file=sys.stderr)
+    objects, grasp, gate = _checkpoints(args, scenarios, [m["name"] for m in imported])
     out = prepare_dir(args.out or Path("runs") / "table1")
     t0 = time.time()
     res = run_cells([(sc, ob) for sc in scenarios for ob in objects], args.trials, args.seed, grasp, gate,
-                    args.without_gate, shards=args.shards, progress=not args.json, num_envs=args.num_envs)
+                    args.without_gate, shards=args.shards, progress=not args.json, num_envs=args.num_envs,
+                    ray=args.ray)
     tab = table(res, scenarios, objects)
     meta = {"trials": args.trials, "seed": args.seed, "objects": objects, "grasp": str(grasp),
             "gate": None if gate is None else str(gate), "without_gate": bool(args.without_gate),
-            "wall_time_s": round(time.time() - t0, 1), "cells": res}
+            "wall_time_s": round(time.time() - t0, 1), "cells": res, "imported": imported, "skipped": skipped}
     doc = write_outputs(out, tab, objects, meta)
     if args.json:
         print(json_text(doc, indent=None))
