@@ -338,18 +338,25 @@ def test_palm_kinematics_equals_arm_kinematics(scene):
 
 
 @pytest.mark.slow
-def test_controller_matches_the_catching_task_on_the_same_state():
+@pytest.mark.parametrize("predictor,target_tol,obs_tol", [("predictor", 1e-9, 1e-5), ("predictor_stream", 1e-5, 1e-2)])
+def test_controller_matches_the_catching_task_on_the_same_state(predictor, target_tol, obs_tol):
     """Fed the simulator's 100 Hz samples and joint states, the controller computes the
     catching task's palm pose, grasp centre, palm velocity, target, S_r and S_g (all but the
-    object's velocity: exact in the task, a backward difference here); ~7 s."""
+    object's velocity: exact in the task, a backward difference here); ~7 s. The window model
+    recomputes the same float32 products in both, so their targets agree exactly; the stream
+    model's carried state is built by differently shaped batches (the controller's observations
+    arrive one at a time), so float32 rounding leaves ~1e-6 m between their target positions and
+    up to ~5e-3 in S_r's orientation terms (the predicted rotation, carried over ~30 steps)."""
     import torch
 
     from warpcatch.geometry import mat_to_quat
+    from warpcatch.paths import shipped_checkpoint
     from warpcatch.tasks.catch import CatchConfig, CatchTask
     from warpcatch.tasks.reach import reach_observation
 
     torch.set_num_threads(1)
-    task = CatchTask(num_envs=2, config=CatchConfig(graph=False))
+    cfg = CatchConfig(graph=False, predictor_checkpoint=str(shipped_checkpoint(predictor)))
+    task = CatchTask(num_envs=2, config=cfg)
     sim = task.sim
     s = CatchingSystem(task.reach, task.scorer, task.predictor, lambda o: np.zeros((len(o), 22)), n=2,
                        scene=sim.scene, objects=[task.cfg.objects[v] for v in task.variant], switch_time=0.0)
@@ -386,9 +393,9 @@ def test_controller_matches_the_catching_task_on_the_same_state():
     res = s.act(q, qd, fq, hs["time"][:, -1])
     _, obs, have = task._reach_actions(np.ones(2, bool))
     assert have.all() and res["have_target"].all()
-    np.testing.assert_allclose(res["target_pos"], task.selector.target_pos, atol=1e-9)
+    np.testing.assert_allclose(res["target_pos"], task.selector.target_pos, atol=target_tol)
     np.testing.assert_allclose(np.clip(reach_observation(p, pq, res["target_pos"], res["target_quat"], task.v_approach),
-                                       -3.0, 3.0), obs, atol=1e-5)
+                                       -3.0, 3.0), obs, atol=obs_tol)
 
 
 def test_from_checkpoints_checks_what_it_loads(tmp_path):
