@@ -79,3 +79,13 @@ def test_gate_task_blends_the_frozen_policies(tiny_grasp):
     assert (parts["grasp"][[0, 3]] == 0).all() and parts["reach"][1] == 0
     assert (r.info["phase"] == np.array([0, 1, 0, 0])).all()  # w_g > 0.5 counts as switched
     t.close()
+
+
+def test_switch_duration_counts_the_hand_over_from_below_low_to_above_high():
+    from warpcatch.learn.gate import switch_duration
+
+    w = [0.0, 0.05, 0.2, 0.5, 0.95, 1.0]  # last below 0.1 at step 1, first above 0.9 at step 4
+    assert switch_duration(w, 0.02) == pytest.approx(0.06)
+    assert switch_duration([0.0, 0.5, 0.6, 0.4], 0.02) is None  # never above 0.9
+    assert switch_duration([0.95, 1.0, 0.05, 0.5], 0.02) is None  # above 0.9 only before it was low
+    assert switch_duration([0.0, 0.95, 0.0, 0.2, 0.99], 0.02) == pytest.approx(0.02)  # the first hand-over

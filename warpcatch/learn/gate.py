@@ -32,6 +32,75 @@ def evaluate_gate(policy, episodes: int = 50, objects=None, seed: int = 900_001,
             "episodes_per_object": int(episodes)}
 
 
+def switch_duration(w_g, dt: float, low: float = 0.1, high: float = 0.9):
+    """Seconds from the last step with ``w_g < low`` before ``w_g`` first exceeds ``high`` to that
+    step (the blend's hand-over); None when it never goes from below ``low`` to above ``high``."""
+    import numpy as np
+
+    w_g = np.asarray(w_g, np.float64)
+    lo = np.flatnonzero(w_g < low)
+    if not lo.size:
+        return None
+    hi = np.flatnonzero((w_g > high) & (np.arange(len(w_g)) > lo[0]))
+    if not hi.size:
+        return None
+    return float((hi[0] - lo[lo < hi[0]][-1]) * dt)
+
+
+def gating_traces(policy, trials: int = 16, objects=None, seed: int = 900_101, **task_options) -> dict:
+    """Fig. 10's data: per trial and control step, the gating weight w_g and the hand-object
+    distance (grasp centre to object centre), over ``trials`` throws spread over ``objects``; and
+    each trial's switch duration (:func:`switch_duration`: w_g from below 0.1 to above 0.9; ours,
+    the paper reports a mean of 0.15 s without saying how it is measured)."""
+    import numpy as np
+
+    from warpcatch.tasks.reach import TRAINING_OBJECTS
+    from warpcatch.tasks.registry import make_task
+
+    objects = tuple(objects or TRAINING_OBJECTS)
+    task = make_task("gate", int(trials), seed=seed, **{**task_options, "objects": objects})
+    task.world_objects = np.arange(task.num_envs) % len(objects)
+    obs = task.reset(seed=seed)
+    w, d = [], []
+    success = np.zeros(task.num_envs, bool)
+    for _ in range(task.max_episode_steps):
+        r = task.step(policy(obs))
+        w.append(r.info["w_g"])
+        d.append(r.info["hand_object_distance"])
+        success |= r.success
+        obs = r.obs
+        if r.done.all():
+            break
+    task.close()
+    w, d = np.asarray(w).T, np.asarray(d).T  # (trials, steps)
+    durations = [switch_duration(row, task.dt) for row in w]
+    done = [x for x in durations if x is not None]
+    return {"w_g": w, "distance": d, "success": success, "objects": [objects[i % len(objects)] for i in range(len(w))],
+            "dt": task.dt, "switch_duration_s": durations,
+            "mean_switch_duration_s": float(np.mean(done)) if done else None}
+
+
+def gating_figure(path, traces: dict) -> None:
+    """Fig. 10: w_g against the hand-object distance, one line per trial (caught: coloured)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.4))
+    for wg, dist, ok in zip(traces["w_g"], traces["distance"], traces["success"]):
+        ax.plot(dist, wg, color="tab:blue" if ok else "0.6", lw=1.2 if ok else 0.8, alpha=0.9 if ok else 0.6)
+    m = traces["mean_switch_duration_s"]
+    ax.set_xlim(0.0, 1.0)
+    ax.set_xlabel("hand-object distance (m)")
+    ax.set_ylabel("gating weight $w_g$")
+    ax.set_title(f"gating weights, {len(traces['w_g'])} throws (blue: caught); mean switch "
+                 + (f"{m:.2f} s" if m is not None else "n/a"), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def add_train_arguments(p: argparse.ArgumentParser) -> None:
     from warpcatch.learn.recipes import add_train_command_arguments
 
@@ -55,6 +124,9 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     add_catalog_argument(p)
     p.add_argument("--episodes", type=int_flag(1, 100_000), default=50, help="throws per object (default 50)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--out", default=None, help="folder for Fig. 10 (gating_weights.png) and gate_eval.json")
+    p.add_argument("--figure-trials", type=int_flag(1, 4096), default=16,
+                   help="throws drawn in Fig. 10 (default 16, over the training objects)")
 
 
 def eval_main(args) -> int:
@@ -67,8 +139,22 @@ def eval_main(args) -> int:
     if policy.extra.get("task") != "gate":
         raise WarpcatchError(f"{policy.path}: a policy for task {policy.extra.get('task')!r}, not the gate task")
     opts = {k: v for k, v in (policy.extra.get("task_config") or {}).items() if k != "objects"}
+    out = None
+    if args.out:
+        from warpcatch.io_util import prepare_dir
+
+        out = prepare_dir(args.out)
     res = evaluate_gate(policy, episodes=args.episodes, objects=objects, progress=not args.json, **opts)
     res["checkpoint"] = str(policy.path)
+    if out is not None:
+        from warpcatch.io_util import write_json_atomic
+
+        tr = gating_traces(policy, trials=args.figure_trials, **opts)
+        gating_figure(out / "gating_weights.png", tr)
+        res["figure"] = {"path": str(out / "gating_weights.png"), "trials": len(tr["w_g"]),
+                         "caught": int(tr["success"].sum()), "mean_switch_duration_s": tr["mean_switch_duration_s"],
+                         "switch_duration_s": tr["switch_duration_s"]}
+        write_json_atomic(out / "gate_eval.json", res)
     if args.json:
         print(json_text(res, indent=None))
         return 0
