@@ -188,55 +188,26 @@ def run_cells_ray(cells, trials: int, seed: int, kw: dict, num_envs: int | None,
                   progress: bool = True) -> list[dict]:
     """The cells as Ray tasks of (scenario, object, seed chunk): a chunk is one batch of
     ``num_envs`` worlds (seeded as in a local run), run by one of a pool of CellWorker actors
-    (one per CPU Ray offers). Results are keyed by (cell, chunk), so a task Ray retries after its
-    worker died is counted once. ``address``: "auto" (a running cluster, else a local one
-    started here) or a cluster address (``ray://host:10001`` or ``host:6379``)."""
-    import os
-
+    (one per CPU Ray offers; :class:`~warpcatch.ray_pool.RayPool`). Results are keyed by
+    (cell, chunk), so a task Ray retries after its worker died is counted once. ``address``:
+    "auto" (a running cluster, else a local one started here) or a cluster address
+    (``ray://host:10001`` or ``host:6379``)."""
     from tqdm import tqdm
 
-    from warpcatch.assets.objects import USER_CATALOG_ENV
+    from warpcatch.ray_pool import RayPool, ray_session
 
-    try:
-        import ray
-        from ray.util import ActorPool
-    except ImportError:
-        raise WarpcatchError("--ray needs Ray: pip install 'warpcatch[ray]'") from None
-    env = {k: os.environ[k] for k in (USER_CATALOG_ENV, "WARPCATCH_DATA", "WARPCATCH_OBJECTS") if k in os.environ}
-    runtime_env = {"env_vars": env} if env else None
-    started = False
-    if not ray.is_initialized():
-        try:
-            ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
-        except ConnectionError:
-            if address != "auto":
-                raise WarpcatchError(f"--ray {address}: no Ray cluster there") from None
-            ray.init(runtime_env=runtime_env, log_to_driver=False, include_dashboard=False)
-        started = True
-    try:
-        n = int(num_envs or min(trials, 128))
-        nb = math.ceil(trials / n)
-        tasks = [(i, b) for i in range(len(cells)) for b in range(nb)]
-        nactors = max(1, min(len(tasks), int(ray.available_resources().get("CPU", 1))))
-        # a worker that dies: its actor is restarted and the task retried (max_task_retries)
-        worker = ray.remote(num_cpus=1, max_restarts=-1, max_task_retries=3)(CellWorker)
-        pool = ActorPool([worker.options(runtime_env=runtime_env).remote(**kw) for _ in range(nactors)])
-
-        def call(actor, ib):
-            c = cells[ib[0]]
-            extra = (list(c[2:4]) + [None, None])[:2] if len(c) > 2 else ["agent", None]
-            return actor.cell.remote(c[0], c[1], trials, seed, n, *extra, (ib[1], ib[1] + 1))
-
-        got: dict = {}
+    n = int(num_envs or min(trials, 128))
+    nb = math.ceil(trials / n)
+    tasks = []
+    for i, c in enumerate(cells):
+        extra = (list(c[2:4]) + [None, None])[:2] if len(c) > 2 else ["agent", None]
+        tasks += [((i, b), (c[0], c[1], trials, seed, n, *extra, (b, b + 1))) for b in range(nb)]
+    with ray_session(address) as runtime_env, RayPool(CellWorker, kw, ntasks=len(tasks),
+                                                      runtime_env=runtime_env) as pool:
         bar = tqdm(total=len(tasks), desc="ray chunks", unit="chunk", disable=not progress)
-        for key, r in zip(tasks, pool.map(call, tasks)):
-            got[key] = r  # keyed by (cell, chunk): a retried task replaces, never adds
-            bar.update(1)
+        got = pool.run("cell", tasks, progress=lambda key, res: bar.update(1))
         bar.close()
-        return [merge_chunks([got[(i, b)] for b in range(nb)]) for i in range(len(cells))]
-    finally:
-        if started:
-            ray.shutdown()
+    return [merge_chunks([got[(i, b)] for b in range(nb)]) for i in range(len(cells))]
 
 
 def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, shards: int = 1, progress=True,
@@ -347,6 +318,7 @@ def _heatmap(path, tab: dict, objects) -> None:
 def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
     from warpcatch.assets.objects import add_catalog_argument
     from warpcatch.configs import int_flag
+    from warpcatch.ray_pool import add_ray_argument
 
     p.add_argument("--objects", default=None, help="train, test, all, or a comma-separated list of names "
                    "(default all, or only the --mesh / --objects-dir objects when there are any)")
@@ -358,9 +330,7 @@ def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
     p.add_argument("--without-gate", action="store_true",
                    help="run the integrated system's rows with the hand-coded switch at T = 0.15 s")
     p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes (default 2)")
-    p.add_argument("--ray", default=None, metavar="auto|ADDRESS",
-                   help="run the (scenario, object, seed chunk) tasks on Ray: auto (a running cluster, else a "
-                   "local one) or a cluster address; needs warpcatch[ray]")
+    add_ray_argument(p, "(scenario, object, seed chunk) tasks")
     p.add_argument("--num-envs", type=int_flag(1, 100_000), default=None, help="worlds per cell at once")
     p.add_argument("--out", type=Path, default=None, help="output folder")
     p.add_argument("--json", action="store_true", help="print one JSON object")
