@@ -44,6 +44,7 @@ The 90/10 train/test split is by flight.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import datetime
 import json
@@ -163,8 +164,9 @@ def dev_flight_model(name: str):
 
 
 def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=None,
-                     stats: dict | None = None) -> list[np.ndarray]:
-    """Fly ``len(throws['pos'])`` throws of one model, ``cfg.nworld`` at a time.
+                     stats: dict | None = None, nworld: int | None = None) -> list[np.ndarray]:
+    """Fly ``len(throws['pos'])`` throws of one model, ``nworld`` (default ``cfg.nworld``, at
+    most the number of throws) at a time.
 
     Returns per flight a float64 array (T, 14): t, pos (3), quat (4), sim linvel (3),
     sim angvel (3, world frame), already cut at the flight's end. ``stats["solver_limit_records"]``
@@ -178,7 +180,7 @@ def simulate_flights(mjm, qadr: int, throws: dict, cfg: FlightsConfig, progress=
 
     n = len(throws["pos"])
     out: list[np.ndarray] = []
-    nworld = max(1, min(cfg.nworld, n))
+    nworld = int(nworld) if nworld is not None else max(1, min(cfg.nworld, n))
     per_record = C.ESTIMATOR_DECIMATION
     max_records = int(round(cfg.max_time * C.ESTIMATOR_HZ)) + 1
     joints = [j for j in range(mjm.njnt) if int(mjm.jnt_qposadr[j]) == qadr]
@@ -268,14 +270,52 @@ def flight_rows(raw: np.ndarray) -> np.ndarray:
     return np.concatenate([t[2:, None], states, raw[2:, 8:11], raw[2:, 11:14]], axis=1)
 
 
+def flight_chunks(obj: np.ndarray, nobjects: int, nworld: int) -> list[tuple[int, np.ndarray, int]]:
+    """The batches of a recording, ``(object id, flight numbers, worlds)``: per object (in the
+    catalog's order) its flights in blocks of ``min(nworld, its flights)`` worlds, as
+    :func:`simulate_flights` batches them in a local run. A Ray run (``--ray``) makes each
+    block one task; a flight's throw is drawn before the split, so it does not depend on it."""
+    out = []
+    for oid in range(nobjects):
+        sel = np.flatnonzero(obj == oid)
+        if len(sel) == 0:
+            continue
+        nw = max(1, min(int(nworld), len(sel)))
+        out += [(oid, sel[b0:b0 + nw], nw) for b0 in range(0, len(sel), nw)]
+    return out
+
+
+class FlightWorker:
+    """Flies blocks of throws (:func:`flight_chunks`), keeping each object's model: the Ray
+    actor of ``data flights --ray`` (plain constructor arguments; ``model_factory`` as in
+    :func:`record_flights`)."""
+
+    def __init__(self, model_factory: Callable | None = None):
+        self.model_factory = model_factory or scene_flight_model
+        self.models: dict = {}
+
+    def fly(self, cfg: FlightsConfig, name: str, throws: dict, nworld: int) -> dict:
+        """``{"raw": per flight (T, 14), "solver_limit_records": n}`` (:func:`simulate_flights`)."""
+        if name not in self.models:
+            self.models[name] = self.model_factory(name)
+        mjm, qadr = self.models[name]
+        stats = {"solver_limit_records": 0}
+        raw = simulate_flights(mjm, qadr, throws, cfg, stats=stats, nworld=nworld)
+        return {"raw": raw, **stats}
+
+
 def record_flights(cfg: FlightsConfig, model_factory: Callable | None = None,
-                   names: Sequence[str] | None = None, show_progress: bool = True) -> dict:
+                   names: Sequence[str] | None = None, show_progress: bool = True, ray: str | None = None,
+                   pool=None) -> dict:
     """Simulate ``cfg.n`` flights; returns ``{"records", "index", "objects"}`` arrays.
 
-    ``model_factory(name) -> (MjModel, qpos address)`` defaults to the real scene."""
+    ``model_factory(name) -> (MjModel, qpos address)`` defaults to the real scene (on Ray: a
+    module-level function, so the workers can import it). ``ray`` (an address or "auto") flies
+    the batches of :func:`flight_chunks` as Ray tasks on :class:`FlightWorker` actors, or
+    ``pool`` (a :class:`~warpcatch.ray_pool.RayPool` of actors with a ``fly`` method) runs
+    them; the arrays equal the local run's."""
     from tqdm import tqdm
 
-    model_factory = model_factory or scene_flight_model
     names = list(names) if names is not None else object_names(cfg.objects)
     rng = np.random.default_rng(cfg.seed)
     throws = cfg.throw.sample(rng, cfg.n)
@@ -285,17 +325,40 @@ def record_flights(cfg: FlightsConfig, model_factory: Callable | None = None,
     split[rng.permutation(cfg.n)[:ntest]] = 1
     rows: list = [None] * cfg.n
     stats: dict = {"solver_limit_records": 0}
-    with tqdm(total=cfg.n, desc="flights", unit="flight", disable=not show_progress) as bar:
-        for oid, name in enumerate(names):
-            sel = np.flatnonzero(obj == oid)
-            if len(sel) == 0:
-                continue
-            mjm, qadr = model_factory(name)
-            sub = {k: v[sel] for k, v in throws.items()}
-            for i, raw in zip(sel, simulate_flights(mjm, qadr, sub, cfg, progress=bar, stats=stats)):
-                if len(raw) < 3:
-                    raise WarpcatchError(f"flight {i} ({name}) is shorter than 3 records")
-                rows[i] = flight_rows(raw)
+
+    def keep(i, name, raw):
+        if len(raw) < 3:
+            raise WarpcatchError(f"flight {i} ({name}) is shorter than 3 records")
+        rows[i] = flight_rows(raw)
+
+    with contextlib.ExitStack() as stack:
+        if ray is not None and pool is None:  # connected and the workers started before the bar shows
+            from warpcatch.ray_pool import RayPool, ray_session
+
+            runtime_env = stack.enter_context(ray_session(ray))
+            chunks = flight_chunks(obj, len(names), cfg.nworld)
+            pool = stack.enter_context(RayPool(FlightWorker, {"model_factory": model_factory}, ntasks=len(chunks),
+                                               runtime_env=runtime_env))
+        bar = stack.enter_context(tqdm(total=cfg.n, desc="flights", unit="flight", disable=not show_progress))
+        if pool is None:
+            model_factory = model_factory or scene_flight_model
+            for oid, name in enumerate(names):
+                sel = np.flatnonzero(obj == oid)
+                if len(sel) == 0:
+                    continue
+                mjm, qadr = model_factory(name)
+                sub = {k: v[sel] for k, v in throws.items()}
+                for i, raw in zip(sel, simulate_flights(mjm, qadr, sub, cfg, progress=bar, stats=stats)):
+                    keep(i, name, raw)
+        else:
+            chunks = flight_chunks(obj, len(names), cfg.nworld)
+            tasks = [(c, (cfg, names[oid], {k: v[sel] for k, v in throws.items()}, nw))
+                     for c, (oid, sel, nw) in enumerate(chunks)]
+            got = pool.run("fly", tasks, progress=lambda key, res: bar.update(len(res["raw"])))
+            for c, (oid, sel, _) in enumerate(chunks):  # keyed by chunk: each flight once
+                stats["solver_limit_records"] += got[c]["solver_limit_records"]
+                for i, raw in zip(sel, got[c]["raw"], strict=True):
+                    keep(i, names[oid], raw)
     lengths = np.asarray([len(r) for r in rows], np.int64)
     offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
     index = np.stack([offsets, lengths, obj.astype(np.int64), split], axis=1)
@@ -469,9 +532,11 @@ def add_data_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of ``warpcatch data flights`` (the ``data`` command is :mod:`warpcatch.learn.data`)."""
     from warpcatch.assets.objects import add_catalog_argument
     from warpcatch.configs import add_flags
+    from warpcatch.ray_pool import add_ray_argument
 
     add_flags(p, FlightsConfig, FLAGS, prefix="flights")
     add_catalog_argument(p)
+    add_ray_argument(p, "batches of flights (one per object and --nworld worlds)")
     p.add_argument("--out", type=Path, default=None, help="dataset folder (default runs/flights/OBJECTS)")
     p.add_argument("--config", type=Path, default=None, help="TOML file with FlightsConfig fields (flags win)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -504,8 +569,10 @@ def data_main(args) -> int:
     check_device(cfg.device)
     out = check_dataset_out(args.out or default_out(cfg.objects))  # before the work, not after it
     t0 = time.time()
-    data = record_flights(cfg, show_progress=not args.quiet)
+    ray = getattr(args, "ray", None)
+    data = record_flights(cfg, show_progress=not args.quiet, ray=ray)
     meta = {"config": _plain(cfg), "seed": cfg.seed, "object_set": cfg.objects, "command": command_line(),
+            "backend": "local" if ray is None else f"ray ({ray})",
             "commit": git_commit(), "wall_time_s": round(time.time() - t0, 2),
             "solver_limit_records": data["solver_limit_records"]}
     write_dataset(out, data["records"], data["index"], data["objects"], meta=meta)
