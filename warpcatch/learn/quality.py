@@ -146,6 +146,7 @@ class QualityWorker:
         self.nworld = int(nworld)
         self.steps = max(1, int(round(reach_time * C.CONTROL_HZ)))
         self.objects = list(self.task.cfg.objects)
+        self._flights = None
 
     def info(self) -> dict:
         t = self.task
@@ -212,43 +213,84 @@ class QualityWorker:
                "start_arm_q": q_now, "faulted": faulted}
         return {key: val[:k] for key, val in out.items()}
 
+    def fly(self, cfg, name: str, throws: dict, nworld: int) -> dict:
+        """A block of the dataset's flights (:meth:`warpcatch.learn.flights.FlightWorker.fly`),
+        so that on Ray the same actors record the flights and run the rollouts."""
+        from warpcatch.learn.flights import FlightWorker
+
+        if self._flights is None:
+            self._flights = FlightWorker()
+        return self._flights.fly(cfg, name, throws, nworld)
+
     def close(self) -> None:
         self.task.close()
 
 
 class _Workers:
-    """``shards`` QualityWorkers: in this process for one shard, else one process each."""
+    """``shards`` QualityWorkers: in this process for one shard, else one process each; with
+    ``ray`` (an address or "auto") one Ray actor per CPU Ray offers instead (``n`` of them).
 
-    def __init__(self, cfg: QualityDataConfig, reach: str):
+    The data do not depend on ``n``: every chunk of work seeds itself (a ``hand_starts``
+    chunk by its number, a ``rollouts`` chunk has its pairs given) and the worlds of a batch
+    are independent, so a chunk's result is the same on whichever worker runs it."""
+
+    def __init__(self, cfg: QualityDataConfig, reach: str, ray: str | None = None):
+        import contextlib
+
         kw = [{"reach": str(reach), "nworld": cfg.nworld, "seed": cfg.seed * 1000 + i, "device": cfg.device,
                "reach_time": cfg.reach_time} for i in range(cfg.shards)]
-        self.pool = None
-        if cfg.shards == 1:
+        self.pool = self.ray = None
+        self._stack = contextlib.ExitStack()
+        if ray is not None:
+            from warpcatch.ray_pool import RayPool, ray_session
+
+            try:
+                runtime_env = self._stack.enter_context(ray_session(ray))
+                self.ray = self._stack.enter_context(RayPool(QualityWorker, kw[0], runtime_env=runtime_env))
+            except BaseException:
+                self._stack.close()
+                raise
+            self.n = self.ray.size
+        elif cfg.shards == 1:
             self.local = QualityWorker(**kw[0])
+            self.n = 1
         else:
             from warpcatch.sim.shards import ShardPool
 
             self.pool = ShardPool("warpcatch.learn.quality:QualityWorker", kw)
-        self.n = cfg.shards
+            self.n = cfg.shards
         self.per = cfg.nworld
 
-    def call(self, method: str, chunks: list) -> list:
+    def call(self, method: str, chunks: list, progress=None) -> list:
+        """``method(*chunk)`` for every chunk, results in order; ``progress(i, result)`` as they come."""
+        progress = progress or (lambda i, r: None)
+        if self.ray is not None:
+            got = self.ray.run(method, list(enumerate(chunks)), progress=progress)
+            return [got[i] for i in range(len(chunks))]  # keyed by chunk: a retried one counts once
         if self.pool is None:
-            return [getattr(self.local, method)(*c) for c in chunks]
+            res = []
+            for i, c in enumerate(chunks):
+                res.append(getattr(self.local, method)(*c))
+                progress(i, res[-1])
+            return res
         res = []
         for i in range(0, len(chunks), self.n):
             part = chunks[i:i + self.n]
             if len(part) < self.n:  # idle shards get a copy of the last chunk, dropped below
-                res += self.pool.call(method, per_shard=part + [part[-1]] * (self.n - len(part)))[:len(part)]
+                got = self.pool.call(method, per_shard=part + [part[-1]] * (self.n - len(part)))[:len(part)]
             else:
-                res += self.pool.call(method, per_shard=part)
+                got = self.pool.call(method, per_shard=part)
+            for j, r in enumerate(got):
+                progress(i + j, r)
+            res += got
         return res
 
     def close(self) -> None:
         if self.pool is not None:
             self.pool.close()
-        else:
+        elif self.ray is None:
             self.local.close()
+        self._stack.close()
 
 
 def _windows(flights, index, m: int, step: int, centre_point, want: int):
@@ -270,21 +312,24 @@ def _windows(flights, index, m: int, step: int, centre_point, want: int):
     return out
 
 
-def generate(cfg: QualityDataConfig, reach=REACH_CHECKPOINT, progress: bool = True) -> dict:
-    """The dataset's arrays (``rows`` float32 (N*M*K, NCOL), ``index`` int64 (N*M*K, 5)) and facts."""
+def generate(cfg: QualityDataConfig, reach=REACH_CHECKPOINT, progress: bool = True, ray: str | None = None) -> dict:
+    """The dataset's arrays (``rows`` float32 (N*M*K, NCOL), ``index`` int64 (N*M*K, 5)) and facts.
+
+    ``ray`` (an address or "auto"): the flights, start hand poses and rollouts run as Ray tasks
+    on QualityWorker actors (``cfg.shards`` is then unused), with the same arrays."""
     from tqdm import tqdm
 
     from warpcatch.learn.flights import STATE_POS, STATE_QUAT, FlightsConfig, record_flights
 
     rng = np.random.default_rng(cfg.seed)
     t0 = time.time()
-    workers = _Workers(cfg, reach)
+    workers = _Workers(cfg, reach, ray=ray)
     try:
         info = workers.call("info", [()])[0]
         # flights: more than N, since some are too short for the window
         fc = FlightsConfig(n=int(cfg.n * 1.25) + 8, objects="train", seed=cfg.seed, nworld=min(cfg.nworld, 512),
                            device=cfg.device, test_fraction=0.0)
-        fl = record_flights(fc, show_progress=False)
+        fl = record_flights(fc, show_progress=False, pool=workers.ray)
         names = fl["objects"]
         missing = [nm for nm in names if nm not in info["objects"]]
         if missing:
@@ -308,8 +353,9 @@ def generate(cfg: QualityDataConfig, reach=REACH_CHECKPOINT, progress: bool = Tr
         bar = tqdm(total=N * K + total, desc="quality data", unit="rollout", disable=not progress)
         call = 0
         while have < N * K:
-            chunks = [(rng.integers(lo, hi + 1, size=per_call), cfg.seed * 7919 + call * cfg.shards + i)
-                      for i in range(cfg.shards)]
+            # chunk j = call * n + i is seeded by j and draws its steps j-th: the same for any n
+            chunks = [(rng.integers(lo, hi + 1, size=per_call), cfg.seed * 7919 + call * workers.n + i)
+                      for i in range(workers.n)]
             call += 1
             for res in workers.call("hand_starts", chunks):
                 ok = (res["flags"] == 0) & (res["manipulability"] > 0.01)
@@ -338,13 +384,14 @@ def generate(cfg: QualityDataConfig, reach=REACH_CHECKPOINT, progress: bool = Tr
         results = {}
         B = per_call
         bounds = [(i, min(i + B, total)) for i in range(0, total, B)]
-        for j in range(0, len(bounds), cfg.shards):
-            part = bounds[j:j + cfg.shards]
-            outs = workers.call("rollouts", [({key: v[a:b] for key, v in pairs.items()},) for a, b in part])
-            for (a, b), res in zip(part, outs):
-                for key, v in res.items():
-                    results.setdefault(key, np.zeros((total,) + v.shape[1:], v.dtype))[a:b] = v
-                bar.update(b - a)
+
+        def store(j, res):
+            a, b = bounds[j]
+            for key, v in res.items():
+                results.setdefault(key, np.zeros((total,) + v.shape[1:], v.dtype))[a:b] = v
+            bar.update(b - a)
+
+        workers.call("rollouts", [({key: v[a:b] for key, v in pairs.items()},) for a, b in bounds], progress=store)
         bar.close()
     finally:
         workers.close()
@@ -659,8 +706,10 @@ DATA_FLAGS = ("n", "m", "k", "seed", "nworld", "shards", "reach_time", "device")
 
 def add_data_arguments(p: argparse.ArgumentParser) -> None:
     from warpcatch.configs import add_flags
+    from warpcatch.ray_pool import add_ray_argument
 
     add_flags(p, QualityDataConfig, DATA_FLAGS, prefix="quality data")
+    add_ray_argument(p, "flights, start hand poses and rollouts (chunks of --nworld worlds)")
     p.add_argument("--reach", default=None, help=f"reaching policy (default {REACH_CHECKPOINT})")
     p.add_argument("--out", type=Path, default=None, help=f"dataset folder (default {DEFAULT_DATA})")
     p.add_argument("--config", type=Path, default=None, help="TOML file with QualityDataConfig fields (flags win)")
@@ -678,14 +727,15 @@ def _data_config(args, base=None) -> QualityDataConfig:
     return resolve(QualityDataConfig, base=base, layers=layers)
 
 
-def make_dataset(cfg: QualityDataConfig, out, reach=None, progress: bool = True) -> dict:
+def make_dataset(cfg: QualityDataConfig, out, reach=None, progress: bool = True, ray: str | None = None) -> dict:
     from warpcatch.learn.checkpoint import _plain, command_line, git_commit
     from warpcatch.sim import check_device
 
     check_device(cfg.device)
     commit = git_commit()
-    data = generate(cfg, reach or REACH_CHECKPOINT, progress=progress)
+    data = generate(cfg, reach or REACH_CHECKPOINT, progress=progress, ray=ray)
     meta = {"config": _plain(cfg), "seed": cfg.seed, "command": command_line(), "commit": commit,
+            "backend": "local" if ray is None else f"ray ({ray})",
             "wall_time_s": round(data["wall_time_s"], 1), "faulted_rollouts": data["faulted"], "reach": data["reach"]}
     write_data(out, data, meta)
     return data
@@ -696,7 +746,7 @@ def data_main(args) -> int:
 
     cfg = _data_config(args)
     out = check_folder_out(args.out or DEFAULT_DATA, marker="header.json", kind="quality dataset")
-    data = make_dataset(cfg, out, args.reach, progress=not args.quiet)
+    data = make_dataset(cfg, out, args.reach, progress=not args.quiet, ray=getattr(args, "ray", None))
     s = data["rows"][:, column_slices()["score"]]
     print(f"wrote {out}: {len(data['rows'])} data points ({cfg.n} flights x {cfg.m} poses x {cfg.k} hand poses), "
           f"score mean {float(s.mean()):.3f} (max {float(s.max()):.3f}), {data['faulted']} faulted rollout(s), "
