@@ -130,6 +130,10 @@ CASES = [
     ("flights-unknown-device", [], ["data", "flights", "--n", "4", "--device", "gpu9", "--out", "f"],
      "no such Warp device"),
     ("flights-config-missing", [], ["data", "flights", "--config", "nothere.toml"], "nothere.toml"),
+    ("flights-ray-bad-address", [], ["data", "flights", "--n", "4", "--ray", "nohost", "--out", "f"],
+     "argument --ray: expected auto, HOST:PORT or ray://HOST:PORT, got 'nohost'"),
+    ("flights-ray-nothing-there", [], ["data", "flights", "--n", "4", "--ray", "127.0.0.1:1", "--out", "f"],
+     "--ray 127.0.0.1:1: no Ray cluster there"),
     # train reach
     ("reach-steps-0", [], ["train", "reach", "--steps", "0", "--out", "r", *R], "--steps 0"),
     ("reach-lr-nan", [], ["train", "reach", "--lr", "nan", "--out", "r", *R], "--lr nan"),
@@ -214,10 +218,12 @@ CASES = [
     ("eval-table1-no-gate", [], ["eval", "table1", "--gate", "nogate", "--grasp",
                                  str(Path(__file__).resolve().parents[1] / "checkpoints/reach")], "nogate"),
     ("eval-table1-shards-0", [], ["eval", "table1", "--shards", "0"], "--shards"),
+    ("eval-table1-ray-bad-port", [], ["eval", "table1", "--ray", "head:99999"], "argument --ray"),
     # data / train / eval quality
     ("data-quality-n-0", [], ["data", "quality", "--n", "0", "--out", "q"], "--n 0"),
     ("data-quality-reach-time-nan", [], ["data", "quality", "--reach-time", "nan", "--out", "q"], "--reach-time nan"),
     ("data-quality-out-is-a-file", ["afile"], ["data", "quality", "--out", "afile"], "is not a folder"),
+    ("data-quality-ray-no-port", [], ["data", "quality", "--ray", "ray://head", "--out", "q"], "argument --ray"),
     ("data-quality-empty-reach", ["empty.pt"], ["data", "quality", "--n", "1", "--m", "2", "--k", "1", "--nworld", "4",
                                                 "--shards", "1", "--reach", "empty.pt", "--out", "q", "--quiet"],
      "empty.pt"),
