@@ -153,7 +153,8 @@ def eval_main(args) -> int:
         gating_figure(out / "gating_weights.png", tr)
         res["figure"] = {"path": str(out / "gating_weights.png"), "trials": len(tr["w_g"]),
                          "caught": int(tr["success"].sum()), "mean_switch_duration_s": tr["mean_switch_duration_s"],
-                         "switch_duration_s": tr["switch_duration_s"]}
+                         "switch_duration_s": tr["switch_duration_s"],
+                         "w_g_range": [float(tr["w_g"].min()), float(tr["w_g"].max())]}
         write_json_atomic(out / "gate_eval.json", res)
     if args.json:
         print(json_text(res, indent=None))
