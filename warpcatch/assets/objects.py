@@ -498,12 +498,7 @@ def _mass_properties(spec: ObjectSpec) -> tuple[np.ndarray, np.ndarray, float]:
                 v, inertia = _primitive_unit_props(p.type, p.size)
                 c = np.zeros(3)
             items.append((v, np.asarray(p.pos) + R @ c, R @ inertia @ R.T))
-    vol = sum(v for v, _, _ in items)
-    com = sum(v * c for v, c, _ in items) / vol
-    tensor = np.zeros((3, 3))
-    for v, c, inertia in items:
-        d = c - com
-        tensor += inertia + v * (d @ d * np.eye(3) - np.outer(d, d))
+    vol, com, tensor = _combine_unit_props(items)
     rho = spec.mass / vol
     return com, tensor * rho, vol
 
@@ -1007,9 +1002,9 @@ def load_user_mesh(path, scale: float = 1.0):
     return prep["mesh"]
 
 
-def _parts_properties(parts) -> tuple[float, np.ndarray, np.ndarray]:
-    """(volume, com, inertia tensor about com per unit density) of convex parts, summed."""
-    items = [_mesh_unit_props(p) for p in parts]
+def _combine_unit_props(items) -> tuple[float, np.ndarray, np.ndarray]:
+    """(volume, com, inertia tensor about the com) of pieces given as (volume, com, inertia
+    about their own com) per unit density: volumes summed, the parallel-axis theorem."""
     vol = sum(v for v, _, _ in items)
     com = sum(v * c for v, c, _ in items) / vol
     tensor = np.zeros((3, 3))
@@ -1017,6 +1012,11 @@ def _parts_properties(parts) -> tuple[float, np.ndarray, np.ndarray]:
         d = c - com
         tensor += inertia + v * (d @ d * np.eye(3) - np.outer(d, d))
     return vol, com, tensor
+
+
+def _parts_properties(parts) -> tuple[float, np.ndarray, np.ndarray]:
+    """(volume, com, inertia tensor about com per unit density) of convex parts, summed."""
+    return _combine_unit_props([_mesh_unit_props(p) for p in parts])
 
 
 def name_from_file(path) -> str:
