@@ -10,6 +10,7 @@ tested for every command that takes ``--config`` below the table.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import subprocess
 import sys
@@ -79,6 +80,8 @@ QNAN = [k for k in FILES if k.startswith("qnan/")]
 R = ["--num-envs", "16", "--shards", "1", "--n-steps", "16", "--batch-size", "128", "--no-progress"]
 
 # (id, files, argv, text the one error line must contain)
+
+HAVE_RAY = importlib.util.find_spec("ray") is not None
 CASES = [
     # convert
     ("convert-output-is-a-folder", ["afile"], ["convert", "robots/x.urdf", "-o", "."], "is a folder"),
@@ -133,7 +136,8 @@ CASES = [
     ("flights-ray-bad-address", [], ["data", "flights", "--n", "4", "--ray", "nohost", "--out", "f"],
      "argument --ray: expected auto, HOST:PORT or ray://HOST:PORT, got 'nohost'"),
     ("flights-ray-nothing-there", [], ["data", "flights", "--n", "4", "--ray", "127.0.0.1:1", "--out", "f"],
-     "--ray 127.0.0.1:1: no Ray cluster there"),
+     # without Ray installed (CI installs .[test,bench]) the same flag is refused for that reason
+     "--ray 127.0.0.1:1: no Ray cluster there" if HAVE_RAY else "--ray needs Ray: pip install"),
     # train reach
     ("reach-steps-0", [], ["train", "reach", "--steps", "0", "--out", "r", *R], "--steps 0"),
     ("reach-lr-nan", [], ["train", "reach", "--lr", "nan", "--out", "r", *R], "--lr nan"),
