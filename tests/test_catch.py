@@ -175,3 +175,47 @@ def test_tasks_with_the_stream_predictor_read_each_sample_once(name, noise):
         assert sel.stats["observed_states"] == int(sel.stream.count.sum()) and sel.have.any()
     finally:
         task.close()
+
+
+def _fly_through_observer(ob, n, steps=40, seed=0):
+    """Push an exact drag-free flight into ``ob``; returns the true position and velocity at the end."""
+    g = np.array([0.0, 0.0, -9.81])
+    v0, p0 = np.array([-4.5, 0.0, 3.0]), np.array([2.75, -0.5, 0.8])
+    ob.reset(np.ones(n, bool))
+    for i in range(steps):
+        t = i * 0.01
+        ob.push(np.tile(p0 + v0 * t + 0.5 * g * t * t, (n, 1)), np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+                np.full(n, t), np.ones(n, bool))
+    return p0 + v0 * t + 0.5 * g * t * t, v0 + g * t
+
+
+def test_observer_fit_removes_the_filter_lag_and_averages_the_noise():
+    from warpcatch.system.observer import NoisyObserver, lowpass_delay, quadratic_fit_matrix
+
+    # the biquad's DC delay against a numerically filtered ramp
+    ob = NoisyObserver(1, 0.0, 0.0)
+    b0, b1, b2, a1, a2 = ob.filter.coeffs
+    x, y = np.arange(400.0), np.zeros(400)
+    for k in range(2, 400):
+        y[k] = b0 * x[k] + b1 * x[k - 1] + b2 * x[k - 2] - a1 * y[k - 1] - a2 * y[k - 2]
+    assert x[-1] - y[-1] == pytest.approx(lowpass_delay(ob.filter.coeffs), abs=1e-6)
+    # a least-squares quadratic fit recovers a parabola exactly
+    t = (np.arange(7) - 6) * 0.01
+    np.testing.assert_allclose(quadratic_fit_matrix(7, 0.0) @ (1.0 + 2.0 * t + 3.0 * t * t), [1.0, 2.0, 3.0], atol=1e-9)
+    # noise-free: the filtered pose lags a flight by centimetres; both fits take the lag out
+    true_p, true_v = _fly_through_observer(ob, 1)
+    assert np.linalg.norm(ob.latest()["pos"][0] - true_p) > 0.03
+    for accel in (None, (0.0, 0.0, -9.81)):
+        fit = NoisyObserver(1, 0.0, 0.0, fit_window=30, fit_acceleration=accel)
+        _fly_through_observer(fit, 1)
+        np.testing.assert_allclose(fit.latest()["pos"][0], true_p, atol=1e-5)
+        np.testing.assert_allclose(fit.latest()["linvel"][0], true_v, atol=1e-3)
+        np.testing.assert_allclose(fit.samples(12)["pos"][0, -1], true_p, atol=1e-5)
+    # 5 cm noise: the ballistic fit's velocity error is several times smaller than the backward difference's
+    n = 128
+    errs = {}
+    for w in (0, 30):
+        o = NoisyObserver(n, 0.05, 0.0, seed=3, fit_window=w, fit_acceleration=(0.0, 0.0, -9.81) if w else None)
+        _, true_v = _fly_through_observer(o, n)
+        errs[w] = np.sqrt(np.mean(np.sum((o.latest()["linvel"] - true_v) ** 2, axis=1)))
+    assert errs[30] < 0.2 * errs[0], errs

@@ -53,8 +53,11 @@ SCENARIOS = {
     "integrated": (True, {}),
     "switch-random": (False, {"switch_time": (0.05, 0.20)}),
     "switch-0.15": (False, {"switch_time": (0.15, 0.15)}),
-    "noise-5": (True, {"obs_noise": (0.05, 5.0)}),
-    "noise-15": (True, {"obs_noise": (0.15, 15.0)}),
+    # the paper's noise and 20 Hz Butterworth; then the system's own estimator (ours): a ballistic
+    # fit over the last 0.3 s of filtered poses with the filter's lag removed (CatchConfig.obs_fit;
+    # docs/catch.md: the filtered poses alone put a 0.3 s prediction ~1 m off at 5 cm noise)
+    "noise-5": (True, {"obs_noise": (0.05, 5.0), "obs_fit": 30}),
+    "noise-15": (True, {"obs_noise": (0.15, 15.0), "obs_fit": 30}),
     "perturbation": (True, {"perturb": True}),
 }
 WITHOUT_GATE_SWITCH = (0.15, 0.15)

@@ -19,13 +19,57 @@ from warpcatch.geometry import euler_xyz_to_quat, make_quat_continuous, quat_to_
 DT = 0.01
 
 
+def lowpass_delay(coeffs) -> float:
+    """DC group delay in samples of the biquad (b0, b1, b2, a1, a2) (a0 = 1): the lag of a ramp
+    through it in steady state, sum(k b_k) / sum(b_k) - sum(k a_k) / sum(a_k)."""
+    b0, b1, b2, a1, a2 = (float(c) for c in coeffs)
+    return (b1 + 2.0 * b2) / (b0 + b1 + b2) - (a1 + 2.0 * a2) / (1.0 + a1 + a2)
+
+
+def fit_times(m: int, delay: float) -> np.ndarray:
+    """Times (s, relative to the newest sample's stamp) the m samples 0.01 s apart (oldest
+    first) stand for, each ``delay`` samples earlier than its stamp (a filter's lag)."""
+    return (np.arange(m) - (m - 1) - float(delay)) * DT
+
+
+def quadratic_fit_matrix(m: int, delay: float) -> np.ndarray:
+    """(3, m) least-squares map from m samples (:func:`fit_times`) to (c0, c1, c2) of
+    c0 + c1 t + c2 t^2."""
+    t = fit_times(m, delay)
+    return np.linalg.pinv(np.stack([np.ones(m), t, t * t], axis=1))
+
+
+def ballistic_fit_matrix(m: int, delay: float) -> np.ndarray:
+    """(2, m) least-squares map from m samples less their known acceleration term 0.5 a t^2
+    (:func:`fit_times`) to (c0, c1) of c0 + c1 t."""
+    t = fit_times(m, delay)
+    return np.linalg.pinv(np.stack([np.ones(m), t], axis=1))
+
+
 class NoisyObserver:
-    def __init__(self, n: int, sigma_pos: float, sigma_rot: float, seed: int = 0, device=None, history: int = 32):
+    """Noise + 20 Hz Butterworth on N worlds' 100 Hz object poses (the module docstring).
+
+    ``fit_window`` > 0 (ours, off by default: the paper feeds the filtered poses to the modules):
+    the positions handed on are those of a constant-acceleration fit (least squares, per axis)
+    over the last ``fit_window`` filtered samples with the filter's lag taken out
+    (:func:`lowpass_delay`), and the velocity its derivative at the newest sample; orientations
+    stay the filtered ones. A flight is a parabola to within the drag, so the fit averages the
+    noise the finite differences of the predictor's states and the policies' velocity would
+    otherwise amplify."""
+
+    def __init__(self, n: int, sigma_pos: float, sigma_rot: float, seed: int = 0, device=None, history: int = 32,
+                 fit_window: int = 0, fit_acceleration=None):
         from warpcatch.sim.kernels import NoisyLowpassFilter
 
         self.n, self.L = int(n), int(history)
         self.filter = NoisyLowpassFilter(self.n, 6, sigma=(float(sigma_pos), float(sigma_rot)), seed=seed,
                                          device=device)
+        self.fit_window = min(int(fit_window), self.L)
+        self.delay = lowpass_delay(self.filter.coeffs)
+        # the acceleration known (gravity: drag changes it by ~2 % here) or fitted as well
+        self.accel = None if fit_acceleration is None else np.asarray(fit_acceleration, np.float64).reshape(3)
+        make = quadratic_fit_matrix if self.accel is None else ballistic_fit_matrix
+        self._fit = {m: make(m, self.delay) for m in range(3, self.fit_window + 1)}
         self.device = self.filter.device
         self._in = wp.zeros((self.n, 6), dtype=float, device=self.device)
         self._out = wp.zeros((self.n, 6), dtype=float, device=self.device)
@@ -56,8 +100,7 @@ class NoisyObserver:
         self.time[idx, slot] = time[idx]
         self.count[idx] += 1
 
-    def samples(self, k: int) -> dict:
-        """The last ``k`` filtered samples, oldest first (as ``Simulator.estimator_samples``)."""
+    def _raw(self, k: int) -> dict:
         idx = self.count[:, None] - k + np.arange(k)[None, :]
         valid = idx >= 0
         slot = np.maximum(idx, 0) % self.L
@@ -65,10 +108,50 @@ class NoisyObserver:
         return {"pos": self.pos[rows, slot], "quat": make_quat_continuous(self.quat[rows, slot], axis=-2),
                 "time": self.time[rows, slot], "valid": valid}
 
+    def fit_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n, 3, 3) coefficients (c0, c1, c2 per axis, t relative to the newest sample) of the
+        constant-acceleration fit over each world's last min(count, fit_window) samples, and
+        (n,) whether a world has the 3 samples a fit needs."""
+        w = self.fit_window
+        raw = self._raw(w)
+        coef = np.zeros((self.n, 3, 3))
+        m = np.minimum(self.count, w)
+        for k, mat in self._fit.items():
+            rows = np.flatnonzero(m == k)
+            if not rows.size:
+                continue
+            y = raw["pos"][rows, w - k:]
+            if self.accel is None:
+                coef[rows] = np.einsum("cj,njd->ncd", mat, y)
+            else:
+                t = fit_times(k, self.delay)
+                y = y - 0.5 * (t * t)[None, :, None] * self.accel
+                coef[rows, :2] = np.einsum("cj,njd->ncd", mat, y)
+                coef[rows, 2] = 0.5 * self.accel
+        return coef, m >= 3
+
+    def samples(self, k: int) -> dict:
+        """The last ``k`` samples, oldest first (as ``Simulator.estimator_samples``): filtered,
+        or with ``fit_window`` their positions from the fit (class docstring)."""
+        s = self._raw(k)
+        if self.fit_window >= 3:
+            coef, ok = self.fit_coefficients()
+            t = (np.arange(k) - (k - 1)) * DT
+            powers = np.stack([np.ones_like(t), t, t * t])  # (3, k)
+            fitted = np.einsum("ck,ncd->nkd", powers, coef)
+            s["pos"] = np.where(ok[:, None, None], fitted, s["pos"])
+        return s
+
     def latest(self) -> dict:
-        """The newest filtered pose and the backward-difference velocity of every world."""
-        s = self.samples(3)
+        """The newest pose and velocity of every world: the filtered pose and the backward
+        difference of the filtered positions, or with ``fit_window`` the fit's value and slope."""
+        s = self._raw(3)
         p = s["pos"]
         v = (3.0 * p[:, 2] - 4.0 * p[:, 1] + p[:, 0]) / (2.0 * DT)
         v[~s["valid"].all(axis=1)] = 0.0
-        return {"pos": p[:, 2], "quat": s["quat"][:, 2], "linvel": v}
+        pos = p[:, 2]
+        if self.fit_window >= 3:
+            coef, ok = self.fit_coefficients()
+            pos = np.where(ok[:, None], coef[:, 0], pos)
+            v = np.where(ok[:, None], coef[:, 1], v)
+        return {"pos": pos, "quat": s["quat"][:, 2], "linvel": v}

@@ -137,6 +137,10 @@ class CatchConfig(Config):
     # observation noise (paper IV-B): sigma of the noise on the object's position (m) and Euler
     # angles (deg), then the 20 Hz Butterworth, before every module; (0, 0): exact observations
     obs_noise: tuple = spec((0.0, 0.0), lo=0.0, hi=1000.0, length=2, help="sigma: m, deg")
+    # ... and then (ours; 0: the filtered poses go to the modules, as the paper's) the positions of
+    # a ballistic fit (gravity known) over the last obs_fit filtered samples with the filter's lag
+    # removed (system.observer.NoisyObserver); the noise scenarios of Table I use 30 (docs/catch.md)
+    obs_fit: int = spec(0, lo=0, hi=32, help="samples of the ballistic fit after the filter (0: none)")
     nconmax: int = spec(48, lo=1, hi=10_000)
     njmax: int = spec(160, lo=1, hi=100_000)
     graph: bool = True
@@ -284,7 +288,9 @@ class CatchTask(BatchedTask):
             from warpcatch.system.observer import NoisyObserver
 
             self.observer = NoisyObserver(n, cfg.obs_noise[0], np.deg2rad(cfg.obs_noise[1]), seed=seed,
-                                          device=self.device, history=sim.cfg.estimator_history)
+                                          device=self.device, history=sim.cfg.estimator_history,
+                                          fit_window=cfg.obs_fit,
+                                          fit_acceleration=C.GRAVITY if cfg.obs_fit else None)
             self._seen = np.zeros(n, np.int64)
         self.phase = np.zeros(n, np.int8)  # 0 reaching, 1 after the switch
         self.switch_T = np.zeros(n)
