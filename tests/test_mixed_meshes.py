@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from stand_ins import assert_contacts_only_where_active
 
 from warpcatch.sim.simulator import SimConfig, Simulator
 
@@ -45,13 +46,8 @@ def test_inactive_meshes_make_no_contacts(sim):
     assert touches.any() and (~touches).any()
     th = {"pos": np.array([[1.5, -0.4 + 0.1 * i, zs[i]] for i in range(N)]),
           "quat": np.tile([1.0, 0.0, 0.0, 0.0], (N, 1)), "linvel": np.zeros((N, 3)), "angvel": np.zeros((N, 3))}
-    sim.reset(throws=th, hold=True, variants=variants)
-    for _ in range(2):
-        info = sim.step()
-        assert info["reset_overflow"] == 0 and info["reset_nonfinite"] == 0
-        assert np.array_equal(sim.views["floor_contact"] != 0, touches)
-        nacon = int(sim.d.nacon.numpy()[0])
-        assert set(sim.d.contact.worldid.numpy()[:nacon].tolist()) == set(np.flatnonzero(touches).tolist())
+    # and no contact of any geom at all in the worlds where only an inactive variant would touch
+    assert_contacts_only_where_active(sim, th, variants, touches)
 
 
 def test_a_dropped_mesh_rests_as_in_its_own_scene(sim):

@@ -8,6 +8,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from stand_ins import assert_contacts_only_where_active
 
 from warpcatch import config as C
 from warpcatch.errors import WarpcatchError
@@ -138,15 +139,8 @@ def test_inactive_variants_make_no_contacts(sim):
     }
     touches = (pose == 0) & (variants == 0) | (pose == 1) & (variants == 1)
     assert touches.any() and (~touches).any()
-    sim.reset(throws=th, hold=True, variants=variants)
-    for _ in range(2):
-        info = sim.step()
-        assert info["reset_overflow"] == 0 and info["reset_nonfinite"] == 0
-        assert np.array_equal(sim.views["floor_contact"] != 0, touches)
-        # and no contact of any geom at all in the worlds where only the inactive variant would touch
-        nacon = int(sim.d.nacon.numpy()[0])
-        worlds = sim.d.contact.worldid.numpy()[:nacon]
-        assert set(worlds.tolist()) == set(np.flatnonzero(touches).tolist())
+    # and no contact of any geom at all in the worlds where only an inactive variant would touch
+    assert_contacts_only_where_active(sim, th, variants, touches)
     assert np.allclose(sim.views["obj_pos"], th["pos"], atol=1e-6)  # held in place throughout
 
 
