@@ -190,7 +190,7 @@ def _fly_through_observer(ob, n, steps=40, seed=0):
 
 
 def test_observer_fit_removes_the_filter_lag_and_averages_the_noise():
-    from warpcatch.system.observer import NoisyObserver, lowpass_delay, quadratic_fit_matrix
+    from warpcatch.system.observer import NoisyObserver, lowpass_delay, polynomial_fit_matrix
 
     # the biquad's DC delay against a numerically filtered ramp
     ob = NoisyObserver(1, 0.0, 0.0)
@@ -201,7 +201,9 @@ def test_observer_fit_removes_the_filter_lag_and_averages_the_noise():
     assert x[-1] - y[-1] == pytest.approx(lowpass_delay(ob.filter.coeffs), abs=1e-6)
     # a least-squares quadratic fit recovers a parabola exactly
     t = (np.arange(7) - 6) * 0.01
-    np.testing.assert_allclose(quadratic_fit_matrix(7, 0.0) @ (1.0 + 2.0 * t + 3.0 * t * t), [1.0, 2.0, 3.0], atol=1e-9)
+    np.testing.assert_allclose(polynomial_fit_matrix(7, 0.0, 2) @ (1.0 + 2.0 * t + 3.0 * t * t), [1.0, 2.0, 3.0],
+                               atol=1e-9)
+    np.testing.assert_allclose(polynomial_fit_matrix(7, 0.0, 1) @ (1.0 + 2.0 * t), [1.0, 2.0], atol=1e-9)
     # noise-free: the filtered pose lags a flight by centimetres; both fits take the lag out
     true_p, true_v = _fly_through_observer(ob, 1)
     assert np.linalg.norm(ob.latest()["pos"][0] - true_p) > 0.03

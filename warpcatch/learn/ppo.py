@@ -205,6 +205,14 @@ def train_ppo(
 
     out = Path(out_dir)
     last = out / LAST_NAME
+    def check_fits(ckpt, what: str) -> None:
+        """A checkpoint to start from must be of this task and this network."""
+        if ckpt.extra.get("task") != task:
+            raise WarpcatchError(f"{ckpt.path}: {what} is for task {ckpt.extra.get('task')!r}, not {task!r}")
+        saved_arch = list(ckpt.extra.get("net_arch", []))
+        if saved_arch != [int(x) for x in cfg.net_arch]:
+            raise WarpcatchError(f"{ckpt.path}: {what} network {saved_arch} does not fit net_arch {list(cfg.net_arch)}")
+
     if resume is True and not last.is_file():
         raise WarpcatchError(f"{last}: no checkpoint to resume from")
     prepare_dir(out, "training output folder")  # removed again if the run fails before it trains
@@ -214,20 +222,11 @@ def train_ppo(
     state = None
     if resuming:
         state = load_checkpoint(last)
-        if state.extra.get("task") != task:
-            raise WarpcatchError(f"{last}: checkpoint is for task {state.extra.get('task')!r}, not {task!r}")
-        saved_arch = list(state.extra.get("net_arch", []))
-        if saved_arch != [int(x) for x in cfg.net_arch]:
-            raise WarpcatchError(f"{last}: checkpoint network {saved_arch} does not fit net_arch {list(cfg.net_arch)}")
+        check_fits(state, "checkpoint")
     init = None
     if init_from is not None and not resuming:
         init = load_checkpoint(init_from)
-        if init.extra.get("task") != task:
-            raise WarpcatchError(f"{init.path}: --init-from checkpoint is for task {init.extra.get('task')!r}, "
-                                 f"not {task!r}")
-        if list(init.extra.get("net_arch", [])) != [int(x) for x in cfg.net_arch]:
-            raise WarpcatchError(f"{init.path}: --init-from network {init.extra.get('net_arch')} does not fit "
-                                 f"net_arch {list(cfg.net_arch)}")
+        check_fits(init, "--init-from checkpoint")
     torch.set_num_threads(max(1, int(cfg.torch_threads)))
     torch.manual_seed(seed)
 

@@ -685,8 +685,8 @@ def main(argv=None) -> None:
     ap.add_argument("--ticks", type=int, default=200)
     ap.add_argument("--predict-every", type=int, default=1)
     ap.add_argument("--predictor", default=None,
-                    help="predictor checkpoint, window or stream mode (default the shipped window model "
-                    "checkpoints/predictor; the stream model: checkpoints/predictor_stream)")
+                    help="predictor checkpoint, window or stream mode (default the system's, the stream "
+                    "model checkpoints/predictor_stream; the window model: checkpoints/predictor)")
     a = ap.parse_args(argv)
     system, standins = shipped_system(a.mode, predictor=a.predictor, predict_every=a.predict_every)
     res = measure_latency(system, a.ticks)

@@ -32,18 +32,11 @@ def fit_times(m: int, delay: float) -> np.ndarray:
     return (np.arange(m) - (m - 1) - float(delay)) * DT
 
 
-def quadratic_fit_matrix(m: int, delay: float) -> np.ndarray:
-    """(3, m) least-squares map from m samples (:func:`fit_times`) to (c0, c1, c2) of
-    c0 + c1 t + c2 t^2."""
+def polynomial_fit_matrix(m: int, delay: float, degree: int) -> np.ndarray:
+    """(degree + 1, m) least-squares map from m samples (:func:`fit_times`) to (c0, .., c_degree)
+    of c0 + c1 t + ... + c_degree t^degree."""
     t = fit_times(m, delay)
-    return np.linalg.pinv(np.stack([np.ones(m), t, t * t], axis=1))
-
-
-def ballistic_fit_matrix(m: int, delay: float) -> np.ndarray:
-    """(2, m) least-squares map from m samples less their known acceleration term 0.5 a t^2
-    (:func:`fit_times`) to (c0, c1) of c0 + c1 t."""
-    t = fit_times(m, delay)
-    return np.linalg.pinv(np.stack([np.ones(m), t], axis=1))
+    return np.linalg.pinv(np.stack([t**k for k in range(degree + 1)], axis=1))
 
 
 class NoisyObserver:
@@ -68,8 +61,10 @@ class NoisyObserver:
         self.delay = lowpass_delay(self.filter.coeffs)
         # the acceleration known (gravity: drag changes it by ~2 % here) or fitted as well
         self.accel = None if fit_acceleration is None else np.asarray(fit_acceleration, np.float64).reshape(3)
-        make = quadratic_fit_matrix if self.accel is None else ballistic_fit_matrix
-        self._fit = {m: make(m, self.delay) for m in range(3, self.fit_window + 1)}
+        # with the acceleration known, c0 + c1 t is fitted to the samples less 0.5 a t^2
+        degree = 2 if self.accel is None else 1
+        self._fit = {m: polynomial_fit_matrix(m, self.delay, degree) for m in range(3, self.fit_window + 1)}
+        self._coef = None  # the fit of the samples pushed so far, computed once between pushes
         self.device = self.filter.device
         self._in = wp.zeros((self.n, 6), dtype=float, device=self.device)
         self._out = wp.zeros((self.n, 6), dtype=float, device=self.device)
@@ -81,6 +76,7 @@ class NoisyObserver:
     def reset(self, mask) -> None:
         m = np.asarray(mask, bool)
         self.count[m] = 0
+        self._coef = None
         self.filter.reset(wp.array(m.astype(np.int32), dtype=wp.int32, device=self.device))
 
     def push(self, pos, quat, time, mask) -> None:
@@ -99,6 +95,7 @@ class NoisyObserver:
         self.quat[idx, slot] = euler_xyz_to_quat(y[idx, 3:6])
         self.time[idx, slot] = time[idx]
         self.count[idx] += 1
+        self._coef = None
 
     def _raw(self, k: int) -> dict:
         idx = self.count[:, None] - k + np.arange(k)[None, :]
@@ -111,7 +108,13 @@ class NoisyObserver:
     def fit_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3, 3) coefficients (c0, c1, c2 per axis, t relative to the newest sample) of the
         constant-acceleration fit over each world's last min(count, fit_window) samples, and
-        (n,) whether a world has the 3 samples a fit needs."""
+        (n,) whether a world has the 3 samples a fit needs; computed once per pushed sample (the
+        modules read it several times a control step)."""
+        if self._coef is None:
+            self._coef = self._fit_coefficients()
+        return self._coef
+
+    def _fit_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         w = self.fit_window
         raw = self._raw(w)
         coef = np.zeros((self.n, 3, 3))
