@@ -152,6 +152,8 @@ class CatchConfig(Config):
             return "objects", "at least one object"
         if self.catch_x is not None and self.catch_x[0] > self.catch_x[1]:
             return "catch_x", "expected (low, high)"
+        if 0 < self.obs_fit < 3:
+            return "obs_fit", "0 (no fit) or at least the 3 samples a fit needs"
         return None
 
 
