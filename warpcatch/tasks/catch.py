@@ -108,6 +108,7 @@ class CatchConfig(Config):
     # ours: :func:`soft_catch_prior`, from S_g's own quantities) or used alone ("none": the paper)
     grasp_prior: str = spec("none", choices=("none", "soft_catch"))
     prior_close_distance: float = spec(0.12, lo=0.0, hi=1.0, help="m: the prior closes the fingers nearer")
+    # ours, as the whole prior: the grasp recipe closes fully (1.0), measured in docs/catch.md
     prior_close: float = spec(0.7, lo=0.0, hi=1.0, help="share of each finger joint's range the prior closes to")
     prior_gain: float = spec(2.0, lo=0.0, hi=100.0, help="1/s: the prior's hand speed per metre to the object")
     prior_follow: float = spec(0.35, lo=0.0, hi=1.0, help="share of the object's velocity the prior's hand follows")
@@ -126,7 +127,7 @@ class CatchConfig(Config):
     # measured: with every pose a candidate the quality network picked poses at x < 0.25 m, which
     # the policy never learned to reach, and the hand stayed ~0.2 m off them (docs/catch.md)
     catch_region: str = spec("reach", choices=("reach", "all"), help="reach: the reaching policy's target region")
-    # ... with its x range replaced (m; None: the reaching policy's own target_x). The grasp recipe
+    # ... with its x range replaced (ours; m; None: the reaching policy's own target_x). The grasp recipe
     # widens it to where the shipped reaching policy was measured to reach (docs/catch.md)
     catch_x: tuple | None = spec(None, lo=-5.0, hi=5.0, length=2, help="m; None: the reaching policy's target_x")
     # success (ours)
