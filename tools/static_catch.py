@@ -38,6 +38,8 @@ def main() -> int:
     ap.add_argument("--flight", type=float, default=0.3, help="s from release to arrival")
     ap.add_argument("--offset", type=float, default=0.03, help="m, uniform per axis around the grasp centre")
     ap.add_argument("--time", type=float, default=0.8, help="s simulated")
+    ap.add_argument("--fingers", default="up", help="where the fingers point, comma-separated: up, down, side "
+                    "(as far as the palm normal allows)")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
 
@@ -53,7 +55,7 @@ def main() -> int:
     v_arr = np.array([float(x) for x in a.arrival_velocity.split(",")])
     g = np.array([0.0, 0.0, -9.81])
     n = int(a.throws)
-    print(f"{'object':12s} {'pose':26s} {'palm normal':22s} caught  floor")
+    print(f"{'object':12s} {'pose':32s} {'palm normal':22s} {'fingers':22s} caught  floor")
     for obj in a.objects.split(","):
         sim = Simulator(SimConfig(nworld=n, objects=(obj,), object_contacts=True, seed=a.seed, nconmax=48,
                                   njmax=160, on_overflow="reset"))
@@ -65,11 +67,14 @@ def main() -> int:
         p, r, _ = kin.fk(q_start[None], tool)
         centre = p[0] + r[0] @ tool
         poses = {"start configuration": q_start}
+        pointing = {"up": (0.0, 0.0, 1.0), "down": (0.0, 0.0, -1.0), "side": (0.0, 1.0, 0.0)}
         for k in (float(x) for x in a.tilts.split(",")):
             normal = unit(-unit(v_arr) + k * np.array([0.0, 0.0, 1.0]))
-            axis = unit(np.array([0.0, 0.0, 1.0]) - normal[2] * normal)
-            sol = kin.solve(q_start, tool, centre[None], normal[None], axis[None], iters=300)
-            poses[f"facing arrival, tilt {k:g}"] = sol.q[0]
+            for f in a.fingers.split(","):
+                d = np.array(pointing[f])
+                axis = unit(d - (d @ normal) * normal)
+                sol = kin.solve(q_start, tool, centre[None], normal[None], axis[None], iters=300, signed_axis=True)
+                poses[f"facing, tilt {k:g}, fingers {f}"] = sol.q[0]
         rng = np.random.default_rng(a.seed)
         for name, q in poses.items():
             t = a.flight
@@ -97,8 +102,9 @@ def main() -> int:
                                          floor, 0.10, 0.3, palm_pos=vv["palm_pos"], palm_angvel=vv["palm_angvel"])
                 hold = np.where(held, hold + 1, 0)
             normal_now = np.round(sim.views["palm_normal"][0], 2)
+            fingers_now = np.round(quat_to_mat(sim.views["palm_quat"][:1])[0][:, 0], 2)
             caught = np.mean(hold >= int(round(0.2 / sim.control_dt)))
-            print(f"{obj:12s} {name:26s} {str(normal_now):22s} {caught:.3f}   {floor.mean():.2f}")
+            print(f"{obj:12s} {name:32s} {str(normal_now):22s} {str(fingers_now):22s} {caught:.3f}   {floor.mean():.2f}")
     return 0
 
 

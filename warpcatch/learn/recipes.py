@@ -133,6 +133,12 @@ GRASP = PPORecipe(
         Override("prior_close_distance", 0.2,
                  "close earlier: the fingers need 0.1-0.2 s to wrap, the object covers 12 cm in ~30 ms (with "
                  "prior_close 1.0, above)"),
+        Override("approach", "velocity",
+                 "the reaching policy is given the unit velocity as v_a for every object (it learned that input "
+                 "on the ball), so the palm faces the arriving object: a still hand facing the arrival velocity "
+                 "catches cylinder0 0.27-0.34 (tools/static_catch.py), and with the previous grasping policy and "
+                 "gate, unchanged, 18 objects x 50 throws: switch-0.15 0.121 -> 0.169, integrated 0.156 -> 0.192 "
+                 "(balls and fruit, which have no axis, unchanged)"),
     ),
     notes="docs/catch.md: the catching episode, the success rule and what the grasp recipe changes",
 )
@@ -145,6 +151,7 @@ GATE = PPORecipe(
         Override("catch_x", (0.0, 0.7), "as the grasp recipe: the catch region the grasping policy was trained on"),
         Override("soft_catch", "unit", "as the grasp recipe: R_g the grasping policy was trained on"),
         Override("hold_reward", 2.0, "as the grasp recipe"),
+        Override("approach", "velocity", "as the grasp recipe: the reaching the grasping policy was trained with"),
     ),
     notes="docs/catch.md: the gating network",
 )

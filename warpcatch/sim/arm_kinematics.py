@@ -99,10 +99,11 @@ class ArmKinematics:
         return p, r, jac
 
     def solve(self, q0, tool, pos, normal, axis=None, iters: int = 60, damping: float = 0.05,
-              max_step: float = 0.2, limit_margin: float = 0.05) -> PoseSolution:
+              max_step: float = 0.2, limit_margin: float = 0.05, signed_axis: bool = False) -> PoseSolution:
         """Damped least squares from ``q0`` towards the hand pose that puts ``tool`` (a point in
         the palm-site frame) on ``pos``, the palm normal along ``normal`` and, where ``axis``
-        has a non-zero row, the palm's major axis along that axis (either sign).
+        has a non-zero row, the palm's major axis along that axis (either sign; with
+        ``signed_axis`` that sign).
 
         q0 (narm,) or (B, narm); pos, normal, axis (B, 3). Joints stay ``limit_margin`` inside
         their ranges; each iteration moves the tool at most ``max_step`` m / rad.
@@ -121,7 +122,7 @@ class ArmKinematics:
             c = p + r @ np.asarray(tool, np.float64)
             n = r @ self.palm_normal
             mj = r @ self.palm_major
-            s = np.where(np.einsum("ij,ij->i", mj, axis) < 0.0, -1.0, 1.0)[:, None]
+            s = np.where((np.einsum("ij,ij->i", mj, axis) < 0.0) & (not signed_axis), -1.0, 1.0)[:, None]
             e_w = np.cross(n, normal) + np.where(has_axis[:, None], np.cross(mj, s * axis), 0.0)
             return pos - c, e_w, n, mj, jac
 

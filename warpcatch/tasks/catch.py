@@ -130,6 +130,11 @@ class CatchConfig(Config):
     # ... with its x range replaced (ours; m; None: the reaching policy's own target_x). The grasp recipe
     # widens it to where the shipped reaching policy was measured to reach (docs/catch.md)
     catch_x: tuple | None = spec(None, lo=-5.0, hi=5.0, length=2, help="m; None: the reaching policy's target_x")
+    # the approach vector v_a the reaching policy is given (its observation S_r): the paper's
+    # (III-C: orthogonal to a major axis, in the plane of gravity and velocity), or the unit
+    # velocity for every object ("velocity", ours: tools/static_catch.py catches a cylinder
+    # 0.27-0.34 with the palm facing the arrival velocity, 0.00-0.06 in the task with the paper's)
+    approach: str = spec("paper", choices=("paper", "velocity"), help="v_a given to the reaching policy")
     # success (ours)
     grasp_radius: float = spec(0.10, lo=0.0, lo_open=True, hi=1.0, help="m, object centre to grasp centre")
     hold_speed: float = spec(0.3, lo=0.0, lo_open=True, hi=10.0, help="m/s, object relative to the palm")
@@ -403,8 +408,8 @@ class CatchTask(BatchedTask):
         have &= ready | (sel.have & live)
         rot = quat_to_mat(sel.target_quat)
         axis = np.einsum("nij,nj->ni", rot, self.object_axes_local[self.variant])
-        self.v_approach = approach_vector(sel.target_vel, axis, self.object_has_axis[self.variant].astype(np.int32),
-                                          gravity=C.GRAVITY)
+        has_axis = self.object_has_axis[self.variant] & (self.cfg.approach == "paper")
+        self.v_approach = approach_vector(sel.target_vel, axis, has_axis.astype(np.int32), gravity=C.GRAVITY)
         self.target_axis = axis
         obs = reach_observation(v["palm_pos"], v["palm_quat"], sel.target_pos, sel.target_quat, self.v_approach,
                                 self.reach_rotmat)
