@@ -192,6 +192,8 @@ CASES = [
     ("grasp-task-obs-fit-over-history", [], ["train", "grasp", *R, "--task", "obs_fit=40", "--out", "g"], "obs_fit"),
     ("grasp-task-prior-close-over-1", [], ["train", "grasp", *R, "--task", "prior_close=1.5", "--out", "g"],
      "prior_close"),
+    ("grasp-task-approach-unknown", [], ["train", "grasp", *R, "--task", "approach='sideways'", "--out", "g"],
+     "approach"),
     ("eval-grasp-empty-checkpoint", ["empty.pt"], ["eval", "grasp", "--checkpoint", "empty.pt"], "empty.pt"),
     ("eval-grasp-switch-range-reversed", [], ["eval", "grasp", "--switch-time-range", "0.3,0.1"],
      "--switch-time-range"),

@@ -338,8 +338,11 @@ def test_palm_kinematics_equals_arm_kinematics(scene):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("predictor,target_tol,obs_tol", [("predictor", 1e-9, 1e-5), ("predictor_stream", 1e-5, 1e-2)])
-def test_controller_matches_the_catching_task_on_the_same_state(predictor, target_tol, obs_tol):
+@pytest.mark.parametrize("predictor,target_tol,obs_tol,episode", [
+    ("predictor", 1e-9, 1e-5, {}), ("predictor_stream", 1e-5, 1e-2, {}),
+    # the grasp recipe's catch region and approach vector, read from the grasping policy's config
+    ("predictor_stream", 1e-5, 1e-2, {"catch_x": (0.0, 0.7), "approach": "velocity"})])
+def test_controller_matches_the_catching_task_on_the_same_state(predictor, target_tol, obs_tol, episode):
     """Fed the simulator's 100 Hz samples and joint states, the controller computes the
     catching task's palm pose, grasp centre, palm velocity, target, S_r and S_g (all but the
     object's velocity: exact in the task, a backward difference here); ~7 s. The window model
@@ -355,11 +358,21 @@ def test_controller_matches_the_catching_task_on_the_same_state(predictor, targe
     from warpcatch.tasks.reach import reach_observation
 
     torch.set_num_threads(1)
-    cfg = CatchConfig(graph=False, predictor_checkpoint=str(shipped_checkpoint(predictor)))
+    class Grasp:  # acts nothing; its config says which episode it was trained in
+        extra = {"task_config": dict(episode)}
+
+        def __call__(self, o):
+            return np.zeros((len(o), 22))
+
+    cfg = CatchConfig(graph=False, predictor_checkpoint=str(shipped_checkpoint(predictor)), **episode)
     task = CatchTask(num_envs=2, config=cfg)
     sim = task.sim
-    s = CatchingSystem(task.reach, task.scorer, task.predictor, lambda o: np.zeros((len(o), 22)), n=2,
-                       scene=sim.scene, objects=[task.cfg.objects[v] for v in task.variant], switch_time=0.0)
+    objects = [task.cfg.objects[v] for v in task.variant]
+    if episode.get("approach") == "velocity":
+        assert any(o.startswith("cylinder") for o in objects)  # v_a differs from the paper's
+    s = CatchingSystem(task.reach, task.scorer, task.predictor, Grasp(), n=2,
+                       scene=sim.scene, objects=objects, switch_time=0.0)
+    assert s.selector.x_range == tuple(episode.get("catch_x", task.selector.x_range))
     np.testing.assert_allclose(s.grasp_local, task.grasp_local, atol=1e-6)
     np.testing.assert_allclose(s.shoulder, task.shoulder, atol=1e-9)
     for step in range(14):
@@ -394,8 +407,11 @@ def test_controller_matches_the_catching_task_on_the_same_state(predictor, targe
     _, obs, have = task._reach_actions(np.ones(2, bool))
     assert have.all() and res["have_target"].all()
     np.testing.assert_allclose(res["target_pos"], task.selector.target_pos, atol=target_tol)
-    np.testing.assert_allclose(np.clip(reach_observation(p, pq, res["target_pos"], res["target_quat"], task.v_approach),
-                                       -3.0, 3.0), obs, atol=obs_tol)
+    np.testing.assert_allclose(np.clip(reach_observation(p, pq, res["target_pos"], res["target_quat"],
+                                                         res["v_approach"]), -3.0, 3.0), obs, atol=obs_tol)
+    if episode.get("approach") == "velocity":  # v_a is the unit velocity, whatever the object's axis
+        tv = res["target_vel"]
+        np.testing.assert_allclose(res["v_approach"], tv / np.linalg.norm(tv, axis=1, keepdims=True), atol=1e-9)
 
 
 def test_from_checkpoints_checks_what_it_loads(tmp_path):

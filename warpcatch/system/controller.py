@@ -241,7 +241,9 @@ class CatchingSystem:
 
     ``reach``, ``grasp``, ``gate``: callables obs (b, d) -> actions (b, k) in [-1, 1] (a
     :class:`~warpcatch.policies.PolicyRunner` or a stand-in; their ``extra["task_config"]``,
-    where present, gives action speeds, the catch region and the IK's null-space gain);
+    where present, gives action speeds, the catch region and the IK's null-space gain; the
+    gate's, else the grasping policy's, the catch region's x range and the approach vector
+    given to the reaching policy: ``CatchConfig.catch_x`` and ``approach``);
     ``quality``: a scorer as :class:`~warpcatch.quality.QualityScorer`; ``predictor``: with
     ``window`` and ``predict_trajectory`` (:class:`~warpcatch.learn.predictor.Predictor`), or a
     stream-mode ``Predictor`` (``mode == "stream"``, its ``stream(n)``: see
@@ -325,13 +327,22 @@ class CatchingSystem:
         palm_rot = d.site_xmat[sc.palm_site].reshape(3, 3).astype(np.float64)
         self.grasp_local = palm_rot.T @ (geometric_median(d.site_xpos[sc.kp_sites].astype(np.float64)) - palm_pos)
         self.shoulder = np.array(d.xanchor[sc.arm_joints[1]], np.float64)
+        # the catching episode the module that acts after the reaching was trained in (the gate,
+        # else the grasping policy): its catch region's x range and the approach vector it gave
+        # the reaching policy (CatchConfig.catch_x, CatchConfig.approach)
+        ecfg = _task_config(gate if mode == "gate" else grasp)
+        self.approach = str(ecfg.get("approach", d0.approach))
+        if self.approach not in ("paper", "velocity"):
+            raise WarpcatchError(f"CatchingSystem: the policies' approach must be 'paper' or 'velocity', "
+                                 f"not {self.approach!r}")
         region = {}
         if catch_region == "reach":
             from warpcatch.tasks.reach import ReachConfig
 
             rd = ReachConfig()
+            catch_x = ecfg.get("catch_x") or rcfg.get("target_x", rd.target_x)
             region = {"centre": self.shoulder, "radius": float(rcfg.get("reach_radius", rd.reach_radius)),
-                      "x_range": tuple(rcfg.get("target_x", rd.target_x)),
+                      "x_range": tuple(float(x) for x in catch_x),
                       "min_z": float(rcfg.get("target_min_z", rd.target_min_z))}
             # the throws fly towards -x: no state past the region's near edge can be a candidate,
             # so the rollout stops there (a shorter rollout late in the flight)
@@ -488,7 +499,8 @@ class CatchingSystem:
 
         Returns arm_q_target, arm_qd_target (n, 7), finger_target (n, 16), twist (n, 6, world
         frame), phase (n,) int8, w_g (n,), have_target, hold (n,) bool, target_pos,
-        target_quat, target_vel, arrival (s from t), palm_pos, palm_quat, grasp_centre."""
+        target_quat, target_vel, arrival (s from t), v_approach (the v_a S_r was given), palm_pos,
+        palm_quat, grasp_centre."""
         from warpcatch.equations import approach_vector
 
         n, sel = self.n, self.selector
@@ -514,7 +526,7 @@ class CatchingSystem:
         arrival = sel.arrival - (now - self.arrival_ref)
         rot = quat_to_mat(sel.target_quat)
         axis = np.einsum("nij,nj->ni", rot, self.axes_local)
-        has_axis = (np.linalg.norm(self.axes_local, axis=1) > 0.5).astype(np.int32)
+        has_axis = ((np.linalg.norm(self.axes_local, axis=1) > 0.5) & (self.approach == "paper")).astype(np.int32)
         v_a = approach_vector(sel.target_vel, axis, has_axis, gravity=C.GRAVITY)
         t2 = time.perf_counter()
         # the policies
@@ -573,7 +585,7 @@ class CatchingSystem:
                 "phase": self.phase.copy(), "w_g": self.w_g.copy(), "have_target": have, "hold": hold,
                 "target_pos": sel.target_pos.copy(), "target_quat": sel.target_quat.copy(),
                 "target_vel": sel.target_vel.copy(), "arrival": np.where(have, arrival, np.inf),
-                "palm_pos": palm_pos, "palm_quat": palm_quat, "grasp_centre": centre}
+                "v_approach": v_a, "palm_pos": palm_pos, "palm_quat": palm_quat, "grasp_centre": centre}
 
 
 # -- latency ------------------------------------------------------------------------------------
