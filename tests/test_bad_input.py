@@ -189,7 +189,7 @@ CASES = [
     ("grasp-task-catch-x-reversed", [], ["train", "grasp", *R, "--task", "catch_x=[0.7,0.0]", "--out", "g"],
      "catch_x"),
     ("grasp-task-obs-fit-2", [], ["train", "grasp", *R, "--task", "obs_fit=2", "--out", "g"], "obs_fit"),
-    ("grasp-task-obs-fit-over-history", [], ["train", "grasp", *R, "--task", "obs_fit=40", "--out", "g"], "obs_fit"),
+    ("grasp-task-obs-fit-over-100", [], ["train", "grasp", *R, "--task", "obs_fit=101", "--out", "g"], "obs_fit"),
     ("grasp-task-prior-close-over-1", [], ["train", "grasp", *R, "--task", "prior_close=1.5", "--out", "g"],
      "prior_close"),
     ("grasp-task-approach-unknown", [], ["train", "grasp", *R, "--task", "approach='sideways'", "--out", "g"],

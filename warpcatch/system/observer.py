@@ -26,6 +26,18 @@ def lowpass_delay(coeffs) -> float:
     return (b1 + 2.0 * b2) / (b0 + b1 + b2) - (a1 + 2.0 * a2) / (1.0 + a1 + a2)
 
 
+def lowpass_noise_gain(coeffs, n: int = 400) -> float:
+    """White-noise gain of the biquad (b0, b1, b2, a1, a2): sqrt of the sum of its squared
+    impulse response, the output's rms per unit rms of white input."""
+    b0, b1, b2, a1, a2 = (float(c) for c in coeffs)
+    x, y = np.zeros(n), np.zeros(n)
+    x[0] = 1.0
+    for k in range(n):
+        y[k] = (b0 * x[k] + (b1 * x[k - 1] if k >= 1 else 0.0) + (b2 * x[k - 2] if k >= 2 else 0.0)
+                - (a1 * y[k - 1] if k >= 1 else 0.0) - (a2 * y[k - 2] if k >= 2 else 0.0))
+    return float(np.sqrt(np.sum(y * y)))
+
+
 def fit_times(m: int, delay: float) -> np.ndarray:
     """Times (s, relative to the newest sample's stamp) the m samples 0.01 s apart (oldest
     first) stand for, each ``delay`` samples earlier than its stamp (a filter's lag)."""
@@ -48,10 +60,19 @@ class NoisyObserver:
     (:func:`lowpass_delay`), and the velocity its derivative at the newest sample; orientations
     stay the filtered ones. A flight is a parabola to within the drag, so the fit averages the
     noise the finite differences of the predictor's states and the policies' velocity would
-    otherwise amplify."""
+    otherwise amplify.
+
+    ``break_window`` > 0 (ours, with ``fit_window``): a flight ends where the object meets
+    something (the hand), and a fit that still assumes it then lags the object by its whole
+    window. A world's flight counts as over, until its reset, from the first fit whose newest
+    three samples lie off it by more than ``break_sigmas`` times the rms of the filtered noise
+    (``sigma_pos`` times the filter's white-noise gain, :func:`lowpass_noise_gain`; at least
+    ``break_floor``); from then on its positions come from a constant-velocity fit (no gravity:
+    the object is no longer falling freely) over its last ``break_window`` samples."""
 
     def __init__(self, n: int, sigma_pos: float, sigma_rot: float, seed: int = 0, device=None, history: int = 32,
-                 fit_window: int = 0, fit_acceleration=None):
+                 fit_window: int = 0, fit_acceleration=None, break_window: int = 0, break_sigmas: float = 3.0,
+                 break_floor: float = 0.005):
         from warpcatch.sim.kernels import NoisyLowpassFilter
 
         self.n, self.L = int(n), int(history)
@@ -64,6 +85,11 @@ class NoisyObserver:
         # with the acceleration known, c0 + c1 t is fitted to the samples less 0.5 a t^2
         degree = 2 if self.accel is None else 1
         self._fit = {m: polynomial_fit_matrix(m, self.delay, degree) for m in range(3, self.fit_window + 1)}
+        self.break_window = min(int(break_window), self.L) if self.fit_window >= 3 else 0
+        self._break_fit = {m: polynomial_fit_matrix(m, self.delay, 1) for m in range(2, self.break_window + 1)}
+        self.break_distance = max(float(break_floor),
+                                  float(break_sigmas) * float(sigma_pos) * lowpass_noise_gain(self.filter.coeffs))
+        self.broken = np.zeros(self.n, bool)  # the world's flight has ended (break_window)
         self._coef = None  # the fit of the samples pushed so far, computed once between pushes
         self.device = self.filter.device
         self._in = wp.zeros((self.n, 6), dtype=float, device=self.device)
@@ -76,6 +102,7 @@ class NoisyObserver:
     def reset(self, mask) -> None:
         m = np.asarray(mask, bool)
         self.count[m] = 0
+        self.broken[m] = False
         self._coef = None
         self.filter.reset(wp.array(m.astype(np.int32), dtype=wp.int32, device=self.device))
 
@@ -131,6 +158,21 @@ class NoisyObserver:
                 y = y - 0.5 * (t * t)[None, :, None] * self.accel
                 coef[rows, :2] = np.einsum("cj,njd->ncd", mat, y)
                 coef[rows, 2] = 0.5 * self.accel
+        if self.break_window:
+            # the newest three samples against the flight's fit
+            t = fit_times(3, self.delay)
+            powers = np.stack([np.ones_like(t), t, t * t])  # (3, 3)
+            res = raw["pos"][:, w - 3:] - np.einsum("ck,ncd->nkd", powers, coef)
+            rms = np.sqrt(np.mean(np.sum(res * res, axis=2), axis=1))
+            self.broken |= (m >= 3) & (rms > self.break_distance)
+            b = self.break_window
+            mb = np.minimum(self.count, b)
+            rawb = self._raw(b)["pos"]
+            for k, mat in self._break_fit.items():
+                rows = np.flatnonzero(self.broken & (mb == k))
+                if rows.size:
+                    coef[rows, :2] = np.einsum("cj,njd->ncd", mat, rawb[rows, b - k:])
+                    coef[rows, 2] = 0.0
         return coef, m >= 3
 
     def samples(self, k: int) -> dict:

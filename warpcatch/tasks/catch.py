@@ -146,7 +146,12 @@ class CatchConfig(Config):
     # ... and then (ours; 0: the filtered poses go to the modules, as the paper's) the positions of
     # a ballistic fit (gravity known) over the last obs_fit filtered samples with the filter's lag
     # removed (system.observer.NoisyObserver); the noise scenarios of Table I use 30 (docs/catch.md)
-    obs_fit: int = spec(0, lo=0, hi=32, help="samples of the ballistic fit after the filter (0: none)")
+    # (at most 100 samples: 1 s, longer than any throw's flight to the robot)
+    obs_fit: int = spec(0, lo=0, hi=100, help="samples of the ballistic fit after the filter (0: none)")
+    # ... and once the newest samples leave that fit (the object met the hand), a constant-velocity
+    # fit over the last obs_break samples instead (ours; 0: the ballistic fit throughout;
+    # NoisyObserver's break_window; docs/catch.md, the noise rows)
+    obs_break: int = spec(0, lo=0, hi=100, help="samples of the fit after the flight ends (0: none)")
     nconmax: int = spec(48, lo=1, hi=10_000)
     njmax: int = spec(160, lo=1, hi=100_000)
     graph: bool = True
@@ -160,6 +165,10 @@ class CatchConfig(Config):
             return "catch_x", "expected (low, high)"
         if 0 < self.obs_fit < 3:
             return "obs_fit", "0 (no fit) or at least the 3 samples a fit needs"
+        if self.obs_break and not self.obs_fit:
+            return "obs_break", "needs obs_fit (it replaces that fit once the flight ends)"
+        if self.obs_break == 1:
+            return "obs_break", "0 (none) or at least the 2 samples a constant-velocity fit needs"
         return None
 
 
@@ -296,9 +305,11 @@ class CatchTask(BatchedTask):
             from warpcatch.system.observer import NoisyObserver
 
             self.observer = NoisyObserver(n, cfg.obs_noise[0], np.deg2rad(cfg.obs_noise[1]), seed=seed,
-                                          device=self.device, history=sim.cfg.estimator_history,
+                                          device=self.device,
+                                          history=max(sim.cfg.estimator_history, cfg.obs_fit, cfg.obs_break),
                                           fit_window=cfg.obs_fit,
-                                          fit_acceleration=C.GRAVITY if cfg.obs_fit else None)
+                                          fit_acceleration=C.GRAVITY if cfg.obs_fit else None,
+                                          break_window=cfg.obs_break)
             self._seen = np.zeros(n, np.int64)
         self.phase = np.zeros(n, np.int8)  # 0 reaching, 1 after the switch
         self.switch_T = np.zeros(n)
