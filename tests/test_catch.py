@@ -221,3 +221,58 @@ def test_observer_fit_removes_the_filter_lag_and_averages_the_noise():
         _, true_v = _fly_through_observer(o, n)
         errs[w] = np.sqrt(np.mean(np.sum((o.latest()["linvel"] - true_v) ** 2, axis=1)))
     assert errs[30] < 0.2 * errs[0], errs
+
+
+def test_lowpass_noise_gain_is_the_rms_of_the_impulse_response():
+    from scipy.signal import lfilter
+
+    from warpcatch.system.observer import NoisyObserver, lowpass_noise_gain
+
+    b0, b1, b2, a1, a2 = NoisyObserver(1, 0.0, 0.0).filter.coeffs
+    impulse = np.zeros(400)
+    impulse[0] = 1.0
+    h = lfilter([b0, b1, b2], [1.0, a1, a2], impulse)
+    assert lowpass_noise_gain((b0, b1, b2, a1, a2)) == pytest.approx(np.sqrt(np.sum(h * h)), rel=1e-9)
+    # and it is the filtered white noise's rms
+    x = np.random.default_rng(0).normal(size=200_000)
+    assert np.std(lfilter([b0, b1, b2], [1.0, a1, a2], x)) == pytest.approx(lowpass_noise_gain((b0, b1, b2, a1, a2)),
+                                                                           rel=0.02)
+
+
+def test_observer_break_follows_an_object_stopped_in_flight():
+    """A flight that stops dead (caught) at 0.3 s: the ballistic fit alone still reports the
+    flight's velocity 0.1 s later; with ``break_window`` the world's flight ends within a few
+    samples and the constant-velocity fit reports the object at rest. With 5 cm noise no
+    uninterrupted flight of 128 counts as ended."""
+    from warpcatch.system.observer import NoisyObserver
+
+    g = np.array([0.0, 0.0, -9.81])
+    v0, p0 = np.array([-4.5, 0.0, 3.0]), np.array([2.75, -0.5, 0.8])
+
+    def fly(ob, n, stop_at=None, steps=40):
+        ob.reset(np.ones(n, bool))
+        ended = None
+        for i in range(steps):
+            t = i * 0.01 if stop_at is None else min(i * 0.01, stop_at)
+            ob.push(np.tile(p0 + v0 * t + 0.5 * g * t * t, (n, 1)), np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+                    np.full(n, i * 0.01), np.ones(n, bool))
+            ob.latest()
+            if ended is None and ob.broken.any():
+                ended = i
+        return ended
+
+    plain = NoisyObserver(1, 0.0, 0.0, fit_window=30, fit_acceleration=g)
+    fly(plain, 1, stop_at=0.3)
+    assert np.linalg.norm(plain.latest()["linvel"][0]) > 3.0  # still the flight's
+    brk = NoisyObserver(1, 0.0, 0.0, fit_window=30, fit_acceleration=g, break_window=10)
+    ended = fly(brk, 1, stop_at=0.3, steps=50)  # the filter settles within ~10 samples of the stop
+    assert ended is not None and 30 <= ended <= 33
+    np.testing.assert_allclose(brk.latest()["linvel"][0], 0.0, atol=2e-3)
+    stop = p0 + v0 * 0.3 + 0.5 * g * 0.09
+    np.testing.assert_allclose(brk.latest()["pos"][0], stop, atol=1e-4)
+    # noise: an uninterrupted flight is not taken for a stop
+    noisy = NoisyObserver(128, 0.05, 0.0, seed=3, fit_window=30, fit_acceleration=g, break_window=10)
+    assert fly(noisy, 128) is None
+    # after a reset a world flies again
+    noisy.reset(np.ones(128, bool))
+    assert not noisy.broken.any()

@@ -55,9 +55,11 @@ SCENARIOS = {
     "switch-0.15": (False, {"switch_time": (0.15, 0.15)}),
     # the paper's noise and 20 Hz Butterworth; then the system's own estimator (ours): a ballistic
     # fit over the last 0.3 s of filtered poses with the filter's lag removed (CatchConfig.obs_fit;
-    # docs/catch.md: the filtered poses alone put a 0.3 s prediction ~1 m off at 5 cm noise)
-    "noise-5": (True, {"obs_noise": (0.05, 5.0), "obs_fit": 30}),
-    "noise-15": (True, {"obs_noise": (0.15, 15.0), "obs_fit": 30}),
+    # docs/catch.md: the filtered poses alone put a 0.3 s prediction ~1 m off at 5 cm noise), and
+    # once the object leaves that arc (it met the hand) a constant-velocity fit over the last 0.1 s
+    # (CatchConfig.obs_break: the ballistic fit lags a caught object by its whole window)
+    "noise-5": (True, {"obs_noise": (0.05, 5.0), "obs_fit": 30, "obs_break": 10}),
+    "noise-15": (True, {"obs_noise": (0.15, 15.0), "obs_fit": 30, "obs_break": 10}),
     "perturbation": (True, {"perturb": True}),
 }
 WITHOUT_GATE_SWITCH = (0.15, 0.15)

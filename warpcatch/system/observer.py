@@ -17,6 +17,12 @@ import warp as wp
 from warpcatch.geometry import euler_xyz_to_quat, make_quat_continuous, quat_to_euler_xyz
 
 DT = 0.01
+# the first samples after a reset, which no fit reads: the filter's state starts at the first sample
+# at rest, so it lags a thrown object by less than its DC delay at first (up to 1 sample, ~4.5 cm at
+# 4.5 m/s); with poles of radius ~0.45 the transient is under 2 % after 5 samples
+FIT_SKIP = 5
+# fitted samples before a flight can count as ended
+BREAK_MIN_SAMPLES = 5
 
 
 def lowpass_delay(coeffs) -> float:
@@ -64,7 +70,8 @@ class NoisyObserver:
 
     ``break_window`` > 0 (ours, with ``fit_window``): a flight ends where the object meets
     something (the hand), and a fit that still assumes it then lags the object by its whole
-    window. A world's flight counts as over, until its reset, from the first fit whose newest
+    window. A world's flight counts as over, until its reset, from the first fit (of at least
+    ``BREAK_MIN_SAMPLES``) whose newest
     three samples lie off it by more than ``break_sigmas`` times the rms of the filtered noise
     (``sigma_pos`` times the filter's white-noise gain, :func:`lowpass_noise_gain`; at least
     ``break_floor``); from then on its positions come from a constant-velocity fit (no gravity:
@@ -134,7 +141,7 @@ class NoisyObserver:
 
     def fit_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3, 3) coefficients (c0, c1, c2 per axis, t relative to the newest sample) of the
-        constant-acceleration fit over each world's last min(count, fit_window) samples, and
+        constant-acceleration fit over each world's last min(count - FIT_SKIP, fit_window) samples, and
         (n,) whether a world has the 3 samples a fit needs; computed once per pushed sample (the
         modules read it several times a control step)."""
         if self._coef is None:
@@ -145,7 +152,7 @@ class NoisyObserver:
         w = self.fit_window
         raw = self._raw(w)
         coef = np.zeros((self.n, 3, 3))
-        m = np.minimum(self.count, w)
+        m = np.clip(self.count - FIT_SKIP, 0, w)
         for k, mat in self._fit.items():
             rows = np.flatnonzero(m == k)
             if not rows.size:
@@ -164,7 +171,7 @@ class NoisyObserver:
             powers = np.stack([np.ones_like(t), t, t * t])  # (3, 3)
             res = raw["pos"][:, w - 3:] - np.einsum("ck,ncd->nkd", powers, coef)
             rms = np.sqrt(np.mean(np.sum(res * res, axis=2), axis=1))
-            self.broken |= (m >= 3) & (rms > self.break_distance)
+            self.broken |= (m >= BREAK_MIN_SAMPLES) & (rms > self.break_distance)
             b = self.break_window
             mb = np.minimum(self.count, b)
             rawb = self._raw(b)["pos"]
