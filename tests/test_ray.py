@@ -125,8 +125,11 @@ def test_a_worker_that_dies_mid_task_is_retried_and_counted_once(cluster, tmp_pa
         def fly(self, cfg, name, throws, nworld):
             with open(log, "a") as f:
                 f.write(f"{name} {throws['pos'][0, 0]!r} {len(throws['pos'])}\n")
-            if not marker.exists():
-                marker.touch()
+            try:  # atomically: of two workers starting at once, only one dies
+                os.close(os.open(marker, os.O_CREAT | os.O_EXCL))
+            except FileExistsError:
+                pass
+            else:
                 os._exit(9)
             return F.FlightWorker.fly(self, cfg, name, throws, nworld)
 
