@@ -11,8 +11,8 @@ grasp centre (the grasp recipe's prior). A throw counts as caught by the catchin
 
 Poses compared: the start configuration (as the reaching policy starts and often still is),
 and poses whose palm normal faces the arrival velocity, tilted up by ``--tilts`` (the normal
-is -v_hat + k z, normalised), fingers pointing as far up as that allows, solved by the arm's
-DLS IK at the start pose's grasp centre.
+is -v_hat + k z, normalised), fingers pointing as far up, down or sideways as that allows
+(``--fingers``), solved by the arm's DLS IK at the start pose's grasp centre.
 
     python tools/static_catch.py --objects ball,cylinder0 --throws 64
 
@@ -104,7 +104,8 @@ def main() -> int:
             normal_now = np.round(sim.views["palm_normal"][0], 2)
             fingers_now = np.round(quat_to_mat(sim.views["palm_quat"][:1])[0][:, 0], 2)
             caught = np.mean(hold >= int(round(0.2 / sim.control_dt)))
-            print(f"{obj:12s} {name:32s} {str(normal_now):22s} {str(fingers_now):22s} {caught:.3f}   {floor.mean():.2f}")
+            print(f"{obj:12s} {name:32s} {str(normal_now):22s} {str(fingers_now):22s} {caught:.3f}   "
+                  f"{floor.mean():.2f}")
     return 0
 
 
