@@ -311,7 +311,7 @@ class CatchingSystem:
         self.open_action = 2.0 * (self.hand_open - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0
         # the grasping policy acts as it was trained: a residual on the scripted soft catch when
         # its task had one (CatchConfig.grasp_prior)
-        from warpcatch.tasks.catch import CatchConfig, prior_settings
+        from warpcatch.tasks.catch import APPROACHES, CatchConfig, prior_settings
 
         gcfg, d0 = prior_settings(_task_config(grasp)), CatchConfig()
         self.grasp_prior = gcfg.get("grasp_prior", "none")
@@ -332,8 +332,8 @@ class CatchingSystem:
         # the reaching policy (CatchConfig.catch_x, CatchConfig.approach)
         ecfg = _task_config(gate if mode == "gate" else grasp)
         self.approach = str(ecfg.get("approach", d0.approach))
-        if self.approach not in ("paper", "velocity"):
-            raise WarpcatchError(f"CatchingSystem: the policies' approach must be 'paper' or 'velocity', "
+        if self.approach not in APPROACHES:
+            raise WarpcatchError(f"CatchingSystem: the policies' approach must be one of {APPROACHES}, "
                                  f"not {self.approach!r}")
         region = {}
         if catch_region == "reach":
@@ -501,7 +501,7 @@ class CatchingSystem:
         frame), phase (n,) int8, w_g (n,), have_target, hold (n,) bool, target_pos,
         target_quat, target_vel, arrival (s from t), v_approach (the v_a S_r was given), palm_pos,
         palm_quat, grasp_centre."""
-        from warpcatch.equations import approach_vector
+        from warpcatch.tasks.catch import reach_approach_vector
 
         n, sel = self.n, self.selector
         q = self._per_world(arm_q, self.kin.narm)
@@ -526,8 +526,8 @@ class CatchingSystem:
         arrival = sel.arrival - (now - self.arrival_ref)
         rot = quat_to_mat(sel.target_quat)
         axis = np.einsum("nij,nj->ni", rot, self.axes_local)
-        has_axis = ((np.linalg.norm(self.axes_local, axis=1) > 0.5) & (self.approach == "paper")).astype(np.int32)
-        v_a = approach_vector(sel.target_vel, axis, has_axis, gravity=C.GRAVITY)
+        v_a = reach_approach_vector(sel.target_vel, axis, np.linalg.norm(self.axes_local, axis=1) > 0.5,
+                                    self.approach)
         t2 = time.perf_counter()
         # the policies
         sr = np.clip(reach_observation(palm_pos, palm_quat, sel.target_pos, sel.target_quat, v_a, self.reach_rotmat),

@@ -36,11 +36,10 @@ def lowpass_noise_gain(coeffs, n: int = 400) -> float:
     """White-noise gain of the biquad (b0, b1, b2, a1, a2): sqrt of the sum of its squared
     impulse response, the output's rms per unit rms of white input."""
     b0, b1, b2, a1, a2 = (float(c) for c in coeffs)
-    x, y = np.zeros(n), np.zeros(n)
-    x[0] = 1.0
-    for k in range(n):
-        y[k] = (b0 * x[k] + (b1 * x[k - 1] if k >= 1 else 0.0) + (b2 * x[k - 2] if k >= 2 else 0.0)
-                - (a1 * y[k - 1] if k >= 1 else 0.0) - (a2 * y[k - 2] if k >= 2 else 0.0))
+    x, y = np.zeros(n + 2), np.zeros(n + 2)  # two zeros of past before the impulse
+    x[2] = 1.0
+    for k in range(2, n + 2):
+        y[k] = b0 * x[k] + b1 * x[k - 1] + b2 * x[k - 2] - a1 * y[k - 1] - a2 * y[k - 2]
     return float(np.sqrt(np.sum(y * y)))
 
 
@@ -48,6 +47,13 @@ def fit_times(m: int, delay: float) -> np.ndarray:
     """Times (s, relative to the newest sample's stamp) the m samples 0.01 s apart (oldest
     first) stand for, each ``delay`` samples earlier than its stamp (a filter's lag)."""
     return (np.arange(m) - (m - 1) - float(delay)) * DT
+
+
+def quadratic_at(coef, t) -> np.ndarray:
+    """(n, k, 3) values at times ``t`` (k,) of the per-axis quadratics ``coef`` (n, 3, 3):
+    (c0, c1, c2) rows, c0 + c1 t + c2 t^2."""
+    t = np.asarray(t, np.float64)
+    return np.einsum("ck,ncd->nkd", np.stack([np.ones_like(t), t, t * t]), coef)
 
 
 def polynomial_fit_matrix(m: int, delay: float, degree: int) -> np.ndarray:
@@ -150,14 +156,15 @@ class NoisyObserver:
 
     def _fit_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         w = self.fit_window
-        raw = self._raw(w)
+        span = max(w, self.break_window)  # the samples either fit reads, newest last
+        pos = self._raw(span)["pos"]
         coef = np.zeros((self.n, 3, 3))
         m = np.clip(self.count - FIT_SKIP, 0, w)
         for k, mat in self._fit.items():
             rows = np.flatnonzero(m == k)
             if not rows.size:
                 continue
-            y = raw["pos"][rows, w - k:]
+            y = pos[rows, span - k:]
             if self.accel is None:
                 coef[rows] = np.einsum("cj,njd->ncd", mat, y)
             else:
@@ -167,18 +174,15 @@ class NoisyObserver:
                 coef[rows, 2] = 0.5 * self.accel
         if self.break_window:
             # the newest three samples against the flight's fit
-            t = fit_times(3, self.delay)
-            powers = np.stack([np.ones_like(t), t, t * t])  # (3, 3)
-            res = raw["pos"][:, w - 3:] - np.einsum("ck,ncd->nkd", powers, coef)
+            res = pos[:, span - 3:] - quadratic_at(coef, fit_times(3, self.delay))
             rms = np.sqrt(np.mean(np.sum(res * res, axis=2), axis=1))
             self.broken |= (m >= BREAK_MIN_SAMPLES) & (rms > self.break_distance)
-            b = self.break_window
-            mb = np.minimum(self.count, b)
-            rawb = self._raw(b)["pos"]
+        if self.break_window and self.broken.any():
+            mb = np.minimum(self.count, self.break_window)
             for k, mat in self._break_fit.items():
                 rows = np.flatnonzero(self.broken & (mb == k))
                 if rows.size:
-                    coef[rows, :2] = np.einsum("cj,njd->ncd", mat, rawb[rows, b - k:])
+                    coef[rows, :2] = np.einsum("cj,njd->ncd", mat, pos[rows, span - k:])
                     coef[rows, 2] = 0.0
         return coef, m >= 3
 
@@ -188,9 +192,7 @@ class NoisyObserver:
         s = self._raw(k)
         if self.fit_window >= 3:
             coef, ok = self.fit_coefficients()
-            t = (np.arange(k) - (k - 1)) * DT
-            powers = np.stack([np.ones_like(t), t, t * t])  # (3, k)
-            fitted = np.einsum("ck,ncd->nkd", powers, coef)
+            fitted = quadratic_at(coef, fit_times(k, 0.0))  # at the samples' own times
             s["pos"] = np.where(ok[:, None, None], fitted, s["pos"])
         return s
 

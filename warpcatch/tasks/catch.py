@@ -83,6 +83,10 @@ FAILURES = ("none", "floor", "collision", "slip", "imbalance", "never_reached", 
 PALM_KP, FINGER_KP, THUMB_KP = slice(0, 4), slice(4, 13), slice(13, 16)  # the spec's key-point order
 
 
+# the approach vectors the reaching policy can be given (CatchConfig.approach, reach_approach_vector)
+APPROACHES = ("paper", "velocity")
+
+
 @dataclasses.dataclass(frozen=True)
 class CatchConfig(Config):
     """The catching episode; ranges from the paper where it gives them, the rest ours."""
@@ -134,7 +138,7 @@ class CatchConfig(Config):
     # (III-C: orthogonal to a major axis, in the plane of gravity and velocity), or the unit
     # velocity for every object ("velocity", ours: tools/static_catch.py catches a cylinder
     # 0.27-0.34 with the palm facing the arrival velocity, 0.00-0.06 in the task with the paper's)
-    approach: str = spec("paper", choices=("paper", "velocity"), help="v_a given to the reaching policy")
+    approach: str = spec("paper", choices=APPROACHES, help="v_a given to the reaching policy")
     # success (ours)
     grasp_radius: float = spec(0.10, lo=0.0, lo_open=True, hi=1.0, help="m, object centre to grasp centre")
     hold_speed: float = spec(0.3, lo=0.0, lo_open=True, hi=10.0, help="m/s, object relative to the palm")
@@ -220,6 +224,17 @@ def soft_catch_prior(p_rel, v_obj, close_distance: float, gain: float, follow: f
 
 
 PRIOR_KEYS = ("grasp_prior", "prior_close_distance", "prior_gain", "prior_follow", "prior_close")
+
+
+def reach_approach_vector(target_vel, axis, has_axis, approach: str) -> np.ndarray:
+    """The approach vector v_a (n, 3) the reaching policy is given for targets moving at
+    ``target_vel`` (n, 3) whose objects have major axis ``axis`` (n, 3) where ``has_axis`` (n,):
+    the paper's (:func:`warpcatch.equations.approach_vector`) with ``approach == "paper"``, the
+    unit velocity for every object with ``"velocity"`` (``CatchConfig.approach``, ours)."""
+    from warpcatch.equations import approach_vector
+
+    has = np.asarray(has_axis, bool) & (approach == "paper")
+    return approach_vector(target_vel, axis, has.astype(np.int32), gravity=C.GRAVITY)
 
 
 def prior_settings(task_config: dict) -> dict:
@@ -406,8 +421,6 @@ class CatchTask(BatchedTask):
         """Update the targets of the worlds in ``live``; returns the reaching policy's actions
         (n, 6, zero where a world has no target yet: hold still), its observations S_r, and
         which worlds have a target."""
-        from warpcatch.equations import approach_vector
-
         sim, sel = self.sim, self.selector
         v = sim.views
         k = sel.samples_needed
@@ -419,8 +432,8 @@ class CatchTask(BatchedTask):
         have &= ready | (sel.have & live)
         rot = quat_to_mat(sel.target_quat)
         axis = np.einsum("nij,nj->ni", rot, self.object_axes_local[self.variant])
-        has_axis = self.object_has_axis[self.variant] & (self.cfg.approach == "paper")
-        self.v_approach = approach_vector(sel.target_vel, axis, has_axis.astype(np.int32), gravity=C.GRAVITY)
+        self.v_approach = reach_approach_vector(sel.target_vel, axis, self.object_has_axis[self.variant],
+                                                self.cfg.approach)
         self.target_axis = axis
         obs = reach_observation(v["palm_pos"], v["palm_quat"], sel.target_pos, sel.target_quat, self.v_approach,
                                 self.reach_rotmat)
