@@ -42,6 +42,9 @@ def main() -> int:
                     "(as far as the palm normal allows)")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args()
+    pointing = {"up": (0.0, 0.0, 1.0), "down": (0.0, 0.0, -1.0), "side": (0.0, 1.0, 0.0)}
+    if not set(a.fingers.split(",")) <= set(pointing):
+        ap.error(f"--fingers: comma-separated {', '.join(pointing)}, not {a.fingers!r}")
 
     from warpcatch.geometry import quat_to_mat
     from warpcatch.sim.arm_kinematics import ArmKinematics
@@ -67,7 +70,6 @@ def main() -> int:
         p, r, _ = kin.fk(q_start[None], tool)
         centre = p[0] + r[0] @ tool
         poses = {"start configuration": q_start}
-        pointing = {"up": (0.0, 0.0, 1.0), "down": (0.0, 0.0, -1.0), "side": (0.0, 1.0, 0.0)}
         for k in (float(x) for x in a.tilts.split(",")):
             normal = unit(-unit(v_arr) + k * np.array([0.0, 0.0, 1.0]))
             for f in a.fingers.split(","):
