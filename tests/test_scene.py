@@ -189,15 +189,16 @@ def test_shipped_mjcf_is_what_the_converter_makes():
 @pytest.mark.parametrize("tilt_deg,slides", [(20.0, False), (35.0, True)])
 def test_friction_holds_below_and_slips_above_its_angle(tilt_deg, slides):
     """A cube resting on the floor under gravity tilted by theta: it stays while tan(theta) < mu
-    (0.5, the scene's friction: 26.6 deg) and slides beyond, with a = g (sin - mu cos)."""
+    (0.5: 26.6 deg) and slides beyond, with a = g (sin - mu cos). mu is set to 0.5, not the
+    scene's 1.0: beyond 45 deg a cube also tips over."""
     from warpcatch.assets.scene import SceneConfig
     from warpcatch.sim.simulator import SimConfig, Simulator
 
+    mu = 0.5
     th = np.radians(tilt_deg)
     g = 9.81 * np.array([np.sin(th), 0.0, -np.cos(th)])
-    mu = SceneConfig().friction[0]
     s = Simulator(SimConfig(nworld=1, objects=("rubiks_cube",), robot=False, seed=0,
-                            scene=SceneConfig(gravity=tuple(g))))
+                            scene=SceneConfig(gravity=tuple(g), friction=(mu, *SceneConfig().friction[1:]))))
     half = 0.057 / 2
     s.reset(throws={"pos": np.array([[0.0, 0.0, half]]), "quat": np.array([[1.0, 0.0, 0.0, 0.0]]),
                     "linvel": np.zeros((1, 3)), "angvel": np.zeros((1, 3))})

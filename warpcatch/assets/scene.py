@@ -79,10 +79,13 @@ class SceneConfig:
     jacobian: str = "auto"
     visual: bool = False  # keep the robot's visual-only geoms (rendering); off for speed
     # Contact friction of every colliding geom (robot, object, floor): sliding, torsional,
-    # rolling. 0.5 sliding is PyBullet's default lateral friction, the simulator the paper's
-    # success rates come from (MuJoCo's default is 1.0); torsional and rolling stay MuJoCo's
-    # defaults (condim 4: the object also resists spinning in a grasp). Ours: docs/simulator.md.
-    friction: tuple = (0.5, 0.005, 0.0001)
+    # rolling. 1.0 sliding, MuJoCo's default, also the value of MuJoCo Menagerie's Allegro hand
+    # (its rubber-padded phalanges and palm); the paper (PyBullet) gives none. Measured: a
+    # still hand facing a thrown ball catches 0.81-0.92 of 64 throws at 1.0 against 0.42-0.59
+    # at 0.5 (PyBullet's default lateral friction, used before; docs/simulator.md). Torsional
+    # and rolling stay MuJoCo's defaults (condim 4: the object also resists spinning in a
+    # grasp). Ours.
+    friction: tuple = (1.0, 0.005, 0.0001)
     # Self-collision where the robot can really touch itself during a catch: the hand's geoms
     # (palm and fingers) with each other and with the forearm's (SELF_BIT); other robot pairs
     # stay untested. Adjacent links and the spec's [contacts] exclude list never collide.
