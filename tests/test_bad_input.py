@@ -214,6 +214,7 @@ CASES = [
     # train / eval gate, eval catch / table1
     ("gate-epochs-0", [], ["train", "gate", *R, "--epochs", "0", "--out", "g"], "--epochs 0"),
     ("gate-task-unknown", [], ["train", "gate", *R, "--task", "colour=1", "--out", "g"], "colour"),
+    ("gate-prior-unknown", [], ["train", "gate", *R, "--task", "gate_prior='soft'", "--out", "g"], "gate_prior"),
     ("eval-gate-empty-checkpoint", ["empty.pt"], ["eval", "gate", "--checkpoint", "empty.pt"], "empty.pt"),
     ("eval-gate-figure-trials-0", [], ["eval", "gate", "--figure-trials", "0"], "--figure-trials"),
     ("eval-gate-out-is-a-file", ["afile"], ["eval", "gate", "--episodes", "1", "--out", "afile"], "is not a folder"),

@@ -276,3 +276,46 @@ def test_observer_break_follows_an_object_stopped_in_flight():
     # after a reset a world flies again
     noisy.reset(np.ones(128, bool))
     assert not noisy.broken.any()
+
+
+def test_gate_weight_is_the_paper_blend_or_a_residual_on_the_switch():
+    from warpcatch.tasks.gate import gate_weight
+
+    a = np.array([-1.0, -0.4, 0.0, 0.3, 1.0, -0.2, 0.5])
+    s = np.array([0, 0, 0, 0, 0, 1, 1])
+    np.testing.assert_allclose(gate_weight(a, s), (a + 1.0) / 2.0)  # paper III-E: s is ignored
+    np.testing.assert_allclose(gate_weight(a, s, "switch"), np.clip(s + a, 0.0, 1.0))
+    np.testing.assert_array_equal(gate_weight(np.zeros(7), s, "switch"), s)  # a zero action is the switch
+
+
+def test_gate_with_the_switch_prior_and_a_zero_action_is_the_hand_coded_switch():
+    """GateTask(gate_prior="switch") with a zero gating action against the catching task's
+    hard switch (T = gate_prior_time = 0.15 s), same seed: the same switch steps, the same hand
+    until the switch, w_g 0 then 1; the flag observed is s of the step before; ~10 s."""
+    import torch
+
+    from warpcatch.tasks.registry import make_task
+
+    torch.set_num_threads(1)
+    n, steps = 4, 40
+    gate = make_task("gate", n, seed=3, gate_prior="switch", catch_x=(0.0, 0.7), approach="velocity")
+    catch = make_task("catch", n, seed=3, switch_time=(0.15, 0.15), after_switch="none", catch_x=(0.0, 0.7),
+                      approach="velocity")
+    try:
+        assert gate.obs_dim == 59  # S_r U S_g and the flag
+        og, _ = gate.reset(seed=3), catch.reset(seed=3)
+        before = np.zeros(n, bool)
+        for _ in range(steps):
+            np.testing.assert_array_equal(og[:, -1], before.astype(np.float32))
+            rg = gate.step(np.zeros((n, 1), np.float32))
+            rc = catch.step(np.zeros((n, 22), np.float32))
+            np.testing.assert_array_equal(rg.info["switch_step"], rc.info["switch_step"])
+            np.testing.assert_array_equal(rg.info["w_g"], (rc.info["switch_step"] >= 0).astype(float))
+            pre = rc.info["switch_step"] < 0  # not switched yet: both run the reaching policy alone
+            np.testing.assert_allclose(gate.sim.views["palm_pos"][pre], catch.sim.views["palm_pos"][pre], atol=1e-6)
+            before = gate.prior_on.copy()
+            og = rg.obs
+        assert (rc.info["switch_step"] >= 0).sum() >= 2  # the switch happened in most worlds
+    finally:
+        gate.close()
+        catch.close()

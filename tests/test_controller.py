@@ -35,10 +35,12 @@ def scene():
     return build_scene(("cylinder0", "cylinder1", "cylinder2", "ball"), object_contacts=True)
 
 
-def make(scene, n=1, mode="switch", gate_bias=0.0, **kw):
+def make(scene, n=1, mode="switch", gate_bias=0.0, gate_prior=None, **kw):
     reach = Linear(19, 6, 1, bias=0.3)
     grasp = Linear(39, 22, 2, bias=0.2)
-    gate = Linear(58, 1, 3, scale=0.0, bias=gate_bias) if mode == "gate" else None
+    gate = Linear(58 + (gate_prior == "switch"), 1, 3, scale=0.0, bias=gate_bias) if mode == "gate" else None
+    if gate_prior is not None:  # as a trained gate's config says it
+        gate.extra = {"task_config": {"gate_prior": gate_prior}}
     kw.setdefault("catch_region", "all")
     return CatchingSystem(reach, closest_scorer, Ballistic(), grasp, gate, n=n, mode=mode, scene=scene, **kw)
 
@@ -158,6 +160,27 @@ def test_gate_blends_the_two_policies_with_w_g_from_the_gate(scene):
     r0 = run(s0, 10)[-1]
     assert r0["w_g"][0] == 0.0 and r0["phase"][0] == 0
     np.testing.assert_allclose(r0["finger_target"][0], s0.hand_open, atol=1e-9)
+
+
+def test_gate_with_the_switch_prior_and_a_zero_output_is_the_hard_switch(scene):
+    """A gate trained with gate_prior "switch" that outputs 0: w_g is the hard switch's phase
+    tick by tick (T = 0.15 s, as the switch mode's), the same joint targets after the switch,
+    and the gate sees the switch state of the tick before as its 59th input."""
+    sw = run(make(scene, n=1, switch_time=0.15), 40)
+    g = make(scene, n=1, mode="gate", gate_prior="switch")
+    gt = run(g, 40)
+    phase = np.array([r["phase"][0] for r in sw])
+    assert 6 < int(np.argmax(phase == 1)) < 39
+    np.testing.assert_array_equal([r["w_g"][0] for r in gt], phase.astype(float))
+    np.testing.assert_array_equal([r["phase"][0] for r in gt], phase)
+    first = int(np.argmax(phase == 1))
+    np.testing.assert_allclose(gt[first]["finger_target"], sw[first]["finger_target"], atol=1e-9)
+    flags = np.array([o[0, -1] for o in g.gate.seen])
+    assert g.gate.seen[0].shape == (1, 59)
+    assert 0 < len(flags) < len(phase)  # called on the ticks with a full measurement window: the last ones
+    np.testing.assert_array_equal(flags, phase[len(phase) - len(flags) - 1:-1])
+    with pytest.raises(WarpcatchError, match="gate_prior"):
+        make(scene, n=1, mode="gate", gate_prior="soft")
 
 
 def test_host_ik_reproduces_the_twist_at_a_well_conditioned_pose(scene):

@@ -152,6 +152,11 @@ GATE = PPORecipe(
         Override("soft_catch", "unit", "as the grasp recipe: R_g the grasping policy was trained on"),
         Override("hold_reward", 2.0, "as the grasp recipe"),
         Override("approach", "velocity", "as the grasp recipe: the reaching the grasping policy was trained with"),
+        Override("gate_prior", "switch",
+                 "the gate trained from scratch (w_g = (a + 1) / 2) caught 15.4 % of Table I's throws against "
+                 "16.2-16.8 % for the hand-coded switch it should improve on, its w_g 0.2-0.5 far from the object "
+                 "(Fig. 10: a blend, never a switch); as a residual on the hand-coded switch (w_g = clip(s + a, 0, 1), "
+                 "T = 0.15 s) a zero action is that switch, and PPO learns where to leave it"),
     ),
     notes="docs/catch.md: the gating network",
 )

@@ -34,6 +34,9 @@ One ``act`` tick, batched over the worlds (no Python loop over them):
    sees S_r ++ S_g (as ``GateTask._observe``: S_r of the current hand pose against the newest
    target; zero until a world has a target) and w_g = (a + 1) / 2 blends the two
    policies' normalised actions, a = w_g a_g + (1 - w_g) a_r (a_r's fingers the open hand).
+   A gate trained with ``gate_prior = "switch"`` (its task config says so) also sees the
+   hand-coded switch's state s of the tick before, and w_g = clip(s + a, 0, 1)
+   (:func:`~warpcatch.tasks.gate.gate_weight`).
    ``phase`` turns 1 at the first tick with w_g > 0.5 (as the gate task's failure reasons).
    S_r is zero in worlds without a target (the reaching policy does not run there).
 5. The hand twist -> arm joint targets on the host, as the simulator's IK kernel does it
@@ -335,6 +338,15 @@ class CatchingSystem:
         if self.approach not in APPROACHES:
             raise WarpcatchError(f"CatchingSystem: the policies' approach must be one of {APPROACHES}, "
                                  f"not {self.approach!r}")
+        # ... and whether the gate acts as a residual on the hand-coded switch (GateConfig.gate_prior)
+        from warpcatch.tasks.gate import GATE_PRIORS, GateConfig
+
+        gd = GateConfig()
+        self.gate_prior = str(ecfg.get("gate_prior", gd.gate_prior)) if mode == "gate" else "none"
+        self.gate_prior_time = float(ecfg.get("gate_prior_time", gd.gate_prior_time))
+        if self.gate_prior not in GATE_PRIORS:
+            raise WarpcatchError(f"CatchingSystem: the gate's gate_prior must be one of {GATE_PRIORS}, "
+                                 f"not {self.gate_prior!r}")
         region = {}
         if catch_region == "reach":
             from warpcatch.tasks.reach import ReachConfig
@@ -361,6 +373,7 @@ class CatchingSystem:
         self.arrival_ref = np.zeros(n)  # newest sample's time at each world's last target update
         self.phase = np.zeros(n, np.int8)
         self.w_g = np.zeros(n)
+        self.prior_on = np.zeros(n, bool)  # the gate prior's hand-coded switch state s
         self.prev_sr = np.zeros((n, SR_DIM), np.float32)
         self.cmd_vel = np.zeros((n, self.kin.narm))
         self.cmd_acc = np.zeros((n, self.kin.narm))
@@ -408,6 +421,7 @@ class CatchingSystem:
         self.selector.reset(m)
         self.phase[m] = 0
         self.w_g[m] = 0.0
+        self.prior_on[m] = False
         self.prev_sr[m] = 0.0
         self.cmd_vel[m] = 0.0
         self.cmd_acc[m] = 0.0
@@ -502,6 +516,7 @@ class CatchingSystem:
         target_quat, target_vel, arrival (s from t), v_approach (the v_a S_r was given), palm_pos,
         palm_quat, grasp_centre."""
         from warpcatch.tasks.catch import reach_approach_vector
+        from warpcatch.tasks.gate import gate_weight
 
         n, sel = self.n, self.selector
         q = self._per_world(arm_q, self.kin.narm)
@@ -558,11 +573,16 @@ class CatchingSystem:
             # S_r of this tick's hand pose against the newest target (the gate task observes S_r
             # after each step for the hand pose then)
             self.prev_sr = np.where(ready[:, None], sr, self.prev_sr)
-            gate_obs = np.concatenate([self.prev_sr, sg], axis=1)
+            parts = [self.prev_sr, sg]
+            if self.gate_prior == "switch":  # s as of the tick before (the gate task observes it after a step)
+                parts.append(self.prior_on.astype(np.float32)[:, None])
+                self.prior_on |= have & (arrival <= self.gate_prior_time)
+            gate_obs = np.concatenate(parts, axis=1)
             hold = ~ready
             w = np.zeros(n)
             if ready.any():
-                w[ready] = np.clip((np.asarray(self.gate(gate_obs[ready]), np.float64)[:, 0] + 1.0) / 2.0, 0.0, 1.0)
+                w[ready] = gate_weight(np.asarray(self.gate(gate_obs[ready]), np.float64)[:, 0], self.prior_on[ready],
+                                       self.gate_prior)
                 a_g = np.zeros((n, 22))
                 a_g[ready] = self.grasp_action(sg[ready])
             else:

@@ -10,7 +10,13 @@ targets over their ranges; the reaching policy's fingers are the open hand).
 
 Observation: S_r (the reaching policy's 19 floats: target relative to the palm, v_a, rotation
 matrix) then S_g (the grasping policy's 39): 58 floats, the paper's S_r U S_g.
-Action: one float in [-1, 1], w_g = (action + 1) / 2.
+Action: one float in [-1, 1], w_g = (action + 1) / 2 (:func:`gate_weight`).
+
+With ``gate_prior = "switch"`` (ours; the gate recipe's, docs/catch.md) the gating network is a
+residual on the hand-coded switch: s = 1 from the first step the target is predicted to be
+reached within ``gate_prior_time`` (the hard switch of the catching task, sticky), else 0;
+w_g = clip(s + action, 0, 1), so a zero action is the hand-coded switch; s as of the step
+before is a 59th observation float.
 Reward: w_r R_r + w_g R_g with w_r = 1 - w_g (paper III-E); R_r is eq. 2 against the target
 (0 while there is none yet), R_g eq. 3 against the live object, each with the paper's plain sum.
 For the failure reasons, "the switch" is the first step with w_g > 0.5.
@@ -29,11 +35,27 @@ from warpcatch.sim import kernels as RK
 from warpcatch.tasks.catch import CatchConfig, CatchTask, prior_settings
 from warpcatch.tasks.common import RewardBuffers
 
+GATE_PRIORS = ("none", "switch")
+
+
+def gate_weight(action, switched, prior: str = "none") -> np.ndarray:
+    """The gating weight w_g in [0, 1] from the gating network's action in [-1, 1] (n,):
+    (action + 1) / 2 with ``prior`` "none" (paper III-E), or clip(s + action, 0, 1) with
+    "switch" (ours), s (n,) the hand-coded switch's state (``switched``: 0 or 1)."""
+    a = np.asarray(action, np.float64)
+    if prior == "switch":
+        return np.clip(np.asarray(switched, np.float64) + a, 0.0, 1.0)
+    return np.clip((a + 1.0) / 2.0, 0.0, 1.0)
+
 
 @dataclasses.dataclass(frozen=True)
 class GateConfig(CatchConfig):
     grasp_checkpoint: str = spec("", help="the frozen grasping policy (default the shipped one)")
     reach_reward_weights: tuple = spec((1.0, 1.0, 1.0), lo=0.0, hi=1e6, length=3, help="eq. 2's terms in R_r")
+    # ours: the gating network as a residual on the hand-coded switch (module docstring; the
+    # gate recipe says why)
+    gate_prior: str = spec("none", choices=GATE_PRIORS, help="switch: w_g = clip(s + action, 0, 1)")
+    gate_prior_time: float = spec(0.15, lo=0.0, hi=2.0, help="s: the prior's switch time T (Table I's hard switch)")
 
 
 class GateTask(CatchTask):
@@ -52,7 +74,9 @@ class GateTask(CatchTask):
         if self.grasp.extra.get("task") != "catch":
             raise fail(self.grasp.path, "not a grasping policy (trained on the catching task)")
         n = int(num_envs)
+        self.obs_dim = 58 + int(config.gate_prior == "switch")
         self.w_g = np.zeros(n)
+        self.prior_on = np.zeros(n, bool)  # the hand-coded switch's state s (gate_prior "switch")
         self._reach_obs = np.zeros((n, 19), np.float32)
         self._have = np.zeros(n, bool)
         # the grasping policy acts as it was trained: with its prior, if it had one
@@ -69,6 +93,7 @@ class GateTask(CatchTask):
     def _reset_worlds(self, mask: np.ndarray) -> None:
         super()._reset_worlds(mask)
         self.w_g[mask] = 0.0
+        self.prior_on[mask] = False
         self._reach_obs[mask] = 0.0
         self._have[mask] = False
 
@@ -82,7 +107,10 @@ class GateTask(CatchTask):
             r = np.clip(reach_observation(v["palm_pos"], v["palm_quat"], sel.target_pos, sel.target_quat,
                                           self.v_approach, self.reach_rotmat), -3.0, 3.0)
             self._reach_obs = np.where(self._have[:, None], r, 0.0).astype(np.float32)
-        return np.concatenate([self._reach_obs, self.grasp_observation(np.ones(self.num_envs))], axis=1)
+        parts = [self._reach_obs, self.grasp_observation(np.ones(self.num_envs))]
+        if self.cfg.gate_prior == "switch":
+            parts.append(self.prior_on.astype(np.float32)[:, None])
+        return np.concatenate(parts, axis=1)
 
     def _controls(self, action: np.ndarray):
         n = self.num_envs
@@ -90,10 +118,12 @@ class GateTask(CatchTask):
         open_a = 2.0 * (self.hand_open - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0
         a_r = np.concatenate([a_r6, np.tile(open_a, (n, 1))], axis=1)
         a_g = self.with_prior(self.grasp(self.grasp_observation(np.ones(n))))
-        w = np.clip((np.asarray(action, np.float64)[:, 0] + 1.0) / 2.0, 0.0, 1.0)
+        cfg = self.cfg
+        if cfg.gate_prior == "switch":  # the catching task's hard switch, sticky
+            self.prior_on |= self._have & (self.selector.arrival <= cfg.gate_prior_time)
+        w = gate_weight(np.asarray(action, np.float64)[:, 0], self.prior_on, cfg.gate_prior)
         self.w_g = w
         a = w[:, None] * a_g + (1.0 - w[:, None]) * a_r
-        cfg = self.cfg
         from warpcatch.tasks.reach import action_to_twist
 
         twist = action_to_twist(a[:, :6], self._palm_rot(), cfg.max_linear_speed, cfg.max_angular_speed, "palm")
