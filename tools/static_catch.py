@@ -16,8 +16,9 @@ is -v_hat + k z, normalised), fingers pointing as far up, down or sideways as th
 
     python tools/static_catch.py --objects ball,cylinder0 --throws 64
 
-Measured with it (docs/catch.md): a ball facing the arrival velocity is caught 0.53 of 64 throws
-against 0.06 at the start pose (palm normal horizontal); the catching task's reaching policy
+Measured with it (docs/catch.md): a ball facing the arrival velocity is caught 0.81-0.83 of 64
+throws (0.53-0.55 with the scene's earlier friction 0.5) against 0.11 at the start pose (palm
+normal horizontal), cylinder0 0.28-0.39 against 0.13; the catching task's reaching policy
 leaves the palm a median 11 deg (ball) and 30 deg (cylinders, whose approach vector is
 orthogonal to their axis, paper III-C) off the incoming direction.
 """
