@@ -286,6 +286,10 @@ def test_gate_weight_is_the_paper_blend_or_a_residual_on_the_switch():
     np.testing.assert_allclose(gate_weight(a, s), (a + 1.0) / 2.0)  # paper III-E: s is ignored
     np.testing.assert_allclose(gate_weight(a, s, "switch"), np.clip(s + a, 0.0, 1.0))
     np.testing.assert_array_equal(gate_weight(np.zeros(7), s, "switch"), s)  # a zero action is the switch
+    from warpcatch.errors import WarpcatchError
+
+    with pytest.raises(WarpcatchError, match="gate prior"):
+        gate_weight(a, s, "soft")
 
 
 def test_gate_with_the_switch_prior_and_a_zero_action_is_the_hand_coded_switch():

@@ -81,8 +81,9 @@ class SceneConfig:
     # Contact friction of every colliding geom (robot, object, floor): sliding, torsional,
     # rolling. 1.0 sliding, MuJoCo's default, also the value of MuJoCo Menagerie's Allegro hand
     # (its rubber-padded phalanges and palm); the paper (PyBullet) gives none. Measured: a
-    # still hand facing a thrown ball catches 0.81-0.92 of 64 throws at 1.0 against 0.42-0.59
-    # at 0.5 (PyBullet's default lateral friction, used before; docs/simulator.md). Torsional
+    # still hand facing a thrown ball catches 0.81-0.83 of 64 throws at 1.0 against 0.53-0.55
+    # at 0.5 (PyBullet's default lateral friction, used before; tools/static_catch.py,
+    # docs/simulator.md). Torsional
     # and rolling stay MuJoCo's defaults (condim 4: the object also resists spinning in a
     # grasp). Ours.
     friction: tuple = (1.0, 0.005, 0.0001)

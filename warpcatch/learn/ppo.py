@@ -236,6 +236,11 @@ def train_ppo(
         config_doc["init_from"] = str(init.path)
 
     raw = make_env()
+    for ck, what in ((state, "checkpoint"), (init, "--init-from checkpoint")):
+        want = None if ck is None else ck.extra.get("obs_dim")
+        if want is not None and int(want) != int(raw.obs_dim):
+            raise WarpcatchError(f"{ck.path}: {what} takes {want} observations, this {task} task gives "
+                                 f"{raw.obs_dim} (its task settings differ)")
     write_json_atomic(out / "config.json", config_doc)
     venv = VecNormalize(raw, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, clip_obs=cfg.clip_obs,
                         gamma=cfg.gamma)

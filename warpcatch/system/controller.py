@@ -246,7 +246,9 @@ class CatchingSystem:
     :class:`~warpcatch.policies.PolicyRunner` or a stand-in; their ``extra["task_config"]``,
     where present, gives action speeds, the catch region and the IK's null-space gain; the
     gate's, else the grasping policy's, the catch region's x range and the approach vector
-    given to the reaching policy: ``CatchConfig.catch_x`` and ``approach``);
+    given to the reaching policy: ``CatchConfig.catch_x`` and ``approach``; the gate's whether
+    it is a residual on the hand-coded switch, and that switch's T: ``GateConfig.gate_prior``
+    and ``gate_prior_time``, which ``switch_time`` does not change);
     ``quality``: a scorer as :class:`~warpcatch.quality.QualityScorer`; ``predictor``: with
     ``window`` and ``predict_trajectory`` (:class:`~warpcatch.learn.predictor.Predictor`), or a
     stream-mode ``Predictor`` (``mode == "stream"``, its ``stream(n)``: see
@@ -347,6 +349,10 @@ class CatchingSystem:
         if self.gate_prior not in GATE_PRIORS:
             raise WarpcatchError(f"CatchingSystem: the gate's gate_prior must be one of {GATE_PRIORS}, "
                                  f"not {self.gate_prior!r}")
+        want = (getattr(gate, "extra", None) or {}).get("obs_dim") if mode == "gate" else None
+        if want is not None and int(want) != SR_DIM + SG_DIM + int(self.gate_prior == "switch"):
+            raise WarpcatchError(f"CatchingSystem: the gate takes {want} observations, its config (gate_prior "
+                                 f"{self.gate_prior!r}) gives {SR_DIM + SG_DIM + int(self.gate_prior == 'switch')}")
         region = {}
         if catch_region == "reach":
             from warpcatch.tasks.reach import ReachConfig

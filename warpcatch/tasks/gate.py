@@ -30,7 +30,7 @@ import numpy as np
 import warp as wp
 
 from warpcatch.configs import spec
-from warpcatch.errors import fail
+from warpcatch.errors import WarpcatchError, fail
 from warpcatch.sim import kernels as RK
 from warpcatch.tasks.catch import CatchConfig, CatchTask, prior_settings
 from warpcatch.tasks.common import RewardBuffers
@@ -42,6 +42,8 @@ def gate_weight(action, switched, prior: str = "none") -> np.ndarray:
     """The gating weight w_g in [0, 1] from the gating network's action in [-1, 1] (n,):
     (action + 1) / 2 with ``prior`` "none" (paper III-E), or clip(s + action, 0, 1) with
     "switch" (ours), s (n,) the hand-coded switch's state (``switched``: 0 or 1)."""
+    if prior not in GATE_PRIORS:
+        raise WarpcatchError(f"gate prior must be one of {GATE_PRIORS}, not {prior!r}")
     a = np.asarray(action, np.float64)
     if prior == "switch":
         return np.clip(np.asarray(switched, np.float64) + a, 0.0, 1.0)
@@ -55,6 +57,7 @@ class GateConfig(CatchConfig):
     # ours: the gating network as a residual on the hand-coded switch (module docstring; the
     # gate recipe says why)
     gate_prior: str = spec("none", choices=GATE_PRIORS, help="switch: w_g = clip(s + action, 0, 1)")
+    # (the prior's T is this, not switch_time: the catching task's T of the hard-switch rows)
     gate_prior_time: float = spec(0.15, lo=0.0, hi=2.0, help="s: the prior's switch time T (Table I's hard switch)")
 
 
