@@ -123,3 +123,25 @@ def test_temporary_files_of_killed_runs_are_swept(tmp_path):
         t.write_text("whole")
     assert not stale.exists() and live.exists()
     assert (tmp_path / "model.pt").read_text() == "whole"
+
+
+def test_json_stdout_sends_native_writes_to_stderr_and_keeps_the_document_on_stdout():
+    """What native code writes to descriptor 1 inside json_stdout() (MuJoCo Warp's overflow
+    warnings are printf) reaches stderr, also from a child process started inside it; what
+    Python prints reaches stdout, and descriptor 1 is stdout again after the block."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, subprocess, sys\n"
+        "from warpcatch.io_util import json_stdout\n"
+        "with json_stdout():\n"
+        "    os.write(1, b'native warning\\n')\n"
+        "    subprocess.run([sys.executable, '-c', 'import os; os.write(1, b\"child warning\\\\n\")'])\n"
+        "    print('{\"ok\": true}')\n"
+        "os.write(1, b'after\\n')\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == '{"ok": true}\nafter\n'
+    assert "native warning" in r.stderr and "child warning" in r.stderr

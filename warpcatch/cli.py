@@ -127,15 +127,17 @@ def main(argv: list[str] | None = None) -> int:
 
 def run_command(run, args) -> int:
     """Run one command under the shared bad-input handling (see the module docstring)."""
+    import contextlib
     import os
 
     from warpcatch.assets.objects import USER_CATALOG_ENV
-    from warpcatch.io_util import command_outputs
+    from warpcatch.io_util import command_outputs, json_stdout
 
     warnings = _count_mujoco_warnings()
     catalog_env = os.environ.get(USER_CATALOG_ENV)
     try:
-        with command_outputs():
+        # --json: native messages (MuJoCo Warp's overflow warnings) go to stderr, not into the document
+        with command_outputs(), (json_stdout() if getattr(args, "json", False) is True else contextlib.nullcontext()):
             if getattr(args, "catalog", None) is not None:  # --catalog: the user catalog, shards inherit it
                 from warpcatch.assets.objects import use_user_catalog
 

@@ -212,6 +212,43 @@ def atomic_path(path: str | os.PathLike):
         raise
 
 
+@contextlib.contextmanager
+def json_stdout():
+    """For a ``--json`` command: stdout carries the one JSON document and nothing else.
+
+    Native code writes its messages to file descriptor 1 (MuJoCo Warp's kernels print buffer
+    overflow warnings with ``printf``), which would land in front of the document. Inside this
+    block descriptor 1 is the process's stderr (so are the shard processes started inside it,
+    which inherit it), and ``sys.stdout`` writes to the original stdout. Only where
+    ``sys.stdout`` is descriptor 1 itself; under a test's captured stdout nothing changes."""
+    import sys
+
+    try:
+        plain = sys.stdout.fileno() == 1
+    except (AttributeError, OSError, ValueError):
+        plain = False
+    if not plain:
+        yield
+        return
+    import ctypes
+
+    libc = ctypes.CDLL(None)
+    sys.stdout.flush()
+    libc.fflush(None)
+    saved = os.dup(1)
+    old = sys.stdout
+    sys.stdout = os.fdopen(saved, "w", buffering=1, encoding=old.encoding, errors=old.errors, closefd=False)
+    os.dup2(2, 1)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        libc.fflush(None)  # native text still buffered goes to stderr, where it was written
+        os.dup2(saved, 1)
+        sys.stdout = old
+        os.close(saved)
+
+
 def json_text(obj, indent: int | None = 2) -> str:
     """Strict JSON: no NaN/Infinity tokens (infinity becomes the string "inf" as in configs, NaN null)."""
     return json.dumps(_finite(obj), indent=indent, sort_keys=indent is not None, default=str, allow_nan=False)
