@@ -451,3 +451,23 @@ def test_keypoint_contacts_fingertip_and_closed_hand(sim):
     assert (nc >= 3).all(), nc
     assert kc[:, 4:].any(axis=1).all()  # finger key-points among them
     assert sim.views["robot_contact"].all()
+
+
+def test_a_masked_reset_keeps_the_other_worlds_contacts():
+    """Resetting some worlds (a fault reset mid-episode, or one episode ending) clears their
+    contact flags only: another world's object resting on the floor still touches it. Before,
+    every world's flags were cleared, and a hold running in another world counted as broken."""
+    from warpcatch.sim.simulator import SimConfig, Simulator
+
+    s = Simulator(SimConfig(nworld=2, objects=("rubiks_cube",), robot=False, seed=0))
+    half = 0.057 / 2
+    rest = {"pos": np.array([[0.0, 0.0, half], [1.0, 0.0, half]]), "quat": np.tile([1.0, 0.0, 0.0, 0.0], (2, 1)),
+            "linvel": np.zeros((2, 3)), "angvel": np.zeros((2, 3))}
+    s.reset(throws=rest)
+    for _ in range(3):
+        s.step()
+    assert (s.views["floor_contact"] != 0).all()
+    s.reset(np.array([False, True]), throws={k: v[1:] + (np.array([[0.0, 0.0, 1.0]]) if k == "pos" else 0.0)
+                                             for k, v in rest.items()})
+    f = s.views["floor_contact"]
+    assert f[0] != 0 and f[1] == 0  # world 0 untouched; world 1 now 1 m up

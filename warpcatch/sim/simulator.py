@@ -448,7 +448,7 @@ class Simulator:
             )
         self._mjw.forward(m, d)
         self._observe()
-        self._clear_contacts()
+        self._clear_contacts(masked=True)  # the reset worlds' only: the others keep this step's contacts
 
     def arm_travel_time(self, q_from, q_to) -> np.ndarray:
         """(n,) s: the slowest arm joint's time from ``q_from`` to ``q_to`` (n, 7), at rest at
@@ -532,9 +532,10 @@ class Simulator:
         self._mjw.fwd_kinematics(m, d)
         self._observe()
 
-    def _clear_contacts(self):
-        K.launch_clear_contacts(kp_contact_out=self.kp_contact, kp_link_contact_out=self.kp_link_contact,
-                                floor_contact_out=self.floor_contact, robot_contact_out=self.robot_contact)
+    def _clear_contacts(self, masked: bool = False):
+        K.launch_clear_contacts(mask_in=self._mask, use_mask=masked, kp_contact_out=self.kp_contact,
+                                kp_link_contact_out=self.kp_link_contact, floor_contact_out=self.floor_contact,
+                                robot_contact_out=self.robot_contact)
 
     def _contacts(self):
         sc, d = self.scene, self.d

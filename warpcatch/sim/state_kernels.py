@@ -660,6 +660,9 @@ def observe(
 
 @wp.kernel
 def clear_contacts(
+    # In:
+    mask_in: wp.array(dtype=wp.int32),
+    use_mask: int,
     # Out:
     kp_contact_out: wp.array2d(dtype=wp.int32),
     kp_link_contact_out: wp.array2d(dtype=wp.int32),
@@ -667,6 +670,8 @@ def clear_contacts(
     robot_contact_out: wp.array(dtype=wp.int32),
 ):
     w, i = wp.tid()
+    if use_mask != 0 and mask_in[w] == 0:
+        return
     kp_contact_out[w, i] = 0
     kp_link_contact_out[w, i] = 0
     if i == 0:
@@ -898,10 +903,14 @@ def launch_observe(
     )
 
 
-def launch_clear_contacts(*, kp_contact_out, kp_link_contact_out, floor_contact_out, robot_contact_out):
-    """One thread per (world, key-point): ``kp_contact_out``'s shape."""
+def launch_clear_contacts(*, mask_in, use_mask: bool, kp_contact_out, kp_link_contact_out, floor_contact_out,
+                          robot_contact_out):
+    """One thread per (world, key-point): ``kp_contact_out``'s shape. With ``use_mask`` only
+    the worlds whose ``mask_in`` (nworld,) int32 entry is non-zero are cleared (a masked reset
+    must not wipe the contacts of the worlds it leaves alone); else all."""
     wp.launch(
         clear_contacts, dim=kp_contact_out.shape,
+        inputs=[mask_in, int(bool(use_mask))],
         outputs=[kp_contact_out, kp_link_contact_out, floor_contact_out, robot_contact_out],
     )
 
