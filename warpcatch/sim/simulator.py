@@ -533,7 +533,7 @@ class Simulator:
         self._observe()
 
     def _clear_contacts(self, masked: bool = False):
-        K.launch_clear_contacts(mask_in=self._mask, use_mask=masked, kp_contact_out=self.kp_contact,
+        K.launch_clear_contacts(mask_in=self._mask, use_mask=int(masked), kp_contact_out=self.kp_contact,
                                 kp_link_contact_out=self.kp_link_contact, floor_contact_out=self.floor_contact,
                                 robot_contact_out=self.robot_contact)
 

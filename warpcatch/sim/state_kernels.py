@@ -903,14 +903,14 @@ def launch_observe(
     )
 
 
-def launch_clear_contacts(*, mask_in, use_mask: bool, kp_contact_out, kp_link_contact_out, floor_contact_out,
+def launch_clear_contacts(*, mask_in, use_mask, kp_contact_out, kp_link_contact_out, floor_contact_out,
                           robot_contact_out):
-    """One thread per (world, key-point): ``kp_contact_out``'s shape. With ``use_mask`` only
-    the worlds whose ``mask_in`` (nworld,) int32 entry is non-zero are cleared (a masked reset
-    must not wipe the contacts of the worlds it leaves alone); else all."""
+    """One thread per (world, key-point): ``kp_contact_out``'s shape. With ``use_mask`` (int)
+    non-zero only the worlds whose ``mask_in`` (nworld,) int32 entry is non-zero are cleared (a
+    masked reset must not wipe the contacts of the worlds it leaves alone); else all."""
     wp.launch(
         clear_contacts, dim=kp_contact_out.shape,
-        inputs=[mask_in, int(bool(use_mask))],
+        inputs=[mask_in, use_mask],
         outputs=[kp_contact_out, kp_link_contact_out, floor_contact_out, robot_contact_out],
     )
 
