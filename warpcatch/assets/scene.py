@@ -83,9 +83,8 @@ class SceneConfig:
     # (its rubber-padded phalanges and palm); the paper (PyBullet) gives none. Measured: a
     # still hand facing a thrown ball catches 0.81-0.83 of 64 throws at 1.0 against 0.53-0.55
     # at 0.5 (PyBullet's default lateral friction, used before; tools/static_catch.py,
-    # docs/simulator.md). Torsional
-    # and rolling stay MuJoCo's defaults (condim 4: the object also resists spinning in a
-    # grasp). Ours.
+    # docs/simulator.md). Torsional and rolling stay MuJoCo's defaults (condim 4: the object
+    # also resists spinning in a grasp). Ours.
     friction: tuple = (1.0, 0.005, 0.0001)
     # Self-collision where the robot can really touch itself during a catch: the hand's geoms
     # (palm and fingers) with each other and with the forearm's (SELF_BIT); other robot pairs

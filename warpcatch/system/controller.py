@@ -341,7 +341,7 @@ class CatchingSystem:
             raise WarpcatchError(f"CatchingSystem: the policies' approach must be one of {APPROACHES}, "
                                  f"not {self.approach!r}")
         # ... and whether the gate acts as a residual on the hand-coded switch (GateConfig.gate_prior)
-        from warpcatch.tasks.gate import GATE_PRIORS, GateConfig
+        from warpcatch.tasks.gate import GATE_PRIORS, GateConfig, gate_obs_dim
 
         gd = GateConfig()
         self.gate_prior = str(ecfg.get("gate_prior", gd.gate_prior)) if mode == "gate" else "none"
@@ -350,9 +350,9 @@ class CatchingSystem:
             raise WarpcatchError(f"CatchingSystem: the gate's gate_prior must be one of {GATE_PRIORS}, "
                                  f"not {self.gate_prior!r}")
         want = (getattr(gate, "extra", None) or {}).get("obs_dim") if mode == "gate" else None
-        if want is not None and int(want) != SR_DIM + SG_DIM + int(self.gate_prior == "switch"):
+        if want is not None and int(want) != gate_obs_dim(self.gate_prior):
             raise WarpcatchError(f"CatchingSystem: the gate takes {want} observations, its config (gate_prior "
-                                 f"{self.gate_prior!r}) gives {SR_DIM + SG_DIM + int(self.gate_prior == 'switch')}")
+                                 f"{self.gate_prior!r}) gives {gate_obs_dim(self.gate_prior)}")
         region = {}
         if catch_region == "reach":
             from warpcatch.tasks.reach import ReachConfig
@@ -522,7 +522,7 @@ class CatchingSystem:
         target_quat, target_vel, arrival (s from t), v_approach (the v_a S_r was given), palm_pos,
         palm_quat, grasp_centre."""
         from warpcatch.tasks.catch import reach_approach_vector
-        from warpcatch.tasks.gate import gate_weight
+        from warpcatch.tasks.gate import gate_observation, gate_weight
 
         n, sel = self.n, self.selector
         q = self._per_world(arm_q, self.kin.narm)
@@ -579,11 +579,10 @@ class CatchingSystem:
             # S_r of this tick's hand pose against the newest target (the gate task observes S_r
             # after each step for the hand pose then)
             self.prev_sr = np.where(ready[:, None], sr, self.prev_sr)
-            parts = [self.prev_sr, sg]
-            if self.gate_prior == "switch":  # s as of the tick before (the gate task observes it after a step)
-                parts.append(self.prior_on.astype(np.float32)[:, None])
+            # s as of the tick before (the gate task observes it after a step), then this tick's
+            gate_obs = gate_observation(self.prev_sr, sg, self.prior_on, self.gate_prior)
+            if self.gate_prior == "switch":
                 self.prior_on |= have & (arrival <= self.gate_prior_time)
-            gate_obs = np.concatenate(parts, axis=1)
             hold = ~ready
             w = np.zeros(n)
             if ready.any():

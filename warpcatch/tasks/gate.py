@@ -50,6 +50,20 @@ def gate_weight(action, switched, prior: str = "none") -> np.ndarray:
     return np.clip((a + 1.0) / 2.0, 0.0, 1.0)
 
 
+def gate_obs_dim(prior: str = "none") -> int:
+    """The gating network's observation width: S_r (19) ++ S_g (39), plus s with the switch prior."""
+    return 58 + int(prior == "switch")
+
+
+def gate_observation(s_r, s_g, switched, prior: str = "none") -> np.ndarray:
+    """The gating network's observation (n, :func:`gate_obs_dim`): S_r ++ S_g, then with the
+    switch prior the hand-coded switch's state s (``switched``) as a float."""
+    parts = [s_r, s_g]
+    if prior == "switch":
+        parts.append(np.asarray(switched, np.float32)[:, None])
+    return np.concatenate(parts, axis=1)
+
+
 @dataclasses.dataclass(frozen=True)
 class GateConfig(CatchConfig):
     grasp_checkpoint: str = spec("", help="the frozen grasping policy (default the shipped one)")
@@ -77,7 +91,7 @@ class GateTask(CatchTask):
         if self.grasp.extra.get("task") != "catch":
             raise fail(self.grasp.path, "not a grasping policy (trained on the catching task)")
         n = int(num_envs)
-        self.obs_dim = 58 + int(config.gate_prior == "switch")
+        self.obs_dim = gate_obs_dim(config.gate_prior)
         self.w_g = np.zeros(n)
         self.prior_on = np.zeros(n, bool)  # the hand-coded switch's state s (gate_prior "switch")
         self._reach_obs = np.zeros((n, 19), np.float32)
@@ -110,10 +124,8 @@ class GateTask(CatchTask):
             r = np.clip(reach_observation(v["palm_pos"], v["palm_quat"], sel.target_pos, sel.target_quat,
                                           self.v_approach, self.reach_rotmat), -3.0, 3.0)
             self._reach_obs = np.where(self._have[:, None], r, 0.0).astype(np.float32)
-        parts = [self._reach_obs, self.grasp_observation(np.ones(self.num_envs))]
-        if self.cfg.gate_prior == "switch":
-            parts.append(self.prior_on.astype(np.float32)[:, None])
-        return np.concatenate(parts, axis=1)
+        return gate_observation(self._reach_obs, self.grasp_observation(np.ones(self.num_envs)), self.prior_on,
+                                self.cfg.gate_prior)
 
     def _controls(self, action: np.ndarray):
         n = self.num_envs
