@@ -314,6 +314,7 @@ def test_gate_with_the_switch_prior_and_a_zero_action_is_the_hand_coded_switch()
             rg = gate.step(np.zeros((n, 1), np.float32))
             rc = catch.step(np.zeros((n, 22), np.float32))
             np.testing.assert_array_equal(rg.info["switch_step"], rc.info["switch_step"])
+            assert rg.acted is None and not rc.acted.any()  # the gate acts always; the baseline's agent never
             np.testing.assert_array_equal(rg.info["w_g"], (rc.info["switch_step"] >= 0).astype(float))
             pre = rc.info["switch_step"] < 0  # not switched yet: both run the reaching policy alone
             np.testing.assert_allclose(gate.sim.views["palm_pos"][pre], catch.sim.views["palm_pos"][pre], atol=1e-6)
@@ -323,3 +324,26 @@ def test_gate_with_the_switch_prior_and_a_zero_action_is_the_hand_coded_switch()
     finally:
         gate.close()
         catch.close()
+
+
+def test_the_vecenv_says_which_worlds_executed_the_agents_action():
+    """``TaskVecEnv.last_acted`` is the catching task's switch: False while the reaching policy
+    moves the hand, True from the step the agent's action is executed (the observed phase flag
+    says so one step later); what ``PPOConfig.mask_unused_actions`` reads."""
+    import warpcatch
+
+    n = 4
+    v = warpcatch.make_vec_env("catch", n, seed=3, switch_time=(0.15, 0.15), catch_x=(0.0, 0.7), approach="velocity")
+    try:
+        v.reset()
+        seen = np.zeros(n, bool)
+        for _ in range(40):
+            obs, _, dones, _ = v.step(np.zeros((n, 22), np.float32))
+            acted = v.last_acted
+            assert acted.shape == (n,) and acted.dtype == bool
+            np.testing.assert_array_equal(acted[~dones], obs[~dones, -1] == 1.0)
+            assert (acted | ~seen).all()  # the switch sticks
+            seen |= acted
+        assert seen.sum() >= 2
+    finally:
+        v.close()

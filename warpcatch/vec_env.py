@@ -12,6 +12,9 @@ SB3's ``(obs, rewards, dones, infos)``: ``infos[i]["terminal_observation"]`` and
 {"r", "l", "t"}`` (return, length, seconds since the VecEnv started, as ``VecMonitor``
 writes it) and ``infos[i]["is_success"]`` at episode end. Only finished worlds get entries
 (a loop over those indices only; SB3's list-of-dicts infos are the one per-world structure).
+``last_acted`` (n,) says whether the last step executed each world's action (the task's
+``StepResult.acted``; the catching task ignores the agent before the switch), for a learner
+that leaves the ignored actions out of its policy loss (``PPOConfig.mask_unused_actions``).
 
 With ``shards > 1`` the worlds are split over :class:`~warpcatch.sim.shards.ShardPool`
 processes, each holding its own task of ``num_envs / shards`` worlds with its own seed, and
@@ -56,7 +59,8 @@ class TaskServer:
         r = self.task.step(actions)
         done = r.done
         out = {"obs": r.obs, "reward": r.reward, "terminated": r.terminated, "truncated": r.truncated,
-               "done_idx": np.flatnonzero(done)}
+               "done_idx": np.flatnonzero(done),
+               "acted": np.ones(len(done), bool) if r.acted is None else np.asarray(r.acted, bool)}
         idx = out["done_idx"]
         out["terminal_obs"] = r.terminal_obs[idx]
         out["ep_return"] = r.episode_return[idx]
@@ -82,7 +86,7 @@ class TaskServer:
 
 
 def _merge(parts: list[dict], offsets: Sequence[int]) -> dict:
-    out = {k: np.concatenate([p[k] for p in parts]) for k in ("obs", "reward", "terminated", "truncated")}
+    out = {k: np.concatenate([p[k] for p in parts]) for k in ("obs", "reward", "terminated", "truncated", "acted")}
     out["done_idx"] = np.concatenate([p["done_idx"] + o for p, o in zip(parts, offsets)])
     for k in ("terminal_obs", "ep_return", "ep_length", "ep_success"):
         out[k] = np.concatenate([p[k] for p in parts])
@@ -129,6 +133,7 @@ class TaskVecEnv(VecEnv):
         super().__init__(num_envs, obs_space, act_space)
         self.render_mode = render_mode
         self._actions = None
+        self.last_acted = np.ones(num_envs, bool)  # (n,): whether the last step executed each world's action
         self._t0 = time.time()
         self._obs = None
 
@@ -199,6 +204,7 @@ class TaskVecEnv(VecEnv):
             for k, v in r["ep_extra"].items():
                 info[k] = v[j]
         self._obs = obs
+        self.last_acted = r["acted"]
         return obs, r["reward"].astype(np.float32), dones, infos
 
     def close(self) -> None:

@@ -76,6 +76,12 @@ class PPOConfig(Config):
     torch_threads: int = spec(1, lo=1, hi=1024, help="torch threads while the simulator steps")
     torch_threads_update: int = spec(2, lo=0, hi=1024, help="torch threads in the update (0: as torch_threads)")
     curve_window: int = spec(2048, lo=1, help="episodes in the moving success / return averages")
+    # ours: a sample whose action the task did not execute (the catching task before the switch,
+    # VecEnv.last_acted) gets advantage 0, so only executed actions move the policy; the others'
+    # advantages are noise to the policy gradient. The advantages of the executed ones are
+    # normalised over the whole rollout (SB3's per-minibatch normalisation is then off).
+    # The value function still learns from every sample
+    mask_unused_actions: bool = spec(False, help="leave actions the task did not execute out of the policy loss")
 
 
 def _policy_kwargs(cfg: PPOConfig) -> dict:
@@ -121,6 +127,19 @@ def _policy_extra(cfg: PPOConfig, venv, obs_dim: int, act_dim: int, task: str, t
         "clip_obs": float(cfg.clip_obs),
         "norm_epsilon": 1e-8,
     }
+
+
+def mask_advantages(advantages: np.ndarray, acted: np.ndarray) -> np.ndarray:
+    """Advantages (n_steps, n_envs) with the executed samples (``acted``) normalised to mean 0 and
+    std 1 over the rollout and the others 0 (``PPOConfig.mask_unused_actions``). In place."""
+    acted = np.asarray(acted, bool)
+    sel = advantages[acted]
+    advantages[~acted] = 0.0
+    if sel.size > 1:
+        advantages[acted] = (sel - sel.mean()) / (sel.std() + 1e-8)
+    elif sel.size == 1:
+        advantages[acted] = 0.0
+    return advantages
 
 
 # --- learning curve -----------------------------------------------------------------------
@@ -251,7 +270,8 @@ def train_ppo(
     model = PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
                 learning_rate=learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
                 ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm, target_kl=cfg.target_kl,
-                policy_kwargs=_policy_kwargs(cfg), seed=seed, device="cpu", verbose=0)
+                policy_kwargs=_policy_kwargs(cfg), seed=seed, device="cpu", verbose=0,
+                normalize_advantage=not cfg.mask_unused_actions)
     model.set_logger(configure(str(out / "tb"), ["tensorboard"]))
 
     steps0, wall0, curve = 0, 0.0, []
@@ -316,6 +336,7 @@ def train_ppo(
             self.bar = None
             self.t_roll = time.time()
             self.s_roll = steps0
+            self.acted = np.ones((cfg.n_steps, n_env), bool)  # the rollout's executed actions
 
         def _on_rollout_start(self):
             torch.set_num_threads(max(1, int(cfg.torch_threads)))
@@ -325,6 +346,9 @@ def train_ppo(
                             unit_scale=True, desc=f"train {task}", disable=not progress, dynamic_ncols=True)
 
         def _on_step(self) -> bool:
+            if cfg.mask_unused_actions:  # the sample SB3 adds after this call goes to rollout_buffer.pos
+                acted = getattr(raw, "last_acted", None)  # a VecEnv without it executes every action
+                self.acted[self.model.rollout_buffer.pos] = True if acted is None else acted
             for info in self.locals["infos"]:
                 ep = info.get("episode") if info else None
                 if ep is not None:
@@ -340,6 +364,10 @@ def train_ppo(
             return True
 
         def _on_rollout_end(self):
+            if cfg.mask_unused_actions:  # SB3 has computed the advantages; its train() reads them next
+                buf = self.model.rollout_buffer
+                mask_advantages(buf.advantages, self.acted)
+                self.logger.record("train/acted_share", float(self.acted.mean()))
             now = time.time()
             sps = (self.num_timesteps - self.s_roll) / max(now - self.t_roll, 1e-9)
             self.t_roll, self.s_roll = now, self.num_timesteps

@@ -98,9 +98,12 @@ GRASP = PPORecipe(
     # log_std_init -1.6 (std 0.2; the reach recipe's -0.5 is std 0.6): the policy is a residual on
     # the soft-catch prior, and with std 0.6 the exploration noise alone took the prior's 5 % catches
     # to 0.1-0.3 % over the first 560k steps
+    # mask_unused_actions: before the switch (40-55 % of an episode's steps) the agent's action is
+    # not executed, so its advantage there is noise to the policy gradient; only the executed
+    # samples move the policy (docs/catch.md, "Training the grasping policy further")
     ppo=PPOConfig(total_steps=4_000_000, n_steps=64, batch_size=4096, n_epochs=10, learning_rate=3e-4,
                   lr_schedule="linear", net_arch=(256, 256), log_std_init=-1.6, torch_threads=1,
-                  torch_threads_update=2),
+                  torch_threads_update=2, mask_unused_actions=True),
     run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=50),
     task_overrides=(
         Override("soft_catch", "unit",
@@ -145,7 +148,7 @@ GRASP = PPORecipe(
 
 GATE = PPORecipe(
     task="gate",
-    ppo=GRASP.ppo,
+    ppo=dataclasses.replace(GRASP.ppo, mask_unused_actions=False),  # the gate's action acts at every step
     run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=50),
     task_overrides=(
         Override("catch_x", (0.0, 0.7), "as the grasp recipe: the catch region the grasping policy was trained on"),

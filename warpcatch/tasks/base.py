@@ -49,6 +49,10 @@ class StepResult:
     episode_length: np.ndarray  # (n,) int32, where done
     success: np.ndarray  # (n,) bool, where done
     info: dict = dataclasses.field(default_factory=dict)
+    # (n,) bool: whether this step's action was executed in each world (None: in every world).
+    # The catching task ignores the agent's action before the switch; PPO can then leave those
+    # samples out of its policy loss (``PPOConfig.mask_unused_actions``)
+    acted: np.ndarray | None = None
 
     @property
     def done(self) -> np.ndarray:
@@ -64,6 +68,7 @@ class Transition:
     success: np.ndarray  # (n,) bool: the success condition holds now (success is sticky per episode)
     reward_terms: dict  # name -> (n,) each term's contribution to ``reward`` (they sum to it)
     info: dict = dataclasses.field(default_factory=dict)  # extra per-world arrays
+    acted: np.ndarray | None = None  # (n,) bool: the action was executed (StepResult.acted); None: everywhere
 
 
 class BatchedTask(abc.ABC):
@@ -170,7 +175,8 @@ class BatchedTask(abc.ABC):
         self.total_steps += self.num_envs
         return StepResult(obs=obs, reward=reward, terminated=terminated, truncated=truncated,
                           terminal_obs=terminal, episode_return=ep_ret, episode_length=ep_len,
-                          success=succ, info=info)
+                          success=succ, info=info,
+                          acted=None if tr.acted is None else np.asarray(tr.acted, bool).copy())
 
     def get_attr(self, name: str) -> Any:
         return getattr(self, name)

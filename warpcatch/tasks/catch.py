@@ -555,8 +555,10 @@ class CatchTask(BatchedTask):
                 "switched": after.copy(), "switch_step": self.switch_step.copy(),
                 "arrival": self.selector.arrival.copy(), "variant": self.variant.copy(),
                 "hold_count": self.hold_count.copy()}
+        # the agent's action is executed after the switch only (and never for the baselines)
+        acted = after.copy() if cfg.after_switch == "agent" else np.zeros(n, bool)
         return Transition(reward=reward, terminated=terminated, success=success, reward_terms=contributions,
-                          info=info)
+                          info=info, acted=acted)
 
     def render(self, world: int = 0, width: int = 320, height: int = 240):
         from warpcatch.tasks.reach import ReachTask

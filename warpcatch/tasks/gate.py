@@ -168,6 +168,7 @@ class GateTask(CatchTask):
 
     def _apply_and_step(self, action: np.ndarray):
         tr = super()._apply_and_step(action)
+        tr.acted = None  # the gate's weight acts at every step
         tr.info["w_g"] = self.w_g.copy()
         tr.info["hand_object_distance"] = np.linalg.norm(self.sim.views["obj_pos"] - self.grasp_centre(), axis=1)
         return tr
