@@ -69,6 +69,7 @@ FILES = {
     "flights_unknown.toml": "colour = 1\n",
     "ppo_text.toml": '[ppo]\nn_steps = "ten"\n',
     "ppo_nan.toml": "[ppo]\nlearning_rate = nan\n",
+    "mask_text.toml": '[ppo]\nmask_unused_actions = "yes"\n',
     "task_inf.toml": "[task]\ntermination_penalty = inf\n",
     "unknown_table.toml": "[optimizer]\nlr = 1\n",
     "predictor_zero.toml": "hidden = 0\n",
@@ -183,6 +184,8 @@ CASES = [
     ("eval-predictor-empty-checkpoint", ["empty.pt"], ["eval", "predictor", "--checkpoint", "empty.pt"], "empty.pt"),
     # train / eval grasp, bench catch
     ("grasp-num-envs-0", [], ["train", "grasp", *R, "--num-envs", "0", "--out", "g"], "--num-envs 0"),
+    ("grasp-config-mask-text", ["mask_text.toml"], ["train", "grasp", *R, "--config", "mask_text.toml", "--out", "g"],
+     "mask_unused_actions"),
     ("grasp-task-unknown", [], ["train", "grasp", *R, "--task", "colour=1", "--out", "g"], "colour"),
     ("grasp-task-switch-nan", [], ["train", "grasp", *R, "--task", "switch_time=[nan,0.2]", "--out", "g"],
      "switch_time"),
