@@ -100,7 +100,7 @@ GRASP = PPORecipe(
     # to 0.1-0.3 % over the first 560k steps
     # mask_unused_actions: before the switch (40-55 % of an episode's steps) the agent's action is
     # not executed, so its advantage there is noise to the policy gradient; only the executed
-    # samples move the policy (docs/catch.md, "Training the grasping policy further")
+    # samples move the policy (docs/catch.md, recipe step 8)
     ppo=PPOConfig(total_steps=4_000_000, n_steps=64, batch_size=4096, n_epochs=10, learning_rate=3e-4,
                   lr_schedule="linear", net_arch=(256, 256), log_std_init=-1.6, torch_threads=1,
                   torch_threads_update=2, mask_unused_actions=True),
