@@ -349,7 +349,12 @@ def test_train_reach_without_flags_is_the_shipped_recipe():
     add_train_arguments(p)
     tr = resolve_training(get_recipe("reach"), p.parse_args([]))
     shipped = json.loads((DEFAULT_CHECKPOINT / "model.json").read_text())["config"]
-    assert configs.to_dict(tr.ppo) == shipped["ppo"]
+    got = configs.to_dict(tr.ppo)
+    # keys added after the shipped run must sit at the value that behaves as before it
+    later = {"mask_unused_actions": False}  # added 2026-12-15; off: every action is in the policy loss
+    for key in set(got) - set(shipped["ppo"]):
+        assert key in later and got.pop(key) == later[key], key
+    assert got == shipped["ppo"]
     assert configs.to_dict(tr.task_config) == shipped["task_config"]
     assert (tr.run.num_envs, tr.run.shards, tr.run.seed) == (shipped["num_envs"], shipped["shards"], shipped["seed"])
     # and the task's own defaults stay the paper's eq. 2 and plain IK
