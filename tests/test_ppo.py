@@ -24,6 +24,9 @@ def test_mask_advantages_normalises_the_executed_samples_and_zeroes_the_rest():
     assert adv[acted].mean() == pytest.approx(0.0, abs=1e-12) and adv[acted].std() == pytest.approx(1.0)
     none = rng.normal(size=(4, 2))
     np.testing.assert_array_equal(mask_advantages(none, np.zeros((4, 2), bool)), 0.0)
+    one = np.zeros((4, 2), bool)
+    one[1, 1] = True
+    np.testing.assert_array_equal(mask_advantages(rng.normal(size=(4, 2)), one), 0.0)  # one sample: 0
 
 
 class ToyVecEnv(VecEnv):
@@ -35,7 +38,6 @@ class ToyVecEnv(VecEnv):
         super().__init__(n, spaces.Box(-1, 1, (3,), np.float32), spaces.Box(-1, 1, (2,), np.float32))
         self.obs_dim, self.act_dim = 3, 2
         self.rng = np.random.default_rng(0)
-        self.acted_value = acted
         self.last_acted = np.full(n, acted)
         self.t = 0
 

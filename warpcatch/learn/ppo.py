@@ -135,10 +135,8 @@ def mask_advantages(advantages: np.ndarray, acted: np.ndarray) -> np.ndarray:
     acted = np.asarray(acted, bool)
     sel = advantages[acted]
     advantages[~acted] = 0.0
-    if sel.size > 1:
+    if sel.size:  # one sample normalises to 0
         advantages[acted] = (sel - sel.mean()) / (sel.std() + 1e-8)
-    elif sel.size == 1:
-        advantages[acted] = 0.0
     return advantages
 
 

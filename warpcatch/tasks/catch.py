@@ -556,7 +556,7 @@ class CatchTask(BatchedTask):
                 "arrival": self.selector.arrival.copy(), "variant": self.variant.copy(),
                 "hold_count": self.hold_count.copy()}
         # the agent's action is executed after the switch only (and never for the baselines)
-        acted = after.copy() if cfg.after_switch == "agent" else np.zeros(n, bool)
+        acted = after if cfg.after_switch == "agent" else np.zeros(n, bool)  # step() copies it
         return Transition(reward=reward, terminated=terminated, success=success, reward_terms=contributions,
                           info=info, acted=acted)
 
