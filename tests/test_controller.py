@@ -364,7 +364,7 @@ def test_palm_kinematics_equals_arm_kinematics(scene):
 @pytest.mark.parametrize("predictor,target_tol,obs_tol,episode", [
     ("predictor", 1e-9, 1e-5, {}), ("predictor_stream", 1e-5, 1e-2, {}),
     # the grasp recipe's catch region and approach vector, read from the grasping policy's config
-    ("predictor_stream", 1e-5, 1e-2, {"catch_x": (0.0, 0.7), "approach": "velocity"})])
+    ("predictor_stream", 1e-5, 1e-2, {"catch_x": (0.0, 0.7), "catch_radius": 0.95, "approach": "velocity"})])
 def test_controller_matches_the_catching_task_on_the_same_state(predictor, target_tol, obs_tol, episode):
     """Fed the simulator's 100 Hz samples and joint states, the controller computes the
     catching task's palm pose, grasp centre, palm velocity, target, S_r and S_g (all but the
@@ -396,6 +396,8 @@ def test_controller_matches_the_catching_task_on_the_same_state(predictor, targe
     s = CatchingSystem(task.reach, task.scorer, task.predictor, Grasp(), n=2,
                        scene=sim.scene, objects=objects, switch_time=0.0)
     assert s.selector.x_range == tuple(episode.get("catch_x", task.selector.x_range))
+    assert s.selector.radius == task.selector.radius == episode.get("catch_radius", 0.85)
+    assert (s.selector.min_z, s.selector.centre.tolist()) == (task.selector.min_z, task.selector.centre.tolist())
     np.testing.assert_allclose(s.grasp_local, task.grasp_local, atol=1e-6)
     np.testing.assert_allclose(s.shoulder, task.shoulder, atol=1e-9)
     for step in range(14):

@@ -129,6 +129,16 @@ GRASP = PPORecipe(
                  "shipped reaching policy reaches 0.88 of targets from x = -0.3 m (eval reach, 256 poses), and with "
                  "candidates from x = 0 the prior alone caught 0.055 of 256 throws against 0.027 (x from 0.25) and "
                  "0.035 (x from -0.3, beside the base, where the forearm is in the way)"),
+        Override("catch_radius", 0.95,
+                 "with the reaching policy's 0.85 m from the shoulder 15 % of Table I's throws never had a candidate "
+                 "pose, so never switched; with 0.95 m 5 % (1.0 m: 2 %, no more catches): measured with the "
+                 "previous modules unchanged, 4 objects x 100 throws, switch-0.15 0.453 -> 0.480, integrated "
+                 "0.458 -> 0.513 (docs/catch.md, recipe step 9)"),
+        Override("episode_time", 1.3,
+                 "a throw arrives after ~0.65 s and success needs the last 0.2 s held, so at 1.0 s a late arrival "
+                 "(a perturbed throw, slowed and lifted; a catch at the region's far edge) ends as a timeout: "
+                 "327 of Table I's 1,800 perturbed throws did; with 1.3 s 11 (the previous modules, unchanged: "
+                 "perturbation 15.6 -> 33.1 %, integrated 35.1 -> 37.5 %; docs/catch.md)"),
         Override("prior_close", 1.0,
                  "the prior's fingers close to their full range (the object stops them; the servo's force then "
                  "grows with the remaining error): 0.074 of 256 throws with prior_close_distance 0.2 against 0.055 "
@@ -152,6 +162,8 @@ GATE = PPORecipe(
     run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=50),
     task_overrides=(
         Override("catch_x", (0.0, 0.7), "as the grasp recipe: the catch region the grasping policy was trained on"),
+        Override("catch_radius", 0.95, "as the grasp recipe: the catch region the grasping policy was trained on"),
+        Override("episode_time", 1.3, "as the grasp recipe: the episode the grasping policy was trained in"),
         Override("soft_catch", "unit", "as the grasp recipe: R_g the grasping policy was trained on"),
         Override("hold_reward", 2.0, "as the grasp recipe"),
         Override("approach", "velocity", "as the grasp recipe: the reaching the grasping policy was trained with"),

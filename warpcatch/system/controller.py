@@ -245,8 +245,8 @@ class CatchingSystem:
     ``reach``, ``grasp``, ``gate``: callables obs (b, d) -> actions (b, k) in [-1, 1] (a
     :class:`~warpcatch.policies.PolicyRunner` or a stand-in; their ``extra["task_config"]``,
     where present, gives action speeds, the catch region and the IK's null-space gain; the
-    gate's, else the grasping policy's, the catch region's x range and the approach vector
-    given to the reaching policy: ``CatchConfig.catch_x`` and ``approach``; the gate's whether
+    gate's, else the grasping policy's, the catch region's x range and radius and the approach vector
+    given to the reaching policy: ``CatchConfig.catch_x``, ``catch_radius`` and ``approach``; the gate's whether
     it is a residual on the hand-coded switch, and that switch's T: ``GateConfig.gate_prior``
     and ``gate_prior_time``, which ``switch_time`` does not change);
     ``quality``: a scorer as :class:`~warpcatch.quality.QualityScorer`; ``predictor``: with
@@ -270,6 +270,7 @@ class CatchingSystem:
         from warpcatch.sim.arm_kinematics import ArmKinematics
         from warpcatch.sim.simulator import SimConfig
         from warpcatch.system.targets import TargetSelector
+        from warpcatch.system.targets import catch_region as targets_catch_region
 
         mode = mode or ("gate" if gate is not None else "switch")
         if mode not in ("switch", "gate"):
@@ -333,8 +334,8 @@ class CatchingSystem:
         self.grasp_local = palm_rot.T @ (geometric_median(d.site_xpos[sc.kp_sites].astype(np.float64)) - palm_pos)
         self.shoulder = np.array(d.xanchor[sc.arm_joints[1]], np.float64)
         # the catching episode the module that acts after the reaching was trained in (the gate,
-        # else the grasping policy): its catch region's x range and the approach vector it gave
-        # the reaching policy (CatchConfig.catch_x, CatchConfig.approach)
+        # else the grasping policy): its catch region's x range and radius and the approach vector it
+        # gave the reaching policy (CatchConfig.catch_x, catch_radius, approach)
         ecfg = _task_config(gate if mode == "gate" else grasp)
         self.approach = str(ecfg.get("approach", d0.approach))
         if self.approach not in APPROACHES:
@@ -355,13 +356,7 @@ class CatchingSystem:
                                  f"{self.gate_prior!r}) gives {gate_obs_dim(self.gate_prior)}")
         region = {}
         if catch_region == "reach":
-            from warpcatch.tasks.reach import ReachConfig
-
-            rd = ReachConfig()
-            catch_x = ecfg.get("catch_x") or rcfg.get("target_x", rd.target_x)
-            region = {"centre": self.shoulder, "radius": float(rcfg.get("reach_radius", rd.reach_radius)),
-                      "x_range": tuple(float(x) for x in catch_x),
-                      "min_z": float(rcfg.get("target_min_z", rd.target_min_z))}
+            region = targets_catch_region(self.shoulder, rcfg, ecfg)
             # the throws fly towards -x: no state past the region's near edge can be a candidate,
             # so the rollout stops there (a shorter rollout late in the flight)
             stop_x = max(stop_x, region["x_range"][0])

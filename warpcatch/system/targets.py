@@ -254,3 +254,20 @@ def load_modules(reach=None, quality=None, predictor=None, quality_dtype: str = 
     q = load_quality(quality or shipped_checkpoint("quality"), dtype=quality_dtype)
     p = Predictor.load(predictor or shipped_checkpoint(SYSTEM_PREDICTOR))
     return pol, q, p
+
+
+def catch_region(shoulder, reach_config: dict, episode_config: dict) -> dict:
+    """The catch region's arguments of :class:`TargetSelector` (``centre``, ``radius``,
+    ``x_range``, ``min_z``): the region the reaching policy was trained to reach (its task
+    config's ``reach_radius`` from the shoulder, ``target_x``, ``target_min_z``), with the
+    catching episode's ``catch_x`` and ``catch_radius`` (:class:`~warpcatch.tasks.catch.CatchConfig`)
+    in place of the first two where set. The catching task and the controller both build it
+    here, so they are the same episode."""
+    from warpcatch.tasks.reach import ReachConfig
+
+    d = ReachConfig()
+    x_range = episode_config.get("catch_x") or reach_config.get("target_x", d.target_x)
+    radius = episode_config.get("catch_radius") or reach_config.get("reach_radius", d.reach_radius)
+    return {"centre": np.asarray(shoulder, np.float64), "radius": float(radius),
+            "x_range": tuple(float(x) for x in x_range),
+            "min_z": float(reach_config.get("target_min_z", d.target_min_z))}

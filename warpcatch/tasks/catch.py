@@ -134,6 +134,10 @@ class CatchConfig(Config):
     # ... with its x range replaced (ours; m; None: the reaching policy's own target_x). The grasp recipe
     # widens it to where the shipped reaching policy was measured to reach (docs/catch.md)
     catch_x: tuple | None = spec(None, lo=-5.0, hi=5.0, length=2, help="m; None: the reaching policy's target_x")
+    # ... and its radius from the shoulder (ours; m; None: the reaching policy's reach_radius, 0.85).
+    # The grasp and gate recipes widen it to 0.95 m: with 0.85, 15 % of Table I's throws never had
+    # a candidate pose (so never switched); at 0.95 5 %, and beyond it no more catches (docs/catch.md)
+    catch_radius: float | None = spec(None, lo=0.0, lo_open=True, hi=5.0, help="m; None: the reaching policy's reach_radius")
     # the approach vector v_a the reaching policy is given (its observation S_r): the paper's
     # (III-C: orthogonal to a major axis, in the plane of gravity and velocity), or the unit
     # velocity for every object ("velocity", ours: tools/static_catch.py catches a cylinder
@@ -265,7 +269,7 @@ class CatchTask(BatchedTask):
 
     def __init__(self, num_envs: int = 64, device: str = "cpu", seed: int = 0, config: CatchConfig = CatchConfig()):
         from warpcatch.assets.objects import load_catalog
-        from warpcatch.system.targets import TargetSelector, load_modules
+        from warpcatch.system.targets import TargetSelector, catch_region, load_modules
 
         self.cfg = cfg = config
         super().__init__(num_envs, seed)
@@ -291,12 +295,7 @@ class CatchTask(BatchedTask):
         self.shoulder = np.array(mjd.xanchor[sim.scene.arm_joints[1]], np.float64)
         region = {}
         if cfg.catch_region == "reach":
-            from warpcatch.tasks.reach import ReachConfig
-
-            d = ReachConfig()
-            region = {"centre": self.shoulder, "radius": float(rcfg.get("reach_radius", d.reach_radius)),
-                      "x_range": tuple(cfg.catch_x or rcfg.get("target_x", d.target_x)),
-                      "min_z": float(rcfg.get("target_min_z", d.target_min_z))}
+            region = catch_region(self.shoulder, rcfg, {"catch_x": cfg.catch_x, "catch_radius": cfg.catch_radius})
         self.selector = TargetSelector(self.predictor, self.scorer, n, horizon=cfg.horizon,
                                        stride=cfg.candidate_stride, predict_every=cfg.predict_every,
                                        repredict_distance=cfg.repredict_distance, stop_x=cfg.stop_x, **region)
