@@ -137,7 +137,8 @@ class CatchConfig(Config):
     # ... and its radius from the shoulder (ours; m; None: the reaching policy's reach_radius, 0.85).
     # The grasp and gate recipes widen it to 0.95 m: with 0.85, 15 % of Table I's throws never had
     # a candidate pose (so never switched); at 0.95 5 %, and beyond it no more catches (docs/catch.md)
-    catch_radius: float | None = spec(None, lo=0.0, lo_open=True, hi=5.0, help="m; None: the reaching policy's reach_radius")
+    catch_radius: float | None = spec(None, lo=0.0, lo_open=True, hi=5.0,
+                                      help="m; None: the reaching policy's reach_radius")
     # the approach vector v_a the reaching policy is given (its observation S_r): the paper's
     # (III-C: orthogonal to a major axis, in the plane of gravity and velocity), or the unit
     # velocity for every object ("velocity", ours: tools/static_catch.py catches a cylinder
