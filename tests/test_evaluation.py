@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 
 import numpy as np
@@ -45,6 +46,17 @@ def test_paper_table_is_whole_and_cells_have_their_own_seeds():
     seeds = {T.cell_seed(0, sc, ob) for sc in T.SCENARIOS for ob in T.PAPER_OBJECTS}
     assert len(seeds) == len(T.SCENARIOS) * len(T.PAPER_OBJECTS)
     assert T.cell_seed(5, "noise-5", "ball") == T.cell_seed(5, "noise-5", "ball")
+
+
+def test_scenario_settings_are_not_taken_from_the_modules_configs():
+    """What a scenario sets (its observations, its throws) is left out of the grasping policy's
+    and the gate's training configs, so a module trained with noise on still sees the exact
+    observations of the exact rows; the switch time is the other scenario setting."""
+    from warpcatch.tasks.catch import CatchConfig
+
+    set_by_scenarios = {k for _, opts in T.SCENARIOS.values() for k in opts} - {"switch_time"}
+    assert set_by_scenarios == set(T.SCENARIO_KEYS)
+    assert set(T.SCENARIO_KEYS) <= {f.name for f in dataclasses.fields(CatchConfig)}
 
 
 @pytest.fixture(scope="module")

@@ -63,6 +63,9 @@ SCENARIOS = {
     "perturbation": (True, {"perturb": True}),
 }
 WITHOUT_GATE_SWITCH = (0.15, 0.15)
+# what the scenarios set: a module trained with noise on (or perturbed throws) is evaluated in
+# each scenario's observations and throws, not in those of its training config
+SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "perturb")
 
 
 def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None,
@@ -156,11 +159,11 @@ class CellWorker:
         if switch_time is not None:
             opts = {**opts, "switch_time": tuple(switch_time)}
         base = {k: v for k, v in (self.grasp.extra.get("task_config") or {}).items()
-                if k not in ("objects", "switch_time", "after_switch")}
+                if k not in ("objects", "switch_time", "after_switch", *SCENARIO_KEYS)}
         s = cell_seed(seed, scenario, obj)
         if integrated and not self.without_gate:
             gate_opts = {k: v for k, v in (self.gate.extra.get("task_config") or {}).items()
-                         if k not in ("objects", "switch_time")}
+                         if k not in ("objects", "switch_time", *SCENARIO_KEYS)}
             res = run_episodes("gate", self.gate, trials, seed=s, num_envs=num_envs, batches=batches,
                                **{**gate_opts, "objects": (obj,), "grasp_checkpoint": str(self.grasp_path), **opts})
             system = "integrated (gating network)"
