@@ -125,8 +125,11 @@ def main(args) -> int:
         from warpcatch.policies import load_policy
 
         policy = load_policy(ckpt)
+        from warpcatch.evaluation.table1 import SCENARIO_KEYS
+
+        # the exact observations and unperturbed throws, whatever the module was trained with
         base = {k: v for k, v in (policy.extra.get("task_config") or {}).items()
-                if k not in ("objects", "switch_time", "after_switch")}
+                if k not in ("objects", "switch_time", "after_switch", *SCENARIO_KEYS)}
         opts = {**base, **opts}
     frames, rows, traces = [], [], []
     Renderer = _renderer() if dc.video else None
