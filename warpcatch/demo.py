@@ -122,15 +122,12 @@ def main(args) -> int:
     task_name, opts, label, ckpt = _system()
     policy = None
     if ckpt is not None:
+        from warpcatch.evaluation.table1 import module_episode
         from warpcatch.policies import load_policy
 
         policy = load_policy(ckpt)
-        from warpcatch.evaluation.table1 import SCENARIO_KEYS
-
         # the exact observations and unperturbed throws, whatever the module was trained with
-        base = {k: v for k, v in (policy.extra.get("task_config") or {}).items()
-                if k not in ("objects", "switch_time", "after_switch", *SCENARIO_KEYS)}
-        opts = {**base, **opts}
+        opts = {**module_episode(policy, ("after_switch",)), **opts}
     frames, rows, traces = [], [], []
     Renderer = _renderer() if dc.video else None
     video_note = None

@@ -68,6 +68,14 @@ WITHOUT_GATE_SWITCH = (0.15, 0.15)
 SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "perturb")
 
 
+def module_episode(policy, drop: tuple = ()) -> dict:
+    """The episode a module was trained in (its task config), less what an evaluation sets
+    itself: the objects, the switch time, the scenario settings (:data:`SCENARIO_KEYS`) and
+    ``drop``."""
+    skip = {"objects", "switch_time", *SCENARIO_KEYS, *drop}
+    return {k: v for k, v in (policy.extra.get("task_config") or {}).items() if k not in skip}
+
+
 def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None,
                  progress: bool = False, batches: tuple | None = None, **task_options) -> dict:
     """``episodes`` catching episodes of task ``catch`` or ``gate`` (each world's first episode),
@@ -158,12 +166,10 @@ class CellWorker:
         integrated, opts = SCENARIOS[scenario]
         if switch_time is not None:
             opts = {**opts, "switch_time": tuple(switch_time)}
-        base = {k: v for k, v in (self.grasp.extra.get("task_config") or {}).items()
-                if k not in ("objects", "switch_time", "after_switch", *SCENARIO_KEYS)}
+        base = module_episode(self.grasp, ("after_switch",))
         s = cell_seed(seed, scenario, obj)
         if integrated and not self.without_gate:
-            gate_opts = {k: v for k, v in (self.gate.extra.get("task_config") or {}).items()
-                         if k not in ("objects", "switch_time", *SCENARIO_KEYS)}
+            gate_opts = module_episode(self.gate)
             res = run_episodes("gate", self.gate, trials, seed=s, num_envs=num_envs, batches=batches,
                                **{**gate_opts, "objects": (obj,), "grasp_checkpoint": str(self.grasp_path), **opts})
             system = "integrated (gating network)"

@@ -270,7 +270,7 @@ class CatchingSystem:
         from warpcatch.sim.arm_kinematics import ArmKinematics
         from warpcatch.sim.simulator import SimConfig
         from warpcatch.system.targets import TargetSelector
-        from warpcatch.system.targets import catch_region as targets_catch_region
+        from warpcatch.system.targets import catch_region as targets_catch_region  # the argument is named catch_region
 
         mode = mode or ("gate" if gate is not None else "switch")
         if mode not in ("switch", "gate"):
