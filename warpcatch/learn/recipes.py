@@ -152,6 +152,12 @@ GRASP = PPORecipe(
                  "catches cylinder0 0.27-0.34 (tools/static_catch.py), and with the previous grasping policy and "
                  "gate, unchanged, 18 objects x 50 throws: switch-0.15 0.121 -> 0.169, integrated 0.156 -> 0.192 "
                  "(balls and fruit, which have no axis, unchanged)"),
+        Override("reach_servo_gain", 8.0,
+                 "before the switch the grasp centre goes to the target by a proportional servo (1/s), the reaching "
+                 "policy keeps the rotation: the policy left the grasp centre a median 10-13 cm from the target at "
+                 "the switch in the throws that fell, 5 cm in those caught; the recipe-step-10 modules unchanged, "
+                 "ball, cylinder0 and mug, 128 throws each, hard switch T = 0.15 s: 0.516 -> 0.664 (gain 3: 0.516, "
+                 "5: 0.646, 12: 0.641); integrated, 4 objects x 100: 0.44 -> 0.52 (docs/catch.md, recipe step 11)"),
     ),
     notes="docs/catch.md: the catching episode, the success rule and what the grasp recipe changes",
 )
@@ -167,6 +173,7 @@ GATE = PPORecipe(
         Override("soft_catch", "unit", "as the grasp recipe: R_g the grasping policy was trained on"),
         Override("hold_reward", 2.0, "as the grasp recipe"),
         Override("approach", "velocity", "as the grasp recipe: the reaching the grasping policy was trained with"),
+        Override("reach_servo_gain", 8.0, "as the grasp recipe: the reaching the grasping policy was trained with"),
         Override("gate_prior", "switch",
                  "the gate trained from scratch (w_g = (a + 1) / 2) caught 15.4 % of Table I's throws against "
                  "16.2-16.8 % for the hand-coded switch it should improve on, its w_g 0.2-0.5 far from the object "

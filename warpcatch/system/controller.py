@@ -70,6 +70,7 @@ from warpcatch.tasks.reach import (
     action_to_twist,
     geometric_median,
     reach_observation,
+    servo_reach_action,
 )
 
 SR_DIM, SG_DIM = 19, 39
@@ -335,9 +336,11 @@ class CatchingSystem:
         self.shoulder = np.array(d.xanchor[sc.arm_joints[1]], np.float64)
         # the catching episode the module that acts after the reaching was trained in (the gate,
         # else the grasping policy): its catch region's x range and radius and the approach vector it
-        # gave the reaching policy (CatchConfig.catch_x, catch_radius, approach)
+        # gave the reaching policy (CatchConfig.catch_x, catch_radius, approach), and the reaching phase's
+        # translation (reach_servo_gain)
         ecfg = _task_config(gate if mode == "gate" else grasp)
         self.approach = str(ecfg.get("approach", d0.approach))
+        self.reach_servo_gain = float(ecfg.get("reach_servo_gain", d0.reach_servo_gain))
         if self.approach not in APPROACHES:
             raise WarpcatchError(f"CatchingSystem: the policies' approach must be one of {APPROACHES}, "
                                  f"not {self.approach!r}")
@@ -557,6 +560,10 @@ class CatchingSystem:
         a_r6 = np.zeros((n, 6))
         if reaching.any():
             a_r6[reaching] = np.asarray(self.reach(sr[reaching]), np.float64)
+            if self.reach_servo_gain > 0:
+                a_r6[reaching] = servo_reach_action(a_r6[reaching], sel.target_pos[reaching], centre[reaching],
+                                                    palm_rot[reaching], self.reach_servo_gain, self.reach_speeds[0],
+                                                    self.reach_frame)
         fingers = np.tile(self.hand_open, (n, 1))
         obj = self.object_state(hs)
         if self.mode == "switch":

@@ -77,6 +77,7 @@ from warpcatch.tasks.reach import (
     action_to_twist,
     geometric_median,
     reach_observation,
+    servo_reach_action,
 )
 
 FAILURES = ("none", "floor", "collision", "slip", "imbalance", "never_reached", "timeout")
@@ -144,6 +145,14 @@ class CatchConfig(Config):
     # velocity for every object ("velocity", ours: tools/static_catch.py catches a cylinder
     # 0.27-0.34 with the palm facing the arrival velocity, 0.00-0.06 in the task with the paper's)
     approach: str = spec("paper", choices=APPROACHES, help="v_a given to the reaching policy")
+    # the hand's translation while the reaching policy acts: its own linear velocity (0: the
+    # paper's), or a proportional servo moving the grasp centre to the target at this gain (1/s,
+    # ours; the policy keeps the hand's rotation: :func:`~warpcatch.tasks.reach.servo_reach_action`).
+    # Measured with the grasping policy of recipe step 10 unchanged, the hard switch at 0.15 s: the
+    # policy leaves the grasp centre a median 10-13 cm from the target at the switch in the throws
+    # that fall, 5 cm in those caught; gain 8 catches 0.66 of the ball, cylinder0 and mug against
+    # 0.52 (docs/catch.md, recipe step 11)
+    reach_servo_gain: float = spec(0.0, lo=0.0, hi=100.0, help="1/s; 0: the reaching policy's own translation")
     # success (ours)
     grasp_radius: float = spec(0.10, lo=0.0, lo_open=True, hi=1.0, help="m, object centre to grasp centre")
     hold_speed: float = spec(0.3, lo=0.0, lo_open=True, hi=10.0, help="m/s, object relative to the palm")
@@ -441,6 +450,9 @@ class CatchTask(BatchedTask):
         t0 = time.perf_counter()
         act = np.asarray(self.reach(obs), np.float64)
         self.timings["reach_policy_s"] += time.perf_counter() - t0
+        if self.cfg.reach_servo_gain > 0:
+            act = servo_reach_action(act, sel.target_pos, hand, self._palm_rot(), self.cfg.reach_servo_gain,
+                                     self.reach_speeds[0], self.reach_frame)
         act[~have] = 0.0
         return act, obs, have
 

@@ -255,6 +255,24 @@ def action_to_twist(action, palm_rot, max_linear_speed: float, max_angular_speed
     return np.concatenate([lin, ang], axis=1).astype(np.float32)
 
 
+def servo_reach_action(action, target_pos, tool_pos, palm_rot, gain: float, max_linear_speed: float,
+                       frame: str = "palm") -> np.ndarray:
+    """The reaching action (n, 6, [-1, 1]) with its linear part replaced by a proportional servo
+    (ours, not the paper's; ``CatchConfig.reach_servo_gain``, docs/catch.md recipe step 11): the
+    hand's linear velocity ``gain`` (1/s) times the offset from ``tool_pos`` (the grasp centre)
+    to ``target_pos``, its norm capped at ``max_linear_speed``, expressed in the action's frame
+    (``palm``: through ``palm_rot`` (n, 3, 3); else the world frame) and normalised as
+    :func:`action_to_twist` reads it. The angular part stays the policy's."""
+    a = np.array(action, np.float64, copy=True)
+    v = float(gain) * (np.asarray(target_pos, np.float64) - np.asarray(tool_pos, np.float64))
+    nrm = np.linalg.norm(v, axis=1, keepdims=True)
+    v *= np.minimum(1.0, max_linear_speed / np.maximum(nrm, 1e-12))
+    if frame == "palm":
+        v = np.einsum("nji,nj->ni", palm_rot, v)  # world -> palm
+    a[:, :3] = v / max_linear_speed
+    return a
+
+
 class WorkspaceSampler:
     """Target poses inside the arm's workspace: the paper's "object fixed at a random pose
     within the workspace of the robot" (III-C, IV-A), made precise.
