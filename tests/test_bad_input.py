@@ -193,6 +193,8 @@ CASES = [
      "catch_x"),
     ("grasp-task-catch-radius-0", [], ["train", "grasp", *R, "--task", "catch_radius=0", "--out", "g"],
      "catch_radius"),
+    ("grasp-task-reach-servo-gain-negative", [], ["train", "grasp", *R, "--task", "reach_servo_gain=-1", "--out", "g"],
+     "reach_servo_gain"),
     ("grasp-task-obs-fit-2", [], ["train", "grasp", *R, "--task", "obs_fit=2", "--out", "g"], "obs_fit"),
     ("grasp-task-obs-fit-over-100", [], ["train", "grasp", *R, "--task", "obs_fit=101", "--out", "g"], "obs_fit"),
     ("grasp-task-prior-close-over-1", [], ["train", "grasp", *R, "--task", "prior_close=1.5", "--out", "g"],

@@ -363,8 +363,9 @@ def test_palm_kinematics_equals_arm_kinematics(scene):
 @pytest.mark.slow
 @pytest.mark.parametrize("predictor,target_tol,obs_tol,episode", [
     ("predictor", 1e-9, 1e-5, {}), ("predictor_stream", 1e-5, 1e-2, {}),
-    # the grasp recipe's catch region and approach vector, read from the grasping policy's config
-    ("predictor_stream", 1e-5, 1e-2, {"catch_x": (0.0, 0.7), "catch_radius": 0.95, "approach": "velocity"})])
+    # the grasp recipe's catch region, approach vector and reaching servo, read from the grasping policy's config
+    ("predictor_stream", 1e-5, 1e-2, {"catch_x": (0.0, 0.7), "catch_radius": 0.95, "approach": "velocity",
+                                      "reach_servo_gain": 8.0})])
 def test_controller_matches_the_catching_task_on_the_same_state(predictor, target_tol, obs_tol, episode):
     """Fed the simulator's 100 Hz samples and joint states, the controller computes the
     catching task's palm pose, grasp centre, palm velocity, target, S_r and S_g (all but the
@@ -429,7 +430,7 @@ def test_controller_matches_the_catching_task_on_the_same_state(predictor, targe
     np.testing.assert_allclose(np.delete(sg, [16, 17, 18], axis=1), np.delete(tg, [16, 17, 18], axis=1), atol=1e-4)
     np.testing.assert_allclose(sg[:, 16:19], tg[:, 16:19], atol=0.05)
     res = s.act(q, qd, fq, hs["time"][:, -1])
-    _, obs, have = task._reach_actions(np.ones(2, bool))
+    act, obs, have = task._reach_actions(np.ones(2, bool))
     assert have.all() and res["have_target"].all()
     np.testing.assert_allclose(res["target_pos"], task.selector.target_pos, atol=target_tol)
     np.testing.assert_allclose(np.clip(reach_observation(p, pq, res["target_pos"], res["target_quat"],
@@ -437,6 +438,14 @@ def test_controller_matches_the_catching_task_on_the_same_state(predictor, targe
     if episode.get("approach") == "velocity":  # v_a is the unit velocity, whatever the object's axis
         tv = res["target_vel"]
         np.testing.assert_allclose(res["v_approach"], tv / np.linalg.norm(tv, axis=1, keepdims=True), atol=1e-9)
+    gain = episode.get("reach_servo_gain", 0.0)
+    assert s.reach_servo_gain == task.cfg.reach_servo_gain == gain
+    if gain:  # the same servo in both: the hand's linear velocity towards the target (the rotation is the policy's)
+        assert (res["phase"] == 0).all()
+        lin = gain * (res["target_pos"] - task.grasp_centre())
+        lin *= np.minimum(1.0, 1.7 / np.linalg.norm(lin, axis=1, keepdims=True))
+        np.testing.assert_allclose(task.reach_twist(act)[:, :3], lin, atol=1e-4)
+        np.testing.assert_allclose(res["twist"][:, :3], lin, atol=1e-4)
 
 
 def test_from_checkpoints_checks_what_it_loads(tmp_path):

@@ -362,3 +362,29 @@ def test_train_reach_without_flags_is_the_shipped_recipe():
 
     d = ReachConfig()
     assert d.reward_weights == (1.0, 1.0, 1.0) and d.termination_penalty == 0.0 and d.ik_nullspace_gain == 0.0
+
+
+def test_servo_reach_action_moves_the_tool_to_the_target_and_keeps_the_rotation():
+    """CatchConfig.reach_servo_gain's servo, against plain numpy: the twist's linear part is
+    gain x (target - tool), its norm capped at the speed limit, in either action frame; the
+    angular part is the policy's."""
+    from warpcatch.geometry import quat_to_mat
+    from warpcatch.tasks.reach import action_to_twist, servo_reach_action
+
+    rng = np.random.default_rng(4)
+    n = 64
+    q = rng.normal(size=(n, 4))
+    rot = quat_to_mat(q / np.linalg.norm(q, axis=1, keepdims=True))
+    act = rng.uniform(-1, 1, (n, 6))
+    tool = rng.uniform(-1, 1, (n, 3))
+    target = tool + rng.normal(0.0, 0.15, (n, 3))
+    want = 8.0 * (target - tool)
+    speed = np.linalg.norm(want, axis=1)
+    want[speed > 1.7] *= (1.7 / speed[speed > 1.7])[:, None]
+    assert (speed > 1.7).any() and (speed < 1.7).any()  # both sides of the cap
+    for frame in ("palm", "world"):
+        a = servo_reach_action(act, target, tool, rot, 8.0, 1.7, frame)
+        tw = action_to_twist(a, rot, 1.7, 2.5, frame)
+        np.testing.assert_allclose(tw[:, :3], want, atol=1e-5)
+        np.testing.assert_allclose(tw[:, 3:], action_to_twist(act, rot, 1.7, 2.5, frame)[:, 3:], atol=1e-6)
+        assert np.abs(a).max() <= 1.0 + 1e-12
