@@ -25,7 +25,9 @@ One ``act`` tick, batched over the worlds (no Python loop over them):
    updated and ``arrival`` counts down from the last update (negative once the predicted time
    has passed).
 3. The reaching policy's S_r (:func:`~warpcatch.tasks.reach.reach_observation`, clipped to
-   +-3 as in the catching task) and action; the grasping policy's S_g
+   +-3 as in the catching task) and action (its linear part replaced by the grasp centre's servo
+   towards the target where the episode's ``reach_servo_gain`` is set:
+   :func:`~warpcatch.tasks.reach.servo_reach_action`); the grasping policy's S_g
    (:meth:`CatchTask.grasp_observation`'s layout, phase flag 1, the object's velocity the
    backward difference of its last three positions, as :class:`NoisyObserver` gives it).
 4. ``mode="switch"``: the paper's hard switch, sticky per world, once the target is predicted
@@ -246,8 +248,9 @@ class CatchingSystem:
     ``reach``, ``grasp``, ``gate``: callables obs (b, d) -> actions (b, k) in [-1, 1] (a
     :class:`~warpcatch.policies.PolicyRunner` or a stand-in; their ``extra["task_config"]``,
     where present, gives action speeds, the catch region and the IK's null-space gain; the
-    gate's, else the grasping policy's, the catch region's x range and radius and the approach vector
-    given to the reaching policy: ``CatchConfig.catch_x``, ``catch_radius`` and ``approach``; the gate's whether
+    gate's, else the grasping policy's, the catch region's x range and radius, the approach vector
+    given to the reaching policy and the reaching phase's translation servo: ``CatchConfig.catch_x``,
+    ``catch_radius``, ``approach`` and ``reach_servo_gain``; the gate's whether
     it is a residual on the hand-coded switch, and that switch's T: ``GateConfig.gate_prior``
     and ``gate_prior_time``, which ``switch_time`` does not change);
     ``quality``: a scorer as :class:`~warpcatch.quality.QualityScorer`; ``predictor``: with

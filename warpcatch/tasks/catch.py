@@ -8,9 +8,11 @@ stream LSTM, ``targets.SYSTEM_PREDICTOR``, or the ``predictor_checkpoint`` given
 model carries its LSTM state and reads each new sample once) predicts the trajectory from the
 last 100 Hz pose samples, the quality network scores its poses for the current hand pose and
 picks the target, and the shipped reaching policy moves the open hand towards the pre-catch
-pose for it. When the object is predicted to reach the target within the preparation time T
-(per episode, uniform in ``switch_time``: paper III-D, [0.05, 0.25] s), control switches for
-the rest of the episode (the paper's hard switch) to:
+pose for it (with ``reach_servo_gain`` set, the grasp centre's translation is a servo towards the
+target and the policy turns the hand: docs/catch.md, recipe step 11). When the object is
+predicted to reach the target within the preparation time T (per episode, uniform in
+``switch_time``: paper III-D, [0.05, 0.25] s), control switches for the rest of the episode
+(the paper's hard switch) to:
 
 * ``after_switch = "agent"``: the caller's action (the grasping policy being trained or run);
 * ``"scripted"``: the reaching policy keeps moving the hand and the fingers close towards
