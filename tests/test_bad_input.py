@@ -193,6 +193,8 @@ CASES = [
      "catch_x"),
     ("grasp-task-catch-radius-0", [], ["train", "grasp", *R, "--task", "catch_radius=0", "--out", "g"],
      "catch_radius"),
+    ("grasp-task-hold-reference-unknown", [], ["train", "grasp", *R, "--task", "hold_reference=tips", "--out", "g"],
+     "hold_reference"),
     ("grasp-task-reach-servo-gain-negative", [], ["train", "grasp", *R, "--task", "reach_servo_gain=-1", "--out", "g"],
      "reach_servo_gain"),
     ("grasp-task-obs-fit-2", [], ["train", "grasp", *R, "--task", "obs_fit=2", "--out", "g"], "obs_fit"),

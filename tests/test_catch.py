@@ -67,6 +67,47 @@ def test_an_object_resting_in_the_closed_hand_is_held():
     assert held[0]
 
 
+def test_a_long_object_held_off_its_middle_is_held_by_its_axis_not_by_its_centre():
+    """CatchConfig.hold_reference "axis": the grasp centre within grasp_radius of the object's
+    major axis between the ends of its geometry; "centre" (the rule before): of its centre."""
+    kc, obj, centre, v_obj, v_palm = _hand(3)
+    kc[:, 1] = kc[:, 5] = 1  # palm and index finger
+    obj[:] = [[0.0, 0.0, 0.13], [0.0, 0.0, 0.13], [0.0, 0.0, 0.25]]  # 13 cm, 13 cm, 25 cm along z
+    axis = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # a cylinder, a ball, a cylinder
+    span = np.array([[-0.1, 0.1], [0.0, 0.0], [-0.1, 0.1]])  # 200 mm long
+    by_centre, _ = hold_condition(kc, obj, centre, v_obj, v_palm, [False] * 3, 0.1, 0.3)
+    by_axis, _ = hold_condition(kc, obj, centre, v_obj, v_palm, [False] * 3, 0.1, 0.3, obj_axis=axis, axis_span=span)
+    assert not by_centre.any()
+    # the first cylinder's end is 3 cm from the grasp centre; the ball has no axis; the second
+    # cylinder's end is 15 cm away
+    assert by_axis.tolist() == [True, False, False]
+
+
+def test_distance_to_axis_segment_against_a_dense_segment():
+    from warpcatch.tasks.catch import distance_to_axis_segment
+
+    rng = np.random.default_rng(3)
+    n = 200
+    p, c = rng.normal(0, 0.2, (n, 3)), rng.normal(0, 0.2, (n, 3))
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    u[:20] = 0.0  # objects without an axis: the centre
+    lo = rng.uniform(-0.15, 0.0, n)
+    span = np.stack([lo, lo + rng.uniform(0.0, 0.3, n)], 1)
+    s = np.linspace(0.0, 1.0, 20001)
+    pts = c[:, None] + (span[:, :1] + s[None] * (span[:, 1:] - span[:, :1]))[..., None] * u[:, None]
+    want = np.linalg.norm(pts - p[:, None], axis=2).min(1)
+    np.testing.assert_allclose(distance_to_axis_segment(p, c, u, span), want, atol=1e-5)
+
+
+def test_axis_spans_of_the_catalog():
+    from warpcatch.assets.objects import load_catalog
+
+    cat = load_catalog()
+    spans = cat.axis_spans(["cylinder0", "ball", "chips_can"])
+    np.testing.assert_allclose(spans, [[-0.1, 0.1], [0.0, 0.0], [-0.125, 0.125]], atol=1e-6)  # catalog sizes
+
+
 def test_dropped_and_bounced_objects_are_not_held_and_fail():
     kc, obj, centre, v_obj, v_palm = _hand()
     kc[0, 1] = kc[0, 14] = 1  # palm and thumb

@@ -234,6 +234,17 @@ class Catalog:
                 out[i] = np.asarray(ax, np.float64) / np.linalg.norm(ax)
         return out
 
+    def axis_spans(self, names) -> np.ndarray:
+        """(len(names), 2) where each object's geometry begins and ends along its unit major axis
+        from its frame's origin (its centre of mass), m; a zero row where an object has none."""
+        axes = self.unit_axes(names)
+        out = np.zeros((len(names), 2))
+        for i, name in enumerate(names):
+            if np.any(axes[i]):
+                proj = self[name].points() @ axes[i]
+                out[i] = proj.min(), proj.max()
+        return out
+
     def check_names(self, names, flag: str) -> tuple:
         """``names`` (a sequence or a comma-separated string) if all are in the catalog, else one line."""
         if isinstance(names, str):

@@ -159,6 +159,14 @@ class CatchConfig(Config):
     grasp_radius: float = spec(0.10, lo=0.0, lo_open=True, hi=1.0, help="m, object centre to grasp centre")
     hold_speed: float = spec(0.3, lo=0.0, lo_open=True, hi=10.0, help="m/s, object relative to the palm")
     hold_time: float = spec(0.2, lo=0.0, hi=5.0, help="s the grasp must hold")
+    # what must lie within grasp_radius of the grasp centre: the object's centre ("centre", the
+    # rule before), or the nearest point of its major axis between the ends of its geometry
+    # ("axis", ours; the same as "centre" for an object without a major axis). Measured with the
+    # recipe-step-11 modules: of the 26 cylinder0 and 36 white-bottle throws (of 128) that ended
+    # as "slip" under "centre", 26 and 35 were on two or three sides of the hand at the end,
+    # moving with it (0.07 m/s median) and off the floor, their centres 10-15 cm from the grasp
+    # centre: a 200-250 mm object held off its middle (docs/catch.md, "The success rule")
+    hold_reference: str = spec("axis", choices=("centre", "axis"), help="within grasp_radius: centre or axis")
     perturb: bool = False  # the paper's velocity perturbation (IV-B)
     # observation noise (paper IV-B): sigma of the noise on the object's position (m) and Euler
     # angles (deg), then the 20 Hz Butterworth, before every module; (0, 0): exact observations
@@ -203,9 +211,9 @@ def hand_velocity_at(point, palm_pos, palm_vel, palm_angvel=None) -> np.ndarray:
 
 
 def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, grasp_radius: float,
-                   hold_speed: float, palm_pos=None, palm_angvel=None):
+                   hold_speed: float, palm_pos=None, palm_angvel=None, obj_axis=None, axis_span=None):
     """Per world, whether the hand holds the object now (the success rule's instant part: two
-    of the hand's three sides touch it, its centre within ``grasp_radius`` of the grasp centre,
+    of the hand's three sides touch it, the object within ``grasp_radius`` of the grasp centre,
     moving with the hand: its speed relative to the hand's material point where it is
     (:func:`hand_velocity_at`) below ``hold_speed``, never on the floor), and the number of
     sides touching.
@@ -213,13 +221,31 @@ def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, 
     ``kp_contact`` (n, 16): per key-point, whether its link touches the object (the task passes
     the simulator's ``kp_link_contact``: anywhere on the link, not only near the key-point).
     ``palm_pos``/``palm_angvel`` (n, 3): without them the palm's linear velocity alone is the
-    reference, and an object held still in a turning hand would count as moving."""
+    reference, and an object held still in a turning hand would count as moving.
+    "Within ``grasp_radius``": of the object's centre; or, given ``obj_axis`` (n, 3, world unit
+    vectors; zero rows for objects without a major axis) and ``axis_span`` (n, 2: where the
+    object's geometry begins and ends along that axis from its centre, m), of the nearest
+    point of that segment (:func:`distance_to_axis_segment`; ``CatchConfig.hold_reference``)."""
     kc = np.asarray(kp_contact) != 0
     sides = kc[:, PALM_KP].any(1).astype(int) + kc[:, FINGER_KP].any(1) + kc[:, THUMB_KP].any(1)
-    near = np.linalg.norm(np.asarray(obj_pos) - grasp_centre, axis=1) < grasp_radius
+    if obj_axis is None:
+        dist = np.linalg.norm(np.asarray(obj_pos) - grasp_centre, axis=1)
+    else:
+        dist = distance_to_axis_segment(grasp_centre, obj_pos, obj_axis, axis_span)
+    near = dist < grasp_radius
     ref = hand_velocity_at(obj_pos, palm_pos, palm_vel, palm_angvel if palm_pos is not None else None)
     slow = np.linalg.norm(np.asarray(obj_vel) - ref, axis=1) < hold_speed
     return (sides >= 2) & near & slow & ~np.asarray(floor, bool), sides
+
+
+def distance_to_axis_segment(point, centre, axis, span) -> np.ndarray:
+    """(n,) distance from ``point`` (n, 3) to the segment ``centre + s axis``, s in ``span``
+    (n, 2) (``axis`` (n, 3) unit; a zero axis or span gives the distance to ``centre``)."""
+    d = np.asarray(point, np.float64) - np.asarray(centre, np.float64)
+    u = np.asarray(axis, np.float64)
+    span = np.asarray(span, np.float64)
+    t = np.clip((d * u).sum(1), span[:, 0], span[:, 1])
+    return np.linalg.norm(d - t[:, None] * u, axis=1)
 
 
 def soft_catch_prior(p_rel, v_obj, close_distance: float, gain: float, follow: float, max_linear_speed: float,
@@ -316,6 +342,7 @@ class CatchTask(BatchedTask):
             raise WarpcatchError("catch: the simulator keeps fewer pose samples than the predictor needs")
         self.object_axes_local = load_catalog().unit_axes(cfg.objects)
         self.object_has_axis = np.linalg.norm(self.object_axes_local, axis=1) > 0.5
+        self.object_axis_span = load_catalog().axis_spans(cfg.objects)
         v = sim.views
         kp0 = v["kp_pos"][0].astype(np.float64)
         palm_rot0 = quat_to_mat(v["palm_quat"][:1])[0]
@@ -548,9 +575,15 @@ class CatchTask(BatchedTask):
         self.touched_before |= touch & ~after
         self.touched_after |= touch & after
         self.floor |= v["floor_contact"] != 0
+        axis = span = None
+        if cfg.hold_reference == "axis":
+            axis = np.einsum("nij,nj->ni", quat_to_mat(np.asarray(v["obj_quat"], np.float64)),
+                             self.object_axes_local[self.variant])
+            span = self.object_axis_span[self.variant]
         held, sides = hold_condition(v["kp_link_contact"], v["obj_pos"], self.grasp_centre(), v["obj_linvel"],
                                      v["palm_linvel"], self.floor, cfg.grasp_radius, cfg.hold_speed,
-                                     palm_pos=v["palm_pos"], palm_angvel=v["palm_angvel"])
+                                     palm_pos=v["palm_pos"], palm_angvel=v["palm_angvel"], obj_axis=axis,
+                                     axis_span=span)
         self.two_sided |= sides >= 2
         self.hold_count = np.where(held, self.hold_count + 1, 0)
         bonus = np.where(after & held, cfg.hold_reward, 0.0).astype(np.float32)
