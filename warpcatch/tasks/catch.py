@@ -163,9 +163,9 @@ class CatchConfig(Config):
     # rule before), or the nearest point of its major axis between the ends of its geometry
     # ("axis", ours; the same as "centre" for an object without a major axis). Measured with the
     # recipe-step-11 modules: of the 26 cylinder0 and 36 white-bottle throws (of 128) that ended
-    # as "slip" under "centre", 26 and 35 were on two or three sides of the hand at the end,
-    # moving with it (0.07 m/s median) and off the floor, their centres 10-15 cm from the grasp
-    # centre: a 200-250 mm object held off its middle (docs/catch.md, "The success rule")
+    # as "slip" under "centre", 23 and 32 were on two or three sides of the hand at the end, none
+    # on the floor, moving with it (0.07 m/s median), and 26 and 35 had their centres beyond
+    # 0.10 m (median 13 cm): a 200-250 mm object held off its middle (docs/catch.md, step 12)
     hold_reference: str = spec("axis", choices=("centre", "axis"), help="within grasp_radius: centre or axis")
     perturb: bool = False  # the paper's velocity perturbation (IV-B)
     # observation noise (paper IV-B): sigma of the noise on the object's position (m) and Euler
