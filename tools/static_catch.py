@@ -101,6 +101,7 @@ def main() -> int:
                 vv = sim.views
                 floor |= vv["floor_contact"] != 0
                 gc = vv["palm_pos"] + np.einsum("nij,j->ni", quat_to_mat(vv["palm_quat"]), tool)
+                # the centre rule (hold_reference "centre"), as the figures in docs/catch.md were measured
                 held, _ = hold_condition(vv["kp_link_contact"], vv["obj_pos"], gc, vv["obj_linvel"], vv["palm_linvel"],
                                          floor, 0.10, 0.3, palm_pos=vv["palm_pos"], palm_angvel=vv["palm_angvel"])
                 hold = np.where(held, hold + 1, 0)

@@ -48,8 +48,10 @@ distance term) for dropping it.
 Success (ours: the paper gives no rule), at the end of the episode, all of: the object has never
 touched the floor; it
 touches key-points of at least two of the hand's three sides (palm, thumb, the other fingers:
-any contact on a link that carries a key-point, ``kp_link_contact`` of the simulator); its centre is within
-``grasp_radius`` of the grasp centre (the open hand's key-point median); it moves with the hand
+any contact on a link that carries a key-point, ``kp_link_contact`` of the simulator); its centre
+(``hold_reference = "axis"``, the default: for an object with a major axis, the nearest point of
+that axis between the ends of its geometry) is within ``grasp_radius`` of the grasp centre (the
+open hand's key-point median); it moves with the hand
 (speed relative to the palm below ``hold_speed``); and all this has held for the last
 ``hold_time`` without a break. Failure reasons (``info["failure"]`` at episode end, :data:`FAILURES`): ``floor`` (hit
 the floor), ``collision`` (touched the robot before the switch: a collision before the grasp),
@@ -156,7 +158,8 @@ class CatchConfig(Config):
     # 0.52 (docs/catch.md, recipe step 11)
     reach_servo_gain: float = spec(0.0, lo=0.0, hi=100.0, help="1/s; 0: the reaching policy's own translation")
     # success (ours)
-    grasp_radius: float = spec(0.10, lo=0.0, lo_open=True, hi=1.0, help="m, object centre to grasp centre")
+    grasp_radius: float = spec(0.10, lo=0.0, lo_open=True, hi=1.0,
+                               help="m, object centre (or axis: hold_reference) to grasp centre")
     hold_speed: float = spec(0.3, lo=0.0, lo_open=True, hi=10.0, help="m/s, object relative to the palm")
     hold_time: float = spec(0.2, lo=0.0, hi=5.0, help="s the grasp must hold")
     # what must lie within grasp_radius of the grasp centre: the object's centre ("centre", the
