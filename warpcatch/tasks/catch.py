@@ -343,9 +343,10 @@ class CatchTask(BatchedTask):
         self.timings = {"sim_s": 0.0, "reach_policy_s": 0.0}  # seconds, summed (warpcatch bench catch)
         if sim.cfg.estimator_history < self.selector.samples_needed:
             raise WarpcatchError("catch: the simulator keeps fewer pose samples than the predictor needs")
-        self.object_axes_local = load_catalog().unit_axes(cfg.objects)
+        catalog = load_catalog()
+        self.object_axes_local = catalog.unit_axes(cfg.objects)
         self.object_has_axis = np.linalg.norm(self.object_axes_local, axis=1) > 0.5
-        self.object_axis_span = load_catalog().axis_spans(cfg.objects)
+        self.object_axis_span = catalog.axis_spans(cfg.objects)
         v = sim.views
         kp0 = v["kp_pos"][0].astype(np.float64)
         palm_rot0 = quat_to_mat(v["palm_quat"][:1])[0]
