@@ -319,6 +319,64 @@ def test_observer_break_follows_an_object_stopped_in_flight():
     assert not noisy.broken.any()
 
 
+def test_observer_hand_model_follows_an_object_carried_by_the_hand():
+    """A flight caught at 0.3 s by a hand moving at 1.2 m/s that then carries the object 4 cm
+    off its grasp centre: with ``hold_window`` and ``break_near`` the flight ends where the fit
+    comes within 0.12 m of the grasp centre, the position is the grasp centre plus the mean
+    offset (against plain numpy over the same filtered samples) and the velocity the hand's;
+    the constant-velocity fit, at 15 cm noise, is several times further off. A flight that
+    passes 0.5 m from the hand never ends."""
+    from warpcatch.system.observer import NoisyObserver
+
+    g = np.array([0.0, 0.0, -9.81])
+    v0, p0 = np.array([-4.5, 0.0, 3.0]), np.array([2.75, -0.5, 0.8])
+    vh, off = np.array([-1.2, 0.0, 0.3]), np.array([0.0, 0.03, -0.0265])
+    tc = 0.3
+    pc = p0 + v0 * tc + 0.5 * g * tc * tc  # where it is caught
+
+    def hand(t):
+        return pc - off + vh * (t - tc)
+
+    def obj(t):
+        return p0 + v0 * t + 0.5 * g * t * t if t < tc else pc + vh * (t - tc)
+
+    def fly(ob, n, steps=45, miss=0.0):
+        ob.reset(np.ones(n, bool))
+        for i in range(steps):
+            t = i * 0.01
+            ob.push(np.tile(obj(t), (n, 1)), np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), np.full(n, t),
+                    np.ones(n, bool), ref=np.tile(hand(t) + [0.0, miss, 0.0], (n, 1)))
+            ob.latest()
+        return t
+
+    kw = dict(fit_window=30, fit_acceleration=g, break_window=10)
+    exact = NoisyObserver(1, 0.0, 0.0, hold_window=10, break_near=0.12, **kw)
+    t = fly(exact, 1)
+    assert exact.broken[0]
+    # the fit reached 0.12 m of the grasp centre (lagging the object by the filter's settling) near 0.28 s
+    assert 25 <= exact.break_count[0] <= 31, exact.break_count
+    np.testing.assert_allclose(exact.latest()["linvel"][0], vh, atol=1e-6)  # the hand's velocity
+    np.testing.assert_allclose(exact.latest()["pos"][0], obj(t), atol=2e-3)
+    # the offset against plain numpy: the mean of filtered position less the lagged reference
+    s = exact._raw(11)
+    lagged = s["ref"][0, 1:] - exact.delay * (s["ref"][0, 1:] - s["ref"][0, :-1])
+    np.testing.assert_allclose(exact.hold_offsets()[1][0], np.mean(s["pos"][0, 1:] - lagged, axis=0), atol=1e-12)
+    np.testing.assert_allclose(exact.samples(4)["pos"][0], s["ref"][0, -4:] + exact.hold_offsets()[1][0], atol=1e-12)
+    # a flight that passes far from the hand never ends
+    far = NoisyObserver(1, 0.0, 0.0, hold_window=10, break_near=0.12, **kw)
+    fly(far, 1, steps=29, miss=0.5)
+    assert not far.broken[0]
+    # 15 cm noise: the hand model's error against the constant-velocity fit's, 128 worlds
+    errs = {}
+    for h in (0, 10):
+        ob = NoisyObserver(128, 0.15, 0.0, seed=5, hold_window=h, break_near=0.12 if h else 0.0, **kw)
+        t = fly(ob, 128, steps=50)
+        est = ob.latest()
+        errs[h] = (np.sqrt(np.mean(np.sum((est["pos"] - obj(t)) ** 2, axis=1))),
+                   np.sqrt(np.mean(np.sum((est["linvel"] - vh) ** 2, axis=1))))
+    assert errs[10][0] < 0.5 * errs[0][0] and errs[10][1] < 0.2 * errs[0][1], errs
+
+
 def test_gate_weight_is_the_paper_blend_or_a_residual_on_the_switch():
     from warpcatch.tasks.gate import gate_weight
 

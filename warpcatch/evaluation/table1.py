@@ -57,15 +57,19 @@ SCENARIOS = {
     # fit over the last 0.3 s of filtered poses with the filter's lag removed (CatchConfig.obs_fit;
     # docs/catch.md: the filtered poses alone put a 0.3 s prediction ~1 m off at 5 cm noise), and
     # once the object leaves that arc (it met the hand) a constant-velocity fit over the last 0.1 s
-    # (CatchConfig.obs_break: the ballistic fit lags a caught object by its whole window)
-    "noise-5": (True, {"obs_noise": (0.05, 5.0), "obs_fit": 30, "obs_break": 10}),
-    "noise-15": (True, {"obs_noise": (0.15, 15.0), "obs_fit": 30, "obs_break": 10}),
+    # (CatchConfig.obs_break: the ballistic fit lags a caught object by its whole window); the
+    # flight also ends once the fit is within 0.12 m of the grasp centre, and from then on the
+    # object moves with the hand: the grasp centre plus the mean offset over the last 0.1 s
+    # (CatchConfig.obs_hold, obs_near; docs/catch.md, "the hand model")
+    "noise-5": (True, {"obs_noise": (0.05, 5.0), "obs_fit": 30, "obs_break": 10, "obs_hold": 10, "obs_near": 0.12}),
+    "noise-15": (True, {"obs_noise": (0.15, 15.0), "obs_fit": 30, "obs_break": 10, "obs_hold": 10,
+                        "obs_near": 0.12}),
     "perturbation": (True, {"perturb": True}),
 }
 WITHOUT_GATE_SWITCH = (0.15, 0.15)
 # what the scenarios set: a module trained with noise on (or perturbed throws) is evaluated in
 # each scenario's observations and throws, not in those of its training config
-SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "perturb")
+SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "obs_hold", "obs_near", "perturb")
 
 
 def module_episode(policy, drop: tuple = ()) -> dict:

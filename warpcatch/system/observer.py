@@ -81,11 +81,19 @@ class NoisyObserver:
     three samples lie off it by more than ``break_sigmas`` times the rms of the filtered noise
     (``sigma_pos`` times the filter's white-noise gain, :func:`lowpass_noise_gain`; at least
     ``break_floor``); from then on its positions come from a constant-velocity fit (no gravity:
-    the object is no longer falling freely) over its last ``break_window`` samples."""
+    the object is no longer falling freely) over its last ``break_window`` samples.
+
+    ``hold_window`` > 0 (ours, with ``break_window``; needs ``ref`` with every sample: the
+    hand's grasp centre, which the robot knows exactly): once the flight has ended, the object
+    moves with the hand: its position is the reference plus the mean offset of its filtered
+    samples from the (lagged) reference over the samples since the break (at most
+    ``hold_window``), and its velocity the reference's. ``break_near`` > 0 (with
+    ``hold_window``): the flight also counts as over once the fit puts the object within
+    ``break_near`` of the reference (it cannot fly through the hand)."""
 
     def __init__(self, n: int, sigma_pos: float, sigma_rot: float, seed: int = 0, device=None, history: int = 32,
                  fit_window: int = 0, fit_acceleration=None, break_window: int = 0, break_sigmas: float = 3.0,
-                 break_floor: float = 0.005):
+                 break_floor: float = 0.005, hold_window: int = 0, break_near: float = 0.0):
         from warpcatch.sim.kernels import NoisyLowpassFilter
 
         self.n, self.L = int(n), int(history)
@@ -103,6 +111,10 @@ class NoisyObserver:
         self.break_distance = max(float(break_floor),
                                   float(break_sigmas) * float(sigma_pos) * lowpass_noise_gain(self.filter.coeffs))
         self.broken = np.zeros(self.n, bool)  # the world's flight has ended (break_window)
+        self.hold_window = min(int(hold_window), self.L) if self.break_window else 0
+        self.break_near = float(break_near) if self.hold_window else 0.0
+        self.break_count = np.zeros(self.n, np.int64)  # count at the break
+        self.ref = np.zeros((self.n, self.L, 3))  # the reference (grasp centre) at each sample
         self._coef = None  # the fit of the samples pushed so far, computed once between pushes
         self.device = self.filter.device
         self._in = wp.zeros((self.n, 6), dtype=float, device=self.device)
@@ -116,11 +128,13 @@ class NoisyObserver:
         m = np.asarray(mask, bool)
         self.count[m] = 0
         self.broken[m] = False
+        self.break_count[m] = 0
         self._coef = None
         self.filter.reset(wp.array(m.astype(np.int32), dtype=wp.int32, device=self.device))
 
-    def push(self, pos, quat, time, mask) -> None:
-        """One new sample (pos (n, 3), quat (n, 4), time (n,)) for the worlds in ``mask``."""
+    def push(self, pos, quat, time, mask, ref=None) -> None:
+        """One new sample (pos (n, 3), quat (n, 4), time (n,)) for the worlds in ``mask``;
+        ``ref`` (n, 3): the reference point (the grasp centre) at the sample's time."""
         m = np.asarray(mask, bool)
         if not m.any():
             return
@@ -134,6 +148,8 @@ class NoisyObserver:
         self.pos[idx, slot] = y[idx, :3]
         self.quat[idx, slot] = euler_xyz_to_quat(y[idx, 3:6])
         self.time[idx, slot] = time[idx]
+        if ref is not None:
+            self.ref[idx, slot] = np.asarray(ref, np.float64)[idx]
         self.count[idx] += 1
         self._coef = None
 
@@ -143,7 +159,7 @@ class NoisyObserver:
         slot = np.maximum(idx, 0) % self.L
         rows = np.arange(self.n)[:, None]
         return {"pos": self.pos[rows, slot], "quat": make_quat_continuous(self.quat[rows, slot], axis=-2),
-                "time": self.time[rows, slot], "valid": valid}
+                "time": self.time[rows, slot], "valid": valid, "ref": self.ref[rows, slot]}
 
     def fit_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3, 3) coefficients (c0, c1, c2 per axis, t relative to the newest sample) of the
@@ -176,7 +192,11 @@ class NoisyObserver:
             # the newest three samples against the flight's fit
             res = pos[:, span - 3:] - quadratic_at(coef, fit_times(3, self.delay))
             rms = np.sqrt(np.mean(np.sum(res * res, axis=2), axis=1))
-            self.broken |= (m >= BREAK_MIN_SAMPLES) & (rms > self.break_distance)
+            ended = (m >= BREAK_MIN_SAMPLES) & (rms > self.break_distance)
+            if self.break_near > 0.0:
+                near = np.linalg.norm(coef[:, 0] - self._raw(1)["ref"][:, 0], axis=1) < self.break_near
+                ended |= (m >= BREAK_MIN_SAMPLES) & near
+            self.end_flight(ended)
         if self.break_window and self.broken.any():
             mb = np.minimum(self.count, self.break_window)
             for k, mat in self._break_fit.items():
@@ -186,6 +206,30 @@ class NoisyObserver:
                     coef[rows, 2] = 0.0
         return coef, m >= 3
 
+    def end_flight(self, ended) -> None:
+        """Count the flights of the worlds in ``ended`` as over from the newest sample on."""
+        new = np.asarray(ended, bool) & ~self.broken
+        self.broken |= new
+        self.break_count[new] = self.count[new] - 1
+
+    def hold_offsets(self) -> tuple[np.ndarray, np.ndarray]:
+        """(n,) whether a world's positions come from the hand model (``hold_window``), and (n, 3)
+        its offset from the reference: the mean over the samples since the break (at most
+        ``hold_window``) of the filtered position less the reference ``delay`` samples earlier."""
+        on = self.broken & (self.hold_window > 0)
+        off = np.zeros((self.n, 3))
+        if not on.any():
+            return on, off
+        w = self.hold_window
+        s = self._raw(w + 1)
+        ref = s["ref"]
+        lagged = ref[:, 1:] - self.delay * (ref[:, 1:] - ref[:, :-1])  # the reference as the filter lags it
+        d = s["pos"][:, 1:] - lagged
+        k = np.clip(self.count - self.break_count, 1, w)  # samples since the break, the newest last
+        use = np.arange(w)[None, :] >= (w - k)[:, None]
+        off[on] = (np.sum(d * use[:, :, None], axis=1) / k[:, None])[on]
+        return on, off
+
     def samples(self, k: int) -> dict:
         """The last ``k`` samples, oldest first (as ``Simulator.estimator_samples``): filtered,
         or with ``fit_window`` their positions from the fit (class docstring)."""
@@ -194,6 +238,9 @@ class NoisyObserver:
             coef, ok = self.fit_coefficients()
             fitted = quadratic_at(coef, fit_times(k, 0.0))  # at the samples' own times
             s["pos"] = np.where(ok[:, None, None], fitted, s["pos"])
+            if self.hold_window:
+                on, off = self.hold_offsets()
+                s["pos"] = np.where(on[:, None, None], s["ref"] + off[:, None, :], s["pos"])
         return s
 
     def latest(self) -> dict:
@@ -208,4 +255,9 @@ class NoisyObserver:
             coef, ok = self.fit_coefficients()
             pos = np.where(ok[:, None], coef[:, 0], pos)
             v = np.where(ok[:, None], coef[:, 1], v)
+            if self.hold_window:
+                on, off = self.hold_offsets()
+                r = s["ref"]
+                pos = np.where(on[:, None], r[:, 2] + off, pos)
+                v = np.where(on[:, None], (3.0 * r[:, 2] - 4.0 * r[:, 1] + r[:, 0]) / (2.0 * DT), v)
         return {"pos": pos, "quat": s["quat"][:, 2], "linvel": v}

@@ -183,6 +183,13 @@ class CatchConfig(Config):
     # fit over the last obs_break samples instead (ours; 0: the ballistic fit throughout;
     # NoisyObserver's break_window; docs/catch.md, the noise rows)
     obs_break: int = spec(0, lo=0, hi=100, help="samples of the fit after the flight ends (0: none)")
+    # ... or, once the flight has ended, the object moving with the hand: the grasp centre (the
+    # robot knows it) plus the mean offset of the last obs_hold filtered samples from it (ours;
+    # 0: the constant-velocity fit; NoisyObserver's hold_window; docs/catch.md, the noise rows)
+    obs_hold: int = spec(0, lo=0, hi=100, help="samples of the hand model after the flight ends (0: none)")
+    # ... and with it the flight also ends once the fit puts the object within obs_near of the
+    # grasp centre (ours; 0: only when the samples leave the fit)
+    obs_near: float = spec(0.0, lo=0.0, hi=1.0, help="m: the flight ends this near the grasp centre (0: off)")
     nconmax: int = spec(48, lo=1, hi=10_000)
     njmax: int = spec(160, lo=1, hi=100_000)
     graph: bool = True
@@ -200,6 +207,10 @@ class CatchConfig(Config):
             return "obs_break", "needs obs_fit (it replaces that fit once the flight ends)"
         if self.obs_break == 1:
             return "obs_break", "0 (none) or at least the 2 samples a constant-velocity fit needs"
+        if self.obs_hold and not self.obs_break:
+            return "obs_hold", "needs obs_break (it replaces that fit once the flight ends)"
+        if self.obs_near and not self.obs_hold:
+            return "obs_near", "needs obs_hold (the flight then ends near the hand)"
         return None
 
 
@@ -366,8 +377,13 @@ class CatchTask(BatchedTask):
                                           history=max(sim.cfg.estimator_history, cfg.obs_fit, cfg.obs_break),
                                           fit_window=cfg.obs_fit,
                                           fit_acceleration=C.GRAVITY if cfg.obs_fit else None,
-                                          break_window=cfg.obs_break)
+                                          break_window=cfg.obs_break, hold_window=cfg.obs_hold,
+                                          break_near=cfg.obs_near)
             self._seen = np.zeros(n, np.int64)
+            # the grasp centre and the newest sample's time at the last measurement (each sample's
+            # reference is interpolated between it and the grasp centre now)
+            self._ref_prev = np.zeros((n, 3))
+            self._ref_time = np.zeros(n)
         self.phase = np.zeros(n, np.int8)  # 0 reaching, 1 after the switch
         self.switch_T = np.zeros(n)
         self.switch_step = np.full(n, -1)
@@ -403,6 +419,8 @@ class CatchTask(BatchedTask):
         if self.observer is not None:
             self.observer.reset(mask)
             self._seen[idx] = 0
+            self._ref_prev[idx] = self.grasp_centre()[idx]
+            self._ref_time[idx] = -1.0
             self._measure()
 
     def seed(self, seed: int) -> None:
@@ -423,10 +441,17 @@ class CatchTask(BatchedTask):
         count = sim.pose_count.numpy().astype(np.int64)
         new = np.clip(count - self._seen, 0, 3)
         raw = sim.estimator_samples(3)
+        t = raw["time"].astype(np.float64)
+        g = self.grasp_centre()
+        span = np.maximum(t[:, 2] - self._ref_time, 1e-9)
         for j in range(3):  # oldest first
             m = new >= 3 - j
+            a = np.clip((t[:, j] - self._ref_time) / span, 0.0, 1.0)[:, None]
             self.observer.push(raw["pos"][:, j].astype(np.float64), raw["quat"][:, j].astype(np.float64),
-                               raw["time"][:, j].astype(np.float64), m)
+                               t[:, j], m, ref=self._ref_prev + a * (g - self._ref_prev))
+        fresh = new > 0
+        self._ref_prev[fresh] = g[fresh]
+        self._ref_time[fresh] = t[fresh, 2]
         self._seen = count
 
     def object_samples(self, k: int) -> dict:
