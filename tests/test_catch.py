@@ -377,6 +377,38 @@ def test_observer_hand_model_follows_an_object_carried_by_the_hand():
     assert errs[10][0] < 0.5 * errs[0][0] and errs[10][1] < 0.2 * errs[0][1], errs
 
 
+def test_noise_levels_draw_each_episode_s_noise_and_level_zero_is_exact():
+    """CatchConfig.obs_noise_levels (training): each world's episode gets obs_noise times one of
+    the levels; a level-0 world's modules see the simulator's exact poses, the others the
+    noisy estimate (here with Table I's noise-15 estimator, the hand model included); ~5 s."""
+    from warpcatch.tasks.registry import make_task
+
+    n = 6
+    task = make_task("catch", n, seed=4, obs_noise=(0.15, 15.0), obs_fit=30, obs_break=10, obs_hold=10,
+                     obs_near=0.12, obs_noise_levels=(0.0, 1.0), predict_every=5)
+    try:
+        task.reset(seed=4)
+        lv = task.noise_level.copy()
+        assert set(lv.tolist()) == {0.0, 1.0}, lv
+        np.testing.assert_allclose(task.observer.sigma, lv[:, None] * [0.15, np.deg2rad(15.0)])
+        for _ in range(12):
+            task.step(np.zeros((n, task.act_dim), np.float32))
+        st, v = task.object_state(), task.sim.views
+        ex = lv == 0.0
+        np.testing.assert_array_equal(st["pos"][ex], v["obj_pos"][ex])
+        np.testing.assert_array_equal(st["linvel"][ex], v["obj_linvel"][ex])
+        np.testing.assert_array_equal(task.object_samples(4)["pos"][ex], task.sim.estimator_samples(4)["pos"][ex])
+        assert (np.linalg.norm(st["pos"][~ex] - v["obj_pos"][~ex], axis=1) > 1e-3).all()
+        # a later reset draws again, from the task's generator
+        draws = [lv]
+        for sd in (5, 6, 7):
+            task.reset(seed=sd)
+            draws.append(task.noise_level.copy())
+        assert any((d != lv).any() for d in draws[1:])
+    finally:
+        task.close()
+
+
 def test_gate_weight_is_the_paper_blend_or_a_residual_on_the_switch():
     from warpcatch.tasks.gate import gate_weight
 

@@ -162,8 +162,11 @@ def _coerce(value, typ, nullable: bool, meta: dict, default, where: str):
             raise ValueError(f"expected {meta['length']} values, got {len(items)}")
         sample = default if isinstance(default, tuple) and default else ()
         numeric = bool(sample) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in sample)
+        ints = numeric and all(isinstance(x, int) for x in sample)
+        elem = typing.get_args(typ)[:1]  # tuple[float, ...]: numbers even where the default is empty
+        if elem and elem[0] in (int, float):
+            numeric, ints = True, elem[0] is int
         if numeric:
-            ints = all(isinstance(x, int) for x in sample)
             items = tuple(_number(x, meta, integer=ints) if ints else _number(x, meta, integer=False) for x in items)
         elif sample and all(isinstance(x, str) for x in sample):
             if not all(isinstance(x, str) for x in items):
@@ -334,8 +337,8 @@ def _flag_type(typ, nullable: bool, default):
                 raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
         return s
 
-    if typ is tuple:
-        elem = type(default[0]) if isinstance(default, tuple) and default else str
+    if typ is tuple or typing.get_origin(typ) is tuple:
+        elem = type(default[0]) if isinstance(default, tuple) and default else (typing.get_args(typ)[:1] or (str,))[0]
         elem = float if elem is float else (int if elem is int else str)
 
         def parse_tuple(text: str):

@@ -69,7 +69,7 @@ SCENARIOS = {
 WITHOUT_GATE_SWITCH = (0.15, 0.15)
 # what the scenarios set: a module trained with noise on (or perturbed throws) is evaluated in
 # each scenario's observations and throws, not in those of its training config
-SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "obs_hold", "obs_near", "perturb")
+SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "obs_hold", "obs_near", "obs_noise_levels", "perturb")
 
 
 def module_episode(policy, drop: tuple = ()) -> dict:

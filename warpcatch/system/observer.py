@@ -108,8 +108,11 @@ class NoisyObserver:
         self._fit = {m: polynomial_fit_matrix(m, self.delay, degree) for m in range(3, self.fit_window + 1)}
         self.break_window = min(int(break_window), self.L) if self.fit_window >= 3 else 0
         self._break_fit = {m: polynomial_fit_matrix(m, self.delay, 1) for m in range(2, self.break_window + 1)}
-        self.break_distance = max(float(break_floor),
-                                  float(break_sigmas) * float(sigma_pos) * lowpass_noise_gain(self.filter.coeffs))
+        self._sigma0 = (float(sigma_pos), float(sigma_rot))
+        self.sigma = np.tile(self._sigma0, (self.n, 1))
+        self._break_sigmas, self._break_floor = float(break_sigmas), float(break_floor)
+        self.break_distance = np.zeros(self.n)
+        self._set_break_distance()
         self.broken = np.zeros(self.n, bool)  # the world's flight has ended (break_window)
         self.hold_window = min(int(hold_window), self.L) if self.break_window else 0
         self.break_near = float(break_near) if self.hold_window else 0.0
@@ -123,6 +126,19 @@ class NoisyObserver:
         self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (self.n, self.L, 1))
         self.time = np.zeros((self.n, self.L))
         self.count = np.zeros(self.n, np.int64)
+
+    def _set_break_distance(self) -> None:
+        gain = lowpass_noise_gain(self.filter.coeffs)
+        self.break_distance = np.maximum(self._break_floor, self._break_sigmas * self.sigma[:, 0] * gain)
+
+    def set_noise_scale(self, mask, scale) -> None:
+        """Scale the noise of the worlds in ``mask`` to ``scale`` (per world, or one value) times
+        the constructor's sigmas, from their next sample on (and their break distance with it)."""
+        m = np.asarray(mask, bool)
+        sc = np.broadcast_to(np.asarray(scale, np.float64), (self.n,))
+        self.sigma[m] = sc[m, None] * np.asarray(self._sigma0)
+        self.filter.sigma.assign(self.sigma.astype(np.float32))
+        self._set_break_distance()
 
     def reset(self, mask) -> None:
         m = np.asarray(mask, bool)

@@ -190,6 +190,9 @@ class CatchConfig(Config):
     # ... and with it the flight also ends once the fit puts the object within obs_near of the
     # grasp centre (ours; 0: only when the samples leave the fit)
     obs_near: float = spec(0.0, lo=0.0, hi=1.0, help="m: the flight ends this near the grasp centre (0: off)")
+    # for training (ours): each episode's noise is obs_noise times one of these levels, drawn per
+    # world at its reset (level 0: the exact observations); () : obs_noise in every episode
+    obs_noise_levels: tuple[float, ...] = spec((), lo=0.0, hi=1.0, help="noise levels drawn per episode (x obs_noise)")
     nconmax: int = spec(48, lo=1, hi=10_000)
     njmax: int = spec(160, lo=1, hi=100_000)
     graph: bool = True
@@ -211,6 +214,8 @@ class CatchConfig(Config):
             return "obs_hold", "needs obs_break (it replaces that fit once the flight ends)"
         if self.obs_near and not self.obs_hold:
             return "obs_near", "needs obs_hold (the flight then ends near the hand)"
+        if self.obs_noise_levels and not any(self.obs_noise):
+            return "obs_noise_levels", "needs obs_noise (the levels scale it)"
         return None
 
 
@@ -384,6 +389,7 @@ class CatchTask(BatchedTask):
             # reference is interpolated between it and the grasp centre now)
             self._ref_prev = np.zeros((n, 3))
             self._ref_time = np.zeros(n)
+            self.noise_level = np.ones(n)  # this episode's noise, x obs_noise (obs_noise_levels)
         self.phase = np.zeros(n, np.int8)  # 0 reaching, 1 after the switch
         self.switch_T = np.zeros(n)
         self.switch_step = np.full(n, -1)
@@ -417,6 +423,10 @@ class CatchTask(BatchedTask):
         self.hold_count[idx] = 0
         self.selector.reset(mask)
         if self.observer is not None:
+            if self.cfg.obs_noise_levels:
+                levels = np.asarray(self.cfg.obs_noise_levels, np.float64)
+                self.noise_level[idx] = levels[self.rng.integers(0, len(levels), size=idx.size)]
+                self.observer.set_noise_scale(mask, self.noise_level)
             self.observer.reset(mask)
             self._seen[idx] = 0
             self._ref_prev[idx] = self.grasp_centre()[idx]
@@ -458,14 +468,26 @@ class CatchTask(BatchedTask):
         """The last ``k`` 100 Hz object poses the modules see (exact, or noisy and filtered)."""
         if self.observer is None:
             return self.sim.estimator_samples(k)
-        return self.observer.samples(k)
+        s = self.observer.samples(k)
+        exact = self.noise_level == 0.0  # obs_noise_levels: these episodes see the exact poses
+        if exact.any():
+            e = self.sim.estimator_samples(k)
+            for key in ("pos", "quat", "time", "valid"):
+                s[key][exact] = e[key][exact]
+        return s
 
     def object_state(self) -> dict:
         """The object's pose and velocity as the policies see them."""
         if self.observer is None:
             v = self.sim.views
             return {"pos": v["obj_pos"], "quat": v["obj_quat"], "linvel": v["obj_linvel"]}
-        return self.observer.latest()
+        s = self.observer.latest()
+        exact = self.noise_level == 0.0
+        if exact.any():
+            v = self.sim.views
+            for key, name in (("pos", "obj_pos"), ("quat", "obj_quat"), ("linvel", "obj_linvel")):
+                s[key] = np.where(exact[:, None], v[name], s[key])
+        return s
 
     def grasp_observation(self, phase) -> np.ndarray:
         """S_g (module docstring) of every world, with ``phase`` (n,) as its last column."""
