@@ -56,7 +56,12 @@ def test_scenario_settings_are_not_taken_from_the_modules_configs():
 
     set_by_scenarios = {k for _, opts in T.SCENARIOS.values() for k in opts} - {"switch_time"}
     assert set_by_scenarios == set(T.SCENARIO_KEYS)
-    assert set(T.SCENARIO_KEYS) <= {f.name for f in dataclasses.fields(CatchConfig)}
+    assert set(T.SCENARIO_KEYS) | set(T.TRAINING_KEYS) <= {f.name for f in dataclasses.fields(CatchConfig)}
+    from warpcatch.learn.gate import own_episode
+
+    trained = {"obs_noise": (0.15, 15.0), "obs_noise_levels": (0.0, 1.0), "obs_hold": 10, "hold_reward": 2.0,
+               "objects": ("ball",)}
+    assert own_episode(trained) == {"hold_reward": 2.0}  # the gate's own evaluation: exact, unperturbed
 
 
 @pytest.fixture(scope="module")

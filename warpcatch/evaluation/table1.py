@@ -69,14 +69,16 @@ SCENARIOS = {
 WITHOUT_GATE_SWITCH = (0.15, 0.15)
 # what the scenarios set: a module trained with noise on (or perturbed throws) is evaluated in
 # each scenario's observations and throws, not in those of its training config
-SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "obs_hold", "obs_near", "obs_noise_levels", "perturb")
+SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "obs_hold", "obs_near", "perturb")
+# what only training sets (a mix of noise levels): never an evaluation's
+TRAINING_KEYS = ("obs_noise_levels",)
 
 
 def module_episode(policy, drop: tuple = ()) -> dict:
     """The episode a module was trained in (its task config), less what an evaluation sets
     itself: the objects, the switch time, the scenario settings (:data:`SCENARIO_KEYS`) and
     ``drop``."""
-    skip = {"objects", "switch_time", *SCENARIO_KEYS, *drop}
+    skip = {"objects", "switch_time", *SCENARIO_KEYS, *TRAINING_KEYS, *drop}
     return {k: v for k, v in (policy.extra.get("task_config") or {}).items() if k not in skip}
 
 

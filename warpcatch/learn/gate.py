@@ -111,7 +111,17 @@ def train_main(args) -> int:
     from warpcatch.learn.recipes import train_command
 
     return train_command(args, "gate", lambda policy, tr: evaluate_gate(
-        policy, episodes=tr.run.eval_episodes, **{k: v for k, v in tr.task_options.items() if k != "objects"}))
+        policy, episodes=tr.run.eval_episodes, **own_episode(tr.task_options)))
+
+
+def own_episode(task_config: dict) -> dict:
+    """The gate's evaluation episode: its training task's, less the objects and the scenario
+    settings (``table1.SCENARIO_KEYS``: noise, perturbation; ``TRAINING_KEYS``: a noise mix),
+    as the grasping policy's own evaluation; Table I's scenarios evaluate those."""
+    from warpcatch.evaluation.table1 import SCENARIO_KEYS, TRAINING_KEYS
+
+    skip = {"objects", *SCENARIO_KEYS, *TRAINING_KEYS}
+    return {k: v for k, v in (task_config or {}).items() if k not in skip}
 
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
@@ -138,7 +148,7 @@ def eval_main(args) -> int:
     policy = load_policy(args.checkpoint or DEFAULT_CHECKPOINT)
     if policy.extra.get("task") != "gate":
         raise WarpcatchError(f"{policy.path}: a policy for task {policy.extra.get('task')!r}, not the gate task")
-    opts = {k: v for k, v in (policy.extra.get("task_config") or {}).items() if k != "objects"}
+    opts = own_episode(policy.extra.get("task_config"))
     out = None
     if args.out:
         from warpcatch.io_util import prepare_dir

@@ -29,7 +29,10 @@ the reaching task's finding), object linear velocity (3), hand linear velocity (
 finger joint positions scaled to [-1, 1] over their ranges, and a phase flag (1 after the
 switch, ours: the policy's actions only matter then): 39 floats. The object's pose and velocity
 are exact by default; with ``obs_noise`` (the paper's noise scenarios) every module sees them
-noisy and filtered (:class:`warpcatch.system.observer.NoisyObserver`), the predictor included.
+noisy and filtered (:class:`warpcatch.system.observer.NoisyObserver`), the predictor included,
+and then (``obs_fit``, ``obs_break``, ``obs_hold``, ours) through the system's estimator: a
+ballistic fit in flight, the object moving with the hand once the flight has ended; the
+observer is handed the grasp centre at each sample's time for that.
 Action A_g (22 floats in [-1, 1]): hand linear velocity (x 1.7 m/s) and angular velocity
 (x 2.5 rad/s) in the palm frame, as the reaching policy's, then the 16 finger joint targets
 (-1 .. 1 over each joint's range).
