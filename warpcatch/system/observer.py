@@ -114,7 +114,8 @@ class NoisyObserver:
         self.break_distance = np.zeros(self.n)
         self._set_break_distance()
         self.broken = np.zeros(self.n, bool)  # the world's flight has ended (break_window)
-        self.hold_window = min(int(hold_window), self.L) if self.break_window else 0
+        # the offsets read one sample more than the window (the reference's lag)
+        self.hold_window = min(int(hold_window), self.L - 1) if self.break_window else 0
         self.break_near = float(break_near) if self.hold_window else 0.0
         self.break_count = np.zeros(self.n, np.int64)  # count at the break
         self.ref = np.zeros((self.n, self.L, 3))  # the reference (grasp centre) at each sample
