@@ -62,6 +62,9 @@ def test_scenario_settings_are_not_taken_from_the_modules_configs():
     trained = {"obs_noise": (0.15, 15.0), "obs_noise_levels": (0.0, 1.0), "obs_hold": 10, "hold_reward": 2.0,
                "objects": ("ball",)}
     assert own_episode(trained) == {"hold_reward": 2.0}  # the gate's own evaluation: exact, unperturbed
+    assert T.without_scenario(trained, ("objects",)) == own_episode(trained)
+    assert T.without_scenario({**trained, "switch_time": (0.1, 0.1)}, ("switch_time",)) == {"hold_reward": 2.0,
+                                                                                           "objects": ("ball",)}
 
 
 @pytest.fixture(scope="module")

@@ -387,7 +387,10 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
         from warpcatch.policies import load_policy
 
         policy = load_policy(path)
-        opts = {k: v for k, v in (policy.extra.get("task_config") or opts).items() if k != "switch_time"}
+        from warpcatch.evaluation.table1 import without_scenario
+
+        # the policy's episode with exact observations (a noise its training mixed in is Table I's to measure)
+        opts = without_scenario(policy.extra.get("task_config") or opts, ("switch_time",))
     if predictor is not None:
         from warpcatch.learn.predictor import Predictor
 

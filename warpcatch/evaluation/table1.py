@@ -74,12 +74,18 @@ SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "obs_hold", "obs_near", "p
 TRAINING_KEYS = ("obs_noise_levels",)
 
 
+def without_scenario(task_config: dict | None, drop: tuple = ()) -> dict:
+    """A module's training task config less what an evaluation sets itself: the scenario settings
+    (:data:`SCENARIO_KEYS`), a training noise mix (:data:`TRAINING_KEYS`) and ``drop``."""
+    skip = {*SCENARIO_KEYS, *TRAINING_KEYS, *drop}
+    return {k: v for k, v in (task_config or {}).items() if k not in skip}
+
+
 def module_episode(policy, drop: tuple = ()) -> dict:
     """The episode a module was trained in (its task config), less what an evaluation sets
-    itself: the objects, the switch time, the scenario settings (:data:`SCENARIO_KEYS`) and
-    ``drop``."""
-    skip = {"objects", "switch_time", *SCENARIO_KEYS, *TRAINING_KEYS, *drop}
-    return {k: v for k, v in (policy.extra.get("task_config") or {}).items() if k not in skip}
+    itself: the objects, the switch time, the scenario settings (:data:`SCENARIO_KEYS`), a
+    training noise mix (:data:`TRAINING_KEYS`) and ``drop``."""
+    return without_scenario(policy.extra.get("task_config"), ("objects", "switch_time", *drop))
 
 
 def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None,

@@ -118,10 +118,9 @@ def own_episode(task_config: dict) -> dict:
     """The gate's evaluation episode: its training task's, less the objects and the scenario
     settings (``table1.SCENARIO_KEYS``: noise, perturbation; ``TRAINING_KEYS``: a noise mix),
     as the grasping policy's own evaluation; Table I's scenarios evaluate those."""
-    from warpcatch.evaluation.table1 import SCENARIO_KEYS, TRAINING_KEYS
+    from warpcatch.evaluation.table1 import without_scenario
 
-    skip = {"objects", *SCENARIO_KEYS, *TRAINING_KEYS}
-    return {k: v for k, v in (task_config or {}).items() if k not in skip}
+    return without_scenario(task_config, ("objects",))
 
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:

@@ -382,7 +382,8 @@ class CatchTask(BatchedTask):
 
             self.observer = NoisyObserver(n, cfg.obs_noise[0], np.deg2rad(cfg.obs_noise[1]), seed=seed,
                                           device=self.device,
-                                          history=max(sim.cfg.estimator_history, cfg.obs_fit, cfg.obs_break, cfg.obs_hold + 1),
+                                          history=max(sim.cfg.estimator_history, cfg.obs_fit, cfg.obs_break,
+                                                      cfg.obs_hold + 1),
                                           fit_window=cfg.obs_fit,
                                           fit_acceleration=C.GRAVITY if cfg.obs_fit else None,
                                           break_window=cfg.obs_break, hold_window=cfg.obs_hold,
