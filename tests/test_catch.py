@@ -326,6 +326,7 @@ def test_observer_hand_model_follows_an_object_carried_by_the_hand():
     offset (against plain numpy over the same filtered samples) and the velocity the hand's;
     the constant-velocity fit, at 15 cm noise, is several times further off. A flight that
     passes 0.5 m from the hand never ends."""
+    from warpcatch.errors import WarpcatchError
     from warpcatch.system.observer import NoisyObserver
 
     g = np.array([0.0, 0.0, -9.81])
@@ -362,6 +363,16 @@ def test_observer_hand_model_follows_an_object_carried_by_the_hand():
     lagged = s["ref"][0, 1:] - exact.delay * (s["ref"][0, 1:] - s["ref"][0, :-1])
     np.testing.assert_allclose(exact.hold_offsets()[1][0], np.mean(s["pos"][0, 1:] - lagged, axis=0), atol=1e-12)
     np.testing.assert_allclose(exact.samples(4)["pos"][0], s["ref"][0, -4:] + exact.hold_offsets()[1][0], atol=1e-12)
+    # four samples after the break: the mean over those four only
+    b = int(exact.break_count[0])
+    short = NoisyObserver(1, 0.0, 0.0, hold_window=10, break_near=0.12, **kw)
+    fly(short, 1, steps=b + 4)
+    assert short.break_count[0] == b
+    s4 = short._raw(5)
+    lag4 = s4["ref"][0, 1:] - short.delay * (s4["ref"][0, 1:] - s4["ref"][0, :-1])
+    np.testing.assert_allclose(short.hold_offsets()[1][0], np.mean(s4["pos"][0, 1:] - lag4, axis=0), atol=1e-12)
+    with pytest.raises(WarpcatchError, match="needs ref"):  # the hand model without the grasp centre
+        short.push(np.zeros((1, 3)), np.tile([1.0, 0.0, 0.0, 0.0], (1, 1)), np.zeros(1), np.ones(1, bool))
     # a flight that passes far from the hand never ends
     far = NoisyObserver(1, 0.0, 0.0, hold_window=10, break_near=0.12, **kw)
     fly(far, 1, steps=29, miss=0.5)
@@ -380,7 +391,9 @@ def test_observer_hand_model_follows_an_object_carried_by_the_hand():
 def test_noise_levels_draw_each_episode_s_noise_and_level_zero_is_exact():
     """CatchConfig.obs_noise_levels (training): each world's episode gets obs_noise times one of
     the levels; a level-0 world's modules see the simulator's exact poses, the others the
-    noisy estimate (here with Table I's noise-15 estimator, the hand model included); ~5 s."""
+    noisy estimate (here with Table I's noise-15 estimator settings); the filter's sigma and the
+    break distance follow each world's level; ~5 s."""
+    from warpcatch.system.observer import lowpass_noise_gain
     from warpcatch.tasks.registry import make_task
 
     n = 6
@@ -390,7 +403,11 @@ def test_noise_levels_draw_each_episode_s_noise_and_level_zero_is_exact():
         task.reset(seed=4)
         lv = task.noise_level.copy()
         assert set(lv.tolist()) == {0.0, 1.0}, lv
-        np.testing.assert_allclose(task.observer.sigma, lv[:, None] * [0.15, np.deg2rad(15.0)])
+        want = lv[:, None] * [0.15, np.deg2rad(15.0)]
+        np.testing.assert_allclose(task.observer.sigma, want)
+        np.testing.assert_allclose(task.observer.filter.sigma.numpy(), want, rtol=1e-6)  # what the kernel reads
+        gain = lowpass_noise_gain(task.observer.filter.coeffs)
+        np.testing.assert_allclose(task.observer.break_distance, np.maximum(0.005, 3.0 * want[:, 0] * gain))
         for _ in range(12):
             task.step(np.zeros((n, task.act_dim), np.float32))
         st, v = task.object_state(), task.sim.views

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from warpcatch.errors import WarpcatchError
 from warpcatch.geometry import euler_xyz_to_quat, make_quat_continuous, quat_to_euler_xyz
 
 DT = 0.01
@@ -167,6 +168,8 @@ class NoisyObserver:
         self.time[idx, slot] = time[idx]
         if ref is not None:
             self.ref[idx, slot] = np.asarray(ref, np.float64)[idx]
+        elif self.hold_window:
+            raise WarpcatchError("NoisyObserver.push: the hand model (hold_window) needs ref, the grasp centre")
         self.count[idx] += 1
         self._coef = None
 
@@ -225,9 +228,11 @@ class NoisyObserver:
 
     def end_flight(self, ended) -> None:
         """Count the flights of the worlds in ``ended`` as over from the newest sample on."""
-        new = np.asarray(ended, bool) & ~self.broken
-        self.broken |= new
-        self.break_count[new] = self.count[new] - 1
+        new = np.asarray(ended, bool) & ~self.broken & (self.count > 0)
+        if new.any():
+            self.broken |= new
+            self.break_count[new] = self.count[new] - 1
+            self._coef = None  # the positions of these worlds now come from the other model
 
     def hold_offsets(self) -> tuple[np.ndarray, np.ndarray]:
         """(n,) whether a world's positions come from the hand model (``hold_window``), and (n, 3)
