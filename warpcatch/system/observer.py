@@ -112,6 +112,7 @@ class NoisyObserver:
         self._sigma0 = (float(sigma_pos), float(sigma_rot))
         self.sigma = np.tile(self._sigma0, (self.n, 1))
         self._break_sigmas, self._break_floor = float(break_sigmas), float(break_floor)
+        self._noise_gain = lowpass_noise_gain(self.filter.coeffs)
         self.break_distance = np.zeros(self.n)
         self._set_break_distance()
         self.broken = np.zeros(self.n, bool)  # the world's flight has ended (break_window)
@@ -120,7 +121,8 @@ class NoisyObserver:
         self.break_near = float(break_near) if self.hold_window else 0.0
         self.break_count = np.zeros(self.n, np.int64)  # count at the break
         self.ref = np.zeros((self.n, self.L, 3))  # the reference (grasp centre) at each sample
-        self._coef = None  # the fit of the samples pushed so far, computed once between pushes
+        # the fit and the hand model's offsets of the samples pushed so far, computed once between pushes
+        self._coef = self._hold = None
         self.device = self.filter.device
         self._in = wp.zeros((self.n, 6), dtype=float, device=self.device)
         self._out = wp.zeros((self.n, 6), dtype=float, device=self.device)
@@ -130,8 +132,7 @@ class NoisyObserver:
         self.count = np.zeros(self.n, np.int64)
 
     def _set_break_distance(self) -> None:
-        gain = lowpass_noise_gain(self.filter.coeffs)
-        self.break_distance = np.maximum(self._break_floor, self._break_sigmas * self.sigma[:, 0] * gain)
+        self.break_distance = np.maximum(self._break_floor, self._break_sigmas * self.sigma[:, 0] * self._noise_gain)
 
     def set_noise_scale(self, mask, scale) -> None:
         """Scale the noise of the worlds in ``mask`` to ``scale`` (per world, or one value) times
@@ -147,7 +148,7 @@ class NoisyObserver:
         self.count[m] = 0
         self.broken[m] = False
         self.break_count[m] = 0
-        self._coef = None
+        self._coef = self._hold = None
         self.filter.reset(wp.array(m.astype(np.int32), dtype=wp.int32, device=self.device))
 
     def push(self, pos, quat, time, mask, ref=None) -> None:
@@ -171,7 +172,7 @@ class NoisyObserver:
         elif self.hold_window:
             raise WarpcatchError("NoisyObserver.push: the hand model (hold_window) needs ref, the grasp centre")
         self.count[idx] += 1
-        self._coef = None
+        self._coef = self._hold = None
 
     def _raw(self, k: int) -> dict:
         idx = self.count[:, None] - k + np.arange(k)[None, :]
@@ -232,12 +233,19 @@ class NoisyObserver:
         if new.any():
             self.broken |= new
             self.break_count[new] = self.count[new] - 1
-            self._coef = None  # the positions of these worlds now come from the other model
+            self._coef = self._hold = None  # the positions of these worlds now come from the other model
 
     def hold_offsets(self) -> tuple[np.ndarray, np.ndarray]:
         """(n,) whether a world's positions come from the hand model (``hold_window``), and (n, 3)
         its offset from the reference: the mean over the samples since the break (at most
-        ``hold_window``) of the filtered position less the reference ``delay`` samples earlier."""
+        ``hold_window``) of the filtered position less the reference ``delay`` samples earlier;
+        computed once per pushed sample, after the fit (which decides the breaks)."""
+        self.fit_coefficients()
+        if self._hold is None:
+            self._hold = self._hold_offsets()
+        return self._hold
+
+    def _hold_offsets(self) -> tuple[np.ndarray, np.ndarray]:
         on = self.broken & (self.hold_window > 0)
         off = np.zeros((self.n, 3))
         if not on.any():

@@ -456,16 +456,17 @@ class CatchTask(BatchedTask):
         new = np.clip(count - self._seen, 0, 3)
         raw = sim.estimator_samples(3)
         t = raw["time"].astype(np.float64)
-        g = self.grasp_centre()
-        span = np.maximum(t[:, 2] - self._ref_time, 1e-9)
+        refs = [None] * 3
+        if self.observer.hold_window:  # only the hand model reads the grasp centre
+            g = self.grasp_centre()
+            span = np.maximum(t[:, 2:] - self._ref_time[:, None], 1e-9)
+            a = np.clip((t - self._ref_time[:, None]) / span, 0.0, 1.0)[:, :, None]  # (n, 3, 1)
+            refs = list((self._ref_prev[:, None] + a * (g - self._ref_prev)[:, None]).transpose(1, 0, 2))
+            fresh = new > 0
+            self._ref_prev[fresh], self._ref_time[fresh] = g[fresh], t[fresh, 2]
         for j in range(3):  # oldest first
-            m = new >= 3 - j
-            a = np.clip((t[:, j] - self._ref_time) / span, 0.0, 1.0)[:, None]
             self.observer.push(raw["pos"][:, j].astype(np.float64), raw["quat"][:, j].astype(np.float64),
-                               t[:, j], m, ref=self._ref_prev + a * (g - self._ref_prev))
-        fresh = new > 0
-        self._ref_prev[fresh] = g[fresh]
-        self._ref_time[fresh] = t[fresh, 2]
+                               t[:, j], new >= 3 - j, ref=refs[j])
         self._seen = count
 
     def object_samples(self, k: int) -> dict:
@@ -482,16 +483,13 @@ class CatchTask(BatchedTask):
 
     def object_state(self) -> dict:
         """The object's pose and velocity as the policies see them."""
+        v = self.sim.views
+        true = {"pos": v["obj_pos"], "quat": v["obj_quat"], "linvel": v["obj_linvel"]}
         if self.observer is None:
-            v = self.sim.views
-            return {"pos": v["obj_pos"], "quat": v["obj_quat"], "linvel": v["obj_linvel"]}
+            return true
         s = self.observer.latest()
-        exact = self.noise_level == 0.0
-        if exact.any():
-            v = self.sim.views
-            for key, name in (("pos", "obj_pos"), ("quat", "obj_quat"), ("linvel", "obj_linvel")):
-                s[key] = np.where(exact[:, None], v[name], s[key])
-        return s
+        exact = self.noise_level == 0.0  # obs_noise_levels: these episodes see the exact state
+        return {k: np.where(exact[:, None], true[k], s[k]) for k in s} if exact.any() else s
 
     def grasp_observation(self, phase) -> np.ndarray:
         """S_g (module docstring) of every world, with ``phase`` (n,) as its last column."""
