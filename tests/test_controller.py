@@ -448,6 +448,105 @@ def test_controller_matches_the_catching_task_on_the_same_state(predictor, targe
         np.testing.assert_allclose(res["twist"][:, :3], lin, atol=1e-4)
 
 
+@pytest.mark.slow
+def test_controller_estimator_matches_the_noisy_catching_task():
+    """With Table I's noise-15 estimator (obs_near widened to 1 m so that the hand model, and
+    with it the grasp centre handed to it at each sample, takes over within the test's 0.64 s:
+    the throws start ~2.5 m away), the controller fed the simulator's exact samples and joint
+    states, adding the noise itself (``add_noise``, the task's seed), estimates what the task
+    estimates: every sample, the newest pose and velocity, and the target chosen from them at
+    every tick; ~12 s."""
+    import torch
+
+    from warpcatch.paths import shipped_checkpoint
+    from warpcatch.system.observer import ESTIMATOR_KEYS
+    from warpcatch.tasks.catch import CatchConfig, CatchTask
+
+    torch.set_num_threads(1)
+
+    class Grasp:  # acts nothing
+        extra = {"task_config": {}}
+
+        def __call__(self, o):
+            return np.zeros((len(o), 22))
+
+    est = {"obs_noise": (0.15, 15.0), "obs_fit": 30, "obs_break": 10, "obs_hold": 10, "obs_near": 1.0}
+    assert set(est) == set(ESTIMATOR_KEYS)
+    cfg = CatchConfig(graph=False, predictor_checkpoint=str(shipped_checkpoint("predictor_stream")), **est)
+    task = CatchTask(num_envs=2, seed=4, config=cfg)
+    sim = task.sim
+    objects = [task.cfg.objects[v] for v in task.variant]
+    s = CatchingSystem(task.reach, task.scorer, task.predictor, Grasp(), n=2, scene=sim.scene, objects=objects,
+                       switch_time=0.0, estimator=est, add_noise=True, seed=4)
+    k = s.k
+    for step in range(32):
+        v = sim.views
+        hs = sim.estimator_samples(2)
+        for j in range(0 if step else 1, 2):  # the reset pose, then two samples a control step
+            s.observe_object(hs["pos"][:, j], hs["quat"][:, j], hs["time"][:, j])
+        q, fq = v["arm_q"].astype(np.float64), v["finger_q"].astype(np.float64)
+        qd = sim.d.qvel.numpy()[:, sim.scene.arm_dof].astype(np.float64)
+        res = s.act(q, qd, fq, hs["time"][:, -1])
+        mine, theirs = s.samples(k), task.object_samples(k)
+        # the same to float64 rounding in flight; once the hand model holds, to the ~1e-7 m between
+        # the controller's grasp centre (host FK in float64) and the task's (the simulator's float32
+        # site), ~1e-5 m/s in its velocity (a difference of those over 0.02 s)
+        tol = {"pos": 1e-6, "quat": 1e-9, "time": 1e-9, "linvel": 2e-5}
+        for key in ("pos", "quat", "time"):
+            np.testing.assert_allclose(mine[key], theirs[key], atol=tol[key], err_msg=f"step {step} {key}")
+        np.testing.assert_array_equal(mine["valid"], theirs["valid"])
+        a, b = s.object_state(mine), task.object_state()
+        for key in ("pos", "quat", "linvel"):
+            np.testing.assert_allclose(a[key], b[key], atol=tol[key], err_msg=f"step {step} {key}")
+        # the target from the same estimates, updated at every tick as the task's step does (the
+        # stream predictor reads each sample once, as the fit had it then)
+        _, _, have = task._reach_actions(np.ones(2, bool))
+        np.testing.assert_array_equal(res["have_target"], have)
+        np.testing.assert_allclose(res["target_pos"], task.selector.target_pos, atol=1e-5, err_msg=f"step {step}")
+        sim.set_twist(res["twist"].astype(np.float32))
+        sim.set_fingers(res["finger_target"].astype(np.float32))
+        sim.step()
+        task._measure()
+    assert s.observer.broken.all() and task.observer.broken.all()  # the hand model took over
+    # the noise was there: the estimate is off the exact pose
+    assert np.abs(s.observer.samples(k)["pos"] - sim.estimator_samples(k)["pos"]).max() > 1e-3
+
+
+def test_controller_estimator_settings_are_checked(scene):
+    with pytest.raises(WarpcatchError, match="unknown estimator setting"):
+        make(scene, estimator={"obs_noise": (0.05, 5.0), "fit": 30})
+    with pytest.raises(WarpcatchError, match="needs obs_noise"):
+        make(scene, estimator={"obs_fit": 30})
+    with pytest.raises(WarpcatchError, match="obs_hold"):
+        make(scene, estimator={"obs_noise": (0.05, 5.0), "obs_hold": 10})  # the hand model needs obs_break
+    with pytest.raises(WarpcatchError, match="obs_fit"):
+        make(scene, estimator={"obs_noise": (0.05, 5.0), "obs_fit": -1})
+
+
+def test_controller_estimator_without_noise_on_an_exact_flight(scene):
+    """add_noise off (a real sensor brings its own noise): exact measurements of a ballistic
+    flight pass the filter (which lags them) and the ballistic fit with the lag taken out, which
+    gives back the flight: the newest position within 1 mm, the velocity within 1 cm/s."""
+    s = make(scene, estimator={"obs_noise": (0.05, 5.0), "obs_fit": 30})
+    assert not s.observer.add_noise and not s.observer.filter.sigma.numpy().any()
+    g = np.array([0.0, 0.0, -9.81])
+    p0, v0 = np.array([2.0, -0.5, 0.8]), np.array([-4.0, 0.0, 2.5])
+    q, qd, fq = start(s)
+    quat = np.array([[1.0, 0.0, 0.0, 0.0]])
+    for i in range(20):
+        for k in (2 * i, 2 * i + 1):
+            t = k * DT
+            s.observe_object((p0 + v0 * t + 0.5 * g * t * t)[None], quat, np.array([t]))
+        s.act(q, qd, fq)
+    t = 39 * DT
+    est = s.object_state(s.samples())
+    np.testing.assert_allclose(est["pos"][0], p0 + v0 * t + 0.5 * g * t * t, atol=1e-3)
+    np.testing.assert_allclose(est["linvel"][0], v0 + g * t, atol=1e-2)
+    raw = s._raw_samples(1)["pos"][0, 0]  # the measurement itself ...
+    lagged = s.observer._raw(1)["pos"][0, 0]  # ... and the filter's output, ~1.4 samples behind it
+    assert np.linalg.norm(lagged - raw) > 0.03
+
+
 def test_from_checkpoints_checks_what_it_loads(tmp_path):
     from warpcatch.paths import shipped_checkpoint
 

@@ -138,6 +138,11 @@ def test_checkpoint_generic_and_mismatch(tmp_path):
                                                                        steps=7, wall_time_s=1.5, evaluation={"r": 0.5}))
     ck = CK.load_checkpoint(path)
     assert ck.manifest["steps"] == 7 and ck.manifest["seed"] == 2
+    # the physics libraries' versions travel with the weights
+    from importlib import metadata
+
+    assert ck.manifest["libraries"]["mujoco-warp"] == metadata.version("mujoco-warp")
+    assert CK.library_versions(("no-such-distribution-xyz",)) == {"no-such-distribution-xyz": None}
     other = torch.nn.Sequential(torch.nn.Linear(3, 5), torch.nn.Tanh(), torch.nn.Linear(5, 2))
     CK.load_state_into(other, ck.state_dict, path)
     assert torch.equal(other[0].weight, net[0].weight)

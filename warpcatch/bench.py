@@ -447,6 +447,16 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
                                            "predictor_mode": system.selector.mode}
         log(f"  CatchingSystem, one world, gate mode, predict_every {pe}: median {lat['median_ms']:.2f} ms, "
             f"p99 {lat['p99_ms']:.2f} ms per tick (predictor {lat['predictor_ms']:.2f} ms)")
+        # the same with Table I's noise-15 estimator on the measurements (adding the noise itself)
+        from warpcatch.evaluation.table1 import SCENARIOS
+        from warpcatch.system.observer import ESTIMATOR_KEYS
+
+        est = {k: v for k, v in SCENARIOS["noise-15"][1].items() if k in ESTIMATOR_KEYS}
+        system, _ = shipped_system("gate", predictor=predictor, predict_every=pe, estimator=est, add_noise=True)
+        lat = measure_latency(system, int(latency_ticks))
+        res["controller_latency_estimator"] = lat | {"estimator": est}
+        log(f"  ... with the noise-15 estimator: median {lat['median_ms']:.2f} ms, p99 {lat['p99_ms']:.2f} ms "
+            f"(estimator {lat['estimator_ms']:.2f} ms)")
     if not sharded:
         return res
     from warpcatch.vec_env import make_vec_env

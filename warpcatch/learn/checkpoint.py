@@ -113,6 +113,24 @@ def command_line(argv=None) -> str:
     return " ".join([prog] + [shlex.quote(a) for a in argv[1:]])
 
 
+# the libraries a checkpoint's numbers depend on (the physics above all: mujoco-warp 4.2 changed its
+# Data fields, and any release may change contacts)
+MANIFEST_LIBRARIES = ("mujoco", "mujoco-warp", "warp-lang", "numpy", "stable-baselines3")
+
+
+def library_versions(names=MANIFEST_LIBRARIES) -> dict:
+    """Installed version of each distribution in ``names`` (None where it is not installed)."""
+    from importlib import metadata
+
+    out = {}
+    for name in names:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
 def make_manifest(*, command: str | None = None, config=None, seed=None, steps=None,
                   wall_time_s=None, evaluation=None, commit: str | None = None, **extra) -> dict:
     """A manifest dict with the fields docs/architecture.md lists, plus anything in ``extra``.
@@ -135,6 +153,7 @@ def make_manifest(*, command: str | None = None, config=None, seed=None, steps=N
         "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "python": platform.python_version(),
         "torch": torch.__version__,
+        "libraries": library_versions(),
     }
     m.update({k: _plain(v) for k, v in extra.items()})
     return m

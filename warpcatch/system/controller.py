@@ -261,6 +261,14 @@ class CatchingSystem:
     object's catalog name (one, or one per world) or its major axis per world (zero: none).
     ``scene``: the robot's scene (:func:`~warpcatch.assets.scene.build_scene`, built when None).
     ``numpy_policies``: PolicyRunners run as :class:`NumpyActor` (same actions, faster at n = 1).
+    ``estimator``: None (the measurements are taken as exact), or the object pose estimator's
+    settings by the catching task's names (``CatchConfig``'s ``obs_noise`` (m, deg: the sensor's
+    noise, which sets the test for the flight's end), ``obs_fit``, ``obs_break``, ``obs_hold``,
+    ``obs_near``; Table I's noise scenarios give them): the measurements then pass the 20 Hz
+    Butterworth, the ballistic fit and the hand model (:mod:`warpcatch.system.observer`), fed the
+    grasp centre from the joint states, exactly as in the task. ``add_noise``: the estimator also
+    adds the noise itself (a simulation's exact poses in; off for a real sensor, whose poses
+    bring their own), seeded by ``seed``.
     """
 
     def __init__(self, reach, quality, predictor, grasp, gate=None, *, n: int = 1, mode: str | None = None,
@@ -268,6 +276,7 @@ class CatchingSystem:
                  predict_every: int = 1, repredict_distance: float = 0.02, stop_x: float = -0.3,
                  catch_region: str = "reach", ik_damping: float | None = None, nullspace_gain: float | None = None,
                  speed_share: float | None = None, accel_limits: bool = False, numpy_policies: bool = True,
+                 estimator: dict | None = None, add_noise: bool = False, seed: int = 0,
                  dt: float = 1.0 / C.CONTROL_HZ):
         import mujoco
 
@@ -370,6 +379,21 @@ class CatchingSystem:
                                        predict_every=predict_every, repredict_distance=repredict_distance,
                                        stop_x=stop_x, **region)
         self.k = k = self.selector.samples_needed
+        self.observer = None
+        if estimator is not None:
+            from warpcatch.configs import from_dict
+            from warpcatch.system.observer import ESTIMATOR_KEYS, estimator_from_settings
+
+            bad = sorted(set(estimator) - set(ESTIMATOR_KEYS))
+            if bad:
+                raise WarpcatchError(f"CatchingSystem: unknown estimator setting(s) {', '.join(bad)}; "
+                                     f"settings are {', '.join(ESTIMATOR_KEYS)}")
+            ec = from_dict(CatchConfig, dict(estimator), source="CatchingSystem estimator")
+            if not any(ec.obs_noise):
+                raise WarpcatchError("CatchingSystem: the estimator needs obs_noise, the sensor's noise (m, deg)")
+            self.observer = estimator_from_settings(n, **{key: getattr(ec, key) for key in ESTIMATOR_KEYS},
+                                                    history=k, seed=seed, device="cpu", add_noise=add_noise)
+        self.seen = np.zeros(n, np.int64)  # measurements handed to the estimator
         self.axes_local = object_axes(objects, n)
         self.switch_time = np.broadcast_to(np.asarray(switch_time, np.float64), (n,)).copy()
         # per-world state
@@ -384,7 +408,7 @@ class CatchingSystem:
         self.prev_sr = np.zeros((n, SR_DIM), np.float32)
         self.cmd_vel = np.zeros((n, self.kin.narm))
         self.cmd_acc = np.zeros((n, self.kin.narm))
-        self.timings = {"fk_s": 0.0, "targets_s": 0.0, "policies_s": 0.0, "ik_s": 0.0}
+        self.timings = {"fk_s": 0.0, "estimator_s": 0.0, "targets_s": 0.0, "policies_s": 0.0, "ik_s": 0.0}
 
     # ------------------------------------------------------------------------------------
     @classmethod
@@ -425,6 +449,9 @@ class CatchingSystem:
         the rate limits' memory cleared; optionally new objects or switch times for them."""
         m = self._mask(mask)
         self.count[m] = 0
+        self.seen[m] = 0
+        if self.observer is not None:
+            self.observer.reset(m)
         self.selector.reset(m)
         self.phase[m] = 0
         self.w_g[m] = 0.0
@@ -448,18 +475,38 @@ class CatchingSystem:
         self.hist_time[idx, slot] = self._per_world(t)[idx]
         self.count[idx] += 1
 
-    def samples(self, k: int | None = None) -> dict:
-        """The last ``k`` (default ``window + 2``) measurements, oldest first, and ``valid``."""
-        k = self.k if k is None else int(k)
+    def _raw_samples(self, k: int) -> dict:
         i = self.count[:, None] - k + np.arange(k)[None, :]
         slot = np.maximum(i, 0) % self.k
         rows = np.arange(self.n)[:, None]
         return {"pos": self.hist_pos[rows, slot], "quat": self.hist_quat[rows, slot],
                 "time": self.hist_time[rows, slot], "valid": i >= 0}
 
+    def _estimate(self, centre) -> None:
+        """Hand the measurements taken since the last tick to the estimator, with the grasp
+        centre now (the hand model's reference)."""
+        new = np.minimum(self.count - self.seen, self.k)
+        m = int(new.max(initial=0))
+        if m:
+            raw = self._raw_samples(m)
+            self.observer.push_recent(raw["pos"], raw["quat"], raw["time"], new, ref=centre)
+        self.seen[:] = self.count
+
+    def samples(self, k: int | None = None) -> dict:
+        """The last ``k`` (default ``window + 2``) measurements, oldest first, and ``valid``
+        (with an ``estimator``: its estimates, as of the last tick)."""
+        k = self.k if k is None else int(k)
+        if self.observer is not None:
+            return self.observer.samples(k)
+        return self._raw_samples(k)
+
     def object_state(self, hs: dict) -> dict:
-        """Newest measured pose and the backward-difference velocity (zero with < 3 samples)."""
+        """Newest measured pose and the backward-difference velocity (zero with < 3 samples);
+        with an ``estimator``, its newest estimate (``hs`` unread)."""
         from warpcatch.system.targets import DT
+
+        if self.observer is not None:
+            return self.observer.latest()
 
         p = hs["pos"][:, -3:]
         v = (3.0 * p[:, 2] - 4.0 * p[:, 1] + p[:, 0]) / (2.0 * DT)
@@ -534,6 +581,9 @@ class CatchingSystem:
         palm_quat = mat_to_quat(palm_rot)
         centre = palm_pos + np.einsum("nij,j->ni", palm_rot, self.grasp_local)
         palm_linvel = np.einsum("nij,nj->ni", jac[:, :3], qd)
+        te = time.perf_counter()
+        if self.observer is not None:
+            self._estimate(centre)
         t1 = time.perf_counter()
         # the target
         hs = self.samples()
@@ -609,7 +659,8 @@ class CatchingSystem:
         target, vel = self.joint_targets(q, jac, twist, hold)
         target[hold] = q[hold]
         t4 = time.perf_counter()
-        for key, dt in (("fk_s", t1 - t0), ("targets_s", t2 - t1), ("policies_s", t3 - t2), ("ik_s", t4 - t3)):
+        for key, dt in (("fk_s", te - t0), ("estimator_s", t1 - te), ("targets_s", t2 - t1), ("policies_s", t3 - t2),
+                        ("ik_s", t4 - t3)):
             self.timings[key] += dt
         return {"arm_q_target": target, "arm_qd_target": vel, "finger_target": fingers, "twist": twist,
                 "phase": self.phase.copy(), "w_g": self.w_g.copy(), "have_target": have, "hold": hold,
@@ -667,8 +718,8 @@ def measure_latency(system: CatchingSystem, ticks: int = 200, warmup: int = 10, 
     ``act``), on one torch thread, over ``ticks`` ticks of synthetic throws (the paper's
     centre throw, a new one every ``throw_ticks``; the arm follows its targets exactly).
     Returns median_ms, p99_ms, mean_ms, max_ms, ticks, target_share (ticks with a target),
-    and the per-stage mean ms per tick (fk, targets, policies, ik; inside targets: predictor,
-    quality). BLAS threads are the process's: run with OMP_NUM_THREADS=1 for one thread."""
+    and the per-stage mean ms per tick (fk, estimator, targets, policies, ik; inside targets:
+    predictor, quality). BLAS threads are the process's: run with OMP_NUM_THREADS=1 for one thread."""
     import torch
 
     from warpcatch.geometry import quat_mul, rotvec_to_quat

@@ -44,6 +44,25 @@ def lowpass_noise_gain(coeffs, n: int = 400) -> float:
     return float(np.sqrt(np.sum(y * y)))
 
 
+# the catching task's names of the estimator's settings (CatchConfig: obs_noise as (m, deg))
+ESTIMATOR_KEYS = ("obs_noise", "obs_fit", "obs_break", "obs_hold", "obs_near")
+
+
+def estimator_from_settings(n: int, obs_noise, obs_fit: int = 0, obs_break: int = 0, obs_hold: int = 0,
+                            obs_near: float = 0.0, *, history: int = 0, seed: int = 0, device=None,
+                            add_noise: bool = True) -> NoisyObserver:
+    """The system's estimator as the catching task's settings name it (:data:`ESTIMATOR_KEYS`,
+    ``CatchConfig``): noise (``add_noise``) and the filter, the ballistic fit with gravity known,
+    the flight's end and the hand model; keeping at least ``history`` samples. One constructor for
+    the task and :class:`~warpcatch.system.controller.CatchingSystem`, so both estimate alike."""
+    from warpcatch import config as C
+
+    return NoisyObserver(n, float(obs_noise[0]), float(np.deg2rad(obs_noise[1])), seed=seed, device=device,
+                         history=max(int(history), obs_fit, obs_break, obs_hold + 1), fit_window=obs_fit,
+                         fit_acceleration=C.GRAVITY if obs_fit else None, break_window=obs_break,
+                         hold_window=obs_hold, break_near=obs_near, add_noise=add_noise)
+
+
 def fit_times(m: int, delay: float) -> np.ndarray:
     """Times (s, relative to the newest sample's stamp) the m samples 0.01 s apart (oldest
     first) stand for, each ``delay`` samples earlier than its stamp (a filter's lag)."""
@@ -94,12 +113,15 @@ class NoisyObserver:
 
     def __init__(self, n: int, sigma_pos: float, sigma_rot: float, seed: int = 0, device=None, history: int = 32,
                  fit_window: int = 0, fit_acceleration=None, break_window: int = 0, break_sigmas: float = 3.0,
-                 break_floor: float = 0.005, hold_window: int = 0, break_near: float = 0.0):
+                 break_floor: float = 0.005, hold_window: int = 0, break_near: float = 0.0, add_noise: bool = True):
         from warpcatch.sim.kernels import NoisyLowpassFilter
 
         self.n, self.L = int(n), int(history)
-        self.filter = NoisyLowpassFilter(self.n, 6, sigma=(float(sigma_pos), float(sigma_rot)), seed=seed,
-                                         device=device)
+        # add_noise False: the measurements bring their own noise (a real sensor); sigma_pos then
+        # only sets the break test's distance
+        self.add_noise = bool(add_noise)
+        self.filter = NoisyLowpassFilter(self.n, 6, sigma=(float(sigma_pos), float(sigma_rot)) if self.add_noise
+                                         else (0.0, 0.0), seed=seed, device=device)
         self.fit_window = min(int(fit_window), self.L)
         self.delay = lowpass_delay(self.filter.coeffs)
         # the acceleration known (gravity: drag changes it by ~2 % here) or fitted as well
@@ -121,6 +143,10 @@ class NoisyObserver:
         self.break_near = float(break_near) if self.hold_window else 0.0
         self.break_count = np.zeros(self.n, np.int64)  # count at the break
         self.ref = np.zeros((self.n, self.L, 3))  # the reference (grasp centre) at each sample
+        # push_recent: the reference and the newest sample's time at its last call (none yet since the reset)
+        self._ref_prev = np.zeros((self.n, 3))
+        self._ref_time = np.zeros(self.n)
+        self._ref_unset = np.ones(self.n, bool)
         # the fit and the hand model's offsets of the samples pushed so far, computed once between pushes
         self._coef = self._hold = None
         self.device = self.filter.device
@@ -140,12 +166,15 @@ class NoisyObserver:
         m = np.asarray(mask, bool)
         sc = np.broadcast_to(np.asarray(scale, np.float64), (self.n,))
         self.sigma[m] = sc[m, None] * np.asarray(self._sigma0)
-        self.filter.sigma.assign(self.sigma.astype(np.float32))
+        if self.add_noise:
+            self.filter.sigma.assign(self.sigma.astype(np.float32))
         self._set_break_distance()
 
     def reset(self, mask) -> None:
+        """A new flight in the worlds of ``mask``."""
         m = np.asarray(mask, bool)
         self.count[m] = 0
+        self._ref_unset[m] = True
         self.broken[m] = False
         self.break_count[m] = 0
         self._coef = self._hold = None
@@ -173,6 +202,34 @@ class NoisyObserver:
             raise WarpcatchError("NoisyObserver.push: the hand model (hold_window) needs ref, the grasp centre")
         self.count[idx] += 1
         self._coef = self._hold = None
+
+    def push_recent(self, pos, quat, time, new, ref=None) -> None:
+        """The newest ``new`` (n,) of each world's ``m`` samples pos (n, m, 3), quat (n, m, 4),
+        time (n, m), oldest first (as ``Simulator.estimator_samples(m)`` after a control step).
+        ``ref`` (n, 3): the reference (the grasp centre) now, at the newest sample; each sample's
+        reference is interpolated in time between the one at the last call and this one (the
+        first call after a reset takes this one for all); only the hand model (``hold_window``)
+        needs it and reads it."""
+        t = np.asarray(time, np.float64)
+        new = np.asarray(new, np.int64)
+        m = t.shape[1]
+        refs = [None] * m
+        if self.hold_window:
+            if ref is None:
+                raise WarpcatchError("NoisyObserver.push_recent: the hand model (hold_window) needs ref, "
+                                     "the grasp centre")
+            g = np.asarray(ref, np.float64)
+            first = self._ref_unset & (new > 0)
+            self._ref_prev[first] = g[first]
+            self._ref_unset[first] = False
+            span = np.maximum(t[:, -1:] - self._ref_time[:, None], 1e-9)
+            a = np.clip((t - self._ref_time[:, None]) / span, 0.0, 1.0)[:, :, None]  # (n, m, 1)
+            refs = list((self._ref_prev[:, None] + a * (g - self._ref_prev)[:, None]).transpose(1, 0, 2))
+            fresh = new > 0
+            self._ref_prev[fresh], self._ref_time[fresh] = g[fresh], t[fresh, -1]
+        pos, quat = np.asarray(pos, np.float64), np.asarray(quat, np.float64)
+        for j in range(m):  # oldest first
+            self.push(pos[:, j], quat[:, j], t[:, j], new >= m - j, ref=refs[j])
 
     def _raw(self, k: int) -> dict:
         idx = self.count[:, None] - k + np.arange(k)[None, :]

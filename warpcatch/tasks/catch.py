@@ -378,21 +378,11 @@ class CatchTask(BatchedTask):
         self.world_objects = None  # (n,) object index per world, or random per episode (None)
         self.observer = None
         if any(cfg.obs_noise):
-            from warpcatch.system.observer import NoisyObserver
+            from warpcatch.system.observer import ESTIMATOR_KEYS, estimator_from_settings
 
-            self.observer = NoisyObserver(n, cfg.obs_noise[0], np.deg2rad(cfg.obs_noise[1]), seed=seed,
-                                          device=self.device,
-                                          history=max(sim.cfg.estimator_history, cfg.obs_fit, cfg.obs_break,
-                                                      cfg.obs_hold + 1),
-                                          fit_window=cfg.obs_fit,
-                                          fit_acceleration=C.GRAVITY if cfg.obs_fit else None,
-                                          break_window=cfg.obs_break, hold_window=cfg.obs_hold,
-                                          break_near=cfg.obs_near)
+            self.observer = estimator_from_settings(n, **{k: getattr(cfg, k) for k in ESTIMATOR_KEYS},
+                                                    history=sim.cfg.estimator_history, seed=seed, device=self.device)
             self._seen = np.zeros(n, np.int64)
-            # the grasp centre and the newest sample's time at the last measurement (each sample's
-            # reference is interpolated between it and the grasp centre now)
-            self._ref_prev = np.zeros((n, 3))
-            self._ref_time = np.zeros(n)
             self.noise_level = np.ones(n)  # this episode's noise, x obs_noise (obs_noise_levels)
         self.phase = np.zeros(n, np.int8)  # 0 reaching, 1 after the switch
         self.switch_T = np.zeros(n)
@@ -433,8 +423,6 @@ class CatchTask(BatchedTask):
                 self.observer.set_noise_scale(mask, self.noise_level)
             self.observer.reset(mask)
             self._seen[idx] = 0
-            self._ref_prev[idx] = self.grasp_centre()[idx]
-            self._ref_time[idx] = -1.0
             self._measure()
 
     def seed(self, seed: int) -> None:
@@ -450,23 +438,13 @@ class CatchTask(BatchedTask):
         return v["palm_pos"] + np.einsum("nij,j->ni", self._palm_rot(), self.grasp_local)
 
     def _measure(self) -> None:
-        """Feed the 100 Hz samples taken since the last call through the noise and the filter."""
+        """Feed the 100 Hz samples taken since the last call through the noise and the filter
+        (and the hand model its reference, the grasp centre, which only it reads)."""
         sim = self.sim
         count = sim.pose_count.numpy().astype(np.int64)
-        new = np.clip(count - self._seen, 0, 3)
         raw = sim.estimator_samples(3)
-        t = raw["time"].astype(np.float64)
-        refs = [None] * 3
-        if self.observer.hold_window:  # only the hand model reads the grasp centre
-            g = self.grasp_centre()
-            span = np.maximum(t[:, 2:] - self._ref_time[:, None], 1e-9)
-            a = np.clip((t - self._ref_time[:, None]) / span, 0.0, 1.0)[:, :, None]  # (n, 3, 1)
-            refs = list((self._ref_prev[:, None] + a * (g - self._ref_prev)[:, None]).transpose(1, 0, 2))
-            fresh = new > 0
-            self._ref_prev[fresh], self._ref_time[fresh] = g[fresh], t[fresh, 2]
-        for j in range(3):  # oldest first
-            self.observer.push(raw["pos"][:, j].astype(np.float64), raw["quat"][:, j].astype(np.float64),
-                               t[:, j], new >= 3 - j, ref=refs[j])
+        ref = self.grasp_centre() if self.observer.hold_window else None
+        self.observer.push_recent(raw["pos"], raw["quat"], raw["time"], np.clip(count - self._seen, 0, 3), ref=ref)
         self._seen = count
 
     def object_samples(self, k: int) -> dict:
