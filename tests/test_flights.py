@@ -57,6 +57,29 @@ def test_finite_differences_second_order_on_smooth_curve():
     assert np.abs(S[:, 7:10] - v).max() < 1e-3  # O(dt^2)
 
 
+def test_finite_differences_of_a_continuous_tail_equal_the_whole_windows():
+    """The stream's target selector differences only the poses its predictor has not read:
+    the tail of the window, its quaternions made continuous over the whole window first. Its
+    states are the whole window's, bit for bit, with random signs and rotations in the input."""
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        pos = rng.normal(size=(5, 12, 3))
+        q = rng.normal(size=(5, 12, 4))
+        q /= np.linalg.norm(q, axis=-1, keepdims=True)
+        full = F.finite_difference_states(pos, q)
+        qc = GM.make_quat_continuous(q, axis=-2)
+        for t in (1, 2, 3, 10):
+            tail = F.finite_difference_states(pos[:, 10 - t:], qc[:, 10 - t:], continuous=True)
+            assert np.array_equal(tail, full[:, 10 - t:])
+    # without the flag the tail's first quaternion is made canonical again: where its w < 0 the
+    # tail's quaternions change sign (the same rotations, other numbers)
+    flip = qc[:, 9, 0] < 0
+    assert flip.any() and (~flip).any()
+    tail = F.finite_difference_states(pos[:, 9:], qc[:, 9:])
+    np.testing.assert_array_equal(tail[flip][..., 3:7], -full[flip][:, 9:, 3:7])
+    np.testing.assert_array_equal(tail[~flip], full[~flip][:, 9:])
+
+
 def _tiny_arrays(nflights=5, seed=0):
     rng = np.random.default_rng(seed)
     rows, idx, off = [], [], 0

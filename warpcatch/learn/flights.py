@@ -78,13 +78,15 @@ FLIGHT_NCONMAX, FLIGHT_NJMAX = 64, 256  # contact and constraint rows per world 
 
 
 # --- the state vector ---------------------------------------------------------------------
-def finite_difference_states(pos, quat, dt: float = DT) -> np.ndarray:
+def finite_difference_states(pos, quat, dt: float = DT, continuous: bool = False) -> np.ndarray:
     """Poses (..., T, 3) and (..., T, 4) at interval ``dt`` -> states (..., T-2, 19).
 
     State k is at pose k+2 (see the module docstring for the stencils). Works for one flight
-    or a batch of pose histories (the online system passes its last 3 poses)."""
+    or a batch of pose histories (the online system passes its last 3 poses). The quaternions
+    are made continuous in time first (:func:`make_quat_continuous`), unless ``continuous``
+    says they already are (the tail of a longer continuous history keeps its signs)."""
     p = np.asarray(pos, float)
-    q = make_quat_continuous(np.asarray(quat, float), axis=-2)
+    q = np.asarray(quat, float) if continuous else make_quat_continuous(np.asarray(quat, float), axis=-2)
     if p.shape[-2] < 3:
         raise WarpcatchError("finite_difference_states: needs at least 3 poses")
     p0, p1, p2 = p[..., :-2, :], p[..., 1:-1, :], p[..., 2:, :]

@@ -118,6 +118,7 @@ class TargetSelector:
     def _observe(self, pos, quat, time, m) -> None:
         """Stream mode: the masked worlds' streams read the states of the given poses they have
         not read yet, in time order (module docstring)."""
+        from warpcatch.geometry import make_quat_continuous
         from warpcatch.learn.flights import finite_difference_states
 
         n, k = self.n, self.window  # the given poses make ``window`` states
@@ -132,12 +133,16 @@ class TargetSelector:
         idx = np.flatnonzero(new > 0)
         if idx.size == 0:
             return
-        states = finite_difference_states(pos[idx], quat[idx]).astype(np.float32)  # (b, window, 19)
         counts = new[idx]
+        # only the states not read yet (usually 2 of the window's): the quaternions made continuous
+        # over the whole window first, so their signs are those the whole window's states have
+        tmax = int(counts.max())
+        q = make_quat_continuous(quat[idx], axis=-2)[:, k - tmax:]
+        states = finite_difference_states(pos[idx, k - tmax:], q, continuous=True).astype(np.float32)  # (b, tmax, 19)
         for t in np.unique(counts):  # usually one group: every world has the same new samples
             sel = counts == t
             x = np.zeros((n, int(t), states.shape[2]), np.float32)
-            x[idx[sel]] = states[sel, k - t:]
+            x[idx[sel]] = states[sel, tmax - t:]
             mask = np.zeros(n, bool)
             mask[idx[sel]] = True
             self.stream.observe(x, mask)
