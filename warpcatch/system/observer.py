@@ -254,10 +254,9 @@ class NoisyObserver:
         pos = self._raw(span)["pos"]
         coef = np.zeros((self.n, 3, 3))
         m = np.clip(self.count - FIT_SKIP, 0, w)
-        for k, mat in self._fit.items():
+        for k in np.unique(m[m >= 3]).tolist():  # the fit lengths in use (one for all worlds, mostly)
+            mat = self._fit[k]
             rows = np.flatnonzero(m == k)
-            if not rows.size:
-                continue
             y = pos[rows, span - k:]
             if self.accel is None:
                 coef[rows] = np.einsum("cj,njd->ncd", mat, y)
@@ -277,11 +276,10 @@ class NoisyObserver:
             self.end_flight(ended)
         if self.break_window and self.broken.any():
             mb = np.minimum(self.count, self.break_window)
-            for k, mat in self._break_fit.items():
+            for k in np.unique(mb[self.broken & (mb >= 2)]).tolist():
                 rows = np.flatnonzero(self.broken & (mb == k))
-                if rows.size:
-                    coef[rows, :2] = np.einsum("cj,njd->ncd", mat, pos[rows, span - k:])
-                    coef[rows, 2] = 0.0
+                coef[rows, :2] = np.einsum("cj,njd->ncd", self._break_fit[k], pos[rows, span - k:])
+                coef[rows, 2] = 0.0
         return coef, m >= 3
 
     def end_flight(self, ended) -> None:
