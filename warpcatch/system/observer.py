@@ -152,6 +152,7 @@ class NoisyObserver:
         self.device = self.filter.device
         self._in = wp.zeros((self.n, 6), dtype=float, device=self.device)
         self._out = wp.zeros((self.n, 6), dtype=float, device=self.device)
+        self._active = wp.zeros(self.n, dtype=wp.int32, device=self.device)  # the worlds a push steps
         self.pos = np.zeros((self.n, self.L, 3))
         self.quat = np.tile([1.0, 0.0, 0.0, 0.0], (self.n, self.L, 1))
         self.time = np.zeros((self.n, self.L))
@@ -188,8 +189,8 @@ class NoisyObserver:
             return
         x = np.concatenate([pos, quat_to_euler_xyz(quat)], axis=1).astype(np.float32)
         self._in.assign(x)
-        self.filter.step(self._in, self._out, active=wp.array(m.astype(np.int32), dtype=wp.int32,
-                                                              device=self.device))
+        self._active.assign(m.astype(np.int32))
+        self.filter.step(self._in, self._out, active=self._active)
         y = self._out.numpy().astype(np.float64)
         idx = np.flatnonzero(m)
         slot = self.count[idx] % self.L
@@ -231,13 +232,17 @@ class NoisyObserver:
         for j in range(m):  # oldest first
             self.push(pos[:, j], quat[:, j], t[:, j], new >= m - j, ref=refs[j])
 
-    def _raw(self, k: int) -> dict:
+    def _raw(self, k: int, quat: bool = True) -> dict:
+        """The last ``k`` filtered samples, oldest first; ``quat`` False leaves the orientations
+        out (making them continuous is a loop over the samples, and the fits read positions only)."""
         idx = self.count[:, None] - k + np.arange(k)[None, :]
         valid = idx >= 0
         slot = np.maximum(idx, 0) % self.L
         rows = np.arange(self.n)[:, None]
-        return {"pos": self.pos[rows, slot], "quat": make_quat_continuous(self.quat[rows, slot], axis=-2),
-                "time": self.time[rows, slot], "valid": valid, "ref": self.ref[rows, slot]}
+        out = {"pos": self.pos[rows, slot], "time": self.time[rows, slot], "valid": valid, "ref": self.ref[rows, slot]}
+        if quat:
+            out["quat"] = make_quat_continuous(self.quat[rows, slot], axis=-2)
+        return out
 
     def fit_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         """(n, 3, 3) coefficients (c0, c1, c2 per axis, t relative to the newest sample) of the
@@ -251,7 +256,7 @@ class NoisyObserver:
     def _fit_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         w = self.fit_window
         span = max(w, self.break_window)  # the samples either fit reads, newest last
-        pos = self._raw(span)["pos"]
+        pos = self._raw(span, quat=False)["pos"]
         coef = np.zeros((self.n, 3, 3))
         m = np.clip(self.count - FIT_SKIP, 0, w)
         for k in np.unique(m[m >= 3]).tolist():  # the fit lengths in use (one for all worlds, mostly)
@@ -271,7 +276,7 @@ class NoisyObserver:
             rms = np.sqrt(np.mean(np.sum(res * res, axis=2), axis=1))
             ended = (m >= BREAK_MIN_SAMPLES) & (rms > self.break_distance)
             if self.break_near > 0.0:
-                near = np.linalg.norm(coef[:, 0] - self._raw(1)["ref"][:, 0], axis=1) < self.break_near
+                near = np.linalg.norm(coef[:, 0] - self._raw(1, quat=False)["ref"][:, 0], axis=1) < self.break_near
                 ended |= (m >= BREAK_MIN_SAMPLES) & near
             self.end_flight(ended)
         if self.break_window and self.broken.any():
@@ -306,7 +311,7 @@ class NoisyObserver:
         if not on.any():
             return on, off
         w = self.hold_window
-        s = self._raw(w + 1)
+        s = self._raw(w + 1, quat=False)
         ref = s["ref"]
         lagged = ref[:, 1:] - self.delay * (ref[:, 1:] - ref[:, :-1])  # the reference as the filter lags it
         d = s["pos"][:, 1:] - lagged
