@@ -388,6 +388,55 @@ def test_observer_hand_model_follows_an_object_carried_by_the_hand():
     assert errs[10][0] < 0.5 * errs[0][0] and errs[10][1] < 0.2 * errs[0][1], errs
 
 
+def test_push_recent_hands_each_sample_its_interpolated_reference():
+    """NoisyObserver.push_recent (the task's and the controller's way in) against plain pushes
+    with the reference interpolated here as the catching task did it before the two shared it:
+    at a reset, the grasp centre then is every sample's reference; later, each new sample's
+    is interpolated in time between the grasp centre at the last call and now. Three worlds,
+    0-3 new samples a call, two partial resets, the hand model taking over; equal to the bit."""
+    from warpcatch.errors import WarpcatchError
+    from warpcatch.system.observer import NoisyObserver
+
+    n = 3
+    kw = dict(fit_window=30, fit_acceleration=(0.0, 0.0, -9.81), break_window=10, hold_window=10, break_near=0.12)
+    a, b = NoisyObserver(n, 0.05, 0.0, seed=1, **kw), NoisyObserver(n, 0.05, 0.0, seed=1, **kw)
+    rng = np.random.default_rng(0)
+    clock = np.zeros(n)
+    prev, prev_t, fresh_reset = np.zeros((n, 3)), np.full(n, -1.0), np.ones(n, bool)
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 3, 1))
+    hand = lambda t: np.stack([1.0 - 2.0 * t, -0.5 + 0.1 * t, 0.8 + 0.2 * t], -1)  # noqa: E731
+    for step in range(60):
+        if step in (20, 41):
+            m = np.array([True, False, step == 41])
+            a.reset(m)
+            b.reset(m)
+            fresh_reset |= m
+            clock[m] = 0.0
+        new = rng.integers(0, 4, n)
+        times = clock[:, None] + 0.01 * (np.arange(3)[None, :] - 2 + new[:, None])  # the newest last
+        clock += 0.01 * new
+        pos = hand(times) + [0.05, 0.0, 0.0]  # moving with the hand, within break_near of it
+        g = hand(times[:, -1])
+        a.push_recent(pos, quat, times, new, ref=g)
+        # the reference as the task had it: at the reset the grasp centre then, later interpolated
+        first = fresh_reset & (new > 0)
+        prev[first], prev_t[first] = g[first], -1.0
+        fresh_reset &= ~first
+        alpha = np.clip((times - prev_t[:, None]) / np.maximum(times[:, -1:] - prev_t[:, None], 1e-9), 0.0, 1.0)
+        refs = prev[:, None] + alpha[:, :, None] * (g - prev)[:, None]
+        for j in range(3):
+            b.push(pos[:, j], quat[:, j], times[:, j], new >= 3 - j, ref=refs[:, j])
+        took = new > 0
+        prev[took], prev_t[took] = g[took], times[took, -1]
+        for key in ("pos", "quat", "time", "valid", "ref"):
+            np.testing.assert_array_equal(a.samples(12)[key], b.samples(12)[key], err_msg=f"step {step} {key}")
+        for key in ("pos", "linvel"):
+            np.testing.assert_array_equal(a.latest()[key], b.latest()[key], err_msg=f"step {step} {key}")
+    assert a.broken.all()  # the hand model took over in every world, after the resets too
+    with pytest.raises(WarpcatchError, match="needs ref"):
+        a.push_recent(pos, quat, times, new)
+
+
 def test_noise_levels_draw_each_episode_s_noise_and_level_zero_is_exact():
     """CatchConfig.obs_noise_levels (training): each world's episode gets obs_noise times one of
     the levels; a level-0 world's modules see the simulator's exact poses, the others the

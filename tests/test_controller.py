@@ -547,6 +547,26 @@ def test_controller_estimator_without_noise_on_an_exact_flight(scene):
     assert np.linalg.norm(lagged - raw) > 0.03
 
 
+def test_controller_estimator_resets_one_world_alone(scene):
+    """reset(mask) with an estimator: the reset world's estimator starts again (no samples, its
+    flight not ended, nothing handed on yet) while the other world's estimates go on exactly as
+    those of a system that was never reset; the reset world then fills up again."""
+    est = {"obs_noise": (0.05, 5.0), "obs_fit": 30, "obs_break": 10}
+    s, ref = make(scene, n=2, estimator=est), make(scene, n=2, estimator=est)
+    run(s, 8)
+    run(ref, 8)
+    s.reset(np.array([True, False]))
+    assert s.observer.count[0] == 0 and s.seen[0] == 0 and not s.observer.broken[0]
+    assert s.observer.count[1] == ref.observer.count[1] > 0
+    assert not s.samples()["valid"][0].any() and s.samples()["valid"][1].all()
+    run(s, 8, start_tick=8)
+    run(ref, 8, start_tick=8)
+    a, b = s.samples(), ref.samples()
+    np.testing.assert_array_equal(a["pos"][1], b["pos"][1])
+    np.testing.assert_array_equal(s.object_state(a)["linvel"][1], ref.object_state(b)["linvel"][1])
+    assert s.observer.count[0] == 16 and a["valid"][0].all()  # 8 ticks x 2 measurements since the reset
+
+
 def test_from_checkpoints_checks_what_it_loads(tmp_path):
     from warpcatch.paths import shipped_checkpoint
 

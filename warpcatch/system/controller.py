@@ -6,7 +6,8 @@ no simulator. Its caller feeds it
 
 * ``observe_object(pos, quat, t)``: one object pose measurement per world at 100 Hz; the
   controller keeps the last ``window + 2`` (``TargetSelector.samples_needed``), all the
-  predictor reads;
+  predictor reads (with an ``estimator``: those not yet handed to it, at most that many:
+  more between two ticks and the older ones are dropped);
 * ``act(arm_q, arm_qd, finger_q, t)``: the robot's joint state at 50 Hz; it returns the arm
   joint targets, the finger targets and what led to them.
 
@@ -16,6 +17,13 @@ One ``act`` tick, batched over the worlds (no Python loop over them):
    palm site's pose, its 6 x 7 Jacobian, the palm's linear velocity J_v qd, and the grasp
    centre, the open hand's key-point median (a fixed point of the palm frame, computed once at
    the start configuration as the catching task does).
+1b. With an ``estimator`` (``CatchConfig``'s ``obs_*`` settings, as the noisy task's): the
+   measurements since the last tick pass the 20 Hz Butterworth, the ballistic fit and the hand
+   model (:class:`~warpcatch.system.observer.NoisyObserver`, its reference the grasp centre
+   just computed), and every later step reads its estimates instead of the measurements
+   (``samples()`` and ``object_state()``: so between an ``observe_object`` and the next
+   ``act`` they still give the last tick's). The estimator takes its samples as 0.01 s apart
+   and does not read ``t`` for its fits: a sensor that drops frames biases them.
 2. The target (:class:`~warpcatch.system.targets.TargetSelector`, every tick: the
    predictor's trajectory from the last ``window + 2`` samples, the quality network's best pose
    on it inside the reaching policy's catch region, for the current grasp centre and palm
@@ -29,7 +37,8 @@ One ``act`` tick, batched over the worlds (no Python loop over them):
    towards the target where the episode's ``reach_servo_gain`` is set:
    :func:`~warpcatch.tasks.reach.servo_reach_action`); the grasping policy's S_g
    (:meth:`CatchTask.grasp_observation`'s layout, phase flag 1, the object's velocity the
-   backward difference of its last three positions, as :class:`NoisyObserver` gives it).
+   backward difference of its last three positions, as :class:`NoisyObserver` gives it
+   without a fit; with an ``estimator``, its velocity).
 4. ``mode="switch"``: the paper's hard switch, sticky per world, once the target is predicted
    to be reached within ``switch_time``: before it the reaching policy moves the open hand,
    after it the grasping policy moves hand and fingers. ``mode="gate"``: the gating network
@@ -50,7 +59,8 @@ One ``act`` tick, batched over the worlds (no Python loop over them):
    tick's command), then q_target = q + dq dt clamped to the joint ranges, the step within
    the velocity limits. Finger targets from the action (or the open hand).
 
-Worlds without ``window + 2`` measurements since their reset, and (switch mode) worlds still
+Worlds without ``window + 2`` measurements since their reset (with an ``estimator``: handed
+to it by a tick), and (switch mode) worlds still
 reaching with no target, hold still: arm targets = the measured joints, fingers open.
 
 Measurements are expected at 100 Hz (the predictor's 0.01 s); ``t`` in seconds on one clock

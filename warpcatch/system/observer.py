@@ -109,7 +109,10 @@ class NoisyObserver:
     samples from the (lagged) reference over the samples since the break (at most
     ``hold_window``), and its velocity the reference's. ``break_near`` > 0 (with
     ``hold_window``): the flight also counts as over once the fit puts the object within
-    ``break_near`` of the reference (it cannot fly through the hand)."""
+    ``break_near`` of the reference (it cannot fly through the hand).
+
+    ``add_noise`` False: no noise is added (measurements that bring their own, a real
+    sensor's); the sigmas then only set the break test's distance."""
 
     def __init__(self, n: int, sigma_pos: float, sigma_rot: float, seed: int = 0, device=None, history: int = 32,
                  fit_window: int = 0, fit_acceleration=None, break_window: int = 0, break_sigmas: float = 3.0,
@@ -162,8 +165,9 @@ class NoisyObserver:
         self.break_distance = np.maximum(self._break_floor, self._break_sigmas * self.sigma[:, 0] * self._noise_gain)
 
     def set_noise_scale(self, mask, scale) -> None:
-        """Scale the noise of the worlds in ``mask`` to ``scale`` (per world, or one value) times
-        the constructor's sigmas, from their next sample on (and their break distance with it)."""
+        """Scale the sigmas of the worlds in ``mask`` to ``scale`` (per world, or one value) times
+        the constructor's, from their next sample on: the noise added (with ``add_noise``) and
+        the break distance."""
         m = np.asarray(mask, bool)
         sc = np.broadcast_to(np.asarray(scale, np.float64), (self.n,))
         self.sigma[m] = sc[m, None] * np.asarray(self._sigma0)
@@ -209,8 +213,8 @@ class NoisyObserver:
         time (n, m), oldest first (as ``Simulator.estimator_samples(m)`` after a control step).
         ``ref`` (n, 3): the reference (the grasp centre) now, at the newest sample; each sample's
         reference is interpolated in time between the one at the last call and this one (the
-        first call after a reset takes this one for all); only the hand model (``hold_window``)
-        needs it and reads it."""
+        first call that brings a world a sample after its reset takes this one for all of
+        them); only the hand model (``hold_window``) needs it and reads it."""
         t = np.asarray(time, np.float64)
         new = np.asarray(new, np.int64)
         m = t.shape[1]
