@@ -544,3 +544,29 @@ def test_the_vecenv_says_which_worlds_executed_the_agents_action():
         assert seen.sum() >= 2
     finally:
         v.close()
+
+
+def test_action_rate_penalty_charges_the_change_of_the_executed_arm_action():
+    """CatchConfig.action_rate_penalty (ours): after the switch, minus the penalty times the
+    norm of the change of the executed arm action from the step before (no prior here, so the
+    agent's own); none at the switch step itself and none before it; logged as its own term."""
+    from warpcatch.tasks.registry import make_task
+
+    n = 4
+    task = make_task("catch", n, seed=2, switch_time=(2.0, 2.0), action_rate_penalty=0.5, graph=False)
+    task.reset(seed=2)
+    rng = np.random.default_rng(0)
+    prev_a, prev_after, total = np.zeros((n, 6)), np.zeros(n, bool), np.zeros(n)
+    charged = 0
+    for _ in range(30):
+        a = rng.uniform(-1, 1, (n, 22)).astype(np.float32)
+        r = task.step(a)
+        assert not r.done.any()
+        after = r.info["switched"]
+        step = r.info["reward/action_rate"] - total  # this step's term (the episode's sum so far)
+        total = r.info["reward/action_rate"].copy()
+        want = np.where(after & prev_after, -0.5 * np.linalg.norm(a[:, :6].astype(np.float64) - prev_a, axis=1), 0.0)
+        np.testing.assert_allclose(step, want, atol=1e-5)
+        charged += int((after & prev_after).sum())
+        prev_a, prev_after = np.where(after[:, None], a[:, :6], prev_a), after.copy()
+    assert charged > 20  # the switch came early in every world

@@ -41,7 +41,9 @@ Reward: eq. 3 with r_p of eq. 4 (``tasks.common.grasp_reward_batch``, the Warp k
 the live object, each term times ``reward_weights``, after the switch; 0 before it (the agent
 does not act then). Options (ours, off by default, on in the grasp recipe with the reasons
 measured): ``soft_catch = "unit"`` (r_p's free-flight branch on unit velocities) and
-``hold_reward`` per step on which the hand holds the object.
+``hold_reward`` per step on which the hand holds the object; ``action_rate_penalty`` times
+the change of the executed arm action (its 6 twist components, the prior's included) from the
+step before, after the switch (not at the switch itself).
 
 Episodes run to their time limit ``episode_time`` (1.0 s: the throws reach the robot after
 about 0.65 s, leaving the hold time and more); only a simulator fault ends one early. Ending an
@@ -116,6 +118,9 @@ class CatchConfig(Config):
     # a reward for every step after the switch on which the hand holds the object (the success
     # rule's instant part, hold_condition); 0: eq. 3 alone (the paper). The grasp recipe says why
     hold_reward: float = spec(0.0, lo=0.0, hi=1e3, help="per held step after the switch (ours)")
+    # minus this times |a_t - a_(t-1)| of the executed arm action after the switch (ours; 0: off):
+    # holds were lost while the palm accelerated at 6-11 m/s^2, caught throws at 1-2 (docs/catch.md)
+    action_rate_penalty: float = spec(0.0, lo=0.0, hi=100.0, help="per unit change of the arm action (ours)")
     # the agent's action after the switch is added to a scripted soft-catch prior ("soft_catch",
     # ours: :func:`soft_catch_prior`, from S_g's own quantities) or used alone ("none": the paper)
     grasp_prior: str = spec("none", choices=("none", "soft_catch"))
@@ -325,7 +330,7 @@ class CatchTask(BatchedTask):
     name = "catch"
     obs_dim = 39
     act_dim = 22
-    reward_term_names = ("distance", "contact", "soft_catch", "hold")
+    reward_term_names = ("distance", "contact", "soft_catch", "hold", "action_rate")
 
     def __init__(self, num_envs: int = 64, device: str = "cpu", seed: int = 0, config: CatchConfig = CatchConfig()):
         from warpcatch.assets.objects import load_catalog
@@ -392,6 +397,8 @@ class CatchTask(BatchedTask):
         self.touched_after = np.zeros(n, bool)
         self.two_sided = np.zeros(n, bool)
         self.hold_count = np.zeros(n, np.int64)
+        self.arm_action = np.zeros((n, 6))  # the executed arm action after the switch (action_rate_penalty)
+        self.had_action = np.zeros(n, bool)  # ... and whether there was one the step before
         self.floor = np.zeros(n, bool)
         self.obs_low = -np.ones(self.obs_dim, np.float32) * 5.0
         self.obs_high = -self.obs_low
@@ -415,6 +422,7 @@ class CatchTask(BatchedTask):
         for a in (self.touched_before, self.touched_after, self.two_sided, self.floor):
             a[idx] = False
         self.hold_count[idx] = 0
+        self.had_action[idx] = False
         self.selector.reset(mask)
         if self.observer is not None:
             if self.cfg.obs_noise_levels:
@@ -561,6 +569,7 @@ class CatchTask(BatchedTask):
             a = self.with_prior(action)
             twist[after] = action_to_twist(a[after, :6], self._palm_rot()[after], cfg.max_linear_speed,
                                            cfg.max_angular_speed, "palm")
+            self._exec_arm = a[:, :6]
             fingers[after] = self.fingers_from_action(a[after, 6:22])
         elif cfg.after_switch == "scripted":
             fingers[after] = self.hand_closed  # the servo moves them at their speed limit
@@ -620,6 +629,16 @@ class CatchTask(BatchedTask):
         bonus = np.where(after & held, cfg.hold_reward, 0.0).astype(np.float32)
         reward = (reward + bonus).astype(np.float32)
         contributions["hold"] = bonus
+        rate = np.zeros(n, np.float32)
+        if cfg.action_rate_penalty > 0.0 and cfg.after_switch == "agent":
+            prev = after & self.had_action
+            rate = np.where(prev, -cfg.action_rate_penalty * np.linalg.norm(self._exec_arm - self.arm_action, axis=1),
+                            0.0).astype(np.float32)
+            self.arm_action[after] = self._exec_arm[after]
+            self.had_action |= after
+        reward = (reward + rate).astype(np.float32)
+        if "action_rate" in self.reward_term_names:  # the gate task logs its own terms
+            contributions["action_rate"] = rate
         truncating = (self._ep_length + 1) >= self.max_episode_steps
         success = truncating & (self.hold_count >= self.hold_steps)
         # episodes run to their time limit: ending one early (the object on the floor) would pay

@@ -74,6 +74,11 @@ class GateConfig(CatchConfig):
     # (the prior's T is this, not switch_time: the catching task's T of the hard-switch rows)
     gate_prior_time: float = spec(0.15, lo=0.0, hi=2.0, help="s: the prior's switch time T (Table I's hard switch)")
 
+    def check(self):
+        if self.action_rate_penalty:
+            return "action_rate_penalty", "the grasping task's (the gate acts through the frozen policies)"
+        return super().check()
+
 
 class GateTask(CatchTask):
     """Batched catching episodes with the gating network in control (module docstring)."""
