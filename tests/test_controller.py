@@ -567,6 +567,18 @@ def test_controller_estimator_resets_one_world_alone(scene):
     assert s.observer.count[0] == 16 and a["valid"][0].all()  # 8 ticks x 2 measurements since the reset
 
 
+def test_the_package_exports_the_controller_lazily():
+    import subprocess
+    import sys
+
+    import warpcatch
+
+    assert warpcatch.CatchingSystem is CatchingSystem
+    code = "import sys, warpcatch; print('torch' in sys.modules, 'warp' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True).stdout.split() == ["False",
+                                                                                                          "False"]
+
+
 def test_from_checkpoints_checks_what_it_loads(tmp_path):
     from warpcatch.paths import shipped_checkpoint
 

@@ -14,4 +14,8 @@ def __getattr__(name):  # lazy: importing warpcatch does not import SB3, torch o
         from warpcatch.tasks.registry import make_task
 
         return make_task
+    if name == "CatchingSystem":  # the five modules as one controller (warpcatch.system.controller)
+        from warpcatch.system.controller import CatchingSystem
+
+        return CatchingSystem
     raise AttributeError(f"module 'warpcatch' has no attribute {name!r}")
