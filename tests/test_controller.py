@@ -360,6 +360,25 @@ def test_palm_kinematics_equals_arm_kinematics(scene):
         np.testing.assert_allclose(got, want, atol=1e-12)
 
 
+def sim_tick(system, sim, first: bool) -> dict:
+    """One controller tick on the simulator's state: its two newest 100 Hz samples (at the
+    first tick only the reset pose) and its joint states."""
+    v = sim.views
+    hs = sim.estimator_samples(2)
+    for j in range(1 if first else 0, 2):
+        system.observe_object(hs["pos"][:, j], hs["quat"][:, j], hs["time"][:, j])
+    q, fq = v["arm_q"].astype(np.float64), v["finger_q"].astype(np.float64)
+    qd = sim.d.qvel.numpy()[:, sim.scene.arm_dof].astype(np.float64)
+    return system.act(q, qd, fq, hs["time"][:, -1])
+
+
+def step_with(sim, res) -> None:
+    """One simulator control step on the controller's twist and finger targets."""
+    sim.set_twist(res["twist"].astype(np.float32))
+    sim.set_fingers(res["finger_target"].astype(np.float32))
+    sim.step()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("predictor,target_tol,obs_tol,episode", [
     ("predictor", 1e-9, 1e-5, {}), ("predictor_stream", 1e-5, 1e-2, {}),
@@ -402,16 +421,7 @@ def test_controller_matches_the_catching_task_on_the_same_state(predictor, targe
     np.testing.assert_allclose(s.grasp_local, task.grasp_local, atol=1e-6)
     np.testing.assert_allclose(s.shoulder, task.shoulder, atol=1e-9)
     for step in range(14):
-        v = sim.views
-        hs = sim.estimator_samples(2)
-        for j in range(0 if step else 1, 2):  # the reset pose, then two samples a control step
-            s.observe_object(hs["pos"][:, j], hs["quat"][:, j], hs["time"][:, j])
-        q, fq = v["arm_q"].astype(np.float64), v["finger_q"].astype(np.float64)
-        qd = sim.d.qvel.numpy()[:, sim.scene.arm_dof].astype(np.float64)
-        res = s.act(q, qd, fq, hs["time"][:, -1])
-        sim.set_twist(res["twist"].astype(np.float32))
-        sim.set_fingers(res["finger_target"].astype(np.float32))
-        sim.step()
+        step_with(sim, sim_tick(s, sim, first=step == 0))
     v = sim.views
     hs = sim.estimator_samples(2)
     for j in range(2):
@@ -480,13 +490,7 @@ def test_controller_estimator_matches_the_noisy_catching_task():
                        switch_time=0.0, estimator=est, add_noise=True, seed=4)
     k = s.k
     for step in range(32):
-        v = sim.views
-        hs = sim.estimator_samples(2)
-        for j in range(0 if step else 1, 2):  # the reset pose, then two samples a control step
-            s.observe_object(hs["pos"][:, j], hs["quat"][:, j], hs["time"][:, j])
-        q, fq = v["arm_q"].astype(np.float64), v["finger_q"].astype(np.float64)
-        qd = sim.d.qvel.numpy()[:, sim.scene.arm_dof].astype(np.float64)
-        res = s.act(q, qd, fq, hs["time"][:, -1])
+        res = sim_tick(s, sim, first=step == 0)
         mine, theirs = s.samples(k), task.object_samples(k)
         # the same to float64 rounding in flight; once the hand model holds, to the ~1e-7 m between
         # the controller's grasp centre (host FK in float64) and the task's (the simulator's float32
@@ -503,9 +507,7 @@ def test_controller_estimator_matches_the_noisy_catching_task():
         _, _, have = task._reach_actions(np.ones(2, bool))
         np.testing.assert_array_equal(res["have_target"], have)
         np.testing.assert_allclose(res["target_pos"], task.selector.target_pos, atol=1e-5, err_msg=f"step {step}")
-        sim.set_twist(res["twist"].astype(np.float32))
-        sim.set_fingers(res["finger_target"].astype(np.float32))
-        sim.step()
+        step_with(sim, res)
         task._measure()
     assert s.observer.broken.all() and task.observer.broken.all()  # the hand model took over
     # the noise was there: the estimate is off the exact pose

@@ -636,7 +636,7 @@ class CatchTask(BatchedTask):
                             0.0).astype(np.float32)
             self.arm_action[after] = self._exec_arm[after]
             self.had_action |= after
-        reward = (reward + rate).astype(np.float32)
+            reward = (reward + rate).astype(np.float32)
         if "action_rate" in self.reward_term_names:  # the gate task logs its own terms
             contributions["action_rate"] = rate
         truncating = (self._ep_length + 1) >= self.max_episode_steps
