@@ -273,6 +273,11 @@ CASES = [
     ("data-quality-empty-reach", ["empty.pt"], ["data", "quality", "--n", "1", "--m", "2", "--k", "1", "--nworld", "4",
                                                 "--shards", "1", "--reach", "empty.pt", "--out", "q", "--quiet"],
      "empty.pt"),
+    ("train-all-stages-unknown", [], ["train", "all", "--stages", "nope", "--out", "r"], "--stages 'nope'"),
+    ("train-all-budget-unknown", [], ["train", "all", "--budget", "huge", "--out", "r"], "invalid choice"),
+    ("train-all-into-checkpoints", [], ["train", "all", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"
+                                                                     / "x")], "inside the shipped checkpoints/"),
+    ("train-all-quote-in-out", [], ["train", "all", "--out", 'a"b'], "may not hold quotes"),
     ("train-quality-no-data", [], ["train", "quality", "--data", "nothere", "--out", "q"], "nothere"),
     ("train-quality-truncated", QCUT, ["train", "quality", "--data", "qcut", "--out", "q"], "rows.npy"),
     ("train-quality-nan-rows", QNAN, ["train", "quality", "--data", "qnan", "--out", "q"], "NaN"),
@@ -320,6 +325,7 @@ def test_the_table_covers_every_command():
     expected = {(name,) for name in cli.COMMANDS}
     expected |= {(verb, name) for verb in ("train", "eval") for name in cli.LEARNERS}
     expected |= {("eval", name) for name in cli.EVALUATIONS}
+    expected |= {("train", name) for name in cli.PIPELINES}
     assert expected <= covered, sorted(expected - covered)
 
 

@@ -378,7 +378,9 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
     from warpcatch.tasks.registry import make_task
 
     torch.set_num_threads(1)
-    opts = get_recipe("grasp").task_options()
+    from warpcatch.evaluation.table1 import without_scenario
+
+    opts = without_scenario(get_recipe("grasp").task_options(), ("switch_time",))  # exact observations
     path = checkpoint or shipped_checkpoint("grasp")
     policy = None
     from pathlib import Path
@@ -387,8 +389,6 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
         from warpcatch.policies import load_policy
 
         policy = load_policy(path)
-        from warpcatch.evaluation.table1 import without_scenario
-
         # the policy's episode with exact observations (a noise its training mixed in is Table I's to measure)
         opts = without_scenario(policy.extra.get("task_config") or opts, ("switch_time",))
     if predictor is not None:

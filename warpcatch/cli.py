@@ -47,6 +47,11 @@ LEARNERS = {
 }
 
 
+# training that is not of one module: name -> module (add_train_arguments / train_main)
+PIPELINES = {
+    "all": "warpcatch.pipeline",
+}
+
 # evaluations that are not of one module: name -> (module, function prefix: add_{p}_arguments / {p}_main)
 EVALUATIONS = {
     "catch": ("warpcatch.evaluation.table1", "eval"),
@@ -55,14 +60,14 @@ EVALUATIONS = {
 
 
 def _learner_parsers(sub, verb: str) -> None:
-    extra = EVALUATIONS if verb == "eval" else {}
+    extra = EVALUATIONS if verb == "eval" else {name: (mod, "train") for name, mod in PIPELINES.items()}
     p = sub.add_parser(verb, help=f"{verb} a module ({', '.join([*LEARNERS, *extra])})")
     lsub = p.add_subparsers(dest="learner", required=True, metavar="MODULE")
     for name, modname in LEARNERS.items():
         lp = lsub.add_parser(name, help=f"{verb} the {name} module")
         lp.set_defaults(_module=modname, _verb=verb)
     for name, (modname, prefix) in extra.items():
-        lp = lsub.add_parser(name, help=f"evaluate: {name}")
+        lp = lsub.add_parser(name, help=f"evaluate: {name}" if verb == "eval" else "every module, then Table I")
         lp.set_defaults(_module=modname, _verb=prefix)
 
 

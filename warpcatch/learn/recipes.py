@@ -93,6 +93,24 @@ REACH = PPORecipe(
     notes="docs/reach.md: what was tried, measured and kept (shipped: success 0.995 on 1,000 held-out poses)",
 )
 
+# each episode exact, noise-5 or noise-15 (Table I's sensor noise, drawn per world at its reset),
+# seen through the estimator Table I's noise rows use (filter, ballistic fit, flight's end, hand
+# model: docs/catch.md); evaluations set their scenario's own observations. Recipe step 13 of the
+# fine-tune chain this replaces: Table I's noise rows 58.5 / 14.9 -> 62.3 / 31.9 % with the other rows
+# unchanged within a point (docs/catch.md); here in the recipe from the start (``warpcatch train all``)
+_MIX_REASON = ("trained on exact observations only, the policies met Table I's noise rows untrained: each "
+               "episode drawn exact, noise-5 or noise-15 through Table I's estimator took noise-5 / noise-15 "
+               "from 58.5 / 14.9 to 62.3 / 31.9 % with the exact rows unchanged within a point (docs/catch.md, "
+               "recipe step 13)")
+NOISE_MIX = (
+    Override("obs_noise", (0.15, 15.0), _MIX_REASON),
+    Override("obs_noise_levels", (0.0, 0.3333333, 1.0), "the mix: exact, noise-5 (1/3 of 15 cm, 15 deg), noise-15"),
+    Override("obs_fit", 30, "Table I's noise estimator: a ballistic fit over 30 filtered samples"),
+    Override("obs_break", 10, "Table I's noise estimator: the flight's end"),
+    Override("obs_hold", 10, "Table I's noise estimator: the hand model"),
+    Override("obs_near", 0.12, "Table I's noise estimator: the flight ends within 0.12 m of the grasp centre"),
+)
+
 GRASP = PPORecipe(
     task="catch",
     # log_std_init -1.6 (std 0.2; the reach recipe's -0.5 is std 0.6): the policy is a residual on
@@ -158,6 +176,7 @@ GRASP = PPORecipe(
                  "the switch in the throws that fell, 5 cm in those caught; the recipe-step-10 modules unchanged, "
                  "ball, cylinder0 and mug, 128 throws each, hard switch T = 0.15 s: 0.516 -> 0.664 (gain 3: 0.516, "
                  "5: 0.646, 12: 0.641); integrated, 4 objects x 100: 0.44 -> 0.52 (docs/catch.md, recipe step 11)"),
+    *NOISE_MIX,
     ),
     notes="docs/catch.md: the catching episode, the success rule and what the grasp recipe changes",
 )
@@ -174,6 +193,7 @@ GATE = PPORecipe(
         Override("hold_reward", 2.0, "as the grasp recipe"),
         Override("approach", "velocity", "as the grasp recipe: the reaching the grasping policy was trained with"),
         Override("reach_servo_gain", 8.0, "as the grasp recipe: the reaching the grasping policy was trained with"),
+        *NOISE_MIX,
         Override("gate_prior", "switch",
                  "the gate trained from scratch (w_g = (a + 1) / 2) caught 15.4 % of Table I's throws against "
                  "16.2-16.8 % for the hand-coded switch it should improve on, its w_g 0.2-0.5 far from the object "
@@ -185,11 +205,34 @@ GATE = PPORecipe(
 
 RECIPES: dict[str, PPORecipe] = {"reach": REACH, "grasp": GRASP, "gate": GATE}
 
+# --- the paper's modules as written (``--recipe paper``; ``warpcatch train all --recipe paper``) --
+# The task configs' defaults are the paper's (eq. 2, eq. 3/4 with the velocities as given, the
+# reaching policy moving the hand itself, no grasp prior, the gate blending from scratch); these
+# recipes keep only what the paper leaves open and the episode needs: the catch region and the
+# episode's length (the same as ours, so the two systems are compared on one episode), and PPO
+# settings of a policy trained from scratch (the reach recipe's: std 0.6, every action in the loss)
+_PAPER_EPISODE = tuple(o for o in GRASP.task_overrides if o.key in ("catch_x", "catch_radius", "episode_time"))
+_PAPER_PPO = dataclasses.replace(GRASP.ppo, log_std_init=REACH.ppo.log_std_init, mask_unused_actions=False)
+PAPER_RECIPES: dict[str, PPORecipe] = {
+    "reach": dataclasses.replace(REACH, task_overrides=(),
+                                 notes="the paper's reaching policy: eq. 2 exactly, plain IK"),
+    "grasp": dataclasses.replace(GRASP, ppo=_PAPER_PPO, task_overrides=_PAPER_EPISODE,
+                                 notes="the paper's grasping policy: eq. 3/4 as given, no prior, the reaching "
+                                       "policy moving the hand itself, the paper's approach vector"),
+    "gate": dataclasses.replace(GATE, ppo=_PAPER_PPO, task_overrides=_PAPER_EPISODE,
+                                notes="the paper's gating network: w_g = (a + 1) / 2 from scratch, "
+                                      "R = w_r R_r + w_g R_g"),
+}
+VARIANTS = {"ours": RECIPES, "paper": PAPER_RECIPES}
 
-def get_recipe(name: str) -> PPORecipe:
-    if name not in RECIPES:
-        raise WarpcatchError(f"no training recipe for {name!r}; recipes: {', '.join(sorted(RECIPES))}")
-    return RECIPES[name]
+
+def get_recipe(name: str, variant: str = "ours") -> PPORecipe:
+    if variant not in VARIANTS:
+        raise WarpcatchError(f"no recipe variant {variant!r}; variants: {', '.join(VARIANTS)}")
+    table = VARIANTS[variant]
+    if name not in table:
+        raise WarpcatchError(f"no training recipe for {name!r}; recipes: {', '.join(sorted(table))}")
+    return table[name]
 
 
 # --- flags and layering, shared by every PPO training command --------------------------------
@@ -251,6 +294,9 @@ def add_train_command_arguments(p, name: str, what: str) -> None:
 
     p.description = f"Train {what} with its recipe (warpcatch/learn/recipes.py); flags and --config override it."
     add_training_flags(p, get_recipe(name))
+    p.add_argument("--recipe", default="ours", choices=tuple(VARIANTS),
+                   help="ours: the recipe above; paper: the paper's module as written, from the task's "
+                        "defaults (warpcatch/learn/recipes.py, PAPER_RECIPES; the flags' defaults shown are ours)")
     p.add_argument("--out", default=f"runs/{name}",
                    help=f"output folder (checkpoints, logs, curve; default runs/{name})")
     g = p.add_mutually_exclusive_group()
@@ -272,7 +318,7 @@ def train_command(args, name: str, evaluate=None) -> int:
     from warpcatch.learn.ppo import train_ppo
     from warpcatch.vec_env import make_vec_env
 
-    recipe = get_recipe(name)
+    recipe = get_recipe(name, getattr(args, "recipe", "ours"))
     tr = resolve_training(recipe, args)
     run = tr.run
 

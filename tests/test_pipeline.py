@@ -1,0 +1,177 @@
+"""``warpcatch train all``: the whole system rebuilt by one command, killed and resumed.
+
+One smoke-budget run (every stage on tiny sizes) is killed with SIGKILL once the reaching
+policy has written its first checkpoint, then resumed; the tests read that one run: each stage
+done with its manifest, the killed stage continued from its checkpoint (not restarted), a second
+call skipping every stage, and a changed upstream output marking exactly its dependants stale.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from warpcatch import pipeline as P
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
+
+
+def _train_all(run: Path, *extra, **kw):
+    return subprocess.Popen([sys.executable, "-m", "warpcatch.cli", "train", "all", "--budget", "smoke",
+                             "--out", str(run), *extra], env=ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _processes_naming(text: str) -> list[int]:
+    pids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            if text in cmd and int(d.name) != os.getpid():
+                pids.append(int(d.name))
+    return pids
+
+
+@pytest.fixture(scope="module")
+def killed_and_resumed(tmp_path_factory):
+    """The smoke run, SIGKILLed inside the reach stage after its first checkpoint, then resumed."""
+    run = tmp_path_factory.mktemp("pipeline") / "run"
+    proc = _train_all(run)
+    last = run / "reach" / "out" / "last.pt"
+    deadline = time.time() + 900
+    while not last.exists():
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() < deadline, "no reach checkpoint within 15 min"
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    killed = {"reach_done_at_kill": (run / "reach" / P.STAGE_FILE).exists(),
+              "mtimes": {s: (run / s / P.STAGE_FILE).stat().st_mtime for s in ("flights", "predictor")},
+              "last_steps": json.loads((run / "reach" / "out" / "last.json").read_text())["steps"]}
+    for _ in range(100):  # the stage's process dies with train all (its parent-death signal)
+        if not _processes_naming(str(run)):
+            break
+        time.sleep(0.1)
+    killed["orphans"] = _processes_naming(str(run))
+    refused = _train_all(run)
+    r_out, r_err = refused.communicate(timeout=300)
+    resumed = _train_all(run, "--resume")
+    out, err = resumed.communicate(timeout=1800)
+    assert resumed.returncode == 0, err[-3000:]
+    return {"run": run, "killed": killed, "refused": (refused.returncode, r_err), "stdout": out, "stderr": err}
+
+
+def test_killed_run_leaves_no_process_and_is_not_continued_by_accident(killed_and_resumed):
+    k = killed_and_resumed["killed"]
+    assert not k["reach_done_at_kill"], "the kill came after the stage finished: nothing was tested"
+    assert k["orphans"] == [], "a stage's process outlived train all"
+    rc, err = killed_and_resumed["refused"]
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1 and "stage reach was started and did not finish; --resume" in lines[0], err
+
+
+def test_resume_continues_the_killed_stage_from_its_checkpoint(killed_and_resumed):
+    run, k = killed_and_resumed["run"], killed_and_resumed["killed"]
+    out = killed_and_resumed["stdout"]
+    assert "train all [1/8] flights: inputs unchanged, skipped" in out
+    assert "train all [2/8] predictor: inputs unchanged, skipped" in out
+    assert "train all [3/8] reach: resuming" in out
+    for s in ("flights", "predictor"):  # untouched by the resume
+        assert (run / s / P.STAGE_FILE).stat().st_mtime == k["mtimes"][s]
+    log = (run / "reach" / "log.txt").read_text()
+    summary = json.loads(log[log.rindex("\n{\n") + 1:])  # the command's last output: its summary
+    assert summary["resumed_from"] == k["last_steps"] > 0  # continued, not restarted
+    doc = json.loads((run / "reach" / P.STAGE_FILE).read_text())
+    assert len(doc["attempts"]) == 2
+
+
+def test_every_stage_is_done_with_its_manifest_and_the_report(killed_and_resumed):
+    run = killed_and_resumed["run"]
+    pipe = P.Pipeline(run, budget="smoke")
+    for s in P.STAGES:
+        assert pipe.state(s) == "done", s.name
+        doc = json.loads((run / s.name / P.STAGE_FILE).read_text())
+        assert doc["inputs"]["code"] == P.code_hash() and set(doc["outputs"]) == set(s.outputs)
+        assert all(c.startswith("warpcatch ") for c in doc["commands"])
+    for name in ("reach", "grasp", "gate"):  # the policies' manifests: one lineage, no --init-from
+        man = json.loads((run / name / "out" / "model.json").read_text())
+        assert "init_from" not in man["config"] and man["steps"] >= 256
+    grasp = json.loads((run / "grasp" / "out" / "model.json").read_text())["config"]["task_config"]
+    assert grasp["reach_checkpoint"] == str(run / "reach" / "out" / "model.pt")  # the run's own modules
+    assert grasp["predictor_checkpoint"] == str(run / "predictor" / "out")
+    gate = json.loads((run / "gate" / "out" / "model.json").read_text())["config"]["task_config"]
+    assert gate["grasp_checkpoint"] == str(run / "grasp" / "out" / "model.pt")
+    rep = json.loads((run / "report.json").read_text())
+    assert [s["stage"] for s in rep["stages"]] == list(P.STAGE_NAMES) and all(s["done"] for s in rep["stages"])
+    assert set(rep["table1"]["rows"]) == {"integrated", "switch-random", "switch-0.15", "noise-5", "noise-15",
+                                          "perturbation"}
+    assert rep["table1"]["rows"]["integrated"]["paper_same_objects"] == 97.0  # the paper's ball, not its mean
+    assert "| integrated |" in (run / "report.md").read_text()
+    assert "train all: 6 stage(s) ran, 2 skipped" in killed_and_resumed["stdout"]
+
+
+def test_a_second_call_skips_every_stage(killed_and_resumed):
+    run = killed_and_resumed["run"]
+    r = _train_all(run)
+    out, err = r.communicate(timeout=600)
+    assert r.returncode == 0, err
+    assert out.count("inputs unchanged, skipped") == 8
+    assert "train all: 0 stage(s) ran, 8 skipped" in out
+
+
+def test_a_changed_output_makes_exactly_its_dependants_stale(killed_and_resumed, tmp_path):
+    import shutil
+
+    run = tmp_path / "copy"
+    shutil.copytree(killed_and_resumed["run"], run, ignore=shutil.ignore_patterns(".lock"))
+    pipe = P.Pipeline(run, budget="smoke")
+    by = {s.name: s for s in P.STAGES}
+    # a different quality network on disk: that stage is no longer done
+    with open(run / "quality" / "out" / "model.pt", "ab") as f:
+        f.write(b"\0")
+    assert pipe.state(by["quality"]) == "stale"
+    assert pipe.state(by["grasp"]) == "done"  # its input is quality's recorded output, until quality reruns
+    # ... and once quality has rerun (its stage.json records new outputs) grasp's inputs differ
+    doc = json.loads((run / "quality" / P.STAGE_FILE).read_text())
+    doc["outputs"]["model.pt"] = "0" * 64
+    (run / "quality" / P.STAGE_FILE).write_text(json.dumps(doc))
+    states = {s.name: pipe.state(s) for s in P.STAGES}
+    assert states["grasp"] == "stale"
+    assert all(states[s] == "done" for s in ("flights", "predictor", "reach", "quality_data", "gate", "table1"))
+    # another budget or recipe is another set of inputs for every stage
+    assert all(P.Pipeline(run, budget="full").state(s) != "done" for s in P.STAGES)
+    assert all(P.Pipeline(run, budget="smoke", recipe="paper").state(s) != "done" for s in P.STAGES)
+
+
+def test_two_runs_into_one_folder_the_second_is_refused(tmp_path):
+    from warpcatch.errors import WarpcatchError
+
+    with P.run_lock(tmp_path):
+        with pytest.raises(WarpcatchError, match="another `warpcatch train all` is running into this folder"):
+            with P.run_lock(tmp_path):
+                pass
+
+
+def test_the_paper_recipe_is_the_task_defaults():
+    from warpcatch.learn.recipes import get_recipe
+    from warpcatch.tasks.registry import config_class
+
+    for name in ("reach", "grasp", "gate"):
+        ours, paper = get_recipe(name), get_recipe(name, "paper")
+        assert {o.key for o in paper.task_overrides} <= {"catch_x", "catch_radius", "episode_time"}
+        assert ours.task_overrides != paper.task_overrides
+        assert not paper.ppo.mask_unused_actions
+    cfg = config_class("gate")()
+    assert cfg.grasp_prior == "none" and cfg.gate_prior == "none" and cfg.soft_catch == "paper"
+    assert cfg.reach_servo_gain == 0.0 and cfg.hold_reward == 0.0 and cfg.approach == "paper"

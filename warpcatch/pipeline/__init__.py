@@ -1,0 +1,515 @@
+"""``warpcatch train all``: the whole catching system rebuilt from nothing, stage by stage.
+
+The stages, in dependency order (paper III: predictor and reaching first, then the quality
+network from reaching rollouts, then grasping, then gating), each one folder of the run::
+
+    DIR/flights        warpcatch data flights            10,000 flights of the training objects
+    DIR/predictor      warpcatch train predictor         the system's (stream) LSTM predictor
+    DIR/reach          warpcatch train reach             PPO, the reaching policy
+    DIR/quality_data   warpcatch data quality (x2)       N x M x K reaching rollouts + the evaluation set
+    DIR/quality        warpcatch train quality           the catching pose quality network
+    DIR/grasp          warpcatch train grasp             PPO, the predictor, quality and reach frozen in the loop
+    DIR/gate           warpcatch train gate              PPO, all four frozen in the loop
+    DIR/table1         warpcatch eval table1             6 scenarios x 18 objects
+    DIR/report.md, report.json                           the run beside the shipped system
+
+Every stage is one or more ordinary ``warpcatch`` commands (run as child processes, so each is
+exactly what a person could type; ``DIR/NAME/stage.json`` records the command lines), writing
+into ``DIR/NAME/out``, their output in ``DIR/NAME/log.txt``.
+
+**Like a build system** (Make, DVC): a stage's inputs are its command lines (with the run's
+folder written as ``{run}``: a moved run keeps its hashes), the code (every file of the
+``warpcatch`` package, the robot and the object catalog: conservative, any edit reruns), the
+installed physics and learning libraries' versions, and the content hashes of the upstream
+stages' outputs. ``stage.json`` is written last, atomically, with the hash of those inputs and of
+the stage's outputs; a stage whose ``stage.json`` matches (inputs and output files) is skipped.
+
+**Resume.** Each stage writes ``DIR/NAME/inputs.json`` before it starts. A killed run leaves a
+stage with ``inputs.json`` and no ``stage.json``; ``--resume`` reruns that stage where the
+commands allow it: the PPO stages continue from their last checkpoint (``OUT/last.pt``, every
+``--checkpoint-every`` steps), losing at most one checkpoint interval; the other stages start
+again (each is minutes; they have no checkpoints of their own). Without ``--resume`` a folder
+holding an unfinished stage is refused, so a run is never continued by accident; a folder whose
+stage inputs changed is started again.
+
+**Budgets** (:data:`BUDGETS`): ``full`` is the paper's sizes (10,000 flights, 4 M steps per
+policy, N x M x K = 1000 x 20 x 10, Table I at 100 trials); ``smoke`` is every stage on tiny
+sizes (a minute or two), run by the test suite so the whole pipeline stays runnable.
+
+**Recipes** (``--recipe``): ``ours`` trains each PPO module with its recipe in
+:mod:`warpcatch.learn.recipes`; ``paper`` with the paper's modules as written (the recipes'
+``paper`` variants), so the report can put the two systems side by side.
+
+A run lock (``DIR/.lock``, ``fcntl``) keeps a second ``train all`` out of the same folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import datetime
+import hashlib
+import json
+import os
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from warpcatch.errors import WarpcatchError
+
+RUN = "{run}"  # the run's folder in command lines (substituted when a command runs)
+STAGE_FILE = "stage.json"
+INPUTS_FILE = "inputs.json"
+RUN_FILE = "run.json"
+PIPELINE_VERSION = 1
+
+
+# --- budgets --------------------------------------------------------------------------------
+# flags per stage; the PPO stages' keys are `warpcatch train NAME` flags. ``expected_s``: the
+# stage's measured wall time on the 2-core reference machine (docs/pipeline.md), for the estimate
+# of the time left; a run's own finished stages rescale it.
+BUDGETS: dict[str, dict[str, dict]] = {
+    "full": {
+        "flights": {"args": ["--n", "10000"], "expected_s": 160},
+        # the system's stream model as shipped (checkpoints/predictor_stream, docs/predictor.md)
+        "predictor": {"args": ["--mode", "stream", "--seq-len", "60", "--batch-size", "128", "--hidden", "64",
+                               "--fc", "64", "--epochs", "220", "--patience", "30", "--threads", "1"],
+                      "expected_s": 570},
+        "reach": {"args": [], "expected_s": 1230},
+        "quality_data": {"args": [], "eval_args": ["--n", "100"], "expected_s": 1030},
+        "quality": {"args": ["--torch-threads", "1"], "expected_s": 35},
+        "grasp": {"args": [], "expected_s": 2400},
+        "gate": {"args": [], "expected_s": 2650},
+        "table1": {"args": ["--trials", "100"], "expected_s": 380},
+    },
+    "smoke": {
+        "flights": {"args": ["--n", "16", "--nworld", "8"], "expected_s": 25},
+        "predictor": {"args": ["--mode", "stream", "--seq-len", "20", "--batch-size", "8", "--hidden", "8",
+                               "--fc", "8", "--epochs", "1", "--patience", "1", "--max-batches-per-epoch", "2",
+                               "--threads", "1"], "expected_s": 15},
+        "reach": {"args": ["--steps", "384", "--num-envs", "8", "--shards", "1", "--n-steps", "16",
+                           "--batch-size", "64", "--epochs", "1", "--checkpoint-every", "128",
+                           "--eval-episodes", "2"], "expected_s": 30},
+        "quality_data": {"args": ["--n", "2", "--m", "2", "--k", "2", "--nworld", "8", "--shards", "1"],
+                         "eval_args": ["--n", "2", "--m", "2", "--k", "2", "--nworld", "8", "--shards", "1"],
+                         "expected_s": 40},
+        "quality": {"args": ["--epochs", "1", "--batch-size", "4", "--torch-threads", "1"], "expected_s": 10},
+        "grasp": {"args": ["--steps", "256", "--num-envs", "8", "--shards", "1", "--n-steps", "16",
+                           "--batch-size", "64", "--epochs", "1", "--checkpoint-every", "128",
+                           "--eval-episodes", "1"], "expected_s": 60},
+        "gate": {"args": ["--steps", "256", "--num-envs", "8", "--shards", "1", "--n-steps", "16",
+                          "--batch-size", "64", "--epochs", "1", "--checkpoint-every", "128",
+                          "--eval-episodes", "1"], "expected_s": 60},
+        "table1": {"args": ["--trials", "1", "--objects", "ball", "--shards", "1", "--num-envs", "1"],
+                   "expected_s": 60},
+    },
+}
+RECIPE_VARIANTS = ("ours", "paper")
+
+
+# --- stages ---------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Stage:
+    """One stage: the ``warpcatch`` command lines it runs, what it needs, what it gives.
+
+    ``outputs`` are files under the stage's ``out`` folder whose content hashes the downstream
+    stages take as inputs (and which must still be there for the stage to count as done).
+    ``resumable``: a killed stage continues from its own checkpoint (PPO's ``last.pt``)."""
+
+    name: str
+    needs: tuple[str, ...]
+    commands: Callable[[dict, str], list[list[str]]]  # (budget entry, recipe) -> argv lists
+    outputs: tuple[str, ...]
+    resumable: bool = False
+    what: str = ""
+
+
+def _out(name: str, *rest: str) -> str:
+    return "/".join([RUN, name, "out", *rest])
+
+
+def _ppo_modules() -> list[str]:
+    """``--task`` flags pointing a catching task at the run's own frozen modules."""
+    return ["--task", f'reach_checkpoint="{_out("reach", "model.pt")}"',
+            "--task", f'quality_checkpoint="{_out("quality", "model.pt")}"',
+            "--task", f'predictor_checkpoint="{_out("predictor")}"']
+
+
+def _ppo(name: str, b: dict, recipe: str, extra=()) -> list[list[str]]:
+    return [["train", name, "--recipe", recipe, "--no-progress", "--out", _out(name), *extra, *b["args"]]]
+
+
+STAGES: tuple[Stage, ...] = (
+    Stage("flights", (), lambda b, r: [["data", "flights", "--objects", "train", "--seed", "0", "--quiet",
+                                        "--out", _out("flights"), *b["args"]]],
+          ("header.json",), what="flights of the training objects"),
+    Stage("predictor", ("flights",), lambda b, r: [["train", "predictor", "--data", _out("flights"), "--quiet",
+                                                    "--logdir", "/".join([RUN, "predictor", "tb"]),
+                                                    "--out", _out("predictor"), *b["args"]]],
+          ("predictor.pt",), what="object state predictor (stream LSTM)"),
+    Stage("reach", (), lambda b, r: _ppo("reach", b, r), ("model.pt",), resumable=True, what="reaching policy"),
+    Stage("quality_data", ("reach",), lambda b, r: [
+        ["data", "quality", "--reach", _out("reach", "model.pt"), "--seed", "0", "--quiet",
+         "--out", _out("quality_data", "train"), *b["args"]],
+        ["data", "quality", "--reach", _out("reach", "model.pt"), "--seed", "900001", "--quiet",
+         "--out", _out("quality_data", "eval"), *b["eval_args"]]],
+          ("train/header.json", "eval/header.json"), what="quality network data (reaching rollouts, eq. 1)"),
+    Stage("quality", ("quality_data",), lambda b, r: [
+        ["train", "quality", "--features", "paper", "--quiet", "--data", _out("quality_data", "train"),
+         "--eval-data", _out("quality_data", "eval"), "--out", _out("quality"), *b["args"]]],
+          ("model.pt",), what="catching pose quality network"),
+    Stage("grasp", ("predictor", "reach", "quality"), lambda b, r: _ppo("grasp", b, r, _ppo_modules()),
+          ("model.pt",), resumable=True, what="grasping policy"),
+    Stage("gate", ("grasp",), lambda b, r: _ppo("gate", b, r, [
+        *_ppo_modules(), "--task", f'grasp_checkpoint="{_out("grasp", "model.pt")}"']),
+          ("model.pt",), resumable=True, what="gating network"),
+    Stage("table1", ("grasp", "gate"), lambda b, r: [
+        ["eval", "table1", "--grasp", _out("grasp", "model.pt"), "--gate", _out("gate", "model.pt"),
+         "--out", _out("table1"), *b["args"]]],
+          ("table1.json",), what="Table I"),
+)
+STAGE_NAMES = tuple(s.name for s in STAGES)
+
+
+# --- hashing --------------------------------------------------------------------------------
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _tree_files(root: Path, patterns=("*",)) -> list[Path]:
+    out = []
+    for pat in patterns:
+        out += [p for p in root.rglob(pat) if p.is_file() and "__pycache__" not in p.parts]
+    return sorted(set(out))
+
+
+def code_hash() -> str:
+    """One hash of the code and assets every stage runs: the ``warpcatch`` package's Python files,
+    the robot and the object catalog (conservative: an edit anywhere reruns every stage)."""
+    from warpcatch.paths import ROOT
+
+    h = hashlib.sha256()
+    for sub, pats in (("warpcatch", ("*.py",)), ("robots", ("*",)), ("objects", ("*",))):
+        base = ROOT / sub
+        for p in _tree_files(base, pats):
+            h.update(str(p.relative_to(ROOT)).encode())
+            h.update(_sha256_file(p).encode())
+    return h.hexdigest()
+
+
+def environment() -> dict:
+    """The libraries a stage's numbers depend on (a different physics version retrains)."""
+    import platform
+
+    from warpcatch.learn.checkpoint import library_versions
+
+    libs = library_versions((*_LIBRARIES,))
+    return {"python": platform.python_version(), **libs}
+
+
+_LIBRARIES = ("mujoco", "mujoco-warp", "warp-lang", "numpy", "torch", "stable-baselines3")
+
+
+def _digest(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True).encode()).hexdigest()
+
+
+def output_hashes(run: Path, stage: Stage) -> dict | None:
+    """Content hashes of the stage's declared outputs (None when one is missing)."""
+    out = {}
+    for rel in stage.outputs:
+        p = run / stage.name / "out" / rel
+        if not p.is_file():
+            return None
+        out[rel] = _sha256_file(p)
+    return out
+
+
+# --- the run ----------------------------------------------------------------------------------
+def _fmt_s(s: float) -> str:
+    s = int(round(s))
+    h, m = divmod(s, 3600)
+    m, sec = divmod(m, 60)
+    return f"{h}h{m:02d}m{sec:02d}s" if h else f"{m}m{sec:02d}s"
+
+
+def _now() -> str:
+    return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+@contextlib.contextmanager
+def run_lock(run: Path):
+    """An exclusive lock on the run folder; a second run into it is one clear line."""
+    import fcntl
+
+    run.mkdir(parents=True, exist_ok=True)
+    fd = os.open(run / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise WarpcatchError(f"{run}: another `warpcatch train all` is running into this folder") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"{os.getpid()}\n".encode())
+        yield
+    finally:
+        os.close(fd)
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+    """A stage's process ends when ``train all`` does (SIGKILL included: Linux's parent-death signal)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+    os.setpgrp()  # its own process group: a Ctrl-C is forwarded once, by train all
+
+
+def run_stage_command(argv: list[str], log, env: dict) -> int:
+    """One ``warpcatch`` command as a child process, its output appended to ``log``."""
+    proc = subprocess.Popen([sys.executable, "-m", "warpcatch.cli", *argv], stdout=log, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, env=env, preexec_fn=_die_with_parent)
+    try:
+        return proc.wait()
+    except BaseException:  # Ctrl-C / SIGTERM: the stage stops as an interrupted command would (PPO saves last.pt)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(timeout=120)
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        raise
+
+
+class Pipeline:
+    """The stages of one run folder, for one budget and recipe (module docstring)."""
+
+    def __init__(self, run, budget: str = "full", recipe: str = "ours", only=None, echo=print):
+        if budget not in BUDGETS:
+            raise WarpcatchError(f"--budget {budget!r}: expected one of {', '.join(BUDGETS)}")
+        if recipe not in RECIPE_VARIANTS:
+            raise WarpcatchError(f"--recipe {recipe!r}: expected one of {', '.join(RECIPE_VARIANTS)}")
+        self.run = Path(run).absolute()
+        if any(c in str(self.run) for c in '"\\\n'):  # the path goes into TOML strings of --task flags
+            raise WarpcatchError(f"--out {run}: the run folder's path may not hold quotes, backslashes or newlines")
+        self.budget, self.recipe = budget, recipe
+        self.echo = echo
+        self.stages = [s for s in STAGES if only is None or s.name in only]
+        self._code = None
+
+    # what a stage would run, and its inputs
+    def commands(self, stage: Stage) -> list[list[str]]:
+        return stage.commands(BUDGETS[self.budget][stage.name], self.recipe)
+
+    def concrete(self, argv: list[str]) -> list[str]:
+        return [a.replace(RUN, str(self.run)) for a in argv]
+
+    def inputs(self, stage: Stage) -> dict:
+        if self._code is None:
+            self._code = {"code": code_hash(), "environment": environment()}
+        upstream = {}
+        for dep in stage.needs:
+            doc = _read_json(self.run / dep / STAGE_FILE)
+            upstream[dep] = None if doc is None else doc.get("outputs")
+        return {"stage": stage.name, "pipeline_version": PIPELINE_VERSION, "budget": self.budget,
+                "recipe": self.recipe, "commands": self.commands(stage), **self._code, "upstream": upstream}
+
+    def state(self, stage: Stage) -> str:
+        """done (skippable), partial (started, not finished, same inputs), stale, or new."""
+        folder = self.run / stage.name
+        want = _digest(self.inputs(stage))
+        doc = _read_json(folder / STAGE_FILE)
+        if doc is not None and doc.get("inputs_hash") == want and output_hashes(self.run, stage) == doc.get("outputs"):
+            return "done"
+        started = _read_json(folder / INPUTS_FILE)
+        if started is not None and doc is None:
+            return "partial" if started.get("inputs_hash") == want else "stale"
+        return "stale" if folder.exists() else "new"
+
+    def check_start(self, resume: bool) -> None:
+        """Refuse a folder with an unfinished stage unless ``resume`` (module docstring)."""
+        for stage in self.stages:
+            st = self.state(stage)
+            if st == "partial" and not resume:
+                raise WarpcatchError(f"{self.run}: stage {stage.name} was started and did not finish; "
+                                     f"--resume continues it (or choose another --out)")
+
+    def execute(self, resume: bool = False) -> dict:
+        """Run every stage that is not done, in order; return the run's summary."""
+        t_run = time.time()
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        budget = BUDGETS[self.budget]
+        exp = {s.name: float(budget[s.name]["expected_s"]) for s in self.stages}
+        results: dict[str, dict] = {}
+        scale_num = scale_den = 0.0  # measured / expected over the stages this run ran
+        n = len(self.stages)
+        with run_lock(self.run):
+            self.check_start(resume)
+            from warpcatch.io_util import write_json_atomic
+
+            write_json_atomic(self.run / RUN_FILE, {
+                "format": "warpcatch-train-all", "version": PIPELINE_VERSION, "budget": self.budget,
+                "recipe": self.recipe, "stages": [s.name for s in self.stages], "started": _now(),
+                "command": " ".join(["warpcatch", *map(shlex.quote, sys.argv[1:])]) if sys.argv else None})
+            for i, stage in enumerate(self.stages, 1):
+                st = self.state(stage)
+                tag = f"train all [{i}/{n}] {stage.name}"
+                if st == "done":
+                    doc = _read_json(self.run / stage.name / STAGE_FILE)
+                    results[stage.name] = {"status": "skipped", "wall_time_s": doc.get("wall_time_s")}
+                    self.echo(f"{tag}: inputs unchanged, skipped")
+                    continue
+                scale = scale_num / scale_den if scale_den else 1.0
+                left = sum(exp[s.name] for s in self.stages[i - 1:]
+                           if results.get(s.name, {}).get("status") != "skipped") * scale
+                how = "resuming" if st == "partial" else "start"
+                self.echo(f"{tag}: {how} ({stage.what}; expected ~{_fmt_s(exp[stage.name] * scale)}; "
+                          f"elapsed {_fmt_s(time.time() - t_run)}, left ~{_fmt_s(left)})")
+                wall = self._run_stage(stage, st, env)
+                results[stage.name] = {"status": "resumed" if st == "partial" else "ran", "wall_time_s": wall}
+                if st != "partial":  # a resumed stage's time is not the whole stage's
+                    scale_num += wall
+                    scale_den += exp[stage.name]
+                scale = scale_num / scale_den if scale_den else 1.0
+                left = sum(exp[s.name] for s in self.stages[i:]) * scale
+                self.echo(f"{tag}: done in {_fmt_s(wall)} (elapsed {_fmt_s(time.time() - t_run)}, "
+                          f"left ~{_fmt_s(left)})")
+            summary = {"run": str(self.run), "budget": self.budget, "recipe": self.recipe,
+                       "wall_time_s": round(time.time() - t_run, 1), "stages": results}
+            if any(s.name == "table1" for s in self.stages):
+                from warpcatch.pipeline.report import write_report
+
+                rep = write_report(self.run)
+                summary["report"] = rep["paths"]
+            self.echo(f"train all: {sum(r['status'] != 'skipped' for r in results.values())} stage(s) ran, "
+                      f"{sum(r['status'] == 'skipped' for r in results.values())} skipped, "
+                      f"{_fmt_s(time.time() - t_run)} in all; " + (
+                          f"report {summary['report']['md']}" if "report" in summary else f"outputs in {self.run}"))
+            return summary
+
+    def _run_stage(self, stage: Stage, state: str, env: dict) -> float:
+        from warpcatch.io_util import write_json_atomic
+
+        folder = self.run / stage.name
+        if state != "partial" or not stage.resumable:
+            shutil.rmtree(folder, ignore_errors=True)  # stale, new or not resumable: from the start
+        folder.mkdir(parents=True, exist_ok=True)
+        inputs = self.inputs(stage)
+        want = _digest(inputs)
+        prior = _read_json(folder / INPUTS_FILE) if state == "partial" else None
+        attempts = (prior or {}).get("attempts", []) + [{"started": _now(), "pid": os.getpid()}]
+        write_json_atomic(folder / INPUTS_FILE, {"inputs_hash": want, "inputs": inputs, "attempts": attempts})
+        t0 = time.time()
+        cmds = self.commands(stage)
+        with open(folder / "log.txt", "ab") as log:
+            for argv in cmds:
+                real = self.concrete(argv)
+                log.write(f"\n$ warpcatch {shlex.join(real)}\n".encode())
+                log.flush()
+                rc = run_stage_command(real, log, env)
+                if rc != 0:
+                    tail = _log_tail(folder / "log.txt")
+                    raise WarpcatchError(f"train all: stage {stage.name} failed (exit code {rc}: "
+                                         f"`warpcatch {shlex.join(real)}`): {tail} (log: {folder / 'log.txt'})")
+        wall = time.time() - t0
+        outs = output_hashes(self.run, stage)
+        if outs is None:
+            raise WarpcatchError(f"train all: stage {stage.name} finished without its outputs "
+                                 f"({', '.join(stage.outputs)} in {folder / 'out'})")
+        # a killed attempt's time is not known (its PPO checkpoint's wall time is in the model's manifest)
+        total = wall + sum(float(a.get("wall_time_s") or 0.0) for a in attempts[:-1])
+        attempts[-1]["wall_time_s"] = round(wall, 1)
+        write_json_atomic(folder / INPUTS_FILE, {"inputs_hash": want, "inputs": inputs, "attempts": attempts})
+        write_json_atomic(folder / STAGE_FILE, {
+            "format": "warpcatch-stage", "version": PIPELINE_VERSION, "stage": stage.name,
+            "commands": ["warpcatch " + shlex.join(a) for a in cmds], "inputs_hash": want, "inputs": inputs,
+            "outputs": outs, "attempts": attempts, "wall_time_s": round(total, 1), "finished": _now(),
+            "commit": _git_commit()})
+        return wall
+
+
+def _git_commit():
+    from warpcatch.learn.checkpoint import git_commit
+
+    return git_commit()
+
+
+def _log_tail(path: Path) -> str:
+    try:
+        lines = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
+    except OSError:
+        return ""
+    errs = [ln for ln in lines if ln.startswith("warpcatch: error:")]
+    return (errs[-1] if errs else (lines[-1] if lines else "")).strip()[:300]
+
+
+# --- CLI ------------------------------------------------------------------------------------
+def add_train_arguments(p: argparse.ArgumentParser) -> None:
+    p.description = ("Rebuild the whole catching system: flights -> predictor -> reach -> quality data -> quality "
+                     "-> grasp -> gate -> Table I, each stage a folder of --out with a manifest of its inputs' "
+                     "hashes; a stage whose inputs have not changed is skipped (docs/pipeline.md).")
+    p.add_argument("--out", default="runs/all", help="run folder (default runs/all)")
+    p.add_argument("--budget", default="full", choices=tuple(BUDGETS),
+                   help="full: the paper's sizes (about 2.5 h on 2 cores); smoke: tiny, every stage (default full)")
+    p.add_argument("--recipe", default="ours", choices=RECIPE_VARIANTS,
+                   help="ours: warpcatch/learn/recipes.py; paper: the paper's modules as written (default ours)")
+    p.add_argument("--resume", action="store_true", help="continue a killed run (a stage started and not finished)")
+    p.add_argument("--stages", default=None, metavar="A,B",
+                   help=f"only these stages, in order (default all: {','.join(STAGE_NAMES)}); their inputs must exist")
+    p.add_argument("--dry-run", action="store_true", help="print each stage's state and commands, run nothing")
+
+
+def _stage_list(text: str | None):
+    if text is None:
+        return None
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [t for t in names if t not in STAGE_NAMES]
+    if not names or bad:
+        raise WarpcatchError(f"--stages {text!r}: expected names from {', '.join(STAGE_NAMES)}")
+    return set(names)
+
+
+def train_main(args) -> int:
+    from warpcatch.io_util import json_text, keep_outputs, prepare_dir
+    from warpcatch.paths import CHECKPOINTS
+
+    run = Path(args.out)
+    if CHECKPOINTS.resolve() in (run.absolute().resolve(), *run.absolute().resolve().parents):
+        raise WarpcatchError(f"--out {args.out}: inside the shipped checkpoints/ (a run writes elsewhere; "
+                             f"shipping is a copy, docs/pipeline.md)")
+    pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(args.stages))
+    if args.dry_run:
+        for s in pipe.stages:
+            print(f"{s.name}: {pipe.state(s)}" if run.exists() else f"{s.name}: new")
+            for a in pipe.commands(s):
+                print("  warpcatch " + shlex.join(pipe.concrete(a)))
+        return 0
+    prepare_dir(run, "run folder")
+    if run.exists() and any(run.iterdir()):
+        keep_outputs()  # an earlier run's stages are not this command's to remove
+    pipe.check_start(args.resume)
+    keep_outputs()
+    summary = pipe.execute(resume=args.resume)
+    print(json_text(summary))
+    return 0

@@ -1,0 +1,139 @@
+"""The one-page report of a ``warpcatch train all`` run: every stage, its time and its figure,
+beside the shipped system's and the paper's (``DIR/report.md`` and ``DIR/report.json``).
+
+Read only from the run's files (each stage's ``stage.json`` and its outputs' manifests) and the
+shipped checkpoints' manifests, so it can be rewritten at any time
+(:func:`write_report`). The paper's Table I figure of a row is its mean over the objects the
+run threw (the paper's per-object cells), not its 18-object mean, when the run threw fewer.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from warpcatch.paths import shipped_checkpoint
+
+
+def _read(path: Path):
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _get(doc, *keys):
+    for k in keys:
+        if not isinstance(doc, dict):
+            return None
+        doc = doc.get(k)
+    return doc
+
+
+def module_figures(manifests: dict) -> dict:
+    """The headline figure of each module from its manifest (None where it has none)."""
+    pred, reach, qual, grasp, gate = (manifests.get(k) for k in ("predictor", "reach", "quality", "grasp", "gate"))
+    lstm = _get(pred, "evaluation", "position_error_m", "lstm")
+    at = None if not isinstance(lstm, dict) else lstm.get("0.2")
+    return {
+        "predictor_position_error_mm_0.2s": None if at is None else 1000.0 * at,
+        "reach_success_rate": _get(reach, "evaluation", "success_rate"),
+        "quality_spearman_median": _get(qual, "evaluation", "spearman_median"),
+        "quality_top1_regret_median": _get(qual, "evaluation", "top1_regret_median"),
+        "grasp_success_rate": _get(grasp, "evaluation", "success_rate"),
+        "gate_success_rate": _get(gate, "evaluation", "success_rate"),
+        "steps": {k: _get(manifests.get(k), "steps") for k in ("reach", "grasp", "gate")},
+    }
+
+
+def _run_manifests(run: Path) -> dict:
+    return {"predictor": _read(run / "predictor" / "out" / "predictor.json"),
+            "reach": _read(run / "reach" / "out" / "model.json"),
+            "quality": _read(run / "quality" / "out" / "model.json"),
+            "grasp": _read(run / "grasp" / "out" / "model.json"),
+            "gate": _read(run / "gate" / "out" / "model.json")}
+
+
+def _shipped_manifests() -> dict:
+    return {"predictor": _read(shipped_checkpoint("predictor_stream") / "predictor.json"),
+            **{k: _read(shipped_checkpoint(k) / "model.json") for k in ("reach", "quality", "grasp", "gate")}}
+
+
+def build_report(run) -> dict:
+    """The report as plain data (see the module docstring)."""
+    from warpcatch.evaluation.table1 import PAPER_TABLE1, paper_value
+    from warpcatch.pipeline import STAGE_FILE, STAGES, _read_json
+
+    run = Path(run)
+    meta = _read_json(run / "run.json") or {}
+    stages = []
+    for s in STAGES:
+        doc = _read_json(run / s.name / STAGE_FILE)
+        stages.append({"stage": s.name, "what": s.what, "done": doc is not None,
+                       "wall_time_s": None if doc is None else doc.get("wall_time_s"),
+                       "commands": None if doc is None else doc.get("commands")})
+    t1 = _read(run / "table1" / "out" / "table1.json")
+    rows = {}
+    objects = list((t1 or {}).get("objects") or [])
+    shipped_t1 = _get(_read(shipped_checkpoint("gate") / "model.json"), "evaluation_table1") or {}
+    shipped_means = shipped_t1.get("mean_success_percent") or {}
+    for sc in PAPER_TABLE1:
+        ours = _get(t1, "table", sc, "avg")
+        paper_vals = [paper_value(sc, ob) for ob in objects]
+        paper = (sum(paper_vals) / len(paper_vals)) if objects and None not in paper_vals else (
+            None if objects else paper_value(sc))
+        rows[sc] = {"run": ours, "shipped_18_objects": shipped_means.get(sc), "paper_same_objects": paper}
+    run_fig = module_figures(_run_manifests(run))
+    ship_fig = module_figures(_shipped_manifests())
+    return {"run": str(run), "budget": meta.get("budget"), "recipe": meta.get("recipe"), "stages": stages,
+            "total_stage_time_s": round(sum(s["wall_time_s"] or 0.0 for s in stages), 1),
+            "modules": {"run": run_fig, "shipped": ship_fig},
+            "table1": {"objects": objects, "trials": (t1 or {}).get("trials"), "rows": rows,
+                       "shipped_trials": shipped_t1.get("trials"), "shipped_command": shipped_t1.get("command")}}
+
+
+def _f(v, fmt="{:.3f}"):
+    return "" if v is None else fmt.format(v)
+
+
+def report_markdown(rep: dict) -> str:
+    from warpcatch.pipeline import _fmt_s
+
+    lines = [f"# `warpcatch train all` report: {rep['run']}", "",
+             f"Budget `{rep['budget']}`, recipe `{rep['recipe']}`. Stage times sum to "
+             f"{_fmt_s(rep['total_stage_time_s'])}.", "", "| stage | what | time | command(s) |", "|---|---|---|---|"]
+    for s in rep["stages"]:
+        cmds = "<br>".join(f"`{c}`" for c in (s["commands"] or [])) or "(not run)"
+        t = _fmt_s(s["wall_time_s"]) if s["wall_time_s"] is not None else ""
+        lines.append(f"| {s['stage']} | {s['what']} | {t} | {cmds} |")
+    m_run, m_ship = rep["modules"]["run"], rep["modules"]["shipped"]
+    lines += ["", "## Modules", "", "| figure | this run | shipped |", "|---|---|---|"]
+    for key in ("predictor_position_error_mm_0.2s", "reach_success_rate", "quality_spearman_median",
+                "quality_top1_regret_median", "grasp_success_rate", "gate_success_rate"):
+        lines.append(f"| {key} | {_f(m_run.get(key), '{:.4g}')} | {_f(m_ship.get(key), '{:.4g}')} |")
+    for k in ("reach", "grasp", "gate"):
+        lines.append(f"| {k} PPO steps | {m_run['steps'].get(k) or ''} | {m_ship['steps'].get(k) or ''} |")
+    t = rep["table1"]
+    objs = t["objects"]
+    lines += ["", "## Table I (success, %)", "",
+              f"This run: {len(objs)} object(s) x {t['trials']} throws"
+              + (f" ({', '.join(objs)})" if 0 < len(objs) < 18 else "")
+              + f". Shipped: 18 objects x {t['shipped_trials']} (`{t['shipped_command']}`). Paper: its mean over "
+              "the same objects.", "",
+              "| scenario | this run | shipped | paper |", "|---|---|---|---|"]
+    for sc, r in t["rows"].items():
+        lines.append(f"| {sc} | {_f(r['run'], '{:.1f}')} | {_f(r['shipped_18_objects'], '{:.1f}')} | "
+                     f"{_f(r['paper_same_objects'], '{:.1f}')} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(run) -> dict:
+    """``DIR/report.md`` and ``DIR/report.json``, atomically; returns the report with its paths."""
+    from warpcatch.io_util import write_json_atomic, write_text_atomic
+
+    run = Path(run)
+    rep = build_report(run)
+    write_json_atomic(run / "report.json", rep)
+    write_text_atomic(run / "report.md", report_markdown(rep))
+    rep["paths"] = {"md": str(run / "report.md"), "json": str(run / "report.json")}
+    return rep
