@@ -184,8 +184,8 @@ def test_tasks_with_the_stream_predictor_read_each_sample_once(name, noise):
     the window mode would build from the samples the task gave; ~6 s each."""
     import torch
 
-    from warpcatch.learn.flights import finite_difference_states
     from warpcatch.paths import shipped_checkpoint
+    from warpcatch.states import finite_difference_states
     from warpcatch.tasks.registry import make_task
 
     torch.set_num_threads(1)

@@ -596,9 +596,9 @@ def test_controller_with_the_stream_predictor_reads_each_measurement_once(scene)
     LSTM state is a fresh stream's after every measured state; a reset world starts afresh."""
     import torch
 
-    from warpcatch.learn.flights import finite_difference_states
     from warpcatch.learn.predictor import Predictor
     from warpcatch.paths import shipped_checkpoint
+    from warpcatch.states import finite_difference_states
 
     model = Predictor.load(shipped_checkpoint("predictor_stream"))
     s = CatchingSystem(Linear(19, 6, 1, bias=0.3), closest_scorer, model, Linear(39, 22, 2, bias=0.2), n=2,

@@ -80,7 +80,7 @@ def test_actions_the_task_did_not_execute_do_not_move_the_policy(tmp_path, mask)
     the actor moves too."""
     import torch
 
-    from warpcatch.learn.checkpoint import load_checkpoint
+    from warpcatch.nets.checkpoint import load_checkpoint
 
     cfg = PPOConfig(total_steps=128, n_steps=16, batch_size=32, n_epochs=2, net_arch=(8, 8), checkpoint_every=10**6,
                     mask_unused_actions=mask, curve_window=4)

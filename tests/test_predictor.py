@@ -12,9 +12,9 @@ from warpcatch import cli
 from warpcatch import geometry as GM
 from warpcatch.errors import WarpcatchError
 from warpcatch.learn import baselines as B
-from warpcatch.learn import checkpoint as CK
 from warpcatch.learn import flights as F
 from warpcatch.learn import predictor as P
+from warpcatch.nets import checkpoint as CK
 
 torch.set_num_threads(1)
 DT = F.DT

@@ -297,8 +297,8 @@ def test_train_interrupt_resume_and_eval_json(tmp_path, capsys):
 
 def test_checkpoint_that_does_not_fit_is_a_clear_error(tmp_path, capsys):
     from warpcatch.cli import main
-    from warpcatch.learn import checkpoint as CK
     from warpcatch.learn.reach import DEFAULT_CHECKPOINT
+    from warpcatch.nets import checkpoint as CK
 
     # the shipped policy's weights, but a manifest that names twice its layer widths
     shipped = CK.load_checkpoint(DEFAULT_CHECKPOINT)

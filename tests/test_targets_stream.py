@@ -11,9 +11,9 @@ from stand_ins import closest_scorer
 
 from warpcatch.errors import WarpcatchError
 from warpcatch.geometry import quat_mul, rotvec_to_quat
-from warpcatch.learn.flights import finite_difference_states
 from warpcatch.learn.predictor import Predictor
 from warpcatch.paths import shipped_checkpoint
+from warpcatch.states import finite_difference_states
 from warpcatch.system.targets import DT, TargetSelector
 from warpcatch.tasks.reach import ballistic_state
 

@@ -392,7 +392,7 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
         # the policy's episode with exact observations (a noise its training mixed in is Table I's to measure)
         opts = without_scenario(policy.extra.get("task_config") or opts, ("switch_time",))
     if predictor is not None:
-        from warpcatch.learn.predictor import Predictor
+        from warpcatch.nets.predictor import Predictor
 
         Predictor.load(predictor)  # a missing or broken checkpoint fails now, in one line
         opts["predictor_checkpoint"] = str(predictor)

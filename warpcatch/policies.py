@@ -62,7 +62,7 @@ def load_policy(path, default_name: str = MODEL_NAME) -> PolicyRunner:
     import gymnasium as gym
     from stable_baselines3.common.policies import ActorCriticPolicy
 
-    from warpcatch.learn.checkpoint import load_checkpoint, load_state_into, resolve_path
+    from warpcatch.nets.checkpoint import load_checkpoint, load_state_into, resolve_path
 
     p = resolve_path(path, default_name)
     if not p.is_file() and p.name == MODEL_NAME and (p.parent / LAST_NAME).is_file():

@@ -148,7 +148,7 @@ class QualityScorer:
 
 def load_quality(path=DEFAULT_CHECKPOINT, dtype: str = "float32") -> QualityScorer:
     """Load a quality network checkpoint (a ``model.pt`` or the folder holding one)."""
-    from warpcatch.learn.checkpoint import load_checkpoint, load_state_into
+    from warpcatch.nets.checkpoint import load_checkpoint, load_state_into
 
     ck = load_checkpoint(path, MODEL_NAME)
     ex = ck.extra

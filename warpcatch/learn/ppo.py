@@ -106,7 +106,7 @@ def _load_rms(rms, sd: dict, prefix: str) -> None:
 
 
 def _policy_extra(cfg: PPOConfig, venv, obs_dim: int, act_dim: int, task: str, task_config) -> dict:
-    from warpcatch.learn.checkpoint import _plain
+    from warpcatch.nets.checkpoint import _plain
 
     space = venv.observation_space
     aspace = venv.action_space
@@ -210,7 +210,7 @@ def train_ppo(
     from tqdm import tqdm
 
     from warpcatch.io_util import keep_outputs, prepare_dir
-    from warpcatch.learn.checkpoint import (
+    from warpcatch.nets.checkpoint import (
         _plain,
         command_line,
         git_commit,
@@ -274,7 +274,7 @@ def train_ppo(
 
     steps0, wall0, curve = 0, 0.0, []
     if state is not None:
-        from warpcatch.learn.checkpoint import load_state_into
+        from warpcatch.nets.checkpoint import load_state_into
 
         sd = state.state_dict
         load_state_into(model.policy, {k[len("policy."):]: v for k, v in sd.items() if k.startswith("policy.")}, last)
@@ -291,7 +291,7 @@ def train_ppo(
         curve = list(state.extra.get("curve", []))
         model.num_timesteps = steps0
     elif init is not None:  # fine-tune: the weights and normalisation, nothing of the old run's progress
-        from warpcatch.learn.checkpoint import load_state_into
+        from warpcatch.nets.checkpoint import load_state_into
 
         sd = init.state_dict
         pol = {k[len("policy."):]: v for k, v in sd.items() if k.startswith("policy.")}

@@ -504,7 +504,7 @@ def train(cfg: QualityConfig, data: QualityData, out, progress: bool = True, log
     import torch
     from tqdm import tqdm
 
-    from warpcatch.learn.checkpoint import command_line, git_commit, make_manifest, save_checkpoint
+    from warpcatch.nets.checkpoint import command_line, git_commit, make_manifest, save_checkpoint
     from warpcatch.quality import make_network
 
     commit = git_commit()
@@ -728,7 +728,7 @@ def _data_config(args, base=None) -> QualityDataConfig:
 
 
 def make_dataset(cfg: QualityDataConfig, out, reach=None, progress: bool = True, ray: str | None = None) -> dict:
-    from warpcatch.learn.checkpoint import _plain, command_line, git_commit
+    from warpcatch.nets.checkpoint import _plain, command_line, git_commit
     from warpcatch.sim import check_device
 
     check_device(cfg.device)
@@ -785,7 +785,7 @@ def train_main(args) -> int:
     keep_outputs()
     res = {"training": facts}
     if not args.no_eval:
-        from warpcatch.learn.checkpoint import update_manifest
+        from warpcatch.nets.checkpoint import update_manifest
         from warpcatch.quality import load_quality
 
         ev = eval_report(load_quality(out), _eval_data(args.eval_data, progress=not args.quiet))

@@ -193,25 +193,51 @@ def _tree_files(root: Path, patterns=("*",)) -> list[Path]:
     return sorted(set(out))
 
 
-def code_hash() -> str:
-    """One hash of the code and assets every stage runs: the ``warpcatch`` package's Python files,
-    the robot and the object catalog (conservative: an edit anywhere reruns every stage)."""
+# what the stages run: the package's Python files, the robot and the object catalog (hashed:
+# conservative, an edit anywhere reruns every stage), and the shipped checkpoints (copied into the
+# snapshot for the defaults a command falls back on; the stages name the run's own modules)
+CODE_TREES = (("warpcatch", ("*.py",)), ("robots", ("*",)), ("objects", ("*",)))
+SNAPSHOT_TREES = (*CODE_TREES, ("checkpoints", ("*",)))
+
+
+def code_files(root: Path | None = None, trees=CODE_TREES) -> list[tuple[str, Path]]:
     from warpcatch.paths import ROOT
 
+    root = Path(root or ROOT)
+    return [(str(p.relative_to(root)), p) for sub, pats in trees for p in _tree_files(root / sub, pats)]
+
+
+def code_hash(root: Path | None = None) -> str:
+    """One hash of the code and assets every stage runs (:data:`CODE_TREES`) under ``root``
+    (default: this package's repository)."""
     h = hashlib.sha256()
-    for sub, pats in (("warpcatch", ("*.py",)), ("robots", ("*",)), ("objects", ("*",))):
-        base = ROOT / sub
-        for p in _tree_files(base, pats):
-            h.update(str(p.relative_to(ROOT)).encode())
-            h.update(_sha256_file(p).encode())
+    for rel, p in code_files(root):
+        h.update(rel.encode())
+        h.update(_sha256_file(p).encode())
     return h.hexdigest()
+
+
+def snapshot_code(dest: Path) -> str:
+    """Copy the code the stages run into ``dest`` (replacing an older snapshot) and return its hash.
+
+    The stages import warpcatch from there (``PYTHONPATH``), so edits to the repository while a
+    long run trains do not change what its later stages run, nor make its manifests lie."""
+    tmp = dest.with_name(dest.name + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    for rel, p in code_files(trees=SNAPSHOT_TREES):
+        q = tmp / rel
+        q.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(p, q)
+    shutil.rmtree(dest, ignore_errors=True)
+    os.replace(tmp, dest)
+    return code_hash(dest)
 
 
 def environment() -> dict:
     """The libraries a stage's numbers depend on (a different physics version retrains)."""
     import platform
 
-    from warpcatch.learn.checkpoint import library_versions
+    from warpcatch.nets.checkpoint import library_versions
 
     libs = library_versions((*_LIBRARIES,))
     return {"python": platform.python_version(), **libs}
@@ -317,6 +343,7 @@ class Pipeline:
         self.echo = echo
         self.stages = [s for s in STAGES if only is None or s.name in only]
         self._code = None
+        self.code_root: Path | None = None  # the snapshot the stages run (execute), else the repository
 
     # what a stage would run, and its inputs
     def commands(self, stage: Stage) -> list[list[str]]:
@@ -327,7 +354,7 @@ class Pipeline:
 
     def inputs(self, stage: Stage) -> dict:
         if self._code is None:
-            self._code = {"code": code_hash(), "environment": environment()}
+            self._code = {"code": code_hash(self.code_root), "environment": environment()}
         upstream = {}
         for dep in stage.needs:
             doc = _read_json(self.run / dep / STAGE_FILE)
@@ -358,19 +385,30 @@ class Pipeline:
     def execute(self, resume: bool = False) -> dict:
         """Run every stage that is not done, in order; return the run's summary."""
         t_run = time.time()
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         budget = BUDGETS[self.budget]
         exp = {s.name: float(budget[s.name]["expected_s"]) for s in self.stages}
         results: dict[str, dict] = {}
         scale_num = scale_den = 0.0  # measured / expected over the stages this run ran
         n = len(self.stages)
         with run_lock(self.run):
-            self.check_start(resume)
+            self.check_start(resume)  # against the repository's code
             from warpcatch.io_util import write_json_atomic
+
+            commit = _git_commit()
+            self.code_root = self.run / "code"
+            snap = snapshot_code(self.code_root)
+            self._code = None
+            if snap != code_hash():
+                raise WarpcatchError("train all: the code changed while it was copied; run again")
+            env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(self.code_root),
+                   "WARPCATCH_COMMIT": commit or ""}
+            if not commit:
+                env.pop("WARPCATCH_COMMIT")
 
             write_json_atomic(self.run / RUN_FILE, {
                 "format": "warpcatch-train-all", "version": PIPELINE_VERSION, "budget": self.budget,
                 "recipe": self.recipe, "stages": [s.name for s in self.stages], "started": _now(),
+                "commit": commit, "code": snap,
                 "command": " ".join(["warpcatch", *map(shlex.quote, sys.argv[1:])]) if sys.argv else None})
             for i, stage in enumerate(self.stages, 1):
                 st = self.state(stage)
@@ -445,12 +483,12 @@ class Pipeline:
             "format": "warpcatch-stage", "version": PIPELINE_VERSION, "stage": stage.name,
             "commands": ["warpcatch " + shlex.join(a) for a in cmds], "inputs_hash": want, "inputs": inputs,
             "outputs": outs, "attempts": attempts, "wall_time_s": round(total, 1), "finished": _now(),
-            "commit": _git_commit()})
+            "commit": env.get("WARPCATCH_COMMIT")})
         return wall
 
 
 def _git_commit():
-    from warpcatch.learn.checkpoint import git_commit
+    from warpcatch.nets.checkpoint import git_commit
 
     return git_commit()
 

@@ -264,7 +264,7 @@ class CatchingSystem:
     it is a residual on the hand-coded switch, and that switch's T: ``GateConfig.gate_prior``
     and ``gate_prior_time``, which ``switch_time`` does not change);
     ``quality``: a scorer as :class:`~warpcatch.quality.QualityScorer`; ``predictor``: with
-    ``window`` and ``predict_trajectory`` (:class:`~warpcatch.learn.predictor.Predictor`), or a
+    ``window`` and ``predict_trajectory`` (:class:`~warpcatch.nets.predictor.Predictor`), or a
     stream-mode ``Predictor`` (``mode == "stream"``, its ``stream(n)``: see
     :mod:`warpcatch.system.targets`).
     ``mode``: "switch" or "gate" (default: "gate" when a gate is given). ``objects``: the

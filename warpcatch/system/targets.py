@@ -5,7 +5,7 @@ predicted and the target pose the quality network chose on it:
 
 1. ``update(...)`` takes the last ``window + 2`` object poses at 100 Hz (two more than the
    predictor's window, for the finite-difference velocities and accelerations of
-   :func:`warpcatch.learn.flights.finite_difference_states`), the newest one's time, and the
+   :func:`warpcatch.states.finite_difference_states`), the newest one's time, and the
    current hand pose.
 2. A world's trajectory is predicted again when ``predict_every`` updates have passed since
    its last prediction, or at once when the newest measured position is more than
@@ -26,7 +26,7 @@ The predictor's two modes (``predictor.mode``, :mod:`warpcatch.learn.predictor`)
   a prediction reads the ``window`` finite-difference states of the given poses afresh
   (``predictor.predict_trajectory(states, ...)``).
 * ``stream`` (``checkpoints/predictor_stream``): the selector keeps one
-  :class:`~warpcatch.learn.predictor.PredictorStream` for its ``n`` worlds, and every update
+  :class:`~warpcatch.nets.predictor.PredictorStream` for its ``n`` worlds, and every update
   advances it, whether or not the world predicts then: each world observes, in time order,
   exactly the 100 Hz states it has not read yet (``observed_time`` is the time of the newest
   pose it read; the given poses are 100 Hz apart, so the newest ``round((time -
@@ -119,7 +119,7 @@ class TargetSelector:
         """Stream mode: the masked worlds' streams read the states of the given poses they have
         not read yet, in time order (module docstring)."""
         from warpcatch.geometry import make_quat_continuous
-        from warpcatch.learn.flights import finite_difference_states
+        from warpcatch.states import finite_difference_states
 
         n, k = self.n, self.window  # the given poses make ``window`` states
         with np.errstate(invalid="ignore"):
@@ -153,7 +153,7 @@ class TargetSelector:
         """Update the worlds in ``mask`` (default all) from their last ``window + 2`` poses
         ``pos`` (n, k, 3), ``quat`` (n, k, 4), ``time`` (n,) of the newest; returns the bool mask
         of worlds that have a target now."""
-        from warpcatch.learn.flights import finite_difference_states
+        from warpcatch.states import finite_difference_states
 
         n = self.n
         m = np.ones(n, bool) if mask is None else np.asarray(mask, bool).copy()
@@ -246,7 +246,7 @@ SYSTEM_PREDICTOR = "predictor_stream"
 def load_modules(reach=None, quality=None, predictor=None, quality_dtype: str = "float32"):
     """The shipped (or given) reaching policy, quality network and predictor
     (:data:`SYSTEM_PREDICTOR` by default), frozen."""
-    from warpcatch.learn.predictor import Predictor
+    from warpcatch.nets.predictor import Predictor
     from warpcatch.paths import shipped_checkpoint
     from warpcatch.policies import load_policy
     from warpcatch.quality import load_quality

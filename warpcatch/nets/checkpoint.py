@@ -62,7 +62,12 @@ def manifest_path(pt_path) -> Path:
 
 
 def git_commit(cwd=None) -> str | None:
-    """The commit of the source tree (``-dirty`` appended if it has local changes), or None."""
+    """The commit of the source tree (``-dirty`` appended if it has local changes), or None.
+
+    ``$WARPCATCH_COMMIT``, when set, is the answer: ``warpcatch train all`` runs its stages from a
+    snapshot of the code outside the repository and passes the commit the snapshot was taken at."""
+    if cwd is None and os.environ.get("WARPCATCH_COMMIT"):
+        return os.environ["WARPCATCH_COMMIT"]
     cwd = cwd or Path(__file__).resolve().parent
     try:
         rev = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True,
@@ -110,6 +115,8 @@ def command_line(argv=None) -> str:
     """The command that is running, as a shell-quoted string (for the manifest)."""
     argv = sys.argv if argv is None else argv
     prog = Path(argv[0]).name if argv else "python"
+    if prog in ("cli.py", "__main__.py") and Path(argv[0]).parent.name == "warpcatch":
+        prog = "warpcatch"  # `python -m warpcatch.cli` (the stages of `warpcatch train all`)
     return " ".join([prog] + [shlex.quote(a) for a in argv[1:]])
 
 
