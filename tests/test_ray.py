@@ -152,3 +152,43 @@ def test_a_worker_that_keeps_dying_is_one_error(cluster):
         with pytest.raises(WarpcatchError, match=r"Ray worker AlwaysDies died in work\(\) of task 0") as e:
             pool.run("work", [(0, (1,))])
     assert "\n" not in str(e.value)
+
+
+def test_vec_env_shards_on_ray_step_the_same_worlds(cluster):
+    """The PPO commands' environment shards as Ray actors (``--ray``): the same observations,
+    rewards and episode ends as the local shard processes, step for step."""
+    from warpcatch.vec_env import make_vec_env
+
+    runs = []
+    for backend in (None, "auto"):
+        venv = make_vec_env("reach", 4, seed=3, shards=2, ray=backend)
+        try:
+            rng = np.random.default_rng(0)
+            obs = [venv.reset()]
+            rew, done = [], []
+            for _ in range(3):
+                venv.step_async(rng.uniform(-1, 1, (4, venv.act_dim)).astype(np.float32))
+                o, r, d, _ = venv.step_wait()
+                obs.append(o)
+                rew.append(r)
+                done.append(d)
+        finally:
+            venv.close()
+        runs.append((np.array(obs), np.array(rew), np.array(done)))
+    for a, b in zip(*runs):
+        np.testing.assert_array_equal(a, b)
+    assert ray.available_resources().get("CPU") == 2  # the actors gave their CPUs back
+
+
+def test_train_reach_on_ray(cluster, tmp_path):
+    import json
+
+    from warpcatch import cli
+
+    out = tmp_path / "reach"
+    rc = cli.main(["train", "reach", "--ray", "auto", "--steps", "128", "--num-envs", "4", "--shards", "2",
+                   "--n-steps", "32", "--batch-size", "64", "--epochs", "1", "--eval-episodes", "0",
+                   "--no-progress", "--out", str(out)])
+    assert rc == 0
+    man = json.loads((out / "model.json").read_text())
+    assert man["config"]["backend"] == "ray (auto)" and man["steps"] == 128

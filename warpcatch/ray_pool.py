@@ -1,4 +1,5 @@
-"""The Ray backend (``--ray auto|ADDRESS``) of ``eval catch|table1`` and ``data flights|quality``.
+"""The Ray backend (``--ray auto|ADDRESS``) of ``eval catch|table1``, ``data flights|quality`` and the
+PPO training commands' environment shards.
 
 The counterpart of :mod:`warpcatch.sim.shards` past one machine. :func:`ray_session` joins
 (or starts) a cluster; a :class:`RayPool` holds one actor per CPU Ray offers, each built from
@@ -12,6 +13,12 @@ what Ray says.
 
 Callers define the tasks so that the results do not depend on which actor ran a task or in
 which order (each task seeds itself): a Ray run then equals the local run (``tests/test_ray.py``).
+
+:class:`RayShardPool` is :class:`~warpcatch.sim.shards.ShardPool`'s interface (``call``,
+``nshard``, ``close``) over Ray actors, one per shard of a VecEnv, so ``warpcatch train reach|grasp
+|gate --ray ADDRESS`` steps its worlds on the cluster's CPUs instead of local processes. A shard
+holds live episodes, which a restarted actor could not rebuild, so a shard that dies is one line
+(not retried); the shards' seeds are the local run's, so a Ray run steps the same worlds.
 """
 
 from __future__ import annotations
@@ -192,6 +199,86 @@ class RayPool:
         t0 = time.time()
         while _cpus() < self._cpus_before and time.time() - t0 < wait_s:
             time.sleep(0.1)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+# --- the environment shards of a training run, as Ray actors -----------------------------------
+class _ShardActor:
+    """One shard: ``factory(**kwargs)``, answering method calls (as a shard process does)."""
+
+    def __init__(self, factory: str, kwargs: dict, env: dict):
+        os.environ.update(env)
+        self.obj = _resolve(factory)(**kwargs)
+
+    def call(self, method: str, args: tuple, kw: dict):
+        return getattr(self.obj, method)(*args, **kw)
+
+
+class RayShardPool:
+    """``len(kwargs_list)`` Ray actors, each holding ``factory(**kwargs)``, one CPU each, on the
+    cluster at ``address`` (``auto``: a running one, else a local one for the pool's life)."""
+
+    def __init__(self, factory: str, kwargs_list: Sequence[dict], address: str, env: dict | None = None):
+        ray = _ray()
+        self._session = ray_session(address)
+        runtime_env = self._session.__enter__()
+        self.actors = []
+        self._cpus_before = _cpus()
+        try:
+            # one Warp/torch thread per shard: the shards are the parallelism (as local shard processes)
+            env = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", **(env or {})}
+            opts = {"runtime_env": runtime_env} if runtime_env else {}
+            remote = ray.remote(num_cpus=1, max_restarts=0)(_ShardActor)
+            self.actors = [remote.options(**opts).remote(factory, dict(kw), env) for kw in kwargs_list]
+            self._get([a.__ray_ready__.remote() for a in self.actors], "while starting")
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def nshard(self) -> int:
+        return len(self.actors)
+
+    def _get(self, refs, when: str):
+        ray = _ray()
+        try:
+            return ray.get(refs)
+        except ray.exceptions.RayTaskError as e:
+            cause = getattr(e, "cause", None)
+            if isinstance(cause, WarpcatchError):
+                raise WarpcatchError(str(cause)) from None
+            text = " ".join(str(cause if cause is not None else e).split())
+            raise WarpcatchError(f"Ray simulator shard failed {when}: {type(cause).__name__}: {text}") from None
+        except ray.exceptions.RayActorError as e:
+            first = (str(e).strip().splitlines() or [""])[0]
+            raise WarpcatchError(f"Ray simulator shard died {when} ({first})") from None
+
+    def call(self, method: str, *args, per_shard: Sequence[tuple] | None = None, **kw) -> list[Any]:
+        """Call ``method`` on every shard in parallel; ``per_shard`` gives each its own args."""
+        refs = [a.call.remote(method, tuple(per_shard[i]) if per_shard is not None else args, kw)
+                for i, a in enumerate(self.actors)]
+        return self._get(refs, f"in {method}()")
+
+    def close(self, wait_s: float = 10.0) -> None:
+        """Kill the actors, wait (up to ``wait_s``) until Ray offers their CPUs again, and leave a
+        cluster the pool started."""
+        ray = _ray()
+        for a in self.actors:
+            with contextlib.suppress(Exception):
+                ray.kill(a)
+        if self.actors:
+            t0 = time.time()
+            while _cpus() < self._cpus_before and time.time() - t0 < wait_s:
+                time.sleep(0.1)
+        self.actors = []
+        session, self._session = getattr(self, "_session", None), None
+        if session is not None:
+            session.__exit__(None, None, None)
 
     def __enter__(self):
         return self

@@ -99,7 +99,7 @@ class TaskVecEnv(VecEnv):
     """SB3 VecEnv over ``num_envs`` worlds of task ``task`` (split over ``shards`` processes)."""
 
     def __init__(self, task: str, num_envs: int, device: str = "cpu", seed: int = 0, shards: int = 1,
-                 render_mode: str | None = None, **task_options):
+                 render_mode: str | None = None, ray: str | None = None, **task_options):
         num_envs, shards = int(num_envs), int(shards)
         if shards < 1 or num_envs < shards:
             raise WarpcatchError("make_vec_env: need 1 <= shards <= num_envs, "
@@ -114,7 +114,12 @@ class TaskVecEnv(VecEnv):
         self._closed = False
         kwargs = [dict(name=task, num_envs=k, device=device, seed=self._shard_seed(i, seed), options=self.task_options)
                   for i, k in enumerate(sizes)]
-        if shards == 1:
+        if ray is not None:  # the shards as Ray actors (warpcatch.ray_pool.RayShardPool), same seeds
+            from warpcatch.ray_pool import RayShardPool, worker_env
+
+            self._local = None
+            self._pool = RayShardPool("warpcatch.vec_env:TaskServer", kwargs, ray, env=worker_env())
+        elif shards == 1:
             self._local = TaskServer(**kwargs[0])
             self._pool = None
         else:
@@ -266,6 +271,7 @@ class TaskVecEnv(VecEnv):
 
 
 def make_vec_env(task: str, num_envs: int, device: str = "cpu", seed: int = 0, shards: int = 1,
-                 **task_options) -> TaskVecEnv:
-    """A :class:`TaskVecEnv` over ``num_envs`` worlds of ``task`` (see the module docstring)."""
-    return TaskVecEnv(task, num_envs, device=device, seed=seed, shards=shards, **task_options)
+                 ray: str | None = None, **task_options) -> TaskVecEnv:
+    """A :class:`TaskVecEnv` over ``num_envs`` worlds of ``task`` (see the module docstring);
+    ``ray`` (``auto`` or a cluster address): the shards are Ray actors on that cluster."""
+    return TaskVecEnv(task, num_envs, device=device, seed=seed, shards=shards, ray=ray, **task_options)

@@ -306,6 +306,9 @@ def add_train_command_arguments(p, name: str, what: str) -> None:
     p.add_argument("--init-from", default=None, metavar="CKPT",
                    help="start from this policy's weights and observation normalisation (fine-tuning; "
                         "ignored when resuming)")
+    from warpcatch.ray_pool import add_ray_argument
+
+    add_ray_argument(p, "environment shards (one Ray actor per --shards, the same worlds and seeds as local)")
     p.add_argument("--stop-after", type=int, default=None, help=argparse.SUPPRESS)  # simulate an interruption
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -322,8 +325,10 @@ def train_command(args, name: str, evaluate=None) -> int:
     tr = resolve_training(recipe, args)
     run = tr.run
 
+    ray = getattr(args, "ray", None)
+
     def make_env():
-        return make_vec_env(recipe.task, run.num_envs, seed=run.seed, shards=run.shards, **tr.task_options)
+        return make_vec_env(recipe.task, run.num_envs, seed=run.seed, shards=run.shards, ray=ray, **tr.task_options)
 
     summary = train_ppo(make_env=make_env, cfg=tr.ppo, out_dir=args.out, task=recipe.task,
                         task_config=tr.task_config, seed=run.seed, resume=args.resume,
@@ -331,6 +336,6 @@ def train_command(args, name: str, evaluate=None) -> int:
                         evaluate=(lambda policy: evaluate(policy, tr)) if evaluate and run.eval_episodes > 0 else None,
                         progress=not args.no_progress,
                         run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,
-                                  "recipe": recipe.describe()})
+                                  "recipe": recipe.describe(), "backend": f"ray ({ray})" if ray else "local"})
     print(json_text(summary))
     return 0

@@ -175,6 +175,9 @@ STAGES: tuple[Stage, ...] = (
           ("table1.json",), what="Table I"),
 )
 STAGE_NAMES = tuple(s.name for s in STAGES)
+# the commands that take --ray (their results equal the local run's: tests/test_ray.py)
+RAY_COMMANDS = {("data", "flights"), ("data", "quality"), ("train", "reach"), ("train", "grasp"),
+                ("train", "gate"), ("eval", "table1")}
 
 
 # --- hashing --------------------------------------------------------------------------------
@@ -331,7 +334,8 @@ def run_stage_command(argv: list[str], log, env: dict) -> int:
 class Pipeline:
     """The stages of one run folder, for one budget and recipe (module docstring)."""
 
-    def __init__(self, run, budget: str = "full", recipe: str = "ours", only=None, echo=print):
+    def __init__(self, run, budget: str = "full", recipe: str = "ours", only=None, echo=print,
+                 ray: str | None = None):
         if budget not in BUDGETS:
             raise WarpcatchError(f"--budget {budget!r}: expected one of {', '.join(BUDGETS)}")
         if recipe not in RECIPE_VARIANTS:
@@ -340,6 +344,7 @@ class Pipeline:
         if any(c in str(self.run) for c in '"\\\n'):  # the path goes into TOML strings of --task flags
             raise WarpcatchError(f"--out {run}: the run folder's path may not hold quotes, backslashes or newlines")
         self.budget, self.recipe = budget, recipe
+        self.ray = ray  # where the stages that can run on Ray run; not an input (the same results)
         self.echo = echo
         self.stages = [s for s in STAGES if only is None or s.name in only]
         self._code = None
@@ -350,7 +355,12 @@ class Pipeline:
         return stage.commands(BUDGETS[self.budget][stage.name], self.recipe)
 
     def concrete(self, argv: list[str]) -> list[str]:
-        return [a.replace(RUN, str(self.run)) for a in argv]
+        """``argv`` with the run's folder, and ``--ray`` where the command takes it (the data
+        stages, the PPO stages' environment shards, Table I's cells)."""
+        real = [a.replace(RUN, str(self.run)) for a in argv]
+        if self.ray is not None and tuple(real[:2]) in RAY_COMMANDS:
+            real += ["--ray", self.ray]
+        return real
 
     def inputs(self, stage: Stage) -> dict:
         if self._code is None:
@@ -516,6 +526,10 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stages", default=None, metavar="A,B",
                    help=f"only these stages, in order (default all: {','.join(STAGE_NAMES)}); their inputs must exist")
     p.add_argument("--dry-run", action="store_true", help="print each stage's state and commands, run nothing")
+    from warpcatch.ray_pool import add_ray_argument
+
+    add_ray_argument(p, "data stages, the PPO stages' environment shards and Table I's cells (not an input of "
+                        "the stages: the results are the local run's)")
 
 
 def _stage_list(text: str | None):
@@ -536,7 +550,7 @@ def train_main(args) -> int:
     if CHECKPOINTS.resolve() in (run.absolute().resolve(), *run.absolute().resolve().parents):
         raise WarpcatchError(f"--out {args.out}: inside the shipped checkpoints/ (a run writes elsewhere; "
                              f"shipping is a copy, docs/pipeline.md)")
-    pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(args.stages))
+    pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(args.stages), ray=args.ray)
     if args.dry_run:
         for s in pipe.stages:
             print(f"{s.name}: {pipe.state(s)}" if run.exists() else f"{s.name}: new")
