@@ -273,6 +273,10 @@ CASES = [
     ("data-quality-empty-reach", ["empty.pt"], ["data", "quality", "--n", "1", "--m", "2", "--k", "1", "--nworld", "4",
                                                 "--shards", "1", "--reach", "empty.pt", "--out", "q", "--quiet"],
      "empty.pt"),
+    ("eval-robot-unknown-object", [], ["eval", "robot", "--objects", "nope"], "nope"),
+    ("eval-robot-servo-dt", [], ["eval", "robot", "--servo-dt", "0.003"], "--servo-dt"),
+    ("eval-robot-latency", [], ["eval", "robot", "--latency-ticks", "-1"], "--latency-ticks"),
+    ("eval-robot-trials-0", [], ["eval", "robot", "--trials", "0"], "--trials"),
     ("train-all-stages-unknown", [], ["train", "all", "--stages", "nope", "--out", "r"], "--stages 'nope'"),
     ("train-all-budget-unknown", [], ["train", "all", "--budget", "huge", "--out", "r"], "invalid choice"),
     ("train-all-into-checkpoints", [], ["train", "all", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"

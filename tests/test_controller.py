@@ -183,12 +183,18 @@ def test_gate_with_the_switch_prior_and_a_zero_output_is_the_hard_switch(scene):
         make(scene, n=1, mode="gate", gate_prior="soft")
 
 
+def jt(s, q, jac, twist):
+    """(arm target at the tick's end, its velocity) of ``joint_targets``' reference."""
+    r = s.joint_targets(q, jac, twist)
+    return r["arm_q_target"], r["arm_qd_target"]
+
+
 def test_host_ik_reproduces_the_twist_at_a_well_conditioned_pose(scene):
-    s = make(scene, nullspace_gain=0.0)
+    s = make(scene, nullspace_gain=0.0, accel_limits=False)  # the IK alone: the velocity steps to the command
     q = scene.arm_start[None].astype(float)
     _, _, jac = s.kin.fk(q)
     twist = np.array([[0.2, -0.1, 0.15, 0.3, -0.2, 0.1]])
-    target, vel = s.joint_targets(q, jac, twist)
+    target, vel = jt(s, q, jac, twist)
     np.testing.assert_allclose(vel, (target - q) / s.dt, atol=1e-12)
     got = (jac @ ((target - q) / s.dt)[:, :, None])[:, :, 0]
     # damped least squares: J dq = J J^T (J J^T + lambda^2 I)^-1 twist, within 5 % of the twist here
@@ -197,10 +203,10 @@ def test_host_ik_reproduces_the_twist_at_a_well_conditioned_pose(scene):
     assert s.damping == 0.05  # SimConfig.ik_damping
     assert np.linalg.norm(got - twist) < 0.05 * np.linalg.norm(twist)
     # with the null-space posture term, away from the posture: the hand's twist is kept
-    s2 = make(scene, nullspace_gain=2.0)
+    s2 = make(scene, nullspace_gain=2.0, accel_limits=False)
     q2 = q + np.array([[0.2, -0.1, 0.15, 0.1, -0.2, 0.1, 0.3]])
     _, _, jac2 = s2.kin.fk(q2)
-    t2, _ = s2.joint_targets(q2, jac2, twist)
+    t2, _ = jt(s2, q2, jac2, twist)
     got2 = (jac2 @ ((t2 - q2) / s2.dt)[:, :, None])[:, :, 0]
     assert np.linalg.norm(got2 - twist) < 0.05 * np.linalg.norm(twist)
     plain = dls_joint_velocity(jac2, twist, s2.damping)
@@ -208,11 +214,11 @@ def test_host_ik_reproduces_the_twist_at_a_well_conditioned_pose(scene):
 
 
 def test_host_ik_keeps_joint_speed_and_range_limits(scene):
-    s = make(scene, nullspace_gain=0.0)
+    s = make(scene, nullspace_gain=0.0, accel_limits=False)
     q = scene.arm_start[None].astype(float)
     _, _, jac = s.kin.fk(q)
     fast = np.array([[5.0, -3.0, 4.0, 6.0, -5.0, 4.0]])
-    target, _ = s.joint_targets(q, jac, fast)
+    target, _ = jt(s, q, jac, fast)
     step = np.abs(target - q)[0]
     assert np.all(step <= s.vel_limit * s.dt + 1e-12)
     assert np.isclose((step / (s.vel_limit * s.dt)).max(), 1.0)  # scaled down to the limit, not clipped
@@ -225,12 +231,13 @@ def test_host_ik_keeps_joint_speed_and_range_limits(scene):
     _, _, jac2 = s.kin.fk(q2)
     e = np.zeros((1, 7))
     e[0, j] = 2.0
-    t2, _ = s.joint_targets(q2, jac2, (jac2 @ e[:, :, None])[:, :, 0])
+    s.reset()
+    t2, _ = jt(s, q2, jac2, (jac2 @ e[:, :, None])[:, :, 0])
     assert t2[0, j] == s.q_hi[j]
     assert np.all((t2 >= s.q_lo) & (t2 <= s.q_hi))
     # with the acceleration limits, a command from rest changes by at most acc_limit * dt
     s3 = make(scene, nullspace_gain=0.0, accel_limits=True)
-    t3, v3 = s3.joint_targets(q, jac, fast)
+    t3, v3 = jt(s3, q, jac, fast)
     assert np.all(np.abs(v3[0]) <= s3.acc_limit * s3.dt + 1e-9)
     assert np.abs(v3[0]).max() > 0.5 * s3.acc_limit.min() * s3.dt
 
@@ -622,3 +629,91 @@ def test_controller_with_the_stream_predictor_reads_each_measurement_once(scene)
     assert st.count.tolist() == [18, 0]
     outs = run(s, 1, start_tick=10, vx=np.array([-4.5, -4.0]))
     assert st.count.tolist() == [20, 0] and outs[0]["have_target"].tolist() == [True, False]
+
+
+# --- the robot-facing reference (module docstring, "What a robot does with the outputs") ----------
+def _drive(s, ticks, twist_fn, q=None, track=True):
+    """Ticks of ``joint_targets`` with the twist ``twist_fn(i)``, the arm at the reference's end
+    (``track``) or held where it is; the outputs."""
+    q = s.scene.arm_start[None].astype(float) if q is None else q
+    outs = []
+    for i in range(ticks):
+        _, _, jac = s.kin.fk(q)
+        r = s.joint_targets(q, jac, twist_fn(i))
+        outs.append(r)
+        if track:
+            q = r["arm_q_target"]
+    return outs
+
+
+def test_reference_is_continuous_and_keeps_speed_acceleration_jerk_and_range(scene):
+    s = make(scene, nullspace_gain=0.0)
+    assert s.accel_limits  # on by default
+    rng = np.random.default_rng(5)
+    twists = rng.uniform(-2.0, 2.0, (80, 1, 6))
+    twists[40:] *= 3.0  # beyond what the joints can follow: the limits act
+    outs = _drive(s, 80, lambda i: twists[i])
+    tol = 1e-9
+    prev = None
+    for r in outs:
+        assert np.all(np.abs(r["arm_qd_target"]) <= s.vel_limit + tol)
+        assert np.all(np.abs(r["arm_qdd_target"]) <= s.acc_limit * (1 + tol))
+        assert np.all((r["arm_q_target"] >= s.q_lo) & (r["arm_q_target"] <= s.q_hi))
+        if prev is not None:
+            np.testing.assert_allclose(r["arm_q_ref"], prev["arm_q_target"], atol=1e-12)  # continuous position
+            np.testing.assert_allclose(r["arm_qd_ref"], prev["arm_qd_target"], atol=1e-12)  # and velocity
+            jerk = np.abs(r["arm_qdd_target"] - prev["arm_qdd_target"]) / s.dt
+            assert np.all(jerk <= s.jerk_limit * (1 + 1e-6)), (jerk / s.jerk_limit).max()
+        # the segment: constant acceleration from the start to the end
+        np.testing.assert_allclose(r["arm_qd_ref"] + r["arm_qdd_target"] * s.dt, r["arm_qd_target"], atol=1e-9)
+        prev = r
+    assert max(np.abs(r["arm_qd_target"] / s.vel_limit).max() for r in outs) > 0.5  # it moved
+
+
+def test_a_joint_driven_into_its_range_brakes_within_its_acceleration_limit(scene):
+    s = make(scene, nullspace_gain=0.0)
+    j = 1  # the shoulder: driven down until its lower edge
+    e = np.zeros((1, 7))
+    e[0, j] = -3.0
+    outs = []
+    q = s.scene.arm_start[None].astype(float)
+    for _ in range(80):
+        _, _, jac = s.kin.fk(q)
+        r = s.joint_targets(q, jac, (jac @ e[:, :, None])[:, :, 0])
+        outs.append(r)
+        q = r["arm_q_target"]
+    qs = np.array([r["arm_q_target"][0, j] for r in outs])
+    acc = np.array([r["arm_qdd_target"][0, j] for r in outs])
+    assert qs.min() >= s.q_lo[j] and qs[-1] - s.q_lo[j] < 0.05  # it went there and stays inside
+    assert np.all(np.abs(acc) <= s.acc_limit[j] * (1 + 1e-9)), np.abs(acc).max() / s.acc_limit[j]
+    assert abs(outs[-1]["arm_qd_target"][0, j]) < 1e-6  # and stopped
+
+
+def test_reference_never_leads_a_lagging_robot_by_more_than_max_lead(scene):
+    s = make(scene, nullspace_gain=0.0)
+    q = s.scene.arm_start[None].astype(float)
+    outs = _drive(s, 60, lambda i: np.array([[1.0, 0.5, -0.5, 0.0, 0.0, 1.0]]), q=q, track=False)
+    lead = np.array([np.abs(r["arm_q_ref"] - q)[0] for r in outs])
+    assert np.all(lead <= s.max_lead + 1e-12)
+    assert np.isclose(lead.max(axis=0), s.max_lead).any()  # the bound was reached
+    assert np.all(s.max_lead <= 0.25 + 1e-12)
+
+
+def test_reference_at_samples_the_segment(scene):
+    from warpcatch.system.controller import reference_at
+
+    s = make(scene, nullspace_gain=0.0)
+    outs = _drive(s, 5, lambda i: np.array([[0.5, -0.3, 0.2, 0.4, 0.0, -0.2]]))
+    r = outs[-1]
+    r.update(s.finger_reference(np.tile(s.hand_open, (1, 1)), np.tile(s.hand_lo, (1, 1)), np.zeros(1, bool)))
+    a, b = reference_at(r, 0.0), reference_at(r, s.dt)
+    np.testing.assert_allclose(a["arm_q"], r["arm_q_ref"])
+    np.testing.assert_allclose(b["arm_q"], r["arm_q_target"], atol=1e-12)
+    np.testing.assert_allclose(b["arm_qd"], r["arm_qd_target"], atol=1e-12)
+    np.testing.assert_allclose(b["finger_q"], r["finger_q_target"], atol=1e-12)
+    h, tau = 1e-6, 0.007
+    num = (reference_at(r, tau + h)["arm_q"] - reference_at(r, tau - h)["arm_q"]) / (2 * h)
+    np.testing.assert_allclose(num, reference_at(r, tau)["arm_qd"], atol=1e-6)
+    # the fingers move towards their goal within their speed limit
+    step = np.abs(r["finger_q_target"] - r["finger_q_ref"])
+    assert np.all(step <= s.finger_vel_limit * s.dt + 1e-12) and step.max() > 0

@@ -109,3 +109,20 @@ def test_switch_duration_counts_the_hand_over_from_below_low_to_above_high():
     assert switch_duration([0.0, 0.5, 0.6, 0.4], 0.02) is None  # never above 0.9
     assert switch_duration([0.95, 1.0, 0.05, 0.5], 0.02) is None  # above 0.9 only before it was low
     assert switch_duration([0.0, 0.95, 0.0, 0.2, 0.99], 0.02) == pytest.approx(0.02)  # the first hand-over
+
+
+def test_eval_robot_closes_the_loop_on_mujoco_c_through_the_robot_facing_outputs():
+    """The shipped system, one world, plain MuJoCo C, a generic PD + velocity feed-forward servo
+    on its joint references: it catches balls (the paper's throws) and its reference keeps the
+    arm's speed, acceleration and jerk limits."""
+    from warpcatch.evaluation.robot import evaluate_robot
+    from warpcatch.paths import shipped_checkpoint
+
+    if not (shipped_checkpoint("gate") / "model.pt").is_file():
+        pytest.skip("no shipped gate")
+    res = evaluate_robot(["ball"], trials=3)
+    assert res["per_object"]["ball"]["trials"] == 3
+    assert res["success_rate"] >= 2 / 3, res
+    assert res["peak_reference_speed_share"] <= 1.0 + 1e-9
+    assert res["peak_reference_acc_share"] <= 1.0 + 1e-6
+    assert res["peak_reference_jerk_share"] <= 1.0 + 1e-6

@@ -56,6 +56,7 @@ PIPELINES = {
 EVALUATIONS = {
     "catch": ("warpcatch.evaluation.table1", "eval"),
     "table1": ("warpcatch.evaluation.table1", "table1"),
+    "robot": ("warpcatch.evaluation.robot", "robot"),
 }
 
 

@@ -65,6 +65,40 @@ reaching with no target, hold still: arm targets = the measured joints, fingers 
 
 Measurements are expected at 100 Hz (the predictor's 0.01 s); ``t`` in seconds on one clock
 for measurements and ticks.
+
+What a robot does with the outputs
+----------------------------------
+Each ``act`` returns the next 20 ms of a joint reference, for the robot's own joint servos
+(position + velocity, at its servo rate, e.g. 1 kHz):
+
+* **arm**: a constant-acceleration segment from ``arm_q_ref``, ``arm_qd_ref`` (where the last
+  segment ended, so position and velocity are continuous from tick to tick) with acceleration
+  ``arm_qdd_target`` to ``arm_q_target``, ``arm_qd_target`` at the tick's end;
+  :func:`reference_at` samples it at any time inside the tick (q, qd, qdd). Its velocity stays
+  within ``speed_share`` (0.97) of the URDF's velocity limits, its acceleration within the
+  spec's and the change of acceleration between ticks within the spec's jerk limits
+  (``accel_limits``, on by default; off, the velocity steps at each tick's start and the
+  acceleration is 0). The reference never leads the measured joints by more than ``max_lead``
+  (0.25 rad, less where the torque limit over the position gain is smaller): a robot that
+  falls behind is waited for. A robot follows it with its joint servo, e.g.
+  ``tau = kp (q_ref - q) + kd (qd_ref - qd)`` (plus, optionally, the inertia times qdd_ref);
+  with a position-only interface, feed the velocity forward (``ctrl = q_ref + kd / kp qd_ref``).
+  Commanding ``arm_q_target`` alone once per tick, without the velocity, lags: a servo that
+  brakes on the measured velocity runs the joints at a fraction of the commanded speed.
+* **fingers**: ``finger_q_ref`` to ``finger_q_target`` at constant velocity
+  ``finger_qd_target`` (within ``hand_speed_share`` of the URDF's limits, towards the goal
+  ``finger_target``), for the hand's position servos.
+* **start pose and gravity**: a throw starts with the arm at rest in the scene's start
+  configuration (``scene.arm_start``, the robot spec's, chosen by the catchability search) and
+  the fingers open (``scene.hand_open``); the policies were trained with the robot's gravity
+  compensated by its own controller (Franka's and Allegro's do), so the servo above adds
+  gravity compensation.
+* **timing**: a tick's output is meant for the 20 ms after its measurements; one tick of
+  latency (the output applied 20 ms late) is measured in ``docs/robot.md``, as is the tick's
+  compute time (``measure_latency``).
+
+``warpcatch eval robot`` (:mod:`warpcatch.evaluation.robot`) closes this loop on plain MuJoCo C
+through these outputs only, with a generic PD + velocity feed-forward servo.
 """
 
 from __future__ import annotations
@@ -285,7 +319,7 @@ class CatchingSystem:
                  switch_time=0.15, objects="cylinder0", scene=None, horizon: int = 60, stride: int = 1,
                  predict_every: int = 1, repredict_distance: float = 0.02, stop_x: float = -0.3,
                  catch_region: str = "reach", ik_damping: float | None = None, nullspace_gain: float | None = None,
-                 speed_share: float | None = None, accel_limits: bool = False, numpy_policies: bool = True,
+                 speed_share: float | None = None, accel_limits: bool = True, numpy_policies: bool = True,
                  estimator: dict | None = None, add_noise: bool = False, seed: int = 0,
                  dt: float = 1.0 / C.CONTROL_HZ):
         import mujoco
@@ -331,6 +365,15 @@ class CatchingSystem:
         self.acc_limit = np.asarray(sc.arm_acc_limit, np.float64)
         self.jerk_limit = np.asarray(sc.arm_jerk_limit, np.float64)
         self.accel_limits = bool(accel_limits)
+        # how far the reference may lead the measured joints (the simulator's servo bound: ik_max_lead,
+        # and a share of the torque limit over the position gain, so tracking never saturates)
+        kp = np.asarray(sc.mjm.actuator_gainprm[sc.arm_act, 0], np.float64)
+        torque = np.abs(np.asarray(sc.mjm.actuator_forcerange[sc.arm_act], np.float64)).max(axis=1)
+        lead = np.full(len(kp), simcfg.ik_max_lead)
+        if simcfg.ik_lead_torque_share > 0:
+            lead = np.minimum(lead, simcfg.ik_lead_torque_share * torque / np.maximum(kp, 1e-9))
+        self.max_lead = lead
+        self.finger_vel_limit = np.asarray(sc.hand_vel_limit, np.float64) * float(simcfg.hand_speed_share)
         self.posture = np.asarray(sc.arm_start, np.float64)
         self.q_lo, self.q_hi = self.kin.q_lo, self.kin.q_hi
         m = sc.mjm
@@ -418,6 +461,12 @@ class CatchingSystem:
         self.prev_sr = np.zeros((n, SR_DIM), np.float32)
         self.cmd_vel = np.zeros((n, self.kin.narm))
         self.cmd_acc = np.zeros((n, self.kin.narm))
+        # the robot-facing reference (module docstring, "What a robot does with the outputs"): its
+        # arm position at the start of the next tick (velocity: cmd_vel), and the finger reference
+        self.ref_q = np.zeros((n, self.kin.narm))
+        self.ref_on = np.zeros(n, bool)  # False: the next tick starts the reference at the measured joints
+        self.finger_ref = np.tile(self.hand_open, (n, 1))
+        self.finger_on = np.zeros(n, bool)
         self.timings = {"fk_s": 0.0, "estimator_s": 0.0, "targets_s": 0.0, "policies_s": 0.0, "ik_s": 0.0}
 
     # ------------------------------------------------------------------------------------
@@ -469,6 +518,8 @@ class CatchingSystem:
         self.prev_sr[m] = 0.0
         self.cmd_vel[m] = 0.0
         self.cmd_acc[m] = 0.0
+        self.ref_on[m] = False
+        self.finger_on[m] = False
         if objects is not None:
             self.axes_local[m] = object_axes(objects, self.n)[m]
         if switch_time is not None:
@@ -551,32 +602,83 @@ class CatchingSystem:
         """[-1, 1]^16 -> finger joint targets over each joint's range."""
         return self.hand_lo + 0.5 * (np.asarray(a, np.float64) + 1.0) * (self.hand_hi - self.hand_lo)
 
-    def joint_targets(self, arm_q, jac, twist, hold=None):
-        """World twists (n, 6) -> (arm joint targets (n, 7), joint velocity command (n, 7)):
-        DLS with the null-space term, the rate limits, the joint ranges; ``hold`` worlds keep
-        their joints (and their rate limits' memory is cleared)."""
+    def joint_targets(self, arm_q, jac, twist, hold=None) -> dict:
+        """World twists (n, 6) -> the arm's reference over the next tick (module docstring, "What
+        a robot does with the outputs"): DLS with the null-space term, the rate limits against the
+        previous tick's command, then the reference's segment: from ``arm_q_ref`` / ``arm_qd_ref``
+        (where the last segment ended, kept within ``max_lead`` of the measured joints) at constant
+        acceleration ``arm_qdd_target`` to ``arm_q_target`` / ``arm_qd_target`` at the tick's end,
+        inside the joint ranges (a joint that would leave its range stops at its edge). ``hold``
+        worlds stop: the reference is the measured joints at rest, and the limits' memory is cleared."""
         q = np.asarray(arm_q, np.float64)
+        hold = np.zeros(self.n, bool) if hold is None else np.asarray(hold, bool)
+        fresh = ~self.ref_on | hold  # the reference starts at the measured joints, at rest
+        self.cmd_vel[fresh] = 0.0
+        self.cmd_acc[fresh] = 0.0
+        q0 = np.where(fresh[:, None], q, np.clip(self.ref_q, q - self.max_lead, q + self.max_lead))
+        v0 = self.cmd_vel.copy()
         dq = dls_joint_velocity(jac, twist, self.damping, q, self.posture, self.nullspace_gain)
         if self.accel_limits:
             vel, acc = limit_joint_velocity(dq, self.vel_limit, self.cmd_vel, self.cmd_acc, self.acc_limit,
                                             self.jerk_limit, self.dt)
-        else:
-            vel, acc = limit_joint_velocity(dq, self.vel_limit)
-        if hold is not None:
-            vel[hold] = 0.0
-            acc[hold] = 0.0
+            vel, acc = self._brake_for_range(q0, v0, vel)
+        else:  # the velocity steps to the command at the tick's start (no acceleration limit)
+            vel, _ = limit_joint_velocity(dq, self.vel_limit)
+            acc = np.zeros_like(vel)
+            v0 = vel.copy()
+        vel[hold] = 0.0
+        acc[hold] = 0.0
+        v0[hold] = 0.0
+        dt = self.dt
+        q1 = q0 + v0 * dt + 0.5 * acc * dt * dt
+        out = (q1 < self.q_lo) | (q1 > self.q_hi)  # stop at the range's edge
+        q1 = np.clip(q1, self.q_lo, self.q_hi)
+        vel[out] = 0.0
+        acc[out] = np.where(out, (q1 - q0 - v0 * dt) * 2.0 / (dt * dt), acc)[out]
         self.cmd_vel, self.cmd_acc = vel, acc
-        step = self.vel_limit * self.dt
-        target = np.clip(q + vel * self.dt, self.q_lo, self.q_hi)
-        target = q + np.clip(target - q, -step, step)
-        return target, vel
+        self.ref_q = q1
+        self.ref_on = ~hold
+        return {"arm_q_target": q1, "arm_qd_target": vel, "arm_qdd_target": acc, "arm_q_ref": q0, "arm_qd_ref": v0}
+
+    def _brake_for_range(self, q0, v0, vel):
+        """Per joint: the speed towards an edge of its range at the tick's end no more than what
+        stops it there at its acceleration limit (ours; the simulator stops a joint at the edge,
+        which a real arm refuses). The uniform limits scale all joints together (the hand keeps its
+        direction), so one joint near its edge could not brake in time under them alone."""
+        dt, a = self.dt, self.acc_limit
+        up = vel > 0
+        dist = np.where(up, self.q_hi - q0, q0 - self.q_lo)
+        s0 = np.where(up, v0, -v0)  # speeds towards that edge
+        # v1 with v1^2 <= 2 a (dist - (s0 + v1) dt / 2): the stop fits in what this tick leaves
+        room = np.maximum(dist - 0.5 * s0 * dt, 0.0)
+        vmax = 0.5 * (-a * dt + np.sqrt(a * a * dt * dt + 8.0 * a * room))
+        s1 = np.minimum(np.abs(vel), np.maximum(vmax, 0.0))
+        s1 = np.maximum(s1, s0 - a * dt)  # no harder than the limit (what is left: the edge stops it)
+        vel = np.where(np.abs(vel) > s1, np.where(up, s1, -s1), vel)
+        return vel, (vel - v0) / dt
+
+    def finger_reference(self, finger_q, goal, hold) -> dict:
+        """The fingers' reference over the next tick: from where the last tick's ended (the
+        measured fingers after a reset or a hold) towards ``goal`` at most at each joint's speed
+        limit (``hand_speed_share`` of the URDF's, as the simulator's finger servo moves them),
+        at constant velocity."""
+        start = np.where((~self.finger_on | hold)[:, None], np.asarray(finger_q, np.float64), self.finger_ref)
+        step = self.finger_vel_limit * self.dt
+        end = np.clip(start + np.clip(np.asarray(goal, np.float64) - start, -step, step), self.hand_lo, self.hand_hi)
+        self.finger_ref = end
+        self.finger_on = ~np.asarray(hold, bool)
+        return {"finger_q_target": end, "finger_qd_target": (end - start) / self.dt, "finger_q_ref": start}
 
     def act(self, arm_q, arm_qd, finger_q, t=None) -> dict:
         """One 50 Hz tick (module docstring): arm_q, arm_qd (n, 7), finger_q (n, 16), t (n,)
         or a scalar (s, the measurements' clock; None: the newest measurement's time).
 
-        Returns arm_q_target, arm_qd_target (n, 7), finger_target (n, 16), twist (n, 6, world
-        frame), phase (n,) int8, w_g (n,), have_target, hold (n,) bool, target_pos,
+        Returns the references a robot follows (module docstring, "What a robot does with the
+        outputs"): arm_q_ref, arm_qd_ref (n, 7: the arm reference at this tick's start),
+        arm_qdd_target (its constant acceleration over the tick), arm_q_target, arm_qd_target (at
+        the tick's end), finger_q_ref, finger_q_target, finger_qd_target (n, 16); and finger_target
+        (the fingers' goal, which the reference moves towards at their speed limit), twist (n, 6,
+        world frame), phase (n,) int8, w_g (n,), have_target, hold (n,) bool, target_pos,
         target_quat, target_vel, arrival (s from t), v_approach (the v_a S_r was given), palm_pos,
         palm_quat, grasp_centre."""
         from warpcatch.tasks.catch import reach_approach_vector
@@ -666,17 +768,33 @@ class CatchingSystem:
         twist[hold] = 0.0
         fingers[hold] = self.hand_open
         t3 = time.perf_counter()
-        target, vel = self.joint_targets(q, jac, twist, hold)
-        target[hold] = q[hold]
+        ref = self.joint_targets(q, jac, twist, hold)
+        ref.update(self.finger_reference(fq, fingers, hold))
         t4 = time.perf_counter()
         for key, dt in (("fk_s", te - t0), ("estimator_s", t1 - te), ("targets_s", t2 - t1), ("policies_s", t3 - t2),
                         ("ik_s", t4 - t3)):
             self.timings[key] += dt
-        return {"arm_q_target": target, "arm_qd_target": vel, "finger_target": fingers, "twist": twist,
+        return {**ref, "finger_target": fingers, "twist": twist,
                 "phase": self.phase.copy(), "w_g": self.w_g.copy(), "have_target": have, "hold": hold,
                 "target_pos": sel.target_pos.copy(), "target_quat": sel.target_quat.copy(),
                 "target_vel": sel.target_vel.copy(), "arrival": np.where(have, arrival, np.inf),
                 "v_approach": v_a, "palm_pos": palm_pos, "palm_quat": palm_quat, "grasp_centre": centre}
+
+
+def reference_at(out: dict, tau, dt: float = 1.0 / C.CONTROL_HZ) -> dict:
+    """The reference of one ``act`` output ``out`` ``tau`` seconds into its tick (0 <= tau <= dt):
+    arm q, qd, qdd (n, 7) on its constant-acceleration segment, finger q, qd (n, 16) on their
+    constant-velocity one (module docstring, "What a robot does with the outputs")."""
+    tau = float(np.clip(tau, 0.0, dt))
+    a = out["arm_qdd_target"]
+    q = out["arm_q_ref"] + out["arm_qd_ref"] * tau + 0.5 * a * tau * tau
+    if tau >= dt:
+        q = out["arm_q_target"]
+    lo, hi = np.minimum(out["arm_q_ref"], out["arm_q_target"]), np.maximum(out["arm_q_ref"], out["arm_q_target"])
+    stopped = out["arm_qd_target"] == 0.0  # a joint stopped at its range's edge does not overshoot it
+    q = np.where(stopped, np.clip(q, lo, hi), q)
+    return {"arm_q": q, "arm_qd": out["arm_qd_ref"] + a * tau, "arm_qdd": a,
+            "finger_q": out["finger_q_ref"] + out["finger_qd_target"] * tau, "finger_qd": out["finger_qd_target"]}
 
 
 # -- latency ------------------------------------------------------------------------------------

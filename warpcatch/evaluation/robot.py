@@ -1,0 +1,312 @@
+"""``warpcatch eval robot``: the catching system in a closed loop on plain MuJoCo C, through
+its robot-facing outputs only.
+
+This is what a robot would run, outside the simulator that trained the policies:
+
+* **The controller.** :class:`~warpcatch.system.controller.CatchingSystem`, one world, gets
+  exactly what a robot's sensors give. It receives the object's pose at 100 Hz and the measured
+  joint positions and velocities at 50 Hz, and returns its joint references.
+* **The robot.** A generic joint servo follows those references at the servo rate (1 kHz by
+  default). It samples each tick's segment (:func:`~warpcatch.system.controller.reference_at`)
+  and drives the model's position actuators with a PD law plus velocity feed-forward, as a robot
+  with a position interface would: ``ctrl = q_ref + (kv / kp) qd_ref``, that is
+  ``tau = kp (q_ref - q) + kv (qd_ref - qd)`` inside the actuators' force ranges. There is no
+  inertial feed-forward and no lead bound of its own; the fingers' position servos follow
+  their reference. Gravity is compensated on the robot's bodies (MuJoCo's ``gravcomp``), as
+  Franka's and Allegro's controllers do.
+* **The physics.** ``mujoco.mj_step`` on the project's scene model for one object. The model's
+  joint damping on the object is replaced by this module's own Stokes drag: the paper's linear
+  damping, applied as a force at the centre of mass and a torque about each principal axis,
+  with the object's own mass and inertia.
+* **The throws.** The paper's ranges (``ThrowConfig``), drawn from this command's own seed.
+* **The rule.** Success and the failure reasons are the catching task's
+  (:func:`~warpcatch.tasks.catch.hold_condition`, :func:`~warpcatch.tasks.catch.failure_reason`),
+  evaluated at every 50 Hz tick from MuJoCo C's own contacts. The episode lasts as long as the
+  gate's training episode (1.3 s), and the last 0.2 s must be held.
+
+``latency_ticks`` applies each tick's output that many ticks late, as a robot whose command
+path is slow would. Until then the arm holds its start pose.
+
+Figures: ``docs/robot.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import time
+
+import numpy as np
+
+from warpcatch import config as C
+from warpcatch.configs import Config, spec
+from warpcatch.errors import WarpcatchError
+
+EVAL_SEED = 700_001  # the throws of `eval robot` (not a training or Table I seed)
+
+
+@dataclasses.dataclass(frozen=True)
+class RobotLoopConfig(Config):
+    """The closed loop on MuJoCo C: the robot's servo, its latency, the episode."""
+
+    servo_dt: float = spec(0.001, lo=1e-4, hi=0.01, help="s: the robot's servo period and the physics step")
+    latency_ticks: int = spec(0, lo=0, hi=10, help="control ticks between a tick's output and its use")
+    feedforward: bool = spec(True, help="velocity feed-forward (ctrl = q_ref + kv / kp qd_ref)")
+    episode_time: float = spec(1.3, lo=0.1, hi=10.0, help="s after the release (the gate's training episode)")
+    hold_time: float = spec(0.2, lo=0.0, hi=5.0, help="s the grasp must hold at the end (the task's rule)")
+    grasp_radius: float = spec(0.10, lo=0.0, lo_open=True, hi=1.0, help="m (the task's rule)")
+    hold_speed: float = spec(0.3, lo=0.0, lo_open=True, hi=10.0, help="m/s (the task's rule)")
+
+    def check(self):
+        ratio = (1.0 / C.CONTROL_HZ) / self.servo_dt
+        if abs(ratio - round(ratio)) > 1e-6 or round(ratio) % 2:
+            return "servo_dt", "must divide the 10 ms between two 100 Hz samples (0.001, 0.002, 0.005, 0.01 s)"
+        return None
+
+
+class RobotLoop:
+    """One object's scene on MuJoCo C with a generic servo; :meth:`throw` runs one episode."""
+
+    def __init__(self, system, obj: str, cfg: RobotLoopConfig = RobotLoopConfig()):
+        import mujoco
+
+        from warpcatch.assets.objects import load_catalog
+        from warpcatch.assets.scene import build_scene
+
+        if system.n != 1:
+            raise WarpcatchError("eval robot: a CatchingSystem of one world")
+        self.system, self.obj, self.cfg = system, obj, cfg
+        dt = system.dt
+        self.substeps = int(round(dt / cfg.servo_dt))  # RobotLoopConfig.check: a whole number, even
+        self.sc = sc = build_scene((obj,), object_contacts=True)
+        m = self.m = sc.mjm  # build_scene returns a fresh model: ours to change
+        m.opt.timestep = cfg.servo_dt
+        # the robot's own gravity compensation on its bodies (the object falls)
+        for b in range(1, m.nbody):  # every body but the world (the floor) and the object: the robot's
+            if b != sc.object_body:
+                m.body_gravcomp[b] = 1.0
+        m.dof_damping[sc.object_dof: sc.object_dof + 6] = 0.0  # drag: ours, below
+        self.d = mujoco.MjData(m)
+        kp = m.actuator_gainprm[sc.arm_act, 0].astype(np.float64)
+        kv = -m.actuator_biasprm[sc.arm_act, 2].astype(np.float64)
+        self.vel_ff = kv / kp if cfg.feedforward else np.zeros_like(kp)
+        self.mass = float(m.body_mass[sc.object_body])
+        self.inertia = m.body_inertia[sc.object_body].astype(np.float64)
+        self.iquat = m.body_iquat[sc.object_body].astype(np.float64)
+        self.obj_geoms = set(int(g) for g in sc.variant_geoms[0])
+        self.robot_geoms = set(int(g) for g in sc.robot_geoms)
+        self.kp_of_body = collections.defaultdict(list)
+        for i, b in enumerate(sc.kp_bodies):
+            self.kp_of_body[int(b)].append(i)
+        cat = load_catalog()
+        self.axis_local = cat.unit_axes([obj])[0]
+        self.axis_span = cat.axis_spans([obj])[0]
+        self.grasp_local = system.grasp_local
+        self.hold_steps = int(round(cfg.hold_time / dt))
+        self.ticks = int(round(cfg.episode_time / dt))
+
+    # the physics ------------------------------------------------------------------------------
+    def _drag(self) -> None:
+        """Stokes drag on the object (the paper's linear damping on its linear and angular
+        velocity: force -c m v at the centre of mass, torque -c I w about each principal axis)."""
+        import mujoco
+
+        from warpcatch.geometry import quat_to_mat
+
+        sc, d = self.sc, self.d
+        c_lin, c_ang = C.LINEAR_DAMPING_RATE, C.ANGULAR_DAMPING_RATE
+        dof = sc.object_dof
+        v = d.qvel[dof: dof + 3]  # world frame, of the body's origin
+        w_local = d.qvel[dof + 3: dof + 6]  # body frame (free joint)
+        r_i = quat_to_mat(self.iquat[None])[0]  # principal axes in the body frame
+        tau_local = -c_ang * (r_i @ (self.inertia * (r_i.T @ w_local)))
+        d.qfrc_applied[:] = 0.0
+        force = -c_lin * self.mass * v
+        torque = d.xmat[sc.object_body].reshape(3, 3) @ tau_local
+        mujoco.mj_applyFT(self.m, d, force, torque, d.xipos[sc.object_body], sc.object_body, d.qfrc_applied)
+
+    def _contacts(self):
+        """(key-point links touching the object (16,), robot touching it, object on the floor)."""
+        sc, d = self.sc, self.d
+        kp = np.zeros(len(sc.kp_bodies), bool)
+        robot = floor = False
+        for i in range(d.ncon):
+            g1, g2 = int(d.contact[i].geom1), int(d.contact[i].geom2)
+            if g1 in self.obj_geoms:
+                other = g2
+            elif g2 in self.obj_geoms:
+                other = g1
+            else:
+                continue
+            if other == sc.floor_geom:
+                floor = True
+                continue
+            b = int(self.m.geom_bodyid[other])
+            if other in self.robot_geoms or b in self.kp_of_body:
+                robot = True
+            for k in self.kp_of_body.get(b, ()):
+                kp[k] = True
+        return kp, robot, floor
+
+    # one episode -------------------------------------------------------------------------------
+    def throw(self, throw: dict) -> dict:
+        """One throw (``ThrowConfig.sample``'s keys, one row each): success, failure reason,
+        when the hand switched, the largest arm joint speed and acceleration the reference asked for."""
+        import mujoco
+
+        from warpcatch.geometry import quat_to_mat
+        from warpcatch.system.controller import reference_at
+        from warpcatch.tasks.catch import FAILURES, failure_reason, hold_condition
+
+        sc, d, m, system, cfg = self.sc, self.d, self.m, self.system, self.cfg
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = sc.start_qpos()
+        q0 = sc.object_qpos
+        d.qpos[q0: q0 + 3] = throw["pos"]
+        d.qpos[q0 + 3: q0 + 7] = throw["quat"]
+        dof = sc.object_dof
+        d.qvel[dof: dof + 3] = throw["linvel"]
+        d.qvel[dof + 3: dof + 6] = quat_to_mat(np.asarray(throw["quat"], np.float64)[None])[0].T @ throw["angvel"]
+        mujoco.mj_forward(m, d)
+        system.reset()
+        hold = {"arm_q_ref": d.qpos[sc.arm_qpos].copy()[None], "arm_qd_ref": np.zeros((1, len(sc.arm_qpos))),
+                "arm_qdd_target": np.zeros((1, len(sc.arm_qpos))), "arm_q_target": d.qpos[sc.arm_qpos].copy()[None],
+                "arm_qd_target": np.zeros((1, len(sc.arm_qpos))), "finger_q_ref": sc.hand_open[None].astype(float),
+                "finger_qd_target": np.zeros((1, len(sc.hand_qpos)))}
+        queue = collections.deque([hold] * cfg.latency_ticks)
+        sub = self.substeps
+        per_sample = int(round(sub / 2))  # 100 Hz samples: two per 50 Hz tick
+        floor = touched_before = touched_after = two_sided = False
+        hold_count, switch_tick = 0, -1
+        peak_v = peak_a = peak_j = 0.0
+        prev_acc = None
+        held_end = False
+        t = 0.0
+        for tick in range(self.ticks):
+            # the tick: the newest measurements in, the references out
+            out = system.act(d.qpos[sc.arm_qpos][None], d.qvel[sc.arm_dof][None], d.qpos[sc.hand_qpos][None], t)
+            if switch_tick < 0 and out["phase"][0]:
+                switch_tick = tick
+            peak_v = max(peak_v, float(np.max(np.abs(out["arm_qd_target"]) / system.vel_limit)))
+            peak_a = max(peak_a, float(np.max(np.abs(out["arm_qdd_target"]) / system.acc_limit)))
+            if prev_acc is not None:
+                jerk = np.abs(out["arm_qdd_target"] - prev_acc) / system.dt
+                peak_j = max(peak_j, float(np.max(jerk / system.jerk_limit)))
+            prev_acc = out["arm_qdd_target"]
+            queue.append(out)
+            seg = queue.popleft()
+            phase = int(out["phase"][0])
+            for k in range(sub):
+                if k % per_sample == 0:  # a 100 Hz object pose, as a motion-capture system gives it
+                    system.observe_object(d.qpos[q0: q0 + 3][None], d.qpos[q0 + 3: q0 + 7][None], t)
+                ref = reference_at(seg, k * cfg.servo_dt, system.dt)
+                d.ctrl[sc.arm_act] = ref["arm_q"][0] + self.vel_ff * ref["arm_qd"][0]
+                d.ctrl[sc.hand_act] = ref["finger_q"][0]
+                self._drag()
+                mujoco.mj_step(m, d)
+                t += cfg.servo_dt
+            # the task's rule, once per tick
+            kp, robot, on_floor = self._contacts()
+            floor |= on_floor
+            touched_before |= robot and phase == 0
+            touched_after |= robot and phase == 1
+            palm = sc.palm_site
+            palm_pos = d.site_xpos[palm].copy()
+            rot = d.site_xmat[palm].reshape(3, 3)
+            vel6 = np.zeros(6)
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, palm, vel6, 0)
+            centre = palm_pos + rot @ self.grasp_local
+            oq = d.qpos[q0 + 3: q0 + 7]
+            axis = quat_to_mat(np.asarray(oq, np.float64)[None])[0] @ self.axis_local
+            held, sides = hold_condition(kp[None], d.qpos[q0: q0 + 3][None], centre[None], d.qvel[dof: dof + 3][None],
+                                         vel6[None, 3:], np.array([floor]), cfg.grasp_radius, cfg.hold_speed,
+                                         palm_pos=palm_pos[None], palm_angvel=vel6[None, :3], obj_axis=axis[None],
+                                         axis_span=self.axis_span[None])
+            two_sided |= bool(sides[0] >= 2)
+            hold_count = hold_count + 1 if held[0] else 0
+            held_end = bool(held[0])
+        success = hold_count >= self.hold_steps
+        f = failure_reason(np.array([success]), np.array([floor]), np.array([touched_before]),
+                           np.array([held_end and hold_count > 0]), np.array([two_sided]), np.array([touched_after]))
+        return {"success": bool(success), "failure": FAILURES[int(f[0])], "switch_tick": switch_tick,
+                "peak_speed_share": peak_v, "peak_acc_share": peak_a, "peak_jerk_share": peak_j}
+
+
+def evaluate_robot(objects, trials: int, seed: int = EVAL_SEED, cfg: RobotLoopConfig = RobotLoopConfig(),
+                   grasp=None, gate=None, progress: bool = False) -> dict:
+    """Success per object of the shipped (or given) system over ``trials`` throws each, on MuJoCo C."""
+    from tqdm import tqdm
+
+    from warpcatch.system.controller import CatchingSystem
+
+    rng = np.random.default_rng(seed)
+    throws = C.ThrowConfig().sample(rng, trials * len(objects))
+    per, fails_all = {}, collections.Counter()
+    bar = tqdm(total=trials * len(objects), desc="eval robot", unit="throw", disable=not progress)
+    t0 = time.time()
+    peaks = {"speed": 0.0, "acc": 0.0, "jerk": 0.0}
+    for i, obj in enumerate(objects):
+        system = CatchingSystem.from_checkpoints(grasp=grasp, gate=gate, mode="gate", objects=obj)
+        loop = RobotLoop(system, obj, cfg)
+        res = []
+        for j in range(trials):
+            k = i * trials + j
+            r = loop.throw({key: v[k] for key, v in throws.items()})
+            res.append(r)
+            peaks["speed"] = max(peaks["speed"], r["peak_speed_share"])
+            peaks["acc"] = max(peaks["acc"], r["peak_acc_share"])
+            peaks["jerk"] = max(peaks["jerk"], r["peak_jerk_share"])
+            bar.update(1)
+        fails = collections.Counter(r["failure"] for r in res if not r["success"])
+        fails_all.update(fails)
+        per[obj] = {"success_rate": float(np.mean([r["success"] for r in res])), "trials": trials,
+                    "failures": dict(fails)}
+    bar.close()
+    return {"objects": list(objects), "trials_per_object": trials, "seed": seed, "config": dataclasses.asdict(cfg),
+            "success_rate": float(np.mean([p["success_rate"] for p in per.values()])), "per_object": per,
+            "failures": dict(fails_all), "peak_reference_speed_share": peaks["speed"],
+            "peak_reference_acc_share": peaks["acc"], "peak_reference_jerk_share": peaks["jerk"],
+            "wall_time_s": round(time.time() - t0, 1)}
+
+
+# --- CLI ------------------------------------------------------------------------------------
+def add_robot_arguments(p: argparse.ArgumentParser) -> None:
+    from warpcatch.assets.objects import add_catalog_argument
+    from warpcatch.configs import add_flags, int_flag
+
+    p.description = ("The shipped catching system in a closed loop on plain MuJoCo C through its robot-facing "
+                     "outputs only (joint references; a generic PD + velocity feed-forward servo), per object "
+                     "with the catching task's success rule (docs/robot.md).")
+    p.add_argument("--objects", default="train", help="train, test, all, or a comma-separated list (default train)")
+    add_catalog_argument(p)
+    p.add_argument("--trials", type=int_flag(1, 100_000), default=20, help="throws per object (default 20)")
+    p.add_argument("--seed", type=int_flag(0, 2**31 - 1), default=EVAL_SEED, help=f"throw seed (default {EVAL_SEED})")
+    add_flags(p, RobotLoopConfig, ("servo_dt", "latency_ticks", "feedforward", "episode_time"), prefix="robot")
+    p.add_argument("--grasp", default=None, help="grasping policy (default the shipped one)")
+    p.add_argument("--gate", default=None, help="gating network (default the shipped one)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def robot_main(args) -> int:
+    from warpcatch.assets.objects import load_catalog
+    from warpcatch.configs import flag_layer, resolve
+    from warpcatch.io_util import json_text
+
+    cfg = resolve(RobotLoopConfig, layers=[flag_layer(args, RobotLoopConfig, ("servo_dt", "latency_ticks",
+                                                                                "feedforward", "episode_time"),
+                                                      prefix="robot")])
+    objects = load_catalog().select(args.objects)
+    res = evaluate_robot(objects, args.trials, args.seed, cfg, grasp=args.grasp, gate=args.gate,
+                         progress=not args.json)
+    if args.json:
+        print(json_text(res, indent=None))
+        return 0
+    print(f"eval robot (MuJoCo C, generic servo, latency {cfg.latency_ticks} tick(s)): success "
+          f"{100 * res['success_rate']:.1f} % over {len(objects)} object(s) x {args.trials} throws, "
+          f"{res['wall_time_s']:.0f} s; failures {res['failures']}")
+    for name, r in res["per_object"].items():
+        print(f"  {name:14s} {100 * r['success_rate']:5.1f} %  {r['failures']}")
+    print(f"  reference: peak speed {res['peak_reference_speed_share']:.2f} of the limit, peak acceleration "
+          f"{res['peak_reference_acc_share']:.2f} and jerk {res['peak_reference_jerk_share']:.2f} of the spec's")
+    return 0
