@@ -277,6 +277,7 @@ CASES = [
     ("eval-robot-servo-dt", [], ["eval", "robot", "--servo-dt", "0.003"], "--servo-dt"),
     ("eval-robot-latency", [], ["eval", "robot", "--latency-ticks", "-1"], "--latency-ticks"),
     ("eval-robot-trials-0", [], ["eval", "robot", "--trials", "0"], "--trials"),
+    ("eval-robot-dropout", [], ["eval", "robot", "--dropout", "1.5"], "--dropout"),
     ("train-all-stages-unknown", [], ["train", "all", "--stages", "nope", "--out", "r"], "--stages 'nope'"),
     ("train-all-budget-unknown", [], ["train", "all", "--budget", "huge", "--out", "r"], "invalid choice"),
     ("train-all-into-checkpoints", [], ["train", "all", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"

@@ -717,3 +717,56 @@ def test_reference_at_samples_the_segment(scene):
     # the fingers move towards their goal within their speed limit
     step = np.abs(r["finger_q_target"] - r["finger_q_ref"])
     assert np.all(step <= s.finger_vel_limit * s.dt + 1e-12) and step.max() > 0
+
+
+# --- dropouts: a missing measurement is carried on, a broken joint reading is an error ------------
+def _ballistic_run(s, ticks, drop=()):
+    """A ballistic flight (gravity, a constant spin), 100 Hz samples ``drop`` passed as NaN."""
+    from warpcatch.geometry import quat_mul, rotvec_to_quat
+
+    q, qd, fq = start(s)
+    outs = []
+    g = np.array([0.0, 0.0, -9.81])
+    for i in range(ticks):
+        for k in (2 * i, 2 * i + 1):
+            t = k * DT
+            pos = np.array([[2.4 - 4.5 * t, -0.5, 0.8 + 3.0 * t]]) + 0.5 * g * t * t
+            quat = quat_mul(rotvec_to_quat(np.array([[0.0, 6.0 * t, 0.0]])), np.array([[1.0, 0.0, 0.0, 0.0]]))
+            if k in drop:
+                pos = np.full((1, 3), np.nan) if k % 2 else pos * np.inf
+                quat = np.full((1, 4), np.nan)
+            s.observe_object(pos, quat, t)
+        r = s.act(q, qd, fq, (2 * i + 1) * DT)
+        outs.append(r)
+        q, qd, fq = r["arm_q_target"], r["arm_qd_target"], r["finger_target"]
+    return outs
+
+
+@pytest.mark.parametrize("mode", ["switch", "gate"])
+def test_a_dropped_measurement_is_carried_on_at_every_phase_of_a_throw(scene, mode):
+    kw = {"gate_bias": np.arctanh(0.3)} if mode == "gate" else {}  # a stand-in gate that hands over
+    exact = _ballistic_run(make(scene, mode=mode, **kw), 40)
+    phases = [int(r["phase"][0]) for r in exact]
+    assert 0 in phases and 1 in phases  # the throw reaches the grasp
+    for drop in ((0,), (5, 6, 7), (30,), (55,), tuple(range(3, 80, 20))):  # before, during and after the switch
+        s = make(scene, mode=mode, **kw)
+        outs = _ballistic_run(s, 40, drop)
+        assert s.dropouts[0] == len(drop)
+        for r in outs:
+            for key in ("arm_q_target", "arm_qd_target", "arm_qdd_target", "finger_q_target", "twist"):
+                assert np.isfinite(r[key]).all(), (drop, key)
+        if 0 not in drop:  # a ballistic flight carried on is the flight: the same references
+            for r, e in zip(outs, exact):
+                np.testing.assert_allclose(r["arm_q_target"], e["arm_q_target"], atol=1e-6)
+
+
+def test_a_broken_joint_reading_is_an_error_and_a_bad_clock_too(scene):
+    s = make(scene)
+    q, qd, fq = start(s)
+    for name in ("arm_q", "arm_qd", "finger_q"):
+        args = {"arm_q": q.copy(), "arm_qd": qd.copy(), "finger_q": fq.copy()}
+        args[name][0, 2] = np.nan
+        with pytest.raises(WarpcatchError, match=f"non-finite {name} in world"):
+            s.act(args["arm_q"], args["arm_qd"], args["finger_q"], 0.0)
+    with pytest.raises(WarpcatchError, match="non-finite time"):
+        s.observe_object(np.zeros((1, 3)), np.array([[1.0, 0, 0, 0]]), np.nan)

@@ -53,6 +53,7 @@ class RobotLoopConfig(Config):
     servo_dt: float = spec(0.001, lo=1e-4, hi=0.01, help="s: the robot's servo period and the physics step")
     latency_ticks: int = spec(0, lo=0, hi=10, help="control ticks between a tick's output and its use")
     feedforward: bool = spec(True, help="velocity feed-forward (ctrl = q_ref + kv / kp qd_ref)")
+    dropout: float = spec(0.0, lo=0.0, hi=1.0, help="share of 100 Hz object measurements lost (passed as NaN)")
     episode_time: float = spec(1.3, lo=0.1, hi=10.0, help="s after the release (the gate's training episode)")
     hold_time: float = spec(0.2, lo=0.0, hi=5.0, help="s the grasp must hold at the end (the task's rule)")
     grasp_radius: float = spec(0.10, lo=0.0, lo_open=True, hi=1.0, help="m (the task's rule)")
@@ -68,7 +69,7 @@ class RobotLoopConfig(Config):
 class RobotLoop:
     """One object's scene on MuJoCo C with a generic servo; :meth:`throw` runs one episode."""
 
-    def __init__(self, system, obj: str, cfg: RobotLoopConfig = RobotLoopConfig()):
+    def __init__(self, system, obj: str, cfg: RobotLoopConfig = RobotLoopConfig(), seed: int = 0):
         import mujoco
 
         from warpcatch.assets.objects import load_catalog
@@ -104,6 +105,7 @@ class RobotLoop:
         self.axis_span = cat.axis_spans([obj])[0]
         self.grasp_local = system.grasp_local
         self.hold_steps = int(round(cfg.hold_time / dt))
+        self.rng = np.random.default_rng(seed)  # the dropouts
         self.ticks = int(round(cfg.episode_time / dt))
 
     # the physics ------------------------------------------------------------------------------
@@ -199,7 +201,10 @@ class RobotLoop:
             phase = int(out["phase"][0])
             for k in range(sub):
                 if k % per_sample == 0:  # a 100 Hz object pose, as a motion-capture system gives it
-                    system.observe_object(d.qpos[q0: q0 + 3][None], d.qpos[q0 + 3: q0 + 7][None], t)
+                    pos, quat = d.qpos[q0: q0 + 3][None], d.qpos[q0 + 3: q0 + 7][None]
+                    if cfg.dropout and self.rng.random() < cfg.dropout:  # lost: what a driver passes on
+                        pos, quat = np.full((1, 3), np.nan), np.full((1, 4), np.nan)
+                    system.observe_object(pos, quat, t)
                 ref = reference_at(seg, k * cfg.servo_dt, system.dt)
                 d.ctrl[sc.arm_act] = ref["arm_q"][0] + self.vel_ff * ref["arm_qd"][0]
                 d.ctrl[sc.hand_act] = ref["finger_q"][0]
@@ -230,34 +235,69 @@ class RobotLoop:
         f = failure_reason(np.array([success]), np.array([floor]), np.array([touched_before]),
                            np.array([held_end and hold_count > 0]), np.array([two_sided]), np.array([touched_after]))
         return {"success": bool(success), "failure": FAILURES[int(f[0])], "switch_tick": switch_tick,
+                "dropouts": int(system.dropouts[0]),
                 "peak_speed_share": peak_v, "peak_acc_share": peak_a, "peak_jerk_share": peak_j}
 
 
-def evaluate_robot(objects, trials: int, seed: int = EVAL_SEED, cfg: RobotLoopConfig = RobotLoopConfig(),
-                   grasp=None, gate=None, progress: bool = False) -> dict:
-    """Success per object of the shipped (or given) system over ``trials`` throws each, on MuJoCo C."""
-    from tqdm import tqdm
+class RobotWorker:
+    """One process's loops (``--shards``): the system and scene of each object it is given."""
 
-    from warpcatch.system.controller import CatchingSystem
+    def __init__(self, cfg: dict, grasp=None, gate=None):
+        from warpcatch.configs import from_dict
+
+        self.cfg = from_dict(RobotLoopConfig, cfg, source="eval robot")
+        self.grasp, self.gate = grasp, gate
+
+    def run(self, obj: str, throws: dict) -> list[dict]:
+        from warpcatch.system.controller import CatchingSystem
+
+        system = CatchingSystem.from_checkpoints(grasp=self.grasp, gate=self.gate, mode="gate", objects=obj)
+        import zlib
+
+        loop = RobotLoop(system, obj, self.cfg, seed=zlib.crc32(obj.encode()))  # the dropouts: per object
+        n = len(throws["pos"])
+        return [loop.throw({key: np.asarray(v)[j] for key, v in throws.items()}) for j in range(n)]
+
+
+def evaluate_robot(objects, trials: int, seed: int = EVAL_SEED, cfg: RobotLoopConfig = RobotLoopConfig(),
+                   grasp=None, gate=None, progress: bool = False, shards: int = 1) -> dict:
+    """Success per object of the shipped (or given) system over ``trials`` throws each, on MuJoCo C;
+    the objects spread over ``shards`` processes (the throws are drawn up front from ``seed``: the
+    same throws for any number of shards)."""
+    from tqdm import tqdm
 
     rng = np.random.default_rng(seed)
     throws = C.ThrowConfig().sample(rng, trials * len(objects))
+    chunks = [(obj, {key: v[i * trials:(i + 1) * trials] for key, v in throws.items()})
+              for i, obj in enumerate(objects)]
     per, fails_all = {}, collections.Counter()
     bar = tqdm(total=trials * len(objects), desc="eval robot", unit="throw", disable=not progress)
     t0 = time.time()
     peaks = {"speed": 0.0, "acc": 0.0, "jerk": 0.0}
-    for i, obj in enumerate(objects):
-        system = CatchingSystem.from_checkpoints(grasp=grasp, gate=gate, mode="gate", objects=obj)
-        loop = RobotLoop(system, obj, cfg)
-        res = []
-        for j in range(trials):
-            k = i * trials + j
-            r = loop.throw({key: v[k] for key, v in throws.items()})
-            res.append(r)
+    kw = {"cfg": dataclasses.asdict(cfg), "grasp": None if grasp is None else str(grasp),
+          "gate": None if gate is None else str(gate)}
+    results: dict = {}
+    if shards <= 1:
+        worker = RobotWorker(**kw)
+        for obj, th in chunks:
+            results[obj] = worker.run(obj, th)
+            bar.update(trials)
+    else:
+        from warpcatch.sim.shards import ShardPool
+
+        with ShardPool("warpcatch.evaluation.robot:RobotWorker", [kw] * min(shards, len(chunks))) as pool:
+            for i in range(0, len(chunks), pool.nshard):
+                batch = chunks[i:i + pool.nshard]
+                outs = pool.call("run", per_shard=batch + [batch[-1]] * (pool.nshard - len(batch)))
+                for (obj, _), res in zip(batch, outs):
+                    results[obj] = res
+                    bar.update(trials)
+    for obj in objects:
+        res = results[obj]
+        for r in res:
             peaks["speed"] = max(peaks["speed"], r["peak_speed_share"])
             peaks["acc"] = max(peaks["acc"], r["peak_acc_share"])
             peaks["jerk"] = max(peaks["jerk"], r["peak_jerk_share"])
-            bar.update(1)
         fails = collections.Counter(r["failure"] for r in res if not r["success"])
         fails_all.update(fails)
         per[obj] = {"success_rate": float(np.mean([r["success"] for r in res])), "trials": trials,
@@ -271,6 +311,9 @@ def evaluate_robot(objects, trials: int, seed: int = EVAL_SEED, cfg: RobotLoopCo
 
 
 # --- CLI ------------------------------------------------------------------------------------
+ROBOT_FLAGS = ("servo_dt", "latency_ticks", "feedforward", "dropout", "episode_time")
+
+
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
     from warpcatch.assets.objects import add_catalog_argument
     from warpcatch.configs import add_flags, int_flag
@@ -282,7 +325,8 @@ def add_robot_arguments(p: argparse.ArgumentParser) -> None:
     add_catalog_argument(p)
     p.add_argument("--trials", type=int_flag(1, 100_000), default=20, help="throws per object (default 20)")
     p.add_argument("--seed", type=int_flag(0, 2**31 - 1), default=EVAL_SEED, help=f"throw seed (default {EVAL_SEED})")
-    add_flags(p, RobotLoopConfig, ("servo_dt", "latency_ticks", "feedforward", "episode_time"), prefix="robot")
+    add_flags(p, RobotLoopConfig, ROBOT_FLAGS, prefix="robot")
+    p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes, objects spread over them (default 2)")
     p.add_argument("--grasp", default=None, help="grasping policy (default the shipped one)")
     p.add_argument("--gate", default=None, help="gating network (default the shipped one)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -293,12 +337,10 @@ def robot_main(args) -> int:
     from warpcatch.configs import flag_layer, resolve
     from warpcatch.io_util import json_text
 
-    cfg = resolve(RobotLoopConfig, layers=[flag_layer(args, RobotLoopConfig, ("servo_dt", "latency_ticks",
-                                                                                "feedforward", "episode_time"),
-                                                      prefix="robot")])
+    cfg = resolve(RobotLoopConfig, layers=[flag_layer(args, RobotLoopConfig, ROBOT_FLAGS, prefix="robot")])
     objects = load_catalog().select(args.objects)
     res = evaluate_robot(objects, args.trials, args.seed, cfg, grasp=args.grasp, gate=args.gate,
-                         progress=not args.json)
+                         progress=not args.json, shards=args.shards)
     if args.json:
         print(json_text(res, indent=None))
         return 0

@@ -64,7 +64,10 @@ to it by a tick), and (switch mode) worlds still
 reaching with no target, hold still: arm targets = the measured joints, fingers open.
 
 Measurements are expected at 100 Hz (the predictor's 0.01 s); ``t`` in seconds on one clock
-for measurements and ticks.
+for measurements and ticks. A missing measurement (NaN, infinite, a zero quaternion) is a dropout:
+the world carries its last two samples on (ballistic) in its place and counts it
+(``dropouts``); a non-finite joint reading is a one-line error (:class:`WarpcatchError`), so
+no reference is ever computed from it and none is ever non-finite.
 
 What a robot does with the outputs
 ----------------------------------
@@ -454,6 +457,7 @@ class CatchingSystem:
         self.hist_quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, k, 1))
         self.hist_time = np.zeros((n, k))
         self.count = np.zeros(n, np.int64)
+        self.dropouts = np.zeros(n, np.int64)  # measurements missing since the reset (observe_object)
         self.arrival_ref = np.zeros(n)  # newest sample's time at each world's last target update
         self.phase = np.zeros(n, np.int8)
         self.w_g = np.zeros(n)
@@ -508,6 +512,7 @@ class CatchingSystem:
         the rate limits' memory cleared; optionally new objects or switch times for them."""
         m = self._mask(mask)
         self.count[m] = 0
+        self.dropouts[m] = 0
         self.seen[m] = 0
         if self.observer is not None:
             self.observer.reset(m)
@@ -527,14 +532,49 @@ class CatchingSystem:
 
     def observe_object(self, pos, quat, t, mask=None) -> None:
         """One 100 Hz object pose measurement: pos (n, 3), quat (n, 4) w-first, t (n,) or a
-        scalar, seconds; only the worlds in ``mask`` (default all) take it."""
+        scalar, seconds; only the worlds in ``mask`` (default all) take it.
+
+        A world whose measurement is missing (NaN or infinite, or a quaternion of norm < 0.5: a
+        motion-capture dropout) gets the pose its last two samples carry on to instead
+        (:meth:`carry_on`: ballistic position, constant rotation rate), so the predictor's 100 Hz
+        history keeps its spacing; before two samples there is nothing to carry on and the
+        measurement is skipped. ``dropouts`` counts them per world. A non-finite ``t`` is an error."""
         m = self._mask(mask)
+        p = np.array(self._per_world(pos, 3), np.float64)
+        qt = np.array(self._per_world(quat, 4), np.float64)
+        tt = self._per_world(t)
+        if not np.isfinite(tt[m]).all():
+            raise WarpcatchError("CatchingSystem.observe_object: non-finite time t (the measurements' clock)")
+        with np.errstate(invalid="ignore"):
+            ok = np.isfinite(p).all(1) & np.isfinite(qt).all(1) & (np.linalg.norm(qt, axis=1) >= 0.5)
+        lost = m & ~ok
+        if lost.any():
+            self.dropouts[lost] += 1
+            can = lost & (self.count >= 2)
+            if can.any():
+                p[can], qt[can] = self.carry_on(np.flatnonzero(can))
+            m = m & (ok | can)
         idx = np.flatnonzero(m)
         slot = self.count[idx] % self.k
-        self.hist_pos[idx, slot] = self._per_world(pos, 3)[idx]
-        self.hist_quat[idx, slot] = self._per_world(quat, 4)[idx]
-        self.hist_time[idx, slot] = self._per_world(t)[idx]
+        self.hist_pos[idx, slot] = p[idx]
+        self.hist_quat[idx, slot] = qt[idx]
+        self.hist_time[idx, slot] = tt[idx]
         self.count[idx] += 1
+
+    def carry_on(self, idx) -> tuple[np.ndarray, np.ndarray]:
+        """The next 100 Hz pose of worlds ``idx`` from their last two samples: the position on its
+        ballistic arc (constant velocity plus gravity over the samples' spacing), the rotation
+        turning on at the same rate."""
+        from warpcatch.geometry import quat_conj, quat_mul
+
+        last, prev = (self.count[idx] - 1) % self.k, (self.count[idx] - 2) % self.k
+        p1, p0 = self.hist_pos[idx, last], self.hist_pos[idx, prev]
+        dt = np.maximum(self.hist_time[idx, last] - self.hist_time[idx, prev], 1e-3)[:, None]
+        g = np.asarray(C.GRAVITY, np.float64)
+        pos = p1 + (p1 - p0) + g * dt * dt
+        q1, q0 = self.hist_quat[idx, last], self.hist_quat[idx, prev]
+        quat = quat_mul(quat_mul(q1, quat_conj(q0)), q1)
+        return pos, quat / np.linalg.norm(quat, axis=1, keepdims=True)
 
     def _raw_samples(self, k: int) -> dict:
         i = self.count[:, None] - k + np.arange(k)[None, :]
@@ -688,6 +728,11 @@ class CatchingSystem:
         q = self._per_world(arm_q, self.kin.narm)
         qd = self._per_world(arm_qd, self.kin.narm)
         fq = self._per_world(finger_q, len(self.hand_lo))
+        for name, x in (("arm_q", q), ("arm_qd", qd), ("finger_q", fq)):
+            if not np.isfinite(x).all():  # no command may come from a broken joint reading
+                bad = np.flatnonzero(~np.isfinite(x).all(axis=1)).tolist()
+                raise WarpcatchError(f"CatchingSystem.act: non-finite {name} in world(s) {bad}: the joint reading "
+                                     "is broken; the robot must hold on its own (no reference is given)")
         t0 = time.perf_counter()
         palm_pos, palm_rot, jac = self.fk(q)
         palm_quat = mat_to_quat(palm_rot)
