@@ -278,6 +278,11 @@ CASES = [
     ("eval-robot-latency", [], ["eval", "robot", "--latency-ticks", "-1"], "--latency-ticks"),
     ("eval-robot-trials-0", [], ["eval", "robot", "--trials", "0"], "--trials"),
     ("eval-robot-dropout", [], ["eval", "robot", "--dropout", "1.5"], "--dropout"),
+    ("eval-reach-seed-negative", [], ["eval", "reach", "--seed", "-5"], "--seed"),
+    ("train-reach-seed-huge", [], ["train", "reach", "--seed", "99999999999999999999", "--out", "r"], "--seed"),
+    ("eval-grasp-seed-negative", [], ["eval", "grasp", "--seed", "-1"], "--seed"),
+    ("train-reach-into-checkpoints", [], ["train", "reach", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"
+                                                                         / "reach")], "shipped checkpoints/"),
     ("train-all-stages-unknown", [], ["train", "all", "--stages", "nope", "--out", "r"], "--stages 'nope'"),
     ("train-all-budget-unknown", [], ["train", "all", "--budget", "huge", "--out", "r"], "invalid choice"),
     ("train-all-into-checkpoints", [], ["train", "all", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"

@@ -397,6 +397,9 @@ def flag_layer(args, cls, fields: Sequence[str] | Mapping[str, str], *, prefix: 
     return source, data
 
 
+SEED_MAX = 2**31 - 1  # every seed, typed or in a config: 0 ..= this (numpy, torch and Warp all take it)
+
+
 def int_flag(lo: int = 1, hi: int | None = None):
     """An argparse type for a plain integer flag outside any config: ``lo`` <= value <= ``hi``."""
 

@@ -25,14 +25,14 @@ from pathlib import Path
 
 import numpy as np
 
-from warpcatch.configs import Config, add_flags, flag_layer, resolve, spec
+from warpcatch.configs import SEED_MAX, Config, add_flags, flag_layer, resolve, spec
 
 
 @dataclasses.dataclass(frozen=True)
 class DemoConfig(Config):
     objects: tuple = spec(("cylinder0", "ball", "rubiks_cube", "orange"), help="catalog objects, comma-separated")
     throws: int = spec(2, lo=1, hi=64, help="throws per object")
-    seed: int = spec(0, lo=0, help="random seed")
+    seed: int = spec(0, lo=0, hi=SEED_MAX, help="random seed")
     device: str = spec("cpu", help="Warp device (cpu, cuda:0, ...)")
     video: bool = spec(True, help="write catch.mp4")
     width: int = spec(320, lo=16, hi=4096, help="video width, pixels")

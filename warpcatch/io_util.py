@@ -80,14 +80,28 @@ def _first_existing(p: Path) -> Path:
     return q
 
 
+def refuse_shipped(path, what: str) -> None:
+    """Shipped files are read-only to commands: an output inside ``checkpoints/`` is one line.
+    (Shipping a checkpoint is a copy made on purpose, with its manifest: docs/pipeline.md.)"""
+    from warpcatch.paths import CHECKPOINTS
+
+    p = Path(path).absolute().resolve()
+    ship = CHECKPOINTS.resolve()
+    if p == ship or ship in p.parents:
+        raise fail(path, f"{what} inside the shipped checkpoints/ (read-only to commands; write elsewhere, "
+                         "e.g. runs/, and copy on purpose)")
+
+
 def prepare_dir(path, what: str = "output folder") -> Path:
     """Make sure ``path`` is a folder this command can write into, creating it (and its parents).
+    Never one inside the shipped ``checkpoints/`` (:func:`refuse_shipped`).
 
     A one-line error names the path when it is a file, lies under a file, or cannot be
     created or written. Folders it creates (and files written into them through
     :func:`atomic_path`) are removed again if the command fails (see :func:`command_outputs`).
     """
     p = Path(path)
+    refuse_shipped(p, what)
     if p.exists() and not p.is_dir():
         raise fail(p, f"{what} exists and is not a folder")
     anchor = _first_existing(p.absolute())
@@ -124,6 +138,7 @@ def check_folder_out(out, marker: str, kind: str) -> Path:
     """Before the work: ``out`` can become a ``kind`` folder (one holding ``marker``): it is not a
     file nor another kind of non-empty folder, and its parent can be written."""
     out = Path(out)
+    refuse_shipped(out, f"the {kind}")
     if out.exists() and not out.is_dir():
         raise fail(out, "exists and is not a folder")
     if out.is_dir() and not (out / marker).is_file() and any(out.iterdir()):

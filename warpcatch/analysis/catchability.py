@@ -60,7 +60,7 @@ import mujoco
 import numpy as np
 
 from warpcatch import config as C
-from warpcatch.configs import Config, spec
+from warpcatch.configs import SEED_MAX, Config, spec
 from warpcatch.errors import WarpcatchError
 
 TRAINING_OBJECTS = ("cylinder0", "cylinder1", "cylinder2", "ball")
@@ -80,7 +80,7 @@ class CatchabilityConfig(Config):
     """Settings of the ceiling (``warpcatch bench catchability``); thresholds as the reaching task's."""
 
     throws: int = spec(1000, lo=1, hi=1_000_000, help="throws per object")
-    seed: int = spec(0, lo=0, help="random seed of the throws")
+    seed: int = spec(0, lo=0, hi=SEED_MAX, help="random seed of the throws")
     objects: tuple = spec((), help="catalog objects, comma-separated; empty: the whole catalog")
     start: tuple = spec(default_factory=shipped_start, lo=-2 * math.pi, hi=2 * math.pi, length=7,
                         help="arm start configuration, 7 comma-separated joint angles in rad")

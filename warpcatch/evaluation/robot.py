@@ -316,7 +316,7 @@ ROBOT_FLAGS = ("servo_dt", "latency_ticks", "feedforward", "dropout", "episode_t
 
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
     from warpcatch.assets.objects import add_catalog_argument
-    from warpcatch.configs import add_flags, int_flag
+    from warpcatch.configs import SEED_MAX, add_flags, int_flag
 
     p.description = ("The shipped catching system in a closed loop on plain MuJoCo C through its robot-facing "
                      "outputs only (joint references; a generic PD + velocity feed-forward servo), per object "
@@ -324,7 +324,7 @@ def add_robot_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--objects", default="train", help="train, test, all, or a comma-separated list (default train)")
     add_catalog_argument(p)
     p.add_argument("--trials", type=int_flag(1, 100_000), default=20, help="throws per object (default 20)")
-    p.add_argument("--seed", type=int_flag(0, 2**31 - 1), default=EVAL_SEED, help=f"throw seed (default {EVAL_SEED})")
+    p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=EVAL_SEED, help=f"throw seed (default {EVAL_SEED})")
     add_flags(p, RobotLoopConfig, ROBOT_FLAGS, prefix="robot")
     p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes, objects spread over them (default 2)")
     p.add_argument("--grasp", default=None, help="grasping policy (default the shipped one)")

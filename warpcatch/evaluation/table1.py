@@ -343,14 +343,14 @@ def _heatmap(path, tab: dict, objects) -> None:
 # --- CLI ----------------------------------------------------------------------------------------
 def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
     from warpcatch.assets.objects import add_catalog_argument
-    from warpcatch.configs import int_flag
+    from warpcatch.configs import SEED_MAX, int_flag
     from warpcatch.ray_pool import add_ray_argument
 
     p.add_argument("--objects", default=None, help="train, test, all, or a comma-separated list of names "
                    "(default all, or only the --mesh / --objects-dir objects when there are any)")
     add_catalog_argument(p, "; --mesh imports go to it")
     p.add_argument("--trials", type=int_flag(1, 100_000), default=trials_default, help="throws per object")
-    p.add_argument("--seed", type=int_flag(0, 2**31 - 1), default=EVAL_SEED, help=f"evaluation seed ({EVAL_SEED})")
+    p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=EVAL_SEED, help=f"evaluation seed ({EVAL_SEED})")
     p.add_argument("--grasp", default=None, help=f"grasping policy (default {shipped_checkpoint('grasp')})")
     p.add_argument("--gate", default=None, help=f"gating network (default {shipped_checkpoint('gate')})")
     p.add_argument("--without-gate", action="store_true",

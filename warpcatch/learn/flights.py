@@ -56,7 +56,7 @@ import mujoco
 import numpy as np
 
 from warpcatch import config as C
-from warpcatch.configs import Config, spec
+from warpcatch.configs import SEED_MAX, Config, spec
 from warpcatch.errors import WarpcatchError, fail
 from warpcatch.geometry import quat_conj, quat_rotate
 from warpcatch.io_util import load_toml, write_json_atomic
@@ -88,7 +88,7 @@ class FlightsConfig(Config):
     n: int = spec(10000, lo=1, hi=1_000_000, help="number of flights (paper IV-A: 10,000)")
     objects: str = spec("train", choices=("train", "test", "all"), help="catalog split of the thrown objects")
     nworld: int = spec(512, lo=1, hi=65536, help="worlds simulated at once")
-    seed: int = spec(0, lo=0, help="random seed")
+    seed: int = spec(0, lo=0, hi=SEED_MAX, help="random seed")
     device: str = spec("cpu", help="Warp device")
     test_fraction: float = spec(0.1, lo=0.0, hi=1.0, hi_open=True, help="share of flights held out (paper: 10 %)")
     stop_x: float = spec(-0.3, lo=-5.0, hi=5.0, help="m: the object has passed the robot")

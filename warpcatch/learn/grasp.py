@@ -102,7 +102,7 @@ def _switch_time(text: str) -> float:
 
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
-    from warpcatch.configs import int_flag
+    from warpcatch.configs import SEED_MAX, int_flag
 
     p.add_argument("--checkpoint", default=None, help=f"grasping policy (default {DEFAULT_CHECKPOINT})")
     g = p.add_mutually_exclusive_group()
@@ -114,7 +114,8 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
 
     add_catalog_argument(p)
     p.add_argument("--episodes", type=int_flag(1, 100_000), default=50, help="throws per object (default 50)")
-    p.add_argument("--seed", type=int, default=EVAL_SEED, help=f"evaluation seed (default {EVAL_SEED})")
+    p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=EVAL_SEED,
+                   help=f"evaluation seed (default {EVAL_SEED})")
     p.add_argument("--num-envs", type=int_flag(1, 100_000), default=None, help="worlds at once")
     p.add_argument("--no-baselines", action="store_true", help="skip the scripted-grasp and no-grasp baselines")
     p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes (default 2)")

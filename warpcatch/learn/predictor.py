@@ -523,7 +523,7 @@ def bench_main(args) -> int:
 
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
-    from warpcatch.configs import int_flag
+    from warpcatch.configs import SEED_MAX, int_flag
 
     p.add_argument("--objects", choices=["train", "test"], default="train",
                    help="train: held-out flights of the training objects; test: household objects never trained on")
@@ -532,7 +532,7 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", type=Path, default=Path("runs") / "eval" / "predictor", help="folder for PNG/CSV/MD/JSON")
     p.add_argument("--max-flights", type=int_flag(1, 1_000_000), default=200, help="flights evaluated (default 200)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=0)
     p.add_argument("--no-latency", action="store_true", help="skip the latency measurement")
     p.add_argument("--history", choices=["window", "flight"], default="window",
                    help="what the LSTM is given: the last n states (default), or the flight from its start")

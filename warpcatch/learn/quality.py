@@ -50,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from warpcatch import config as C
-from warpcatch.configs import Config, spec
+from warpcatch.configs import SEED_MAX, Config, spec
 from warpcatch.errors import WarpcatchError, fail
 from warpcatch.io_util import write_json_atomic
 from warpcatch.paths import shipped_checkpoint
@@ -91,7 +91,7 @@ class QualityDataConfig(Config):
     reach_time: float = spec(0.4, lo=0.02, hi=5.0, help="s the reaching policy acts before eq. 1 scores the pair")
     hand_time: tuple = spec((0.0, 0.3), lo=0.0, hi=5.0, length=2,
                             help="s: start hand poses are the reaching policy's this long after the start pose")
-    seed: int = spec(0, lo=0, help="random seed")
+    seed: int = spec(0, lo=0, hi=SEED_MAX, help="random seed")
     nworld: int = spec(512, lo=1, hi=65536, help="worlds per shard")
     shards: int = spec(2, lo=1, hi=64, help="simulator processes")
     device: str = spec("cpu", help="Warp device")
@@ -120,7 +120,7 @@ class QualityConfig(Config):
     lr_final: float = spec(1e-5, lo=0.0, hi=1.0, help="cosine schedule down to this")
     weight_decay: float = spec(0.0, lo=0.0, hi=1.0)
     val_fraction: float = spec(0.1, lo=0.0, lo_open=True, hi=0.5, help="share of flights held out")
-    seed: int = spec(0, lo=0)
+    seed: int = spec(0, lo=0, hi=SEED_MAX)
     torch_threads: int = spec(2, lo=1, hi=256)
 
 

@@ -178,11 +178,11 @@ def train_main(args) -> int:
 
 # --- CLI: eval ----------------------------------------------------------------------------
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
-    from warpcatch.configs import int_flag
+    from warpcatch.configs import SEED_MAX, int_flag
 
     p.add_argument("--episodes", type=int_flag(1, 1_000_000), default=100, help="fixed object poses (default 100)")
     p.add_argument("--checkpoint", default=None, help=f"policy checkpoint or folder (default {DEFAULT_CHECKPOINT})")
-    p.add_argument("--seed", type=int, default=EVAL_SEED,
+    p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=EVAL_SEED,
                    help=f"evaluation seed (default {EVAL_SEED}, not a training seed)")
     p.add_argument("--num-envs", type=int_flag(1, 1_000_000), default=None,
                    help="worlds evaluated at once (default min(episodes, 256))")

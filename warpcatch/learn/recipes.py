@@ -15,7 +15,17 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from warpcatch.configs import Config, flag_layer, from_dict, parse_assignments, resolve, spec, to_dict, toml_tables
+from warpcatch.configs import (
+    SEED_MAX,
+    Config,
+    flag_layer,
+    from_dict,
+    parse_assignments,
+    resolve,
+    spec,
+    to_dict,
+    toml_tables,
+)
 from warpcatch.errors import WarpcatchError
 from warpcatch.learn.ppo import PPOConfig
 
@@ -26,7 +36,7 @@ class RunConfig(Config):
 
     num_envs: int = spec(512, lo=1, hi=65536, help="worlds in all")
     shards: int = spec(2, lo=1, hi=64, help="simulator processes the worlds are split over")
-    seed: int = spec(0, lo=0, help="training seed")
+    seed: int = spec(0, lo=0, hi=SEED_MAX, help="training seed")
     eval_episodes: int = spec(200, lo=0, hi=100_000, help="final evaluation episodes (0: none)")
 
     def check(self):

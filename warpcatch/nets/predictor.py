@@ -57,7 +57,7 @@ import numpy as np
 import torch
 
 from warpcatch import geometry_torch as GT
-from warpcatch.configs import Config, spec
+from warpcatch.configs import SEED_MAX, Config, spec
 from warpcatch.errors import WarpcatchError, fail
 from warpcatch.paths import shipped_checkpoint
 from warpcatch.states import DT, STATE_DIM
@@ -86,7 +86,7 @@ class PredictorConfig(Config):
     patience: int = spec(5, lo=1, help="epochs without a better test loss before stopping")
     max_batches_per_epoch: int = spec(0, lo=0, help="0: every training window once per epoch")
     test_windows: int = spec(50000, lo=1, help="test windows per early-stopping evaluation (random, fixed)")
-    seed: int = spec(0, lo=0)
+    seed: int = spec(0, lo=0, hi=SEED_MAX)
     stop_x: float = spec(-0.3, lo=-5.0, hi=5.0, help="m: the object has passed the robot")
     max_horizon: int = spec(100, lo=1, hi=10_000, help="records (1 s)")
 
