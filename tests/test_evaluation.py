@@ -126,3 +126,14 @@ def test_eval_robot_closes_the_loop_on_mujoco_c_through_the_robot_facing_outputs
     assert res["peak_reference_speed_share"] <= 1.0 + 1e-9
     assert res["peak_reference_acc_share"] <= 1.0 + 1e-6
     assert res["peak_reference_jerk_share"] <= 1.0 + 1e-6
+
+
+def test_the_papers_figure_is_its_mean_over_the_same_objects():
+    from warpcatch.evaluation.table1 import PAPER_OBJECTS, paper_mean, paper_value
+
+    two = ["ball", "mug"]
+    assert paper_mean("integrated", two) == pytest.approx(np.mean([paper_value("integrated", o) for o in two]))
+    assert paper_mean("integrated", two) != paper_value("integrated")
+    assert paper_mean("integrated", list(PAPER_OBJECTS)) == paper_value("integrated") == 80
+    assert paper_mean("integrated", ["ball", "my_scanned_mug"]) is None  # the paper never threw it
+    assert paper_mean("integrated", []) is None

@@ -291,6 +291,17 @@ def paper_value(scenario: str, obj: str | None = None):
     return per[PAPER_OBJECTS.index(obj)] if obj in PAPER_OBJECTS else None
 
 
+def paper_mean(scenario: str, objects) -> float | None:
+    """The paper's mean over ``objects`` (its own 18-object figure for all 18), or None where it
+    threw none of them or not all of them (an imported mesh has no paper figure)."""
+    vals = [paper_value(scenario, ob) for ob in objects]
+    if not vals or any(v is None for v in vals):
+        return None
+    if sorted(objects) == sorted(PAPER_OBJECTS):
+        return paper_value(scenario)  # the paper's rounded mean, as printed
+    return float(np.mean(vals))
+
+
 def write_outputs(out: Path, tab: dict, objects, meta: dict) -> dict:
     """Table I as CSV and Markdown (ours, the paper's, the difference), a heatmap PNG and a JSON."""
     from warpcatch.io_util import write_json_atomic, write_text_atomic
@@ -300,7 +311,7 @@ def write_outputs(out: Path, tab: dict, objects, meta: dict) -> dict:
     md = ["| scenario | | " + " | ".join(cols) + " |", "|---|---|" + "---|" * len(cols)]
     for sc, row in tab.items():
         ours = [row["avg"]] + [row["per_object"].get(ob) for ob in objects]
-        paper = [paper_value(sc)] + [paper_value(sc, ob) for ob in objects]
+        paper = [paper_mean(sc, objects)] + [paper_value(sc, ob) for ob in objects]
         diff = [None if (a is None or b is None) else a - b for a, b in zip(ours, paper)]
         for label, vals in (("ours", ours), ("paper", paper), ("ours - paper", diff)):
             txt = ["" if v is None else f"{v:.0f}" for v in vals]
@@ -452,7 +463,7 @@ def eval_main(args) -> int:
     tab = table(res, [args.scenario], objects)[args.scenario]
     doc = {"scenario": args.scenario, "trials": args.trials, "seed": args.seed, "success_rate": tab["avg"],
            "per_object": tab["per_object"], "failures": tab["failures"], "failures_per_object":
-           tab["failures_per_object"], "system": tab["system"], "paper_avg": paper_value(args.scenario),
+           tab["failures_per_object"], "system": tab["system"], "paper_avg": paper_mean(args.scenario, objects),
            "wall_time_s": round(time.time() - t0, 1), "imported": imported, "skipped": skipped}
     if out is not None:
         write_json_atomic(out / f"eval_{args.scenario}.json", doc)
@@ -460,8 +471,9 @@ def eval_main(args) -> int:
     if args.json:
         print(json_text(doc, indent=None))
         return 0
+    pm = doc["paper_avg"]
     print(f"{args.scenario} ({tab['system']}), {args.trials} throws per object: success {tab['avg']:.1f} % "
-          f"(paper {paper_value(args.scenario)} %)")
+          + (f"(paper {pm:.1f} % over the same objects)" if pm is not None else "(no paper figure for these objects)"))
     print(object_table_md(doc))
     return 0
 

@@ -61,7 +61,7 @@ def _shipped_manifests() -> dict:
 
 def build_report(run) -> dict:
     """The report as plain data (see the module docstring)."""
-    from warpcatch.evaluation.table1 import PAPER_TABLE1, paper_value
+    from warpcatch.evaluation.table1 import PAPER_TABLE1, paper_mean
     from warpcatch.pipeline import STAGE_FILE, STAGES, _read_json
 
     run = Path(run)
@@ -79,9 +79,7 @@ def build_report(run) -> dict:
     shipped_means = shipped_t1.get("mean_success_percent") or {}
     for sc in PAPER_TABLE1:
         ours = _get(t1, "table", sc, "avg")
-        paper_vals = [paper_value(sc, ob) for ob in objects]
-        paper = (sum(paper_vals) / len(paper_vals)) if objects and None not in paper_vals else (
-            None if objects else paper_value(sc))
+        paper = paper_mean(sc, objects)
         rows[sc] = {"run": ours, "shipped_18_objects": shipped_means.get(sc), "paper_same_objects": paper}
     run_fig = module_figures(_run_manifests(run))
     ship_fig = module_figures(_shipped_manifests())
