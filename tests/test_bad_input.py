@@ -283,6 +283,7 @@ CASES = [
     ("eval-grasp-seed-negative", [], ["eval", "grasp", "--seed", "-1"], "--seed"),
     ("train-reach-into-checkpoints", [], ["train", "reach", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"
                                                                          / "reach")], "shipped checkpoints/"),
+    ("eval-quality-data-missing", [], ["eval", "quality", "--data", "nothere/eval"], "no quality dataset there"),
     ("train-all-stages-unknown", [], ["train", "all", "--stages", "nope", "--out", "r"], "--stages 'nope'"),
     ("train-all-budget-unknown", [], ["train", "all", "--budget", "huge", "--out", "r"], "invalid choice"),
     ("train-all-into-checkpoints", [], ["train", "all", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"

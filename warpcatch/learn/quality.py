@@ -796,10 +796,17 @@ def train_main(args) -> int:
 
 
 def _eval_data(path, progress: bool = True, reach=None) -> QualityData:
-    """The evaluation dataset: ``path``, made there with :data:`EVAL_SEED` when missing."""
+    """The evaluation dataset: ``path``, made there with :data:`EVAL_SEED` when missing, but only
+    at the default place (:data:`DEFAULT_EVAL_DATA`): a path typed that holds no dataset is a
+    one-line error, not a 21,000-rollout job started at a typo."""
     path = Path(path)
     if not (path / "header.json").exists():
+        from warpcatch.errors import fail
         from warpcatch.io_util import check_folder_out
+
+        if path.absolute() != DEFAULT_EVAL_DATA.absolute():
+            raise fail(path, f"no quality dataset there (make one: warpcatch data quality --n 100 --seed {EVAL_SEED} "
+                             f"--out {path})")
 
         cfg = QualityDataConfig(n=100, seed=EVAL_SEED)
         print(f"making the evaluation dataset {path} ({cfg.n} flights, seed {EVAL_SEED}) ...", flush=True)
