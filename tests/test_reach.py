@@ -388,3 +388,32 @@ def test_servo_reach_action_moves_the_tool_to_the_target_and_keeps_the_rotation(
         np.testing.assert_allclose(tw[:, :3], want, atol=1e-5)
         np.testing.assert_allclose(tw[:, 3:], action_to_twist(act, rot, 1.7, 2.5, frame)[:, 3:], atol=1e-6)
         assert np.abs(a).max() <= 1.0 + 1e-12
+
+
+def test_a_resume_keeps_the_runs_record_and_refuses_changed_settings(tmp_path, capsys):
+    from warpcatch.cli import main
+
+    out = tmp_path / "reach"
+    assert main(["train", "reach", "--steps", "1024", "--stop-after", "256", "--out", str(out),
+                 "--eval-episodes", "0", *TINY]) == 0
+    first = json.loads((out / "last.json").read_text())["config"]
+    capsys.readouterr()
+    # another --steps would bend the learning-rate schedule mid-run: one line, nothing trained
+    assert main(["train", "reach", "--steps", "4096", "--out", str(out), "--eval-episodes", "0", *TINY]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "resuming with other settings than the run's: ppo.total_steps (was 1024, now 4096)" \
+        in err[0], err
+    assert json.loads((out / "last.json").read_text())["steps"] == 256
+    # the same flags resume it: the original command is kept, the resume appended
+    assert main(["train", "reach", "--steps", "1024", "--stop-after", "512", "--out", str(out),
+                 "--eval-episodes", "0", *TINY]) == 0
+    rec = json.loads((out / "last.json").read_text())["config"]
+    assert rec["command"] == first["command"]
+    assert [r["steps"] for r in rec["resumes"]] == [256]
+    # --allow-changed continues with the new settings and records what changed
+    assert main(["train", "reach", "--steps", "768", "--out", str(out), "--eval-episodes", "0", "--allow-changed",
+                 *TINY]) == 0
+    man = json.loads((out / "model.json").read_text())
+    assert man["steps"] == 768 and man["config"]["ppo"]["total_steps"] == 768
+    assert man["config"]["command"] == first["command"]
+    assert man["config"]["resumes"][-1]["changed"] == ["ppo.total_steps (was 1024, now 768)"]

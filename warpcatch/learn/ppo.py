@@ -129,6 +129,45 @@ def _policy_extra(cfg: PPOConfig, venv, obs_dim: int, act_dim: int, task: str, t
     }
 
 
+# what may differ when a run resumes: how it is shown and how fast it runs, not what it learns
+RESUME_FREE = {"command", "resumes", "backend", "checkpoint_every", "torch_threads", "torch_threads_update"}
+
+
+def _differences(a, b, path: str = "") -> list[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = []
+        for k in sorted(set(a) | set(b)):
+            if k in RESUME_FREE:
+                continue
+            out += _differences(a.get(k), b.get(k), f"{path}.{k}" if path else k)
+        return out
+    return [] if a == b else [f"{path} (was {a!r}, now {b!r})"]
+
+
+def resumed_config(state, config_doc: dict, command: str, allow_changed: bool = False) -> dict:
+    """The config record of a resumed run: the run's own (from its checkpoint), with this resume
+    appended to ``resumes``; a resume whose settings differ from the run's is refused in one line
+    (a changed ``--steps`` would bend the learning-rate schedule mid-run) unless ``allow_changed``,
+    which records the new settings and what changed."""
+    import datetime
+
+    old = dict((state.manifest or {}).get("config") or {})
+    if not old:  # a checkpoint from before records were kept: this resume's config, marked
+        old = dict(config_doc, record="the run's first config was not kept in its checkpoint")
+    diff = _differences(old, config_doc)
+    if diff and not allow_changed:
+        raise WarpcatchError(f"{state.path}: resuming with other settings than the run's: {'; '.join(diff[:4])}"
+                             f"{' ...' if len(diff) > 4 else ''} (the same flags resume it; --allow-changed "
+                             "continues with the new ones, --no-resume starts afresh)")
+    entry = {"command": command, "steps": int(state.extra.get("num_timesteps", 0)),
+             "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")}
+    if diff:
+        entry["changed"] = diff
+    rec = dict(config_doc, command=old.get("command"), resumes=[*old.get("resumes", []), entry]) if diff else \
+        dict(old, resumes=[*old.get("resumes", []), entry])
+    return rec
+
+
 def mask_advantages(advantages: np.ndarray, acted: np.ndarray) -> np.ndarray:
     """Advantages (n_steps, n_envs) with the executed samples (``acted``) normalised to mean 0 and
     std 1 over the rollout and the others 0 (``PPOConfig.mask_unused_actions``). In place."""
@@ -191,6 +230,7 @@ def train_ppo(
     progress: bool = True,
     run_info: dict | None = None,
     init_from=None,
+    allow_changed: bool = False,
 ) -> dict:
     """Train (or resume) a PPO policy; see the module docstring for what lands in ``out_dir``.
 
@@ -200,7 +240,10 @@ def train_ppo(
     returns the evaluation dict for the manifest. ``init_from``: a policy checkpoint (``model.pt``
     or ``last.pt`` of the same task and network) whose weights (its exploration noise included)
     and observation normalisation a fresh run starts from (fine-tuning, e.g. on a widened task);
-    steps, optimizer and curve start at zero. Ignored when the run resumes. Returns a summary dict.
+    steps, optimizer and curve start at zero. Ignored when the run resumes. A resume keeps the
+    run's original record (command, config) and appends itself to ``config["resumes"]``; settings
+    that differ from the run's (any PPO, task or run setting, the seed) are refused unless
+    ``allow_changed`` (:func:`resumed_config`). Returns a summary dict.
     """
     import torch
     from stable_baselines3 import PPO
@@ -251,6 +294,8 @@ def train_ppo(
                   "command": command, **(_plain(run_info or {}))}
     if init is not None:
         config_doc["init_from"] = str(init.path)
+    if state is not None:  # a resume keeps the run's record and continues the same run
+        config_doc = resumed_config(state, config_doc, command, allow_changed)
 
     raw = make_env()
     for ck, what in ((state, "checkpoint"), (init, "--init-from checkpoint")):

@@ -313,6 +313,8 @@ def add_train_command_arguments(p, name: str, what: str) -> None:
     g.add_argument("--resume", action="store_true", default=None,
                    help="resume from OUT/last.pt (automatic when it exists)")
     g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh even if OUT has a checkpoint")
+    p.add_argument("--allow-changed", action="store_true",
+                   help="resume even with settings other than the run's (recorded in its manifest)")
     p.add_argument("--init-from", default=None, metavar="CKPT",
                    help="start from this policy's weights and observation normalisation (fine-tuning; "
                         "ignored when resuming)")
@@ -343,6 +345,7 @@ def train_command(args, name: str, evaluate=None) -> int:
     summary = train_ppo(make_env=make_env, cfg=tr.ppo, out_dir=args.out, task=recipe.task,
                         task_config=tr.task_config, seed=run.seed, resume=args.resume,
                         stop_after_steps=args.stop_after, init_from=getattr(args, "init_from", None),
+                        allow_changed=getattr(args, "allow_changed", False),
                         evaluate=(lambda policy: evaluate(policy, tr)) if evaluate and run.eval_episodes > 0 else None,
                         progress=not args.no_progress,
                         run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,
