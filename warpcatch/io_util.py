@@ -8,6 +8,9 @@
 * :func:`atomic_path` writes a file beside its destination and renames it on success, so
   nothing half-written is ever left; temporary files of killed runs are swept by the next.
 * :func:`load_toml` / :func:`read_input_bytes`: a user's input file, or a one-line error.
+* Locks (``flock`` on the folder itself, no lock file): an output folder a command prepared is
+  its own until it ends (a second command into it is one line); :func:`folder_lock` serialises
+  read-modify-writes of shared files (a user catalog).
 """
 
 from __future__ import annotations
@@ -24,11 +27,13 @@ from warpcatch.errors import fail
 
 # --- output paths: checked first, removed again when the command fails ------------------------
 class _Outputs:
-    """What one command created: new folders and files, and new entries in existing folders."""
+    """What one command created: new folders and files, and new entries in existing folders;
+    and the output folders it holds locked (:func:`prepare_dir`), released when it ends."""
 
     def __init__(self):
         self.created: list[Path] = []  # removed (newest first) on rollback
         self.kept = False
+        self.locks: dict[Path, int] = {}  # folder -> the open fd holding its flock
 
     def add(self, path: Path) -> None:
         if path not in self.created:
@@ -60,6 +65,62 @@ def command_outputs():
         raise
     finally:
         _STACK.pop()
+        for fd in tx.locks.values():
+            os.close(fd)  # the folders are free for the next command
+
+
+# --- locks: one mechanism for shared files and output folders ---------------------------------
+def _flock_folder(folder: Path, blocking: bool) -> int | None:
+    """An exclusive ``flock`` on the folder itself (its open fd; no lock file is left behind);
+    the fd, or None when another process holds it and ``blocking`` is False."""
+    import fcntl
+
+    fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+    except BlockingIOError:
+        os.close(fd)
+        return None
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+@contextlib.contextmanager
+def folder_lock(folder, what: str = "folder", blocking: bool = True):
+    """Hold an exclusive lock on ``folder`` (it must exist) for the block: around every
+    read-modify-write of a shared file in it (a user catalog: concurrent imports wait for each
+    other), or (``blocking=False``) to refuse a second writer in one line."""
+    folder = Path(folder)
+    if _held(folder):  # this command holds it already (prepare_dir)
+        yield
+        return
+    fd = _flock_folder(folder, blocking)
+    if fd is None:
+        raise fail(folder, f"another warpcatch command is writing into this {what}; wait for it or choose another")
+    try:
+        yield
+    finally:
+        os.close(fd)
+
+
+def _held(folder: Path) -> bool:
+    key = Path(folder).absolute().resolve()
+    return any(key in tx.locks for tx in _STACK)
+
+
+def _lock_output(p: Path, what: str) -> None:
+    """Inside a command: hold ``p`` for the command's life; a second command into it is one line."""
+    if not _STACK:
+        return
+    key = p.absolute().resolve()
+    if _held(key):
+        return
+    fd = _flock_folder(key, blocking=False)
+    if fd is None:
+        raise fail(p, f"another warpcatch command is writing into this {what}; wait for it or choose another")
+    _STACK[-1].locks[key] = fd
 
 
 def keep_outputs() -> None:
@@ -92,7 +153,7 @@ def refuse_shipped(path, what: str) -> None:
                          "e.g. runs/, and copy on purpose)")
 
 
-def prepare_dir(path, what: str = "output folder") -> Path:
+def prepare_dir(path, what: str = "output folder", lock: bool = True) -> Path:
     """Make sure ``path`` is a folder this command can write into, creating it (and its parents).
     Never one inside the shipped ``checkpoints/`` (:func:`refuse_shipped`).
 
@@ -118,6 +179,8 @@ def prepare_dir(path, what: str = "output folder") -> Path:
         except OSError as e:
             raise fail(p, f"cannot create the {what} ({e.strerror or e})") from None
         _track(top)
+    if lock:
+        _lock_output(p, what)
     return p
 
 
@@ -126,7 +189,7 @@ def prepare_file(path, what: str = "output file") -> Path:
     p = Path(path)
     if p.is_dir():
         raise fail(p, f"{what} is a folder")
-    prepare_dir(p.parent if str(p.parent) else Path("."), f"folder of the {what}")
+    prepare_dir(p.parent if str(p.parent) else Path("."), f"folder of the {what}", lock=False)
     if p.exists() and not os.access(p, os.W_OK):
         raise fail(p, f"cannot overwrite the {what}: not writable")
     if not p.exists():
@@ -143,7 +206,7 @@ def check_folder_out(out, marker: str, kind: str) -> Path:
         raise fail(out, "exists and is not a folder")
     if out.is_dir() and not (out / marker).is_file() and any(out.iterdir()):
         raise fail(out, f"exists and is not a {kind}; refusing to replace it")
-    prepare_dir(out.parent if str(out.parent) else Path("."), f"folder of the {kind}")
+    prepare_dir(out.parent if str(out.parent) else Path("."), f"folder of the {kind}", lock=False)
     return out
 
 
@@ -208,7 +271,7 @@ def atomic_path(path: str | os.PathLike):
     On any exception the temporary file is removed and ``path`` is left untouched.
     """
     path = Path(path)
-    prepare_dir(path.parent if str(path.parent) else Path("."), "output folder")
+    prepare_dir(path.parent if str(path.parent) else Path("."), "output folder", lock=False)
     sweep_stale_temporaries(path.parent, path.name)
     if not path.exists():
         _track(path.absolute())

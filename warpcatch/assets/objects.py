@@ -1117,6 +1117,21 @@ def import_object(
     settings = {"scale": scale, "fit_size": fit_size, "mass": mass, "split": split, "label": label,
                 "major_axis": major_axis, "max_parts": MAX_PARTS, "max_vertices": MAX_HULL_VERTICES}
     sha = _hash(files, settings)
+    from warpcatch.io_util import folder_lock
+
+    anchor = target.parent
+    while not anchor.exists() and anchor != anchor.parent:
+        anchor = anchor.parent
+    # the catalog's read-modify-write under one lock: concurrent imports into one catalog wait
+    # for each other, and each sees the entries the others added (none is lost)
+    with folder_lock(anchor, "catalog folder"):
+        return _import_locked(path, name, name_hint, raw, sha, target, scale, fit_size, mass, split, label,
+                              major_axis, warn)
+
+
+def _import_locked(path, name, name_hint, raw, sha, target, scale, fit_size, mass, split, label, major_axis,
+                   warn) -> Imported:
+    """:func:`import_object` from reading the catalog to writing it, under its folder's lock."""
     existing = load_catalog(default_catalog_path(), user=target if target.exists() else False)
     for s in existing:
         if s.source_sha256 == sha and s.catalog == target and (name is None or name == s.name):

@@ -285,21 +285,20 @@ def _read_json(path: Path):
 
 @contextlib.contextmanager
 def run_lock(run: Path):
-    """An exclusive lock on the run folder; a second run into it is one clear line."""
-    import fcntl
+    """An exclusive lock on the run folder (:func:`warpcatch.io_util.folder_lock`, the one
+    mechanism); a second run into it is one clear line."""
+    from warpcatch.io_util import folder_lock
 
     run.mkdir(parents=True, exist_ok=True)
-    fd = os.open(run / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    lock = folder_lock(run, "run folder", blocking=False)
     try:
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise WarpcatchError(f"{run}: another `warpcatch train all` is running into this folder") from None
-        os.ftruncate(fd, 0)
-        os.write(fd, f"{os.getpid()}\n".encode())
+        lock.__enter__()
+    except WarpcatchError:
+        raise WarpcatchError(f"{run}: another `warpcatch train all` is running into this folder") from None
+    try:
         yield
     finally:
-        os.close(fd)
+        lock.__exit__(None, None, None)
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec

@@ -1,0 +1,60 @@
+"""Concurrent commands on shared files and folders (docs/architecture.md, "Bad input"): one
+mechanism, ``flock`` on the folder (:mod:`warpcatch.io_util`).
+
+* Four ``warpcatch objects import`` into one ``--catalog`` at once: every entry lands, each
+  command says "added", and the catalog parses.
+* A second command into an output folder another command is writing: one line, exit code 2,
+  and the first one finishes untouched.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+def _cli(*args, cwd):
+    return subprocess.Popen([sys.executable, "-m", "warpcatch.cli", *args], cwd=cwd, env=ENV,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_concurrent_imports_into_one_catalog_lose_nothing(tmp_path):
+    import tomllib
+
+    import trimesh
+
+    for i in range(4):
+        trimesh.creation.box(extents=(0.05 + 0.01 * i, 0.06, 0.07)).export(tmp_path / f"box{i}.obj")
+    procs = [_cli("objects", "import", f"box{i}.obj", "--catalog", "cat.toml", cwd=tmp_path) for i in range(4)]
+    outs = [p.communicate(timeout=600) for p in procs]
+    for p, (out, err) in zip(procs, outs):
+        assert p.returncode == 0, err
+        assert "added" in out, out
+    doc = tomllib.loads((tmp_path / "cat.toml").read_text())
+    names = sorted(o["name"] for o in doc["object"])
+    assert names == [f"box{i}" for i in range(4)], names
+
+
+def test_a_second_command_into_a_folder_being_written_is_refused(tmp_path):
+    tiny = ["--num-envs", "4", "--shards", "1", "--n-steps", "16", "--batch-size", "64", "--epochs", "1",
+            "--eval-episodes", "0", "--no-progress"]
+    first = _cli("train", "reach", "--steps", "4096", "--out", "r", *tiny, cwd=tmp_path)
+    deadline = time.time() + 300
+    while not (tmp_path / "r" / "config.json").exists():  # it has prepared its folder and started
+        assert first.poll() is None, first.communicate()
+        assert time.time() < deadline
+        time.sleep(0.05)
+    second = _cli("train", "reach", "--steps", "4096", "--out", "r", *tiny, cwd=tmp_path)
+    out, err = second.communicate(timeout=300)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert second.returncode == 2 and len(lines) == 1, err
+    assert "another warpcatch command is writing into this training output folder" in lines[0], lines[0]
+    out, err = first.communicate(timeout=900)
+    assert first.returncode == 0, err
+    assert (tmp_path / "r" / "model.pt").is_file()
