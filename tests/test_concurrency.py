@@ -58,3 +58,36 @@ def test_a_second_command_into_a_folder_being_written_is_refused(tmp_path):
     out, err = first.communicate(timeout=900)
     assert first.returncode == 0, err
     assert (tmp_path / "r" / "model.pt").is_file()
+
+
+def test_an_interrupted_table_keeps_its_cells_and_resumes_to_the_same_table(tmp_path):
+    import json
+    import signal
+
+    args = ["eval", "table1", "--trials", "1", "--objects", "ball", "--shards", "1", "--num-envs", "1",
+            "--json"]
+    first = _cli(*args, "--out", "t", cwd=tmp_path)
+    cells = tmp_path / "t" / "cells"
+    deadline = time.time() + 600
+    while len(list(cells.glob("*.json")) if cells.is_dir() else []) < 2:
+        assert first.poll() is None, first.communicate()
+        assert time.time() < deadline
+        time.sleep(0.05)
+    first.send_signal(signal.SIGINT)
+    first.communicate(timeout=300)
+    assert first.returncode == 130
+    kept = sorted(p.name for p in cells.glob("*.json"))
+    assert 2 <= len(kept) < 6 and not (tmp_path / "t" / "table1.json").exists()
+    again = _cli(*args, "--out", "t", cwd=tmp_path)
+    _, err = again.communicate(timeout=300)
+    assert again.returncode == 2 and "finished cell(s) of an earlier table; --resume continues it" in err, err
+    resumed = _cli(*args, "--out", "t", "--resume", cwd=tmp_path)
+    out, err = resumed.communicate(timeout=900)
+    assert resumed.returncode == 0, err
+    doc = json.loads(out)
+    assert doc["resumed_cells"] == len(kept) and len(doc["cells"]) == 6
+    fresh = _cli(*args, "--out", "f", cwd=tmp_path)
+    out, err = fresh.communicate(timeout=900)
+    assert fresh.returncode == 0, err
+    ref = json.loads(out)
+    assert doc["table"] == ref["table"]  # the resumed table is the uninterrupted one, cell for cell

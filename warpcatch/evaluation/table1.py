@@ -237,34 +237,50 @@ def run_cells_ray(cells, trials: int, seed: int, kw: dict, num_envs: int | None,
 
 
 def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, shards: int = 1, progress=True,
-              num_envs: int | None = None, ray: str | None = None) -> list[dict]:
+              num_envs: int | None = None, ray: str | None = None, done: dict | None = None,
+              on_cell=None) -> list[dict]:
     """Evaluate ``cells`` over ``shards`` processes (in order): (scenario, object) tuples, optionally
     with ``after_switch`` and ``switch_time`` for :meth:`CellWorker.cell`; with ``ray`` (an
-    address or "auto") as Ray tasks instead (:func:`run_cells_ray`), with the same results."""
+    address or "auto") as Ray tasks instead (:func:`run_cells_ray`), with the same results.
+    ``done``: results already at hand by cell (a resumed run's), not run again; ``on_cell(cell,
+    result)`` is called as each cell ends (``eval table1`` writes it then)."""
     from tqdm import tqdm
 
+    done = dict(done or {})
+    todo = [c for c in cells if tuple(c) not in done]
     kw = {"grasp": str(grasp), "gate": None if gate is None else str(gate), "without_gate": without_gate}
-    if ray is not None:
-        return run_cells_ray(cells, trials, seed, kw, num_envs, ray, progress)
-    bar = tqdm(total=len(cells), desc="cells", unit="cell", disable=not progress)
-    out = []
-    if shards <= 1:
+    got: dict = {}
+
+    def finish(c, r):
+        got[tuple(c)] = r
+        if on_cell is not None:
+            on_cell(tuple(c), r)
+
+    if ray is not None and todo:
+        for c, r in zip(todo, run_cells_ray(todo, trials, seed, kw, num_envs, ray, progress)):
+            finish(c, r)
+        todo = []
+    bar = tqdm(total=len(cells), initial=len(cells) - len(todo) if ray is None else len(cells), desc="cells",
+               unit="cell", disable=not progress)
+    if todo and shards <= 1:
         w = CellWorker(**kw)
-        for c in cells:
-            out.append(w.cell(c[0], c[1], trials, seed, num_envs, *c[2:]))
+        for c in todo:
+            finish(c, w.cell(c[0], c[1], trials, seed, num_envs, *c[2:]))
             bar.update(1)
-    else:
+    elif todo:
         from warpcatch.sim.shards import ShardPool
 
-        with ShardPool("warpcatch.evaluation.table1:CellWorker", [kw] * shards) as pool:
-            for i in range(0, len(cells), shards):
-                part = list(cells[i:i + shards])
-                pad = part + [part[-1]] * (shards - len(part))
+        with ShardPool("warpcatch.evaluation.table1:CellWorker", [kw] * min(shards, len(todo))) as pool:
+            n = pool.nshard
+            for i in range(0, len(todo), n):
+                part = list(todo[i:i + n])
+                pad = part + [part[-1]] * (n - len(part))
                 res = pool.call("cell", per_shard=[(c[0], c[1], trials, seed, num_envs, *c[2:]) for c in pad])
-                out += res[:len(part)]
+                for c, r in zip(part, res):
+                    finish(c, r)
                 bar.update(len(part))
     bar.close()
-    return out
+    return [done[tuple(c)] if tuple(c) in done else got[tuple(c)] for c in cells]
 
 
 # --- outputs ---------------------------------------------------------------------------------
@@ -501,6 +517,51 @@ def add_table1_arguments(p: argparse.ArgumentParser) -> None:
     """``warpcatch eval table1``."""
     _common(p, 100)
     _mesh_arguments(p)
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted table in --out: its finished cells (OUT/cells/) are kept")
+
+
+CELLS = "cells"  # eval table1's finished cells, one file each, written as each ends
+
+
+def _file_id(path) -> str | None:
+    """A checkpoint as a resumed table must find it again: its path and content hash."""
+    if path is None:
+        return None
+    import hashlib
+
+    from warpcatch.nets.checkpoint import resolve_path
+
+    p = resolve_path(path, "model.pt")
+    return f"{p.resolve()}#{hashlib.sha256(p.read_bytes()).hexdigest()[:16]}" if p.is_file() else str(p)
+
+
+def finished_cells(out: Path, key: dict, cells, resume: bool) -> dict:
+    """The cells of an interrupted table in ``out`` (``--resume``), by cell; without ``resume`` a
+    folder holding some is refused in one line, and so are cells of another set-up."""
+    import json
+
+    folder = out / CELLS
+    files = sorted(folder.glob("*.json")) if folder.is_dir() else []
+    if not files:
+        return {}
+    if not resume:
+        raise WarpcatchError(f"{out}: holds {len(files)} finished cell(s) of an earlier table; --resume continues "
+                             "it (or choose another --out)")
+    want, done = {tuple(c) for c in cells}, {}
+    for f in files:
+        try:
+            doc = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue  # not a cell (a cell is written atomically): it runs again
+        if doc.get("key") != key:
+            diff = sorted(k for k in key if (doc.get("key") or {}).get(k) != key[k])
+            raise WarpcatchError(f"{f}: a cell of another set-up ({', '.join(diff)} differ); --resume needs the "
+                                 "same flags and checkpoints, or choose another --out")
+        cell = tuple(doc.get("cell") or ())
+        if cell in want:
+            done[cell] = doc["result"]
+    return done
 
 
 def table1_main(args) -> int:
@@ -514,14 +575,26 @@ def table1_main(args) -> int:
         print(f"warpcatch: error: {' '.join(sk['error'].split())} (skipped; the other objects run)", file=sys.stderr)
     objects, grasp, gate = _checkpoints(args, scenarios, [m["name"] for m in imported])
     out = prepare_dir(args.out or Path("runs") / "table1")
+    cells = [(sc, ob) for sc in scenarios for ob in objects]
+    key = {"trials": args.trials, "seed": args.seed, "grasp": _file_id(grasp), "gate": _file_id(gate),
+           "without_gate": bool(args.without_gate), "num_envs": args.num_envs}
+    done = finished_cells(out, key, cells, args.resume)
     t0 = time.time()
-    res = run_cells([(sc, ob) for sc in scenarios for ob in objects], args.trials, args.seed, grasp, gate,
-                    args.without_gate, shards=args.shards, progress=not args.json, num_envs=args.num_envs,
-                    ray=args.ray)
+
+    def keep(cell, result):  # each cell on disk as it ends: an interrupted table keeps it (--resume)
+        from warpcatch.io_util import keep_outputs, write_json_atomic
+
+        write_json_atomic(out / CELLS / f"{cell[0]}__{cell[1]}.json", {"key": key, "cell": list(cell),
+                                                                       "result": result})
+        keep_outputs()
+
+    res = run_cells(cells, args.trials, args.seed, grasp, gate, args.without_gate, shards=args.shards,
+                    progress=not args.json, num_envs=args.num_envs, ray=args.ray, done=done, on_cell=keep)
     tab = table(res, scenarios, objects)
     meta = {"trials": args.trials, "seed": args.seed, "objects": objects, "grasp": str(grasp),
             "gate": None if gate is None else str(gate), "without_gate": bool(args.without_gate),
-            "wall_time_s": round(time.time() - t0, 1), "cells": res, "imported": imported, "skipped": skipped}
+            "wall_time_s": round(time.time() - t0, 1), "cells": res, "imported": imported, "skipped": skipped,
+            "resumed_cells": len(done)}
     doc = write_outputs(out, tab, objects, meta)
     if args.json:
         print(json_text(doc, indent=None))
