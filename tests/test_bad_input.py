@@ -284,6 +284,9 @@ CASES = [
     ("train-reach-into-checkpoints", [], ["train", "reach", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"
                                                                          / "reach")], "shipped checkpoints/"),
     ("eval-quality-data-missing", [], ["eval", "quality", "--data", "nothere/eval"], "no quality dataset there"),
+    ("eval-catch-objects-empty", [], ["eval", "catch", "--scenario", "integrated", "--objects", ""],
+     "name at least one object"),
+    ("eval-table1-objects-twice", [], ["eval", "table1", "--objects", "ball,ball"], "ball named twice"),
     ("train-all-stages-unknown", [], ["train", "all", "--stages", "nope", "--out", "r"], "--stages 'nope'"),
     ("train-all-budget-unknown", [], ["train", "all", "--budget", "huge", "--out", "r"], "invalid choice"),
     ("train-all-into-checkpoints", [], ["train", "all", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"

@@ -252,6 +252,9 @@ class Catalog:
         names = tuple(n for n in names if n)
         if not names:
             raise WarpcatchError(f"{flag}: name at least one object")
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise WarpcatchError(f"{flag}: {', '.join(twice)} named twice (each object runs once)")
         bad = [n for n in names if n not in self._objects]
         if bad:
             raise WarpcatchError(f"{flag}: unknown object(s) {', '.join(bad)}; valid: {', '.join(self._objects)}")

@@ -451,7 +451,7 @@ def _checkpoints(args, scenarios, extra=()):
     if args.objects is None and extra:
         objects = []
     else:
-        objects = load_catalog().select(args.objects or "all")
+        objects = load_catalog().select("all" if args.objects is None else args.objects)
     objects += [n for n in extra if n not in objects]
     grasp = Path(args.grasp or shipped_checkpoint("grasp"))
     gate = Path(args.gate) if args.gate else shipped_checkpoint("gate")

@@ -30,6 +30,11 @@ SPAWN_HINT = ("shards start with multiprocessing's spawn method, which imports y
 
 
 def _worker(conn, factory: str, kwargs: dict, env: dict):
+    import signal
+
+    # Ctrl-C is the parent's to handle (it closes the pool); a shard printing its own
+    # KeyboardInterrupt traceback would only add noise to the one line the parent prints
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ.update(env)
     try:
         obj = _resolve(factory)(**kwargs)
