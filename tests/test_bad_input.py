@@ -56,6 +56,9 @@ FILES = {
     "nan.obj": MESH_OK.replace("v 0.05 0 0", "v nan 0 0"),
     "huge_sphere.toml": 'version = 1\n[[object]]\nname = "big"\nsplit = "test"\nlabel = "big"\nmass = 0.3\n'
                         '[[object.part]]\ntype = "sphere"\nsize = [1e300]\n',
+    "typo_key.toml": 'version = 1\n[[object]]\nname = "b"\nsplit = "test"\nmas = 0.3\n'
+                     '[[object.part]]\ntype = "sphere"\nsize = [0.03]\n',
+    "version_2.toml": 'version = 2\n',
     "empty.obj": "",
     "garbage.stl": "this is not a mesh\n",
     "flat.obj": "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0.1 0.1 0\nf 1 2 3\nf 2 4 3\n",
@@ -96,6 +99,10 @@ CASES = [
     ("import-nan-vertex", ["nan.obj"], ["objects", "import", "nan.obj", "--name", "o", "--catalog", "c/d/u.toml"],
      "non-finite"),
     ("import-scale-zero", ["nan.obj"], ["objects", "import", "nan.obj", "--name", "o", "--scale", "0"], "--scale"),
+    ("catalog-unknown-key", ["typo_key.toml"], ["objects", "list", "--catalog", "typo_key.toml"],
+     "unknown key(s) mas"),
+    ("catalog-other-version", ["version_2.toml"], ["objects", "list", "--catalog", "version_2.toml"],
+     "catalog version 2"),
     ("catalog-huge-sphere", ["huge_sphere.toml"], ["objects", "list", "--catalog", "huge_sphere.toml"], "size"),
     # demo
     ("demo-throws-0", [], ["demo", "--throws", "0"], "--throws 0: must be >= 1"),

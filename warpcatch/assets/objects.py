@@ -321,8 +321,25 @@ def parse_catalog_file(path) -> list[ObjectSpec]:
     return parse_catalog(data, path)
 
 
+CATALOG_VERSION = 1
+CATALOG_KEYS = {"version", "object"}
+ENTRY_KEYS = {"name", "split", "label", "mass", "major_axis", "note", "part", "rgba", "solid", "source_sha256"}
+PART_KEYS = {"type", "size", "file", "pos", "quat"}
+
+
+def _unknown(keys, known, where: str, path: Path) -> None:
+    bad = sorted(set(keys) - known)
+    if bad:
+        raise fail(path, f"{where}: unknown key(s) {', '.join(bad)} (known: {', '.join(sorted(known))})")
+
+
 def parse_catalog(data: dict, path: Path) -> list[ObjectSpec]:
-    """Validate a parsed catalog; mesh paths resolve against ``path``'s folder."""
+    """Validate a parsed catalog; mesh paths resolve against ``path``'s folder. An unknown key
+    (a typo would otherwise be ignored) or another format version is one line."""
+    _unknown(data, CATALOG_KEYS, "catalog", path)
+    version = data.get("version", CATALOG_VERSION)
+    if version != CATALOG_VERSION:
+        raise fail(path, f"catalog version {version!r}: this warpcatch reads version {CATALOG_VERSION}")
     entries = data.get("object", [])
     if not isinstance(entries, list):
         raise fail(path, "'object' must be an array of tables ([[object]])")
@@ -366,6 +383,7 @@ def _parse_entry(e, path: Path, k: int) -> ObjectSpec:
     if not isinstance(name, str) or not NAME_RE.match(name):
         raise fail(path, f"object #{k}: name {name!r} must match {NAME_RE.pattern}")
     where = f"object '{name}'"
+    _unknown(e, ENTRY_KEYS, where, path)
     split = e.get("split", "test")
     if split not in SPLITS:
         raise fail(path, f"{where}: split {split!r} must be one of {', '.join(SPLITS)}")
@@ -401,6 +419,7 @@ def _parse_entry(e, path: Path, k: int) -> ObjectSpec:
         pw = f"{where} part {i}"
         if not isinstance(p, dict):
             raise fail(path, f"{pw} is not a table")
+        _unknown(p, PART_KEYS, pw, path)
         t = p.get("type")
         if t not in PART_TYPES:
             raise fail(path, f"{pw}: type {t!r} must be one of {', '.join(PART_TYPES)}")
