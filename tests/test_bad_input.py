@@ -53,6 +53,8 @@ MESH_OK = "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\nf 1 3 2\nf 1 2 4\nf 1 4 
 FILES = {
     "afile": "not a folder\n",
     "empty.pt": b"",
+    "random.pt": bytes(range(256)) * 8,  # not a zip: torch's own message speaks of weights_only
+    "damaged.pt": b"PK\x03\x04" + b"\0" * 64,  # a zip's start, nothing after: torch's message speaks of miniz
     "nan.obj": MESH_OK.replace("v 0.05 0 0", "v nan 0 0"),
     "huge_sphere.toml": 'version = 1\n[[object]]\nname = "big"\nsplit = "test"\nlabel = "big"\nmass = 0.3\n'
                         '[[object.part]]\ntype = "sphere"\nsize = [1e300]\n',
@@ -175,6 +177,10 @@ CASES = [
      "--init-from checkpoint is for task 'gate'"),
     # eval reach
     ("eval-reach-empty-checkpoint", ["empty.pt"], ["eval", "reach", "--checkpoint", "empty.pt"], "empty.pt"),
+    ("eval-reach-random-checkpoint", ["random.pt"], ["eval", "reach", "--checkpoint", "random.pt"],
+     "random.pt: not a readable checkpoint: not a torch checkpoint"),
+    ("eval-grasp-damaged-checkpoint", ["damaged.pt"], ["eval", "grasp", "--checkpoint", "damaged.pt"],
+     "damaged.pt: not a readable checkpoint: a damaged zip archive"),
     ("eval-reach-episodes-0", [], ["eval", "reach", "--episodes", "0"], "--episodes"),
     ("eval-reach-num-envs-0", [], ["eval", "reach", "--num-envs", "0"], "--num-envs"),
     ("eval-reach-task-text", [], ["eval", "reach", "--scripted", "--task", 'success_time="soon"'],

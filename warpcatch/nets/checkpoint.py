@@ -192,6 +192,28 @@ def save_checkpoint(path, state_dict, manifest: dict, extra: dict | None = None)
     return path
 
 
+def _load_fault(p: Path, e: Exception) -> str:
+    """What went wrong reading ``p``, in our words (torch's messages speak of its internals:
+    weights_only, hasRecord, miniz)."""
+    import zipfile
+
+    if not zipfile.is_zipfile(p):
+        with open(p, "rb") as f:
+            head = f.read(4)
+        if head.startswith(b"PK"):
+            return "a damaged zip archive (truncated or corrupt; torch checkpoints are zip archives)"
+        return "not a torch checkpoint (torch writes zip archives; this file is another format)"
+    try:
+        names = zipfile.ZipFile(p).namelist()
+    except zipfile.BadZipFile:
+        return "a damaged zip archive (truncated or corrupt)"
+    if not any(n.endswith("/data.pkl") for n in names) or not any(n.endswith("/version") for n in names):
+        return "a zip archive, but not one torch wrote (no data.pkl and version records)"
+    if type(e).__name__ == "UnpicklingError":
+        return "it holds objects other than tensors and plain data (not a warpcatch checkpoint)"
+    return f"torch could not read it ({type(e).__name__}; truncated or written by another torch version?)"
+
+
 def load_checkpoint(path, default_name: str = "model.pt", map_location="cpu") -> Checkpoint:
     """Read a checkpoint written by :func:`save_checkpoint`; WarpcatchError on any fault."""
     import torch
@@ -203,9 +225,8 @@ def load_checkpoint(path, default_name: str = "model.pt", map_location="cpu") ->
         raise fail(p, "checkpoint file is empty (0 bytes)")
     try:
         payload = torch.load(p, map_location=map_location, weights_only=True)
-    except Exception as e:  # torch raises many types for truncated / foreign files
-        first = (str(e).splitlines() or [""])[0][:200]
-        raise fail(p, f"not a readable checkpoint ({type(e).__name__}: {first})") from None
+    except Exception as e:  # torch raises many types for truncated / foreign files, with its internals
+        raise fail(p, f"not a readable checkpoint: {_load_fault(p, e)}") from None
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         raise fail(p, "not a warpcatch checkpoint (no 'format' tag)")
     if payload.get("version") != CHECKPOINT_VERSION:
