@@ -185,8 +185,16 @@ class RobotLoop:
         prev_acc = None
         held_end = False
         t = 0.0
+        def measure():  # a 100 Hz object pose, as a motion-capture system gives it
+            pos, quat = d.qpos[q0: q0 + 3][None], d.qpos[q0 + 3: q0 + 7][None]
+            if cfg.dropout and self.rng.random() < cfg.dropout:  # lost: what a driver passes on
+                pos, quat = np.full((1, 3), np.nan), np.full((1, 4), np.nan)
+            system.observe_object(pos, quat, t)
+
         for tick in range(self.ticks):
-            # the tick: the newest measurements in, the references out
+            # the tick: the newest measurements in (the pose now, as the training simulator's
+            # samples end each 10 ms), the references out
+            measure()
             out = system.act(d.qpos[sc.arm_qpos][None], d.qvel[sc.arm_dof][None], d.qpos[sc.hand_qpos][None], t)
             if switch_tick < 0 and out["phase"][0]:
                 switch_tick = tick
@@ -200,11 +208,8 @@ class RobotLoop:
             seg = queue.popleft()
             phase = int(out["phase"][0])
             for k in range(sub):
-                if k % per_sample == 0:  # a 100 Hz object pose, as a motion-capture system gives it
-                    pos, quat = d.qpos[q0: q0 + 3][None], d.qpos[q0 + 3: q0 + 7][None]
-                    if cfg.dropout and self.rng.random() < cfg.dropout:  # lost: what a driver passes on
-                        pos, quat = np.full((1, 3), np.nan), np.full((1, 4), np.nan)
-                    system.observe_object(pos, quat, t)
+                if k and k % per_sample == 0:  # the sample 10 ms into the tick
+                    measure()
                 ref = reference_at(seg, k * cfg.servo_dt, system.dt)
                 d.ctrl[sc.arm_act] = ref["arm_q"][0] + self.vel_ff * ref["arm_qd"][0]
                 d.ctrl[sc.hand_act] = ref["finger_q"][0]
