@@ -107,6 +107,23 @@ def ray_session(address: str) -> Iterator[dict | None]:
             ray.shutdown()
 
 
+def ray_get(get, refs, who: str, what: str, died: str = ""):
+    """``get(refs)`` with Ray's faults as one line: a worker's own WarpcatchError as it is, any
+    other error it raised, or its death (``died`` says what followed)."""
+    ray = _ray()
+    try:
+        return get(refs)
+    except ray.exceptions.RayTaskError as e:
+        cause = getattr(e, "cause", None)
+        if isinstance(cause, WarpcatchError):
+            raise WarpcatchError(str(cause)) from None
+        text = " ".join(str(cause if cause is not None else e).split())
+        raise WarpcatchError(f"{who} failed {what}: {type(cause).__name__}: {text}") from None
+    except ray.exceptions.RayActorError as e:
+        first = (str(e).strip().splitlines() or [""])[0]
+        raise WarpcatchError(f"{who} died {what}{died} ({first})") from None
+
+
 def _resolve(factory):
     if isinstance(factory, str):
         import importlib
@@ -145,18 +162,7 @@ class RayPool:
             raise
 
     def _get(self, get, refs, what: str):
-        ray = _ray()
-        try:
-            return get(refs)
-        except ray.exceptions.RayTaskError as e:
-            cause = getattr(e, "cause", None)
-            if isinstance(cause, WarpcatchError):
-                raise WarpcatchError(str(cause)) from None
-            text = " ".join(str(cause if cause is not None else e).split())
-            raise WarpcatchError(f"Ray worker {self.name} failed {what}: {type(cause).__name__}: {text}") from None
-        except ray.exceptions.RayActorError as e:
-            first = (str(e).strip().splitlines() or [""])[0]
-            raise WarpcatchError(f"Ray worker {self.name} died {what} and was not brought back ({first})") from None
+        return ray_get(get, refs, f"Ray worker {self.name}", what, " and was not brought back")
 
     def run(self, method: str, tasks: Sequence[tuple[Any, tuple]],
             progress: Callable[[Any, Any], None] | None = None) -> dict:
@@ -245,18 +251,7 @@ class RayShardPool:
         return len(self.actors)
 
     def _get(self, refs, when: str):
-        ray = _ray()
-        try:
-            return ray.get(refs)
-        except ray.exceptions.RayTaskError as e:
-            cause = getattr(e, "cause", None)
-            if isinstance(cause, WarpcatchError):
-                raise WarpcatchError(str(cause)) from None
-            text = " ".join(str(cause if cause is not None else e).split())
-            raise WarpcatchError(f"Ray simulator shard failed {when}: {type(cause).__name__}: {text}") from None
-        except ray.exceptions.RayActorError as e:
-            first = (str(e).strip().splitlines() or [""])[0]
-            raise WarpcatchError(f"Ray simulator shard died {when} ({first})") from None
+        return ray_get(_ray().get, refs, "Ray simulator shard", when)
 
     def call(self, method: str, *args, per_shard: Sequence[tuple] | None = None, **kw) -> list[Any]:
         """Call ``method`` on every shard in parallel; ``per_shard`` gives each its own args."""

@@ -17,7 +17,7 @@ import numpy as np
 
 from warpcatch import config as C
 from warpcatch.geometry import quat_mul, rotvec_to_quat
-from warpcatch.learn.flights import (
+from warpcatch.states import (
     DT,
     STATE_ANGVEL,
     STATE_DIM,
