@@ -83,7 +83,8 @@ FILES = {
 QCUT = [k for k in FILES if k.startswith("qcut/")]
 QNAN = [k for k in FILES if k.startswith("qnan/")]
 
-R = ["--num-envs", "16", "--shards", "1", "--n-steps", "16", "--batch-size", "128", "--no-progress"]
+# tiny runs; --steps bounds a case that would wrongly start training (it then ends in seconds and fails)
+R = ["--num-envs", "16", "--shards", "1", "--n-steps", "16", "--batch-size", "128", "--no-progress", "--steps", "64"]
 
 # (id, files, argv, text the one error line must contain)
 
@@ -214,18 +215,21 @@ CASES = [
     ("grasp-task-obs-fit-over-100", [], ["train", "grasp", *R, "--task", "obs_fit=101", "--out", "g"], "obs_fit"),
     ("grasp-task-prior-close-over-1", [], ["train", "grasp", *R, "--task", "prior_close=1.5", "--out", "g"],
      "prior_close"),
-    ("grasp-task-obs-break-without-fit", [], ["train", "grasp", *R, "--task", "obs_break=10", "--out", "g"],
+    ("grasp-task-obs-break-without-fit", [], ["train", "grasp", *R, "--task", "obs_fit=0", "--task", "obs_break=10",
+                                                     "--out", "g"],
      "obs_break"),
     ("grasp-task-obs-break-1", [], ["train", "grasp", *R, "--task", "obs_fit=30", "--task", "obs_break=1", "--out",
                                     "g"], "obs_break"),
-    ("grasp-task-obs-hold-without-break", [], ["train", "grasp", *R, "--task", "obs_fit=30", "--task", "obs_hold=10",
-                                               "--out", "g"], "obs_hold"),
-    ("grasp-task-obs-noise-levels-without-noise", [], ["train", "grasp", *R, "--task", "obs_noise_levels=[0.0, 1.0]",
-                                                       "--out", "g"], "obs_noise_levels"),
+    ("grasp-task-obs-hold-without-break", [], ["train", "grasp", *R, "--task", "obs_fit=30", "--task", "obs_break=0",
+                                               "--task", "obs_hold=10", "--out", "g"], "obs_hold"),
+    ("grasp-task-obs-noise-levels-without-noise", [], ["train", "grasp", *R, "--task", "obs_noise=[0.0, 0.0]",
+                                                       "--task", "obs_noise_levels=[0.0, 1.0]", "--out", "g"],
+     "obs_noise_levels"),
     ("grasp-task-obs-noise-levels-over-1", [], ["train", "grasp", *R, "--task", "obs_noise=[0.05, 5.0]", "--task",
                                                 "obs_noise_levels=[0.0, 2.0]", "--out", "g"], "obs_noise_levels"),
     ("grasp-task-obs-near-without-hold", [], ["train", "grasp", *R, "--task", "obs_fit=30", "--task", "obs_break=10",
-                                              "--task", "obs_near=0.1", "--out", "g"], "obs_near"),
+                                              "--task", "obs_hold=0", "--task", "obs_near=0.1", "--out", "g"],
+     "obs_near"),
     ("grasp-task-approach-unknown", [], ["train", "grasp", *R, "--task", "approach='sideways'", "--out", "g"],
      "approach"),
     ("eval-grasp-empty-checkpoint", ["empty.pt"], ["eval", "grasp", "--checkpoint", "empty.pt"], "empty.pt"),
