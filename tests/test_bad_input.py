@@ -150,7 +150,7 @@ CASES = [
      # without Ray installed (CI installs .[test,bench]) the same flag is refused for that reason
      "--ray 127.0.0.1:1: no Ray cluster there" if HAVE_RAY else "--ray needs Ray: pip install"),
     # train reach
-    ("reach-steps-0", [], ["train", "reach", "--steps", "0", "--out", "r", *R], "--steps 0"),
+    ("reach-steps-0", [], ["train", "reach", "--out", "r", *R, "--steps", "0"], "--steps 0"),
     ("reach-lr-nan", [], ["train", "reach", "--lr", "nan", "--out", "r", *R], "--lr nan"),
     ("reach-batch-size-0", [], ["train", "reach", *R, "--batch-size", "0", "--out", "r"], "--batch-size 0"),
     ("reach-batch-over-rollout", [], ["train", "reach", *R, "--batch-size", "4096", "--out", "r"],

@@ -30,9 +30,10 @@ def test_table_and_its_files(tmp_path):
     rows = list(csv.reader((tmp_path / "table1.csv").read_text().splitlines()))
     assert rows[0] == ["scenario", "source", "avg", "cylinder0", "ball"]
     ours, paper, diff = rows[1:4]
-    assert ours[:3] == ["switch-0.15", "ours", "70"] and paper[:3] == ["switch-0.15", "paper", "72"]
+    # the paper's figure beside two objects is its mean over those two (60 and 90), not its 18-object 72
+    assert ours[:3] == ["switch-0.15", "ours", "70"] and paper[:3] == ["switch-0.15", "paper", "75"]
     assert paper[3:] == ["60", "90"]  # the paper's cylinder0 and ball in its T = 0.15 s row
-    assert diff[2:] == ["-2", "-10", "0"]
+    assert diff[2:] == ["-5", "-10", "0"]
     assert (tmp_path / "table1.png").stat().st_size > 1000
     assert "| switch-0.15 | ours |" in (tmp_path / "table1.md").read_text()
     assert json.loads((tmp_path / "table1.json").read_text())["table"]["noise-5"]["avg"] == doc["table"]["noise-5"][
