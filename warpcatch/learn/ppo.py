@@ -152,9 +152,9 @@ def resumed_config(state, config_doc: dict, command: str, allow_changed: bool = 
     import datetime
 
     old = dict((state.manifest or {}).get("config") or {})
-    if not old:  # a checkpoint from before records were kept: this resume's config, marked
+    diff = _differences(old, config_doc) if old else []
+    if not old:  # a checkpoint without its run's config: nothing to compare; this resume's, marked
         old = dict(config_doc, record="the run's first config was not kept in its checkpoint")
-    diff = _differences(old, config_doc)
     if diff and not allow_changed:
         raise WarpcatchError(f"{state.path}: resuming with other settings than the run's: {'; '.join(diff[:4])}"
                              f"{' ...' if len(diff) > 4 else ''} (the same flags resume it; --allow-changed "
