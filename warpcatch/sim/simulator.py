@@ -89,6 +89,19 @@ class SimConfig:
     scene: SceneConfig = SceneConfig()
 
 
+def arm_max_lead(mjm, arm_act, cfg: SimConfig, dtype=np.float64) -> np.ndarray:
+    """How far a joint servo's reference may lead each arm joint (rad): ``ik_max_lead``, and no
+    further than ``ik_lead_torque_share`` of the joint's torque limit over its position gain (0: no
+    torque cap), so tracking never saturates an actuator; the torque limit in ``dtype`` (the
+    simulator's float32). The simulator's servo and the robot-facing reference of
+    :class:`~warpcatch.system.controller.CatchingSystem` share it."""
+    lead = np.full(len(arm_act), cfg.ik_max_lead, dtype)
+    if len(arm_act) and cfg.ik_lead_torque_share > 0:
+        torque = np.abs(mjm.actuator_forcerange[arm_act]).max(axis=1).astype(dtype)
+        lead = np.minimum(lead, cfg.ik_lead_torque_share * torque / mjm.actuator_gainprm[arm_act, 0])
+    return lead.astype(dtype)
+
+
 def _i32(x, device):
     return wp.array(np.asarray(x, dtype=np.int32).ravel(), dtype=wp.int32, device=device)
 
@@ -201,10 +214,7 @@ class Simulator:
         self._acc_limit, self._jerk_limit = _f32(self.arm_acc_limit, dev), _f32(self.arm_jerk_limit, dev)
         self._vel_ff, self._acc_ff = _f32(self.arm_vel_ff, dev), _f32(self.arm_acc_ff, dev)
         self._hand_vel_limit = _f32(self.hand_vel_limit * np.float32(cfg.hand_speed_share), dev)
-        lead = np.full(len(self.arm_torque_limit), cfg.ik_max_lead, np.float32)
-        if robot and cfg.ik_lead_torque_share > 0:
-            kp = mjm.actuator_gainprm[sc.arm_act, 0]
-            lead = np.minimum(lead, cfg.ik_lead_torque_share * self.arm_torque_limit / kp).astype(np.float32)
+        lead = arm_max_lead(mjm, sc.arm_act if robot else np.zeros(0, int), cfg, np.float32)
         self.arm_max_lead = lead
         self._max_lead = _f32(lead, dev)
         self._hand_lo, self._hand_hi = _f32(self.hand_lo, dev), _f32(self.hand_hi, dev)

@@ -328,7 +328,7 @@ class CatchingSystem:
         import mujoco
 
         from warpcatch.sim.arm_kinematics import ArmKinematics
-        from warpcatch.sim.simulator import SimConfig
+        from warpcatch.sim.simulator import SimConfig, arm_max_lead
         from warpcatch.system.targets import TargetSelector
         from warpcatch.system.targets import catch_region as targets_catch_region  # the argument is named catch_region
 
@@ -368,14 +368,8 @@ class CatchingSystem:
         self.acc_limit = np.asarray(sc.arm_acc_limit, np.float64)
         self.jerk_limit = np.asarray(sc.arm_jerk_limit, np.float64)
         self.accel_limits = bool(accel_limits)
-        # how far the reference may lead the measured joints (the simulator's servo bound: ik_max_lead,
-        # and a share of the torque limit over the position gain, so tracking never saturates)
-        kp = np.asarray(sc.mjm.actuator_gainprm[sc.arm_act, 0], np.float64)
-        torque = np.abs(np.asarray(sc.mjm.actuator_forcerange[sc.arm_act], np.float64)).max(axis=1)
-        lead = np.full(len(kp), simcfg.ik_max_lead)
-        if simcfg.ik_lead_torque_share > 0:
-            lead = np.minimum(lead, simcfg.ik_lead_torque_share * torque / np.maximum(kp, 1e-9))
-        self.max_lead = lead
+        # how far the reference may lead the measured joints: the simulator's servo bound
+        self.max_lead = arm_max_lead(sc.mjm, sc.arm_act, simcfg)
         self.finger_vel_limit = np.asarray(sc.hand_vel_limit, np.float64) * float(simcfg.hand_speed_share)
         self.posture = np.asarray(sc.arm_start, np.float64)
         self.q_lo, self.q_hi = self.kin.q_lo, self.kin.q_hi
@@ -674,7 +668,7 @@ class CatchingSystem:
         out = (q1 < self.q_lo) | (q1 > self.q_hi)  # stop at the range's edge
         q1 = np.clip(q1, self.q_lo, self.q_hi)
         vel[out] = 0.0
-        acc[out] = np.where(out, (q1 - q0 - v0 * dt) * 2.0 / (dt * dt), acc)[out]
+        acc[out] = ((q1 - q0 - v0 * dt) * 2.0 / (dt * dt))[out]
         self.cmd_vel, self.cmd_acc = vel, acc
         self.ref_q = q1
         self.ref_on = ~hold
