@@ -36,6 +36,7 @@ import argparse
 import collections
 import dataclasses
 import time
+import zlib
 
 import numpy as np
 
@@ -92,9 +93,11 @@ class RobotLoop:
         kp = m.actuator_gainprm[sc.arm_act, 0].astype(np.float64)
         kv = -m.actuator_biasprm[sc.arm_act, 2].astype(np.float64)
         self.vel_ff = kv / kp if cfg.feedforward else np.zeros_like(kp)
+        from warpcatch.geometry import quat_to_mat
+
         self.mass = float(m.body_mass[sc.object_body])
         self.inertia = m.body_inertia[sc.object_body].astype(np.float64)
-        self.iquat = m.body_iquat[sc.object_body].astype(np.float64)
+        self.principal = quat_to_mat(m.body_iquat[sc.object_body].astype(np.float64)[None])[0]  # in the body frame
         self.obj_geoms = set(int(g) for g in sc.variant_geoms[0])
         self.robot_geoms = set(int(g) for g in sc.robot_geoms)
         self.kp_of_body = collections.defaultdict(list)
@@ -114,14 +117,12 @@ class RobotLoop:
         velocity: force -c m v at the centre of mass, torque -c I w about each principal axis)."""
         import mujoco
 
-        from warpcatch.geometry import quat_to_mat
-
         sc, d = self.sc, self.d
         c_lin, c_ang = C.LINEAR_DAMPING_RATE, C.ANGULAR_DAMPING_RATE
         dof = sc.object_dof
         v = d.qvel[dof: dof + 3]  # world frame, of the body's origin
         w_local = d.qvel[dof + 3: dof + 6]  # body frame (free joint)
-        r_i = quat_to_mat(self.iquat[None])[0]  # principal axes in the body frame
+        r_i = self.principal
         tau_local = -c_ang * (r_i @ (self.inertia * (r_i.T @ w_local)))
         d.qfrc_applied[:] = 0.0
         force = -c_lin * self.mass * v
@@ -183,7 +184,6 @@ class RobotLoop:
         hold_count, switch_tick = 0, -1
         peak_v = peak_a = peak_j = 0.0
         prev_acc = None
-        held_end = False
         t = 0.0
         def measure():  # a 100 Hz object pose, as a motion-capture system gives it
             pos, quat = d.qpos[q0: q0 + 3][None], d.qpos[q0 + 3: q0 + 7][None]
@@ -235,10 +235,9 @@ class RobotLoop:
                                          axis_span=self.axis_span[None])
             two_sided |= bool(sides[0] >= 2)
             hold_count = hold_count + 1 if held[0] else 0
-            held_end = bool(held[0])
         success = hold_count >= self.hold_steps
         f = failure_reason(np.array([success]), np.array([floor]), np.array([touched_before]),
-                           np.array([held_end and hold_count > 0]), np.array([two_sided]), np.array([touched_after]))
+                           np.array([hold_count > 0]), np.array([two_sided]), np.array([touched_after]))
         return {"success": bool(success), "failure": FAILURES[int(f[0])], "switch_tick": switch_tick,
                 "dropouts": int(system.dropouts[0]),
                 "peak_speed_share": peak_v, "peak_acc_share": peak_a, "peak_jerk_share": peak_j}
@@ -257,8 +256,6 @@ class RobotWorker:
         from warpcatch.system.controller import CatchingSystem
 
         system = CatchingSystem.from_checkpoints(grasp=self.grasp, gate=self.gate, mode="gate", objects=obj)
-        import zlib
-
         loop = RobotLoop(system, obj, self.cfg, seed=zlib.crc32(obj.encode()))  # the dropouts: per object
         n = len(throws["pos"])
         return [loop.throw({key: np.asarray(v)[j] for key, v in throws.items()}) for j in range(n)]
