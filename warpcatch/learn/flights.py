@@ -60,17 +60,7 @@ from warpcatch.configs import SEED_MAX, Config, spec
 from warpcatch.errors import WarpcatchError, fail
 from warpcatch.geometry import quat_conj, quat_rotate
 from warpcatch.io_util import load_toml, write_json_atomic
-from warpcatch.states import (  # noqa: F401 - the state layout, re-exported for the dataset's readers
-    DT,
-    STATE_ANGACC,
-    STATE_ANGVEL,
-    STATE_DIM,
-    STATE_LINACC,
-    STATE_LINVEL,
-    STATE_POS,
-    STATE_QUAT,
-    finite_difference_states,
-)
+from warpcatch.states import DT, STATE_DIM, finite_difference_states
 
 FORMAT = "warpcatch-flights"
 FORMAT_VERSION = 1

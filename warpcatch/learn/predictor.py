@@ -22,7 +22,7 @@ from warpcatch.errors import WarpcatchError, fail
 from warpcatch.geometry import quat_angle_deg
 from warpcatch.io_util import keep_outputs, load_toml
 from warpcatch.learn import baselines as B
-from warpcatch.learn.flights import DT, STATE_DIM, FlightDataset, default_out
+from warpcatch.learn.flights import FlightDataset, default_out
 from warpcatch.nets.predictor import (  # noqa: F401 - the network, re-exported for the trainer's callers
     CHECKPOINT_NAME,
     DEFAULT_CHECKPOINT,
@@ -34,6 +34,7 @@ from warpcatch.nets.predictor import (  # noqa: F401 - the network, re-exported 
     _torch,
 )
 from warpcatch.paths import shipped_checkpoint  # noqa: F401 - the callers of the trainer take it from here
+from warpcatch.states import DT, STATE_DIM
 
 DEFAULT_TRAIN_OUT = Path("runs") / "predictor"  # training never writes into checkpoints/ unless told to
 REMAINING_STEPS = (1, 5, 10, 15, 20, 25, 30, 35, 40, 45, 50)  # 100 Hz records before the target

@@ -296,7 +296,7 @@ class _Workers:
 def _windows(flights, index, m: int, step: int, centre_point, want: int):
     """Per flight: M record indices ``step`` apart centred on the record closest to
     ``centre_point``; flights too short for M poses are skipped. Returns up to ``want``."""
-    from warpcatch.learn.flights import STATE_POS
+    from warpcatch.states import STATE_POS
 
     out = []
     span = (m - 1) * step
@@ -319,7 +319,8 @@ def generate(cfg: QualityDataConfig, reach=REACH_CHECKPOINT, progress: bool = Tr
     on QualityWorker actors (``cfg.shards`` is then unused), with the same arrays."""
     from tqdm import tqdm
 
-    from warpcatch.learn.flights import STATE_POS, STATE_QUAT, FlightsConfig, record_flights
+    from warpcatch.learn.flights import FlightsConfig, record_flights
+    from warpcatch.states import STATE_POS, STATE_QUAT
 
     rng = np.random.default_rng(cfg.seed)
     t0 = time.time()
