@@ -22,7 +22,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from warpcatch.errors import fail
+from warpcatch.errors import WarpcatchError, fail
 
 
 # --- output paths: checked first, removed again when the command fails ------------------------
@@ -70,6 +70,10 @@ def command_outputs():
 
 
 # --- locks: one mechanism for shared files and output folders ---------------------------------
+def _busy(folder, what: str):
+    return fail(folder, f"another warpcatch command is writing into this {what}; wait for it or choose another")
+
+
 def _flock_folder(folder: Path, blocking: bool) -> int | None:
     """An exclusive ``flock`` on the folder itself (its open fd; no lock file is left behind);
     the fd, or None when another process holds it and ``blocking`` is False."""
@@ -88,17 +92,18 @@ def _flock_folder(folder: Path, blocking: bool) -> int | None:
 
 
 @contextlib.contextmanager
-def folder_lock(folder, what: str = "folder", blocking: bool = True):
-    """Hold an exclusive lock on ``folder`` (it must exist) for the block: around every
-    read-modify-write of a shared file in it (a user catalog: concurrent imports wait for each
-    other), or (``blocking=False``) to refuse a second writer in one line."""
-    folder = Path(folder)
+def folder_lock(folder, what: str = "folder", blocking: bool = True, busy: str | None = None):
+    """Hold an exclusive lock on ``folder`` (or, while it does not exist yet, its nearest
+    existing parent) for the block: around every read-modify-write of a shared file in it (a user
+    catalog: concurrent imports wait for each other), or (``blocking=False``) to refuse a second
+    writer in one line (``busy``, if given, is that line)."""
+    folder = _first_existing(Path(folder).absolute())
     if _held(folder):  # this command holds it already (prepare_dir)
         yield
         return
     fd = _flock_folder(folder, blocking)
     if fd is None:
-        raise fail(folder, f"another warpcatch command is writing into this {what}; wait for it or choose another")
+        raise WarpcatchError(busy) if busy else _busy(folder, what)
     try:
         yield
     finally:
@@ -119,7 +124,7 @@ def _lock_output(p: Path, what: str) -> None:
         return
     fd = _flock_folder(key, blocking=False)
     if fd is None:
-        raise fail(p, f"another warpcatch command is writing into this {what}; wait for it or choose another")
+        raise _busy(p, what)
     _STACK[-1].locks[key] = fd
 
 
@@ -358,6 +363,17 @@ def _finite(obj):
 def write_text_atomic(path, text: str) -> None:
     with atomic_path(path) as tmp:
         Path(tmp).write_text(text)
+
+
+def sha256_file(path) -> str:
+    """The SHA-256 of a file's content (hex), read in 1 MiB chunks."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
 
 
 def write_json_atomic(path, obj) -> None:

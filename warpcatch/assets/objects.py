@@ -1141,12 +1141,9 @@ def import_object(
     sha = _hash(files, settings)
     from warpcatch.io_util import folder_lock
 
-    anchor = target.parent
-    while not anchor.exists() and anchor != anchor.parent:
-        anchor = anchor.parent
     # the catalog's read-modify-write under one lock: concurrent imports into one catalog wait
     # for each other, and each sees the entries the others added (none is lost)
-    with folder_lock(anchor, "catalog folder"):
+    with folder_lock(target.parent, "catalog folder"):
         return _import_locked(path, name, name_hint, raw, sha, target, scale, fit_size, mass, split, label,
                               major_axis, warn)
 

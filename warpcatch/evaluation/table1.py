@@ -260,8 +260,7 @@ def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, sh
         for c, r in zip(todo, run_cells_ray(todo, trials, seed, kw, num_envs, ray, progress)):
             finish(c, r)
         todo = []
-    bar = tqdm(total=len(cells), initial=len(cells) - len(todo) if ray is None else len(cells), desc="cells",
-               unit="cell", disable=not progress)
+    bar = tqdm(total=len(cells), initial=len(cells) - len(todo), desc="cells", unit="cell", disable=not progress)
     if todo and shards <= 1:
         w = CellWorker(**kw)
         for c in todo:
@@ -308,8 +307,8 @@ def paper_value(scenario: str, obj: str | None = None):
 
 
 def paper_mean(scenario: str, objects) -> float | None:
-    """The paper's mean over ``objects`` (its own 18-object figure for all 18), or None where it
-    threw none of them or not all of them (an imported mesh has no paper figure)."""
+    """The paper's mean over ``objects`` (its own 18-object figure for all 18), or None for no
+    objects or where any of them is one the paper never threw (an imported mesh)."""
     vals = [paper_value(scenario, ob) for ob in objects]
     if not vals or any(v is None for v in vals):
         return None
@@ -528,12 +527,11 @@ def _file_id(path) -> str | None:
     """A checkpoint as a resumed table must find it again: its path and content hash."""
     if path is None:
         return None
-    import hashlib
-
+    from warpcatch.io_util import sha256_file
     from warpcatch.nets.checkpoint import resolve_path
 
     p = resolve_path(path, "model.pt")
-    return f"{p.resolve()}#{hashlib.sha256(p.read_bytes()).hexdigest()[:16]}" if p.is_file() else str(p)
+    return f"{p.resolve()}#{sha256_file(p)[:16]}" if p.is_file() else str(p)
 
 
 def finished_cells(out: Path, key: dict, cells, resume: bool) -> dict:

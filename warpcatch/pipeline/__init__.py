@@ -40,7 +40,8 @@ sizes (a minute or two), run by the test suite so the whole pipeline stays runna
 :mod:`warpcatch.learn.recipes`; ``paper`` with the paper's modules as written (the recipes'
 ``paper`` variants), so the report can put the two systems side by side.
 
-A run lock (``DIR/.lock``, ``fcntl``) keeps a second ``train all`` out of the same folder.
+A run lock (:func:`warpcatch.io_util.folder_lock`: ``flock`` on the run folder itself) keeps a
+second ``train all`` out of the same folder.
 """
 
 from __future__ import annotations
@@ -62,6 +63,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from warpcatch.errors import WarpcatchError
+from warpcatch.io_util import sha256_file
+from warpcatch.learn.recipes import VARIANTS as RECIPE_VARIANTS
 
 RUN = "{run}"  # the run's folder in command lines (substituted when a command runs)
 STAGE_FILE = "stage.json"
@@ -110,7 +113,6 @@ BUDGETS: dict[str, dict[str, dict]] = {
                    "expected_s": 60},
     },
 }
-RECIPE_VARIANTS = ("ours", "paper")
 
 
 # --- stages ---------------------------------------------------------------------------------
@@ -181,14 +183,6 @@ RAY_COMMANDS = {("data", "flights"), ("data", "quality"), ("train", "reach"), ("
 
 
 # --- hashing --------------------------------------------------------------------------------
-def _sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def _tree_files(root: Path, patterns=("*",)) -> list[Path]:
     out = []
     for pat in patterns:
@@ -216,7 +210,7 @@ def code_hash(root: Path | None = None) -> str:
     h = hashlib.sha256()
     for rel, p in code_files(root):
         h.update(rel.encode())
-        h.update(_sha256_file(p).encode())
+        h.update(sha256_file(p).encode())
     return h.hexdigest()
 
 
@@ -237,16 +231,13 @@ def snapshot_code(dest: Path) -> str:
 
 
 def environment() -> dict:
-    """The libraries a stage's numbers depend on (a different physics version retrains)."""
+    """The libraries a stage's numbers depend on (a different physics version retrains): the
+    manifests' libraries and torch."""
     import platform
 
-    from warpcatch.nets.checkpoint import library_versions
+    from warpcatch.nets.checkpoint import MANIFEST_LIBRARIES, library_versions
 
-    libs = library_versions((*_LIBRARIES,))
-    return {"python": platform.python_version(), **libs}
-
-
-_LIBRARIES = ("mujoco", "mujoco-warp", "warp-lang", "numpy", "torch", "stable-baselines3")
+    return {"python": platform.python_version(), **library_versions((*MANIFEST_LIBRARIES, "torch"))}
 
 
 def _digest(obj) -> str:
@@ -260,7 +251,7 @@ def output_hashes(run: Path, stage: Stage) -> dict | None:
         p = run / stage.name / "out" / rel
         if not p.is_file():
             return None
-        out[rel] = _sha256_file(p)
+        out[rel] = sha256_file(p)
     return out
 
 
@@ -290,15 +281,8 @@ def run_lock(run: Path):
     from warpcatch.io_util import folder_lock
 
     run.mkdir(parents=True, exist_ok=True)
-    lock = folder_lock(run, "run folder", blocking=False)
-    try:
-        lock.__enter__()
-    except WarpcatchError:
-        raise WarpcatchError(f"{run}: another `warpcatch train all` is running into this folder") from None
-    try:
+    with folder_lock(run, blocking=False, busy=f"{run}: another `warpcatch train all` is running into this folder"):
         yield
-    finally:
-        lock.__exit__(None, None, None)
 
 
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
@@ -406,8 +390,7 @@ class Pipeline:
             commit = _git_commit()
             self.code_root = self.run / "code"
             snap = snapshot_code(self.code_root)
-            self._code = None
-            if snap != code_hash():
+            if snap != self._code["code"]:  # check_start hashed the repository's code just now
                 raise WarpcatchError("train all: the code changed while it was copied; run again")
             env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(self.code_root),
                    "WARPCATCH_COMMIT": commit or ""}
@@ -428,8 +411,7 @@ class Pipeline:
                     self.echo(f"{tag}: inputs unchanged, skipped")
                     continue
                 scale = scale_num / scale_den if scale_den else 1.0
-                left = sum(exp[s.name] for s in self.stages[i - 1:]
-                           if results.get(s.name, {}).get("status") != "skipped") * scale
+                left = sum(exp[s.name] for s in self.stages[i - 1:]) * scale
                 how = "resuming" if st == "partial" else "start"
                 self.echo(f"{tag}: {how} ({stage.what}; expected ~{_fmt_s(exp[stage.name] * scale)}; "
                           f"elapsed {_fmt_s(time.time() - t_run)}, left ~{_fmt_s(left)})")
@@ -542,13 +524,10 @@ def _stage_list(text: str | None):
 
 
 def train_main(args) -> int:
-    from warpcatch.io_util import json_text, keep_outputs, prepare_dir
-    from warpcatch.paths import CHECKPOINTS
+    from warpcatch.io_util import json_text, keep_outputs, prepare_dir, refuse_shipped
 
     run = Path(args.out)
-    if CHECKPOINTS.resolve() in (run.absolute().resolve(), *run.absolute().resolve().parents):
-        raise WarpcatchError(f"--out {args.out}: inside the shipped checkpoints/ (a run writes elsewhere; "
-                             f"shipping is a copy, docs/pipeline.md)")
+    refuse_shipped(run, "--out: the run folder")  # the dry run too
     pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(args.stages), ray=args.ray)
     if args.dry_run:
         for s in pipe.stages:
@@ -557,10 +536,7 @@ def train_main(args) -> int:
                 print("  warpcatch " + shlex.join(pipe.concrete(a)))
         return 0
     prepare_dir(run, "run folder")
-    if run.exists() and any(run.iterdir()):
-        keep_outputs()  # an earlier run's stages are not this command's to remove
-    pipe.check_start(args.resume)
-    keep_outputs()
+    keep_outputs()  # a stage's log and outputs stay, whatever happens next (execute checks the folder first)
     summary = pipe.execute(resume=args.resume)
     print(json_text(summary))
     return 0

@@ -9,17 +9,10 @@ run threw (the paper's per-object cells), not its 18-object mean, when the run t
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from warpcatch.paths import shipped_checkpoint
-
-
-def _read(path: Path):
-    try:
-        return json.loads(Path(path).read_text())
-    except (OSError, ValueError):
-        return None
+from warpcatch.pipeline import STAGE_FILE, STAGES, _fmt_s, _read_json
 
 
 def _get(doc, *keys):
@@ -47,22 +40,18 @@ def module_figures(manifests: dict) -> dict:
 
 
 def _run_manifests(run: Path) -> dict:
-    return {"predictor": _read(run / "predictor" / "out" / "predictor.json"),
-            "reach": _read(run / "reach" / "out" / "model.json"),
-            "quality": _read(run / "quality" / "out" / "model.json"),
-            "grasp": _read(run / "grasp" / "out" / "model.json"),
-            "gate": _read(run / "gate" / "out" / "model.json")}
+    return {k: _read_json(run / k / "out" / ("predictor.json" if k == "predictor" else "model.json"))
+            for k in ("predictor", "reach", "quality", "grasp", "gate")}
 
 
 def _shipped_manifests() -> dict:
-    return {"predictor": _read(shipped_checkpoint("predictor_stream") / "predictor.json"),
-            **{k: _read(shipped_checkpoint(k) / "model.json") for k in ("reach", "quality", "grasp", "gate")}}
+    return {"predictor": _read_json(shipped_checkpoint("predictor_stream") / "predictor.json"),
+            **{k: _read_json(shipped_checkpoint(k) / "model.json") for k in ("reach", "quality", "grasp", "gate")}}
 
 
 def build_report(run) -> dict:
     """The report as plain data (see the module docstring)."""
     from warpcatch.evaluation.table1 import PAPER_TABLE1, paper_mean
-    from warpcatch.pipeline import STAGE_FILE, STAGES, _read_json
 
     run = Path(run)
     meta = _read_json(run / "run.json") or {}
@@ -72,10 +61,10 @@ def build_report(run) -> dict:
         stages.append({"stage": s.name, "what": s.what, "done": doc is not None,
                        "wall_time_s": None if doc is None else doc.get("wall_time_s"),
                        "commands": None if doc is None else doc.get("commands")})
-    t1 = _read(run / "table1" / "out" / "table1.json")
+    t1 = _read_json(run / "table1" / "out" / "table1.json")
     rows = {}
     objects = list((t1 or {}).get("objects") or [])
-    shipped_t1 = _get(_read(shipped_checkpoint("gate") / "model.json"), "evaluation_table1") or {}
+    shipped_t1 = _get(_read_json(shipped_checkpoint("gate") / "model.json"), "evaluation_table1") or {}
     shipped_means = shipped_t1.get("mean_success_percent") or {}
     for sc in PAPER_TABLE1:
         ours = _get(t1, "table", sc, "avg")
@@ -95,8 +84,6 @@ def _f(v, fmt="{:.3f}"):
 
 
 def report_markdown(rep: dict) -> str:
-    from warpcatch.pipeline import _fmt_s
-
     lines = [f"# `warpcatch train all` report: {rep['run']}", "",
              f"Budget `{rep['budget']}`, recipe `{rep['recipe']}`. Stage times sum to "
              f"{_fmt_s(rep['total_stage_time_s'])}.", "", "| stage | what | time | command(s) |", "|---|---|---|---|"]
