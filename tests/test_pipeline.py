@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -24,10 +25,10 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
 
 
-def _train_all(run: Path, *extra, **kw):
-    return subprocess.Popen([sys.executable, "-m", "warpcatch.cli", "train", "all", "--budget", "smoke",
-                             "--out", str(run), *extra], env=ENV, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, **kw)
+def _train_all(run: Path, *extra, env=None):
+    return subprocess.Popen([sys.executable, "-P", "-m", "warpcatch.cli", "train", "all", "--budget", "smoke",
+                             "--out", str(run), *extra], env=env or ENV, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
 
 
 def _processes_naming(text: str) -> list[int]:
@@ -66,7 +67,14 @@ def killed_and_resumed(tmp_path_factory):
     killed["orphans"] = _processes_naming(str(run))
     refused = _train_all(run)
     r_out, r_err = refused.communicate(timeout=300)
-    resumed = _train_all(run, "--resume")
+    # the resume runs from a repository whose code changed since the run started (as across
+    # sessions): it continues under the run's own snapshot, not the new code
+    changed = tmp_path_factory.mktemp("changed_repo")
+    for sub in ("warpcatch", "robots", "objects", "checkpoints"):
+        shutil.copytree(ROOT / sub, changed / sub, ignore=shutil.ignore_patterns("__pycache__"))
+    with open(changed / "warpcatch" / "config.py", "a") as f:
+        f.write("\n# an edit made after the run started\n")
+    resumed = _train_all(run, "--resume", env={**ENV, "PYTHONPATH": str(changed)})
     out, err = resumed.communicate(timeout=1800)
     assert resumed.returncode == 0, err[-3000:]
     return {"run": run, "killed": killed, "refused": (refused.returncode, r_err), "stdout": out, "stderr": err}
@@ -84,6 +92,9 @@ def test_killed_run_leaves_no_process_and_is_not_continued_by_accident(killed_an
 def test_resume_continues_the_killed_stage_from_its_checkpoint(killed_and_resumed):
     run, k = killed_and_resumed["run"], killed_and_resumed["killed"]
     out = killed_and_resumed["stdout"]
+    assert "resuming under the run's own code" in out  # the repository's code changed meanwhile
+    doc = json.loads((run / P.RUN_FILE).read_text())
+    assert doc["code"] == P.code_hash(run / "code") and len(doc["resumes"]) == 1
     assert "train all [1/8] flights: inputs unchanged, skipped" in out
     assert "train all [2/8] predictor: inputs unchanged, skipped" in out
     assert "train all [3/8] reach: resuming" in out
@@ -131,7 +142,6 @@ def test_a_second_call_skips_every_stage(killed_and_resumed):
 
 
 def test_a_changed_output_makes_exactly_its_dependants_stale(killed_and_resumed, tmp_path):
-    import shutil
 
     run = tmp_path / "copy"
     shutil.copytree(killed_and_resumed["run"], run, ignore=shutil.ignore_patterns(".lock"))

@@ -30,10 +30,14 @@ commands allow it: the PPO stages continue from their last checkpoint (``OUT/las
 ``--checkpoint-every`` steps), losing at most one checkpoint interval; the other stages start
 again (each is minutes; they have no checkpoints of their own). Without ``--resume`` a folder
 holding an unfinished stage is refused, so a run is never continued by accident; a folder whose
-stage inputs changed is started again.
+stage inputs changed is started again. A resume continues the run under the code it started with
+(its snapshot ``DIR/code``: the package, robots, objects and checkpoints copied when the run
+started, which the stages import through ``PYTHONPATH``), even when the repository changed meanwhile: a run longer than
+a working session resumes in the next one, one lineage.
 
 **Budgets** (:data:`BUDGETS`): ``full`` is the paper's sizes (10,000 flights, 4 M steps per
-policy, N x M x K = 1000 x 20 x 10, Table I at 100 trials); ``smoke`` is every stage on tiny
+policy, N x M x K = 1000 x 20 x 10, Table I at 100 trials), with the grasp stage at 12 M steps
+(ours: the measurement at :data:`BUDGETS`); ``smoke`` is every stage on tiny
 sizes (a minute or two), run by the test suite so the whole pipeline stays runnable.
 
 **Recipes** (``--recipe``): ``ours`` trains each PPO module with its recipe in
@@ -87,7 +91,10 @@ BUDGETS: dict[str, dict[str, dict]] = {
         "reach": {"args": [], "expected_s": 1230},
         "quality_data": {"args": [], "eval_args": ["--n", "100"], "expected_s": 1030},
         "quality": {"args": ["--torch-threads", "1"], "expected_s": 35},
-        "grasp": {"args": [], "expected_s": 2400},
+        # 12 M steps, three times the recipe's 4 M: one 4 M-step run from scratch scored 0.61 on the
+        # training objects against the fine-tune chain's 0.745 (28 M steps in all), its training
+        # success still rising (docs/pipeline.md, "Status"); ours, not the paper's
+        "grasp": {"args": ["--steps", "12000000"], "expected_s": 6000},
         "gate": {"args": [], "expected_s": 2650},
         "table1": {"args": ["--trials", "100"], "expected_s": 380},
     },
@@ -296,9 +303,21 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child before e
     os.setpgrp()  # its own process group: a Ctrl-C is forwarded once, by train all
 
 
+def imported_package(env: dict) -> Path:
+    """The folder of the ``warpcatch`` package a stage's process imports under ``env`` (found,
+    not executed)."""
+    out = subprocess.run([sys.executable, "-P", "-c", "import importlib.util as u; "
+                          "print(u.find_spec('warpcatch').origin)"], env=env, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise WarpcatchError(f"train all: the stages cannot import warpcatch: {out.stderr.strip()[-300:]}")
+    return Path(out.stdout.strip()).resolve().parent
+
+
 def run_stage_command(argv: list[str], log, env: dict) -> int:
     """One ``warpcatch`` command as a child process, its output appended to ``log``."""
-    proc = subprocess.Popen([sys.executable, "-m", "warpcatch.cli", *argv], stdout=log, stderr=subprocess.STDOUT,
+    # -P: the working folder is not put first on sys.path, so PYTHONPATH's snapshot is what runs
+    # even when train all is started from the repository's root
+    proc = subprocess.Popen([sys.executable, "-P", "-m", "warpcatch.cli", *argv], stdout=log, stderr=subprocess.STDOUT,
                             stdin=subprocess.DEVNULL, env=env, preexec_fn=_die_with_parent)
     try:
         return proc.wait()
@@ -384,24 +403,40 @@ class Pipeline:
         scale_num = scale_den = 0.0  # measured / expected over the stages this run ran
         n = len(self.stages)
         with run_lock(self.run):
-            self.check_start(resume)  # against the repository's code
             from warpcatch.io_util import write_json_atomic
 
-            commit = _git_commit()
-            self.code_root = self.run / "code"
-            snap = snapshot_code(self.code_root)
-            if snap != self._code["code"]:  # check_start hashed the repository's code just now
-                raise WarpcatchError("train all: the code changed while it was copied; run again")
+            kept = self._own_snapshot() if resume else None
+            if kept is not None:  # the run continues under the code it started with
+                self.code_root, self._code = self.run / "code", None
+                commit, snap = kept.get("commit"), kept["code"]
+                self.check_start(resume)
+                if code_hash() != snap:
+                    self.echo(f"train all: resuming under the run's own code ({self.code_root}, commit "
+                              f"{(commit or 'unknown')[:12]}); the repository's code has changed since")
+            else:
+                self.check_start(resume)  # against the repository's code
+                commit = _git_commit()
+                self.code_root = self.run / "code"
+                snap = snapshot_code(self.code_root)
+                if snap != self._code["code"]:  # check_start hashed the repository's code just now
+                    raise WarpcatchError("train all: the code changed while it was copied; run again")
             env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": str(self.code_root),
                    "WARPCATCH_COMMIT": commit or ""}
             if not commit:
                 env.pop("WARPCATCH_COMMIT")
+            pkg = imported_package(env)
+            if pkg != (self.code_root / "warpcatch").resolve():
+                raise WarpcatchError(f"train all: the stages would import warpcatch from {pkg}, not the run's "
+                                     f"snapshot {self.code_root}")
 
-            write_json_atomic(self.run / RUN_FILE, {
-                "format": "warpcatch-train-all", "version": PIPELINE_VERSION, "budget": self.budget,
-                "recipe": self.recipe, "stages": [s.name for s in self.stages], "started": _now(),
-                "commit": commit, "code": snap,
-                "command": " ".join(["warpcatch", *map(shlex.quote, sys.argv[1:])]) if sys.argv else None})
+            run_doc = {"format": "warpcatch-train-all", "version": PIPELINE_VERSION, "budget": self.budget,
+                       "recipe": self.recipe, "stages": [s.name for s in self.stages], "started": _now(),
+                       "commit": commit, "code": snap,
+                       "command": " ".join(["warpcatch", *map(shlex.quote, sys.argv[1:])]) if sys.argv else None}
+            if kept is not None:  # the run's start stays on record; this call is one of its resumes
+                run_doc = dict(kept, resumes=[*kept.get("resumes", []), {"started": run_doc["started"],
+                                                                         "command": run_doc["command"]}])
+            write_json_atomic(self.run / RUN_FILE, run_doc)
             for i, stage in enumerate(self.stages, 1):
                 st = self.state(stage)
                 tag = f"train all [{i}/{n}] {stage.name}"
@@ -436,6 +471,18 @@ class Pipeline:
                       f"{_fmt_s(time.time() - t_run)} in all; " + (
                           f"report {summary['report']['md']}" if "report" in summary else f"outputs in {self.run}"))
             return summary
+
+    def _own_snapshot(self) -> dict | None:
+        """The run's record when its code snapshot is intact and the run has a stage to continue
+        (a resume then runs and hashes that snapshot, whatever the repository holds now), else None."""
+        doc = _read_json(self.run / RUN_FILE)
+        snap = self.run / "code"
+        if not doc or not doc.get("code") or not snap.is_dir() or code_hash(snap) != doc["code"]:
+            return None
+        if (doc.get("budget"), doc.get("recipe")) != (self.budget, self.recipe):
+            return None  # another run's settings: built afresh from the repository
+        return doc if any(_read_json(self.run / s.name / INPUTS_FILE) is not None
+                          and _read_json(self.run / s.name / STAGE_FILE) is None for s in self.stages) else None
 
     def _run_stage(self, stage: Stage, state: str, env: dict) -> float:
         from warpcatch.io_util import write_json_atomic
@@ -500,7 +547,8 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
                      "hashes; a stage whose inputs have not changed is skipped (docs/pipeline.md).")
     p.add_argument("--out", default="runs/all", help="run folder (default runs/all)")
     p.add_argument("--budget", default="full", choices=tuple(BUDGETS),
-                   help="full: the paper's sizes (about 2.5 h on 2 cores); smoke: tiny, every stage (default full)")
+                   help="full: the paper's sizes, the grasp stage 3x longer (about 3.5 h on 2 cores); "
+                        "smoke: tiny, every stage (default full)")
     p.add_argument("--recipe", default="ours", choices=RECIPE_VARIANTS,
                    help="ours: warpcatch/learn/recipes.py; paper: the paper's modules as written (default ours)")
     p.add_argument("--resume", action="store_true", help="continue a killed run (a stage started and not finished)")
