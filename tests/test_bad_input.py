@@ -255,6 +255,9 @@ CASES = [
                                                      "--out", "g"], "action_rate_penalty"),
     ("eval-gate-empty-checkpoint", ["empty.pt"], ["eval", "gate", "--checkpoint", "empty.pt"], "empty.pt"),
     ("eval-gate-figure-trials-0", [], ["eval", "gate", "--figure-trials", "0"], "--figure-trials"),
+    ("eval-gate-seed-negative", [], ["eval", "gate", "--seed", "-1"], "--seed"),
+    ("eval-gate-shards-0", [], ["eval", "gate", "--shards", "0"], "--shards"),
+    ("eval-gate-num-envs-0", [], ["eval", "gate", "--num-envs", "0"], "--num-envs"),
     ("eval-gate-out-is-a-file", ["afile"], ["eval", "gate", "--episodes", "1", "--out", "afile"], "is not a folder"),
     ("eval-catch-unknown-scenario", [], ["eval", "catch", "--scenario", "windy"], "--scenario"),
     ("eval-catch-trials-0", [], ["eval", "catch", "--scenario", "switch-0.15", "--trials", "0"], "--trials"),
@@ -459,3 +462,28 @@ def test_flags_show_the_recipe_defaults():
     text = p.format_help()
     assert "(default 4e+06)" in text or "(default 4000000)" in text
     assert "reward_weights=[10.0, 1.0, 2.0]" in text
+
+
+HELP_COMMANDS = [["convert"], ["objects", "list"], ["objects", "import"], ["demo"], ["data", "flights"],
+                 ["data", "quality"], ["bench", "sim"], ["bench", "catch"], ["bench", "predictor"],
+                 ["bench", "catchability"],
+                 *[[verb, name] for verb in ("train", "eval") for name in cli.LEARNERS],
+                 *[["train", name] for name in cli.PIPELINES], *[["eval", name] for name in cli.EVALUATIONS]]
+
+
+@pytest.mark.parametrize("words", HELP_COMMANDS, ids=lambda w: "-".join(w))
+def test_every_command_describes_itself_in_its_help(words, capsys):
+    """`warpcatch ... -h`: exit 0, a sentence saying what the command does, no raw markup."""
+    assert cli.main([*words, "-h"]) == 0
+    text = capsys.readouterr().out
+    usage, _, rest = text.partition("\n\n")
+    assert usage.startswith("usage: warpcatch " + " ".join(words))
+    first = rest.strip().splitlines()[0]
+    assert not first.startswith(("options:", "positional arguments:")), f"no description: {text[:300]}"
+    assert "``" not in text and ":class:" not in text and ":func:" not in text
+
+
+def test_the_top_level_help_says_what_warpcatch_is(capsys):
+    assert cli.main(["-h"]) == 0
+    text = capsys.readouterr().out
+    assert "catch objects in flight" in text and "``" not in text

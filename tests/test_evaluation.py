@@ -129,6 +129,23 @@ def test_eval_robot_closes_the_loop_on_mujoco_c_through_the_robot_facing_outputs
     assert res["peak_reference_jerk_share"] <= 1.0 + 1e-6
 
 
+def test_eval_gate_gives_the_same_throws_over_any_number_of_shards():
+    """eval gate's objects spread over shard processes: the same seeds, the same results."""
+    from warpcatch.learn.gate import evaluate_gate, own_episode
+    from warpcatch.paths import shipped_checkpoint
+    from warpcatch.policies import load_policy
+
+    if not (shipped_checkpoint("gate") / "model.pt").is_file():
+        pytest.skip("no shipped gate")
+    pol = load_policy(shipped_checkpoint("gate"))
+    opts = {**own_episode(pol.extra.get("task_config")), "episode_time": 0.4}
+    one = evaluate_gate(pol, episodes=2, objects=["ball", "cylinder0"], num_envs=2, shards=1, **opts)
+    two = evaluate_gate(pol.path, episodes=2, objects=["ball", "cylinder0"], num_envs=2, shards=2, **opts)
+    assert one == two and set(one["per_object"]) == {"ball", "cylinder0"} and one["eval_seed"] == 900_001
+    other = evaluate_gate(pol, episodes=2, objects=["ball"], num_envs=2, seed=5, **opts)
+    assert other["eval_seed"] == 5
+
+
 def test_the_papers_figure_is_its_mean_over_the_same_objects():
     from warpcatch.evaluation.table1 import PAPER_OBJECTS, paper_mean, paper_value
 

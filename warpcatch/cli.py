@@ -23,12 +23,49 @@ import sys
 
 from warpcatch.errors import WarpcatchError
 
+DESCRIPTION = ("warpcatch: learn to catch objects in flight with a robot arm and hand (MuJoCo Warp, PPO), "
+               "and run the catching system. Each COMMAND has its own -h.")
+
+
+class DefaultsFormatter(argparse.HelpFormatter):
+    """Help that shows each option's default, unless its text already says it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default" in text or action.default in (None, False, True, argparse.SUPPRESS, [])
+                or not action.option_strings or text == argparse.SUPPRESS):
+            return text
+        return f"{text} (default %(default)s)" if text else "default %(default)s"
+
 
 class Parser(argparse.ArgumentParser):
-    """argparse with one-line errors (``warpcatch train reach: error: ...``), exit code 2."""
+    """argparse with one-line errors (``warpcatch train reach: error: ...``), exit code 2, the
+    defaults in ``-h``, and a subcommand's one-line help as its description."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
+    def add_subparsers(self, **kwargs):
+        action = super().add_subparsers(**kwargs)
+        add = action.add_parser
+
+        def add_parser(name, **kw):
+            if kw.get("help") and not kw.get("description"):
+                kw["description"] = _sentence(kw["help"])
+            return add(name, **kw)
+
+        action.add_parser = add_parser
+        return action
 
     def error(self, message):  # noqa: D401 - argparse API
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} -h)\n")
+
+
+def _sentence(text: str) -> str:
+    text = text.strip()
+    return text[:1].upper() + text[1:] + ("" if text.endswith(".") else ".")
+
 
 COMMANDS = {
     "convert": ("warpcatch.assets.convert", "convert a URDF (+ sidecar spec) to MJCF"),
@@ -37,6 +74,25 @@ COMMANDS = {
     "bench": ("warpcatch.bench", "speed benchmarks (ratios against references, same run)"),
     "data": ("warpcatch.learn.data", "record datasets (flights, quality)"),
 }
+# what each `warpcatch train|eval NAME` does (its -h description where the module gives none)
+LEAF_DESCRIPTIONS = {
+    ("train", "predictor"): "Train the object state predictor (paper III-A: an LSTM over the object's recent states, "
+                            "window or stream mode) on a `warpcatch data flights` folder.",
+    ("eval", "predictor"): "Evaluate a state predictor against the physics baselines (projectile, damped fit) on "
+                           "held-out flights: position and orientation errors over the horizon.",
+    ("eval", "reach"): "Evaluate a reaching policy (paper III-C) on sampled pre-catch poses: success, time to "
+                       "reach, terminations.",
+    ("eval", "quality"): "Evaluate a catching pose quality network (paper III-B) on a held-out quality dataset: "
+                         "rank correlation and the regret of its top choice.",
+    ("eval", "grasp"): "Evaluate a grasping policy (paper III-D) on the catching task with the hand-coded switch, "
+                       "beside the scripted-grasp and no-grasp baselines.",
+    ("eval", "gate"): "Evaluate a gating network (paper III-E) on the catching task, and draw its weights over "
+                      "time (Fig. 10).",
+    ("eval", "catch"): "Evaluate the whole catching system in one of Table I's scenarios, per object.",
+    ("eval", "table1"): "Reproduce the paper's Table I: every scenario x every object, with the paper's figures "
+                        "beside ours.",
+}
+
 # name -> module providing add_train_arguments/train_main and add_eval_arguments/eval_main
 LEARNERS = {
     "predictor": "warpcatch.learn.predictor",
@@ -73,7 +129,7 @@ def _learner_parsers(sub, verb: str) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = Parser(prog="warpcatch", description=__doc__.splitlines()[0])
+    parser = Parser(prog="warpcatch", description=DESCRIPTION)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, (modname, help_) in COMMANDS.items():
         p = sub.add_parser(name, help=help_)
@@ -124,11 +180,22 @@ def main(argv: list[str] | None = None) -> int:
         getattr(mod, f"add_{ns._verb}_arguments")(full)
         rest = argv[2:]
         run = getattr(mod, f"{ns._verb}_main")
+    if not full.description:
+        full.description = LEAF_DESCRIPTIONS.get(tuple(argv[:2])) or _sentence(_help_of(parser, argv[:depth]))
     try:
         args = full.parse_args(rest)
     except SystemExit as e:
         return int(e.code or 0)
     return run_command(run, args)
+
+
+def _help_of(parser, words: list[str]) -> str:
+    """The one-line help the first-pass parser gives the subcommand ``words``."""
+    for w in words:
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        helps = {c.dest: c.help for c in sub._choices_actions}
+        text, parser = helps.get(w, ""), sub.choices[w]
+    return text
 
 
 def run_command(run, args) -> int:

@@ -11,7 +11,8 @@ from warpcatch.errors import fail
 
 
 def add_arguments(parser) -> None:
-    parser.description = __doc__.splitlines()[0]
+    parser.description = ("Convert a URDF arm-hand (with its sidecar spec: palm frame, key-points, start pose, "
+                          "limits) to the MJCF the simulator loads (docs/robot-spec.md).")
     parser.add_argument("urdf", metavar="ROBOT.urdf", help="the URDF to convert")
     parser.add_argument("--spec", metavar="SPEC.toml", default=None,
                         help="sidecar spec (palm, key-points, gains, start pose)")

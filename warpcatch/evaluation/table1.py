@@ -211,7 +211,7 @@ def merge_chunks(chunks: list[dict]) -> dict:
 
 
 def run_cells_ray(cells, trials: int, seed: int, kw: dict, num_envs: int | None, address: str,
-                  progress: bool = True) -> list[dict]:
+                  progress: bool = True, desc: str = "cells") -> list[dict]:
     """The cells as Ray tasks of (scenario, object, seed chunk): a chunk is one batch of
     ``num_envs`` worlds (seeded as in a local run), run by one of a pool of CellWorker actors
     (one per CPU Ray offers; :class:`~warpcatch.ray_pool.RayPool`). Results are keyed by
@@ -230,7 +230,7 @@ def run_cells_ray(cells, trials: int, seed: int, kw: dict, num_envs: int | None,
         tasks += [((i, b), (c[0], c[1], trials, seed, n, *extra, (b, b + 1))) for b in range(nb)]
     with ray_session(address) as runtime_env, RayPool(CellWorker, kw, ntasks=len(tasks),
                                                       runtime_env=runtime_env) as pool:
-        bar = tqdm(total=len(tasks), desc="ray chunks", unit="chunk", disable=not progress)
+        bar = tqdm(total=len(tasks), desc=f"{desc} (ray)", unit="chunk", disable=not progress)
         got = pool.run("cell", tasks, progress=lambda key, res: bar.update(1))
         bar.close()
     return [merge_chunks([got[(i, b)] for b in range(nb)]) for i in range(len(cells))]
@@ -238,12 +238,13 @@ def run_cells_ray(cells, trials: int, seed: int, kw: dict, num_envs: int | None,
 
 def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, shards: int = 1, progress=True,
               num_envs: int | None = None, ray: str | None = None, done: dict | None = None,
-              on_cell=None) -> list[dict]:
+              on_cell=None, desc: str = "cells") -> list[dict]:
     """Evaluate ``cells`` over ``shards`` processes (in order): (scenario, object) tuples, optionally
     with ``after_switch`` and ``switch_time`` for :meth:`CellWorker.cell`; with ``ray`` (an
     address or "auto") as Ray tasks instead (:func:`run_cells_ray`), with the same results.
     ``done``: results already at hand by cell (a resumed run's), not run again; ``on_cell(cell,
-    result)`` is called as each cell ends (``eval table1`` writes it then)."""
+    result)`` is called as each cell ends (``eval table1`` writes it then). ``desc``: the
+    progress bar's name (the command's)."""
     from tqdm import tqdm
 
     done = dict(done or {})
@@ -257,10 +258,10 @@ def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, sh
             on_cell(tuple(c), r)
 
     if ray is not None and todo:
-        for c, r in zip(todo, run_cells_ray(todo, trials, seed, kw, num_envs, ray, progress)):
+        for c, r in zip(todo, run_cells_ray(todo, trials, seed, kw, num_envs, ray, progress, desc)):
             finish(c, r)
         todo = []
-    bar = tqdm(total=len(cells), initial=len(cells) - len(todo), desc="cells", unit="cell", disable=not progress)
+    bar = tqdm(total=len(cells), initial=len(cells) - len(todo), desc=desc, unit="cell", disable=not progress)
     if todo and shards <= 1:
         w = CellWorker(**kw)
         for c in todo:
@@ -376,7 +377,7 @@ def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
                    "(default all, or only the --mesh / --objects-dir objects when there are any)")
     add_catalog_argument(p, "; --mesh imports go to it")
     p.add_argument("--trials", type=int_flag(1, 100_000), default=trials_default, help="throws per object")
-    p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=EVAL_SEED, help=f"evaluation seed ({EVAL_SEED})")
+    p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=EVAL_SEED, help="evaluation seed")
     p.add_argument("--grasp", default=None, help=f"grasping policy (default {shipped_checkpoint('grasp')})")
     p.add_argument("--gate", default=None, help=f"gating network (default {shipped_checkpoint('gate')})")
     p.add_argument("--without-gate", action="store_true",
@@ -474,7 +475,8 @@ def eval_main(args) -> int:
     out = prepare_dir(args.out) if args.out else None
     t0 = time.time()
     res = run_cells([(args.scenario, ob) for ob in objects], args.trials, args.seed, grasp, gate, args.without_gate,
-                    shards=args.shards, progress=not args.json, num_envs=args.num_envs, ray=args.ray)
+                    shards=args.shards, progress=not args.json, num_envs=args.num_envs, ray=args.ray,
+                    desc="eval catch")
     tab = table(res, [args.scenario], objects)[args.scenario]
     doc = {"scenario": args.scenario, "trials": args.trials, "seed": args.seed, "success_rate": tab["avg"],
            "per_object": tab["per_object"], "failures": tab["failures"], "failures_per_object":
@@ -587,7 +589,8 @@ def table1_main(args) -> int:
         keep_outputs()
 
     res = run_cells(cells, args.trials, args.seed, grasp, gate, args.without_gate, shards=args.shards,
-                    progress=not args.json, num_envs=args.num_envs, ray=args.ray, done=done, on_cell=keep)
+                    progress=not args.json, num_envs=args.num_envs, ray=args.ray, done=done, on_cell=keep,
+                    desc="eval table1")
     tab = table(res, scenarios, objects)
     meta = {"trials": args.trials, "seed": args.seed, "objects": objects, "grasp": str(grasp),
             "gate": None if gate is None else str(gate), "without_gate": bool(args.without_gate),

@@ -310,7 +310,7 @@ def record_flights(cfg: FlightsConfig, model_factory: Callable | None = None,
             chunks = flight_chunks(obj, len(names), cfg.nworld)
             pool = stack.enter_context(RayPool(FlightWorker, {"model_factory": model_factory}, ntasks=len(chunks),
                                                runtime_env=runtime_env))
-        bar = stack.enter_context(tqdm(total=cfg.n, desc="flights", unit="flight", disable=not show_progress))
+        bar = stack.enter_context(tqdm(total=cfg.n, desc="data flights", unit="flight", disable=not show_progress))
         if pool is None:
             model_factory = model_factory or scene_flight_model
             for oid, name in enumerate(names):

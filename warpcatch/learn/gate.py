@@ -13,23 +13,58 @@ from __future__ import annotations
 import argparse
 
 from warpcatch.errors import WarpcatchError
+from warpcatch.learn.grasp import EVAL_SEED
 from warpcatch.paths import shipped_checkpoint
 
 DEFAULT_CHECKPOINT = shipped_checkpoint("gate")
 
 
-def evaluate_gate(policy, episodes: int = 50, objects=None, seed: int = 900_001, progress: bool = False,
-                  **task_options) -> dict:
-    from warpcatch.evaluation.table1 import run_episodes, summarise
+class GateEvalWorker:
+    """Evaluates the gating network on one object at a time; one per shard process."""
+
+    def __init__(self, policy):
+        from warpcatch.policies import load_policy
+
+        self.policy = policy if hasattr(policy, "extra") else load_policy(policy)  # a loaded policy, or its path
+
+    def object(self, name: str, episodes: int, seed: int, num_envs, progress: bool, task_options: dict) -> dict:
+        from warpcatch.evaluation.table1 import run_episodes, summarise
+
+        return summarise(run_episodes("gate", self.policy, episodes, seed=seed, num_envs=num_envs, progress=progress,
+                                      **{**task_options, "objects": (name,)}))
+
+
+def evaluate_gate(policy, episodes: int = 50, objects=None, seed: int = EVAL_SEED, progress: bool = False,
+                  num_envs: int | None = None, shards: int = 1, **task_options) -> dict:
+    """Success of the gating network ``policy`` (a loaded policy, or its path) per object, each
+    object its own batch of worlds seeded ``seed`` (the same throws whatever ``shards``: the
+    objects are spread over that many processes)."""
+    from tqdm import tqdm
+
     from warpcatch.tasks.reach import TRAINING_OBJECTS
 
+    names = list(objects or TRAINING_OBJECTS)
+    path = str(getattr(policy, "path", policy))
     per = {}
-    for name in list(objects or TRAINING_OBJECTS):
-        res = run_episodes("gate", policy, episodes, seed=seed, progress=progress, **{**task_options,
-                                                                                      "objects": (name,)})
-        per[name] = summarise(res)
+    if shards <= 1 or len(names) == 1:
+        w = GateEvalWorker(policy)
+        for name in names:
+            per[name] = w.object(name, episodes, seed, num_envs, progress, task_options)
+    else:
+        from warpcatch.sim.shards import ShardPool
+
+        bar = tqdm(total=len(names), desc="eval gate", unit="object", disable=not progress)
+        with ShardPool("warpcatch.learn.gate:GateEvalWorker", [{"policy": path}] * min(shards, len(names))) as pool:
+            n = pool.nshard
+            for i in range(0, len(names), n):
+                part = names[i:i + n]
+                pad = part + [part[-1]] * (n - len(part))
+                res = pool.call("object", per_shard=[(nm, episodes, seed, num_envs, False, task_options) for nm in pad])
+                per.update(zip(part, res))
+                bar.update(len(part))
+        bar.close()
     return {"success_rate": sum(p["success_rate"] for p in per.values()) / len(per), "per_object": per,
-            "episodes_per_object": int(episodes)}
+            "episodes_per_object": int(episodes), "eval_seed": int(seed)}
 
 
 def switch_duration(w_g, dt: float, low: float = 0.1, high: float = 0.9):
@@ -124,7 +159,7 @@ def own_episode(task_config: dict) -> dict:
 
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
-    from warpcatch.configs import int_flag
+    from warpcatch.configs import SEED_MAX, int_flag
 
     p.add_argument("--checkpoint", default=None, help=f"gating network (default {DEFAULT_CHECKPOINT})")
     p.add_argument("--objects", default="train", help="train, test, all, or a comma-separated list of names")
@@ -132,6 +167,11 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
 
     add_catalog_argument(p)
     p.add_argument("--episodes", type=int_flag(1, 100_000), default=50, help="throws per object (default 50)")
+    # the flags eval grasp has, with its meanings
+    p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=EVAL_SEED,
+                   help=f"evaluation seed (default {EVAL_SEED})")
+    p.add_argument("--num-envs", type=int_flag(1, 100_000), default=None, help="worlds at once")
+    p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes (default 2)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--out", default=None, help="folder for Fig. 10 (gating_weights.png) and gate_eval.json")
     p.add_argument("--figure-trials", type=int_flag(1, 4096), default=16,
@@ -153,7 +193,8 @@ def eval_main(args) -> int:
         from warpcatch.io_util import prepare_dir
 
         out = prepare_dir(args.out)
-    res = evaluate_gate(policy, episodes=args.episodes, objects=objects, progress=not args.json, **opts)
+    res = evaluate_gate(policy, episodes=args.episodes, objects=objects, seed=args.seed, num_envs=args.num_envs,
+                        shards=args.shards, progress=not args.json, **opts)
     res["checkpoint"] = str(policy.path)
     if out is not None:
         from warpcatch.io_util import write_json_atomic

@@ -46,7 +46,7 @@ def evaluate_grasp(policy_path, episodes: int = 50, objects=None, switch_time=No
     t0 = time.time()
     cells = [("switch-random", ob, mode, st) for _, mode in modes for ob in objects]
     res = run_cells(cells, episodes, seed, policy_path, None, False, shards=shards, progress=progress,
-                    num_envs=num_envs)
+                    num_envs=num_envs, desc="eval grasp")
     out = {"switch_time_s": list(st), "episodes_per_object": int(episodes), "eval_seed": int(seed),
            "objects": objects}
     for label, mode in modes:

@@ -231,6 +231,7 @@ def train_ppo(
     run_info: dict | None = None,
     init_from=None,
     allow_changed: bool = False,
+    name: str | None = None,
 ) -> dict:
     """Train (or resume) a PPO policy; see the module docstring for what lands in ``out_dir``.
 
@@ -243,7 +244,8 @@ def train_ppo(
     steps, optimizer and curve start at zero. Ignored when the run resumes. A resume keeps the
     run's original record (command, config) and appends itself to ``config["resumes"]``; settings
     that differ from the run's (any PPO, task or run setting, the seed) are refused unless
-    ``allow_changed`` (:func:`resumed_config`). Returns a summary dict.
+    ``allow_changed`` (:func:`resumed_config`). ``name``: the module's name in the progress bar
+    (``train grasp``; default the task's). Returns a summary dict.
     """
     import torch
     from stable_baselines3 import PPO
@@ -386,7 +388,7 @@ def train_ppo(
 
         def _on_training_start(self):
             self.bar = tqdm(total=cfg.total_steps, initial=min(steps0, cfg.total_steps), unit="step",
-                            unit_scale=True, desc=f"train {task}", disable=not progress, dynamic_ncols=True)
+                            unit_scale=True, desc=f"train {name or task}", disable=not progress, dynamic_ncols=True)
 
         def _on_step(self) -> bool:
             if cfg.mask_unused_actions:  # the sample SB3 adds after this call goes to rollout_buffer.pos

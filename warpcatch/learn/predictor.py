@@ -164,7 +164,7 @@ def train(cfg: PredictorConfig, data, out=DEFAULT_CHECKPOINT, logdir=None, show_
     first_loss = test_loss()
     if writer:
         writer.add_scalar("test/loss", first_loss, 0)
-    bar = tqdm(total=cfg.epochs * nb, desc="predictor", unit="batch", disable=not show_progress)
+    bar = tqdm(total=cfg.epochs * nb, desc="train predictor", unit="batch", disable=not show_progress)
     try:
         for epoch in range(cfg.epochs):
             perm = rng.permutation(tr)

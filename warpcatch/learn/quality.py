@@ -351,7 +351,7 @@ def generate(cfg: QualityDataConfig, reach=REACH_CHECKPOINT, progress: bool = Tr
         hands = {key: [] for key in ("arm_q", "hand_pos", "hand_quat")}
         have = 0
         total = N * M * K
-        bar = tqdm(total=N * K + total, desc="quality data", unit="rollout", disable=not progress)
+        bar = tqdm(total=N * K + total, desc="data quality", unit="rollout", disable=not progress)
         call = 0
         while have < N * K:
             # chunk j = call * n + i is seeded by j and draws its steps j-th: the same for any n

@@ -347,7 +347,7 @@ def train_command(args, name: str, evaluate=None) -> int:
                         stop_after_steps=args.stop_after, init_from=getattr(args, "init_from", None),
                         allow_changed=getattr(args, "allow_changed", False),
                         evaluate=(lambda policy: evaluate(policy, tr)) if evaluate and run.eval_episodes > 0 else None,
-                        progress=not args.no_progress,
+                        progress=not args.no_progress, name=name,
                         run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,
                                   "recipe": recipe.describe(), "backend": f"ray ({ray})" if ray else "local"})
     print(json_text(summary))
