@@ -127,7 +127,8 @@ def test_every_stage_is_done_with_its_manifest_and_the_report(killed_and_resumed
     assert [s["stage"] for s in rep["stages"]] == list(P.STAGE_NAMES) and all(s["done"] for s in rep["stages"])
     assert set(rep["table1"]["rows"]) == {"integrated", "switch-random", "switch-0.15", "noise-5", "noise-15",
                                           "perturbation"}
-    assert rep["table1"]["rows"]["integrated"]["paper_same_objects"] == 97.0  # the paper's ball, not its mean
+    assert rep["table1"]["rows"]["integrated"]["paper_same_objects_percent"] == 97.0  # the paper's ball, not its mean
+    assert rep["units"]["*_percent"].startswith("percent") and rep["units"]["*_rate"].startswith("fraction")
     assert "| integrated |" in (run / "report.md").read_text()
     assert "train all: 6 stage(s) ran, 2 skipped" in killed_and_resumed["stdout"]
 

@@ -14,6 +14,11 @@ from pathlib import Path
 from warpcatch.paths import shipped_checkpoint
 from warpcatch.pipeline import STAGE_FILE, STAGES, _fmt_s, _read_json
 
+# every figure's unit, as its key says: module rates are fractions, Table I is in percent (the paper's)
+UNITS = {"*_rate": "fraction of episodes, 0-1", "*_percent": "percent of throws, 0-100", "*_mm_*": "millimetres",
+         "*_s": "seconds", "quality_spearman_median": "rank correlation, -1-1",
+         "quality_top1_regret_median": "the quality score's own units (paper eq. 1)"}
+
 
 def _get(doc, *keys):
     for k in keys:
@@ -69,10 +74,12 @@ def build_report(run) -> dict:
     for sc in PAPER_TABLE1:
         ours = _get(t1, "table", sc, "avg")
         paper = paper_mean(sc, objects)
-        rows[sc] = {"run": ours, "shipped_18_objects": shipped_means.get(sc), "paper_same_objects": paper}
+        rows[sc] = {"run_percent": ours, "shipped_18_objects_percent": shipped_means.get(sc),
+                    "paper_same_objects_percent": paper}
     run_fig = module_figures(_run_manifests(run))
     ship_fig = module_figures(_shipped_manifests())
-    return {"run": str(run), "budget": meta.get("budget"), "recipe": meta.get("recipe"), "stages": stages,
+    return {"run": str(run), "budget": meta.get("budget"), "recipe": meta.get("recipe"), "units": UNITS,
+            "stages": stages,
             "total_stage_time_s": round(sum(s["wall_time_s"] or 0.0 for s in stages), 1),
             "modules": {"run": run_fig, "shipped": ship_fig},
             "table1": {"objects": objects, "trials": (t1 or {}).get("trials"), "rows": rows,
@@ -92,7 +99,8 @@ def report_markdown(rep: dict) -> str:
         t = _fmt_s(s["wall_time_s"]) if s["wall_time_s"] is not None else ""
         lines.append(f"| {s['stage']} | {s['what']} | {t} | {cmds} |")
     m_run, m_ship = rep["modules"]["run"], rep["modules"]["shipped"]
-    lines += ["", "## Modules", "", "| figure | this run | shipped |", "|---|---|---|"]
+    lines += ["", "## Modules", "", "Success rates are fractions of episodes (0-1); Table I below is in percent.", "",
+              "| figure | this run | shipped |", "|---|---|---|"]
     for key in ("predictor_position_error_mm_0.2s", "reach_success_rate", "quality_spearman_median",
                 "quality_top1_regret_median", "grasp_success_rate", "gate_success_rate"):
         lines.append(f"| {key} | {_f(m_run.get(key), '{:.4g}')} | {_f(m_ship.get(key), '{:.4g}')} |")
@@ -107,8 +115,8 @@ def report_markdown(rep: dict) -> str:
               "the same objects.", "",
               "| scenario | this run | shipped | paper |", "|---|---|---|---|"]
     for sc, r in t["rows"].items():
-        lines.append(f"| {sc} | {_f(r['run'], '{:.1f}')} | {_f(r['shipped_18_objects'], '{:.1f}')} | "
-                     f"{_f(r['paper_same_objects'], '{:.1f}')} |")
+        lines.append(f"| {sc} | {_f(r['run_percent'], '{:.1f}')} | {_f(r['shipped_18_objects_percent'], '{:.1f}')} | "
+                     f"{_f(r['paper_same_objects_percent'], '{:.1f}')} |")
     return "\n".join(lines) + "\n"
 
 
