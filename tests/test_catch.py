@@ -570,3 +570,56 @@ def test_action_rate_penalty_charges_the_change_of_the_executed_arm_action():
         charged += int((after & prev_after).sum())
         prev_a, prev_after = np.where(after[:, None], a[:, :6], prev_a), after.copy()
     assert charged > 20  # the switch came early in every world
+
+
+def test_action_latency_delivers_each_episodes_commands_its_ticks_late():
+    """CatchConfig.action_latency (ours, robustness training): what the simulator receives at a
+    tick is what the task computed ``latency`` ticks before, drawn per world and episode from
+    [low, high]; until then the arm is still and the hand open, again after each reset."""
+    from warpcatch.tasks.registry import make_task
+
+    n = 6
+    task = make_task("catch", n, seed=3, action_latency=(0, 2), episode_time=0.4, graph=False)
+    computed, applied = [], []
+    controls, set_twist, set_fingers = task._controls, task.sim.set_twist, task.sim.set_fingers
+
+    def record_controls(action):
+        out = controls(action)
+        computed.append((np.array(out[0], np.float64), np.array(out[1], np.float64)))
+        return out
+
+    task._controls = record_controls
+    task.sim.set_twist = lambda tw: (applied.append([np.array(tw, np.float64)]), set_twist(tw))
+    task.sim.set_fingers = lambda f: (applied[-1].append(np.array(f, np.float64)), set_fingers(f))
+    try:
+        lat_first = None
+        rng = np.random.default_rng(0)
+        steps = task.max_episode_steps
+        for k in range(steps + 3):  # into the second episode
+            if k == 0:
+                task.reset(seed=3)
+                lat_first = task.latency.copy()
+            r = task.step(rng.uniform(-1, 1, (n, task.act_dim)).astype(np.float32))
+            if k == steps - 1:
+                assert r.done.all()
+                lat_second = task.latency.copy()
+        assert set(lat_first.tolist()) == {0, 1, 2}, lat_first
+        moving = np.abs(np.array([c[0] for c in computed])).max(axis=(0, 2)) > 0
+        assert moving.sum() >= n - 1  # the reaching commands move the hand (a world may have no target yet)
+        for k in range(len(applied)):
+            ep_k = k if k < steps else k - steps  # the tick within its episode
+            lat = lat_first if k < steps else lat_second
+            for w in range(n):
+                tw, f = applied[k][0][w], applied[k][1][w]
+                if ep_k < lat[w]:  # nothing has arrived yet: still, open
+                    np.testing.assert_array_equal(tw, 0.0)
+                    np.testing.assert_array_equal(f, task.hand_open.astype(np.float32))
+                else:
+                    np.testing.assert_array_equal(tw, computed[k - lat[w]][0][w])
+                    np.testing.assert_array_equal(f, computed[k - lat[w]][1][w].astype(np.float32))  # as sent
+    finally:
+        task.close()
+    # off by default: no delay line, the task's draws unchanged
+    plain = make_task("catch", 2, seed=3, episode_time=0.2, graph=False)
+    assert plain._sent is None
+    plain.close()

@@ -155,3 +155,28 @@ def test_the_papers_figure_is_its_mean_over_the_same_objects():
     assert paper_mean("integrated", list(PAPER_OBJECTS)) == paper_value("integrated") == 80
     assert paper_mean("integrated", ["ball", "my_scanned_mug"]) is None  # the paper never threw it
     assert paper_mean("integrated", []) is None
+
+
+def test_demo_writes_captioned_slow_motion_clips_and_the_overview(tmp_path, gl, capsys):
+    """`warpcatch demo`: a 640 x 480 clip per throw at 0.25x (12.5 frames a second for 50 Hz
+    steps, each clip held at its end), the side-by-side overview in real time, a poster frame."""
+    import imageio.v2 as imageio
+
+    from warpcatch import cli
+    from warpcatch.demo import HOLD_LAST_S, SLOW_MOTION
+
+    out = tmp_path / "demo"
+    assert cli.main(["demo", "--objects", "ball", "--throws", "1", "--out", str(out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert set(rep["files"]) == {"video", "overview_video", "first_frame", "velocity_figure"}
+    r = imageio.get_reader(out / "catch.mp4")
+    meta = r.get_meta_data()
+    frames = [f for f in r]
+    r.close()
+    assert meta["fps"] == pytest.approx(50 * SLOW_MOTION) and frames[0].shape == (480, 640, 3)
+    episode = 65  # 1.3 s of 20 ms steps (the shipped gate's episode)
+    assert len(frames) == episode - 1 + round(HOLD_LAST_S * SLOW_MOTION * 50)  # the last step is the reset's
+    ov = imageio.get_reader(out / "overview.mp4")
+    assert ov.get_meta_data()["fps"] == 50 and next(iter(ov)).shape == (240, 320, 3)
+    ov.close()
+    assert imageio.imread(out / "first_frame.png").shape == (480, 640, 3)

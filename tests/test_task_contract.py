@@ -94,20 +94,25 @@ def test_vec_env_contract(name):
 
 @TASKS
 def test_gym_view_passes_gymnasiums_env_checker(name, gl_error):
+    import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
-    from warpcatch.gym_env import TaskGymEnv
+    from warpcatch.gym_env import GYM_IDS, TaskGymEnv
 
     can_render = gl_error is None  # the render check needs an OpenGL backend (see test_vec_env's render test)
-    env = TaskGymEnv(name, seed=0, render_mode="rgb_array" if can_render else None, **short_episodes(name))
+    ids = {task: env_id for env_id, task in GYM_IDS.items()}
+    kw = {"render_mode": "rgb_array" if can_render else None, **short_episodes(name)}
+    # a registered task through gym.make (so the checker can remake it in other render modes)
+    env = gym.make(ids[name], **kw).unwrapped if name in ids else TaskGymEnv(name, seed=0, **kw)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env, skip_render_check=not can_render)
-    # The checker's soft findings are warnings ("WARN: ..."); the contract is to have none,
-    # except that the view is not registered with gymnasium, so the checker cannot remake it in
-    # other render modes (it only has rgb_array).
+    env.close()
+    # The checker's soft findings are warnings ("WARN: ..."); the contract is to have none (an
+    # unregistered task has no spec, so the checker cannot remake it in other render modes)
     exempt = "Not able to test alternative render modes due to the environment not having a spec"
-    complaints = [str(w.message) for w in caught if "WARN" in str(w.message) and exempt not in str(w.message)]
+    complaints = [str(w.message) for w in caught if "WARN" in str(w.message)
+                  and (exempt not in str(w.message) or name in ids)]
     assert not complaints, complaints
 
 
@@ -131,3 +136,35 @@ def test_same_seed_same_first_steps(name):
     finally:
         a.close()
         b.close()
+
+
+@pytest.mark.parametrize("env_id", ["warpcatch/Reach-v0", "warpcatch/Catch-v0", "warpcatch/Gate-v0"])
+def test_registered_ids_make_the_tasks_and_render_the_robot(env_id, gl):
+    """``gymnasium.make`` on the ids ``import warpcatch`` registers, with task options as keyword
+    arguments; ``render()`` draws the robot (its geoms are in group 3, which MuJoCo hides by
+    default: with that group hidden the frame changes in many pixels) and the object."""
+    import gymnasium as gym
+    import mujoco
+
+    from warpcatch.gym_env import GYM_IDS
+    from warpcatch.render import camera
+
+    task = GYM_IDS[env_id]
+    env = gym.make(env_id, render_mode="rgb_array", **short_episodes(task))
+    try:
+        base = env.unwrapped
+        assert base.task.num_envs == 1 and type(base.task).__name__.lower().startswith(task)
+        obs, _ = env.reset(seed=0)
+        assert env.observation_space.contains(obs)
+        obs, reward, term, trunc, info = env.step(env.action_space.sample())
+        frame = env.render()
+        assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8 and frame.std() > 5
+        mjm, mjd = base.task.sim.to_mujoco(0)
+        opt = mujoco.MjvOption()  # MuJoCo's defaults: group 3 (the robot's geoms) hidden
+        with mujoco.Renderer(mjm, height=240, width=320) as r:
+            r.update_scene(mjd, camera=camera("overview"), scene_option=opt)
+            without_robot = r.render()
+        changed = np.abs(frame.astype(int) - without_robot.astype(int)).sum(axis=2) > 30
+        assert changed.mean() > 0.05, changed.mean()  # the arm covers a good part of the view
+    finally:
+        env.close()

@@ -11,15 +11,20 @@ mesh object gets its own.
 
 Per throw it prints the object, caught or not, the failure reason (``warpcatch.tasks.catch``),
 when control switched to grasping and how close the object came to the grasp centre; it writes
-into ``--out``: ``catch.mp4`` (every throw, MuJoCo's offscreen renderer, ``MUJOCO_GL=egl``
-without a display), ``velocity.png`` (the hand's and the object's speed around a catch, as the
-paper's Fig. 9) and ``report.json``.
+into ``--out`` (MuJoCo's offscreen renderer, ``MUJOCO_GL=egl`` without a display):
+
+* ``catch.mp4``: one clip per throw, 640 x 480, a camera following the hand, slowed down to
+  :data:`SLOW_MOTION` of real time (said on screen), each captioned with the object, the
+  system, the time since the release and, at its end, caught or the failure reason;
+* ``overview.mp4``: every throw at once, side by side, in real time;
+* ``velocity.png``: the hand's and the object's speed over the episode of a catch (the paper's
+  Fig. 9), the episode only (the world's reset after it is not drawn);
+* ``report.json``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from pathlib import Path
 
@@ -34,9 +39,15 @@ class DemoConfig(Config):
     throws: int = spec(2, lo=1, hi=64, help="throws per object")
     seed: int = spec(0, lo=0, hi=SEED_MAX, help="random seed")
     device: str = spec("cpu", help="Warp device (cpu, cuda:0, ...)")
-    video: bool = spec(True, help="write catch.mp4")
-    width: int = spec(320, lo=16, hi=4096, help="video width, pixels")
-    height: int = spec(240, lo=16, hi=4096, help="video height, pixels")
+    video: bool = spec(True, help="write catch.mp4 (a clip per throw) and overview.mp4 (all at once)")
+    width: int = spec(640, lo=16, hi=4096, help="clip width, pixels (the overview's tiles are half)")
+    height: int = spec(480, lo=16, hi=4096, help="clip height, pixels")
+
+
+# the clips' speed: 50 Hz control steps shown at 12.5 frames a second (ours: a catch is over in
+# ~0.1 s, too fast to follow at real time)
+SLOW_MOTION = 0.25
+HOLD_LAST_S = 1.0  # each clip's last frame stays this long (s of video), with the outcome
 
 
 FLAGS = ("objects", "throws", "seed", "device", "video")
@@ -63,33 +74,6 @@ def _system():
             "hand-coded switch at T = 0.15 s to the grasping policy (no gating network shipped)", grasp
     return "catch", {"after_switch": "scripted", "switch_time": (0.15, 0.15)}, \
         "scripted finger closing at T = 0.15 s (no grasping policy shipped)", None
-
-
-def _renderer():
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import mujoco
-
-    return mujoco.Renderer
-
-
-def _camera():
-    """A fixed view from the side and above of the arm and the throws' last metre."""
-    import mujoco
-
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.lookat[:] = (0.45, -0.3, 0.55)
-    cam.distance, cam.azimuth, cam.elevation = 2.2, -35.0, -15.0
-    return cam
-
-
-def _scene_option():
-    """Every geom group drawn (the robot's geoms are in group 3, which MuJoCo hides by default)."""
-    import mujoco
-
-    opt = mujoco.MjvOption()
-    opt.geomgroup[:] = 1
-    return opt
 
 
 def _mosaic(tiles: list) -> np.ndarray:
@@ -128,9 +112,13 @@ def main(args) -> int:
         policy = load_policy(ckpt)
         # the exact observations and unperturbed throws, whatever the module was trained with
         opts = {**module_episode(policy, ("after_switch",)), **opts}
-    frames, rows, traces = [], [], []
-    Renderer = _renderer() if dc.video else None
+    frames, clips, rows, traces = [], [], [], []
+    poster = None
+    from warpcatch.render import FrameRenderer, camera, caption, renderer_class, scene_option
+
+    Renderer = renderer_class() if dc.video else None
     video_note = None
+    scenario = "integrated" if task_name == "gate" else "hand-coded switch"
     cat = load_catalog()
     prim = [o for o in objects if all(p.type != "mesh" for p in cat[o].parts)]
     groups = ([tuple(prim)] if prim else []) + [(o,) for o in objects if o not in prim]  # meshes: own scenes
@@ -141,45 +129,79 @@ def main(args) -> int:
         obs = task.reset(seed=dc.seed + gi)
         closest = np.full(n, np.inf)
         speed = {"t": [], "hand": [], "object": []}
-        result = None
         renderer = None
         if Renderer is not None and video_note is None:
             try:
-                renderer = Renderer(task.sim.mjm, height=dc.height, width=dc.width)
+                renderer = Renderer(task.sim.mjm, height=dc.height // 2, width=dc.width // 2)
             except Exception as e:  # no OpenGL context: no video, say so
                 video_note = f"no video: MuJoCo's renderer failed ({type(e).__name__}: {str(e)[:80]})"
-        cam, vis = _camera(), _scene_option()
-        for _ in range(task.max_episode_steps):
+        close_up = FrameRenderer(dc.width, dc.height, "hand") if renderer is not None else None
+        world_clips = [[] for _ in range(n)]
+        last_tile = [np.zeros((dc.height // 2, dc.width // 2, 3), np.uint8) for _ in range(n)]
+        raw_last: dict = {}  # world -> (its last close-up frame uncaptioned, its step)
+        clip_dist = [[] for _ in range(n)]  # per clip frame: the object's distance to the grasp centre
+
+        def clip_title(w, k, group=group, task=task):
+            name = group[int(task.world_objects[w])]
+            return [f"{name} - {scenario} - throw {w % dc.throws + 1}",
+                    f"t = {(k + 1) * task.dt:.2f} s since the release"]
+
+        ended = np.zeros(n, bool)  # a world's episode is over: its later samples are the next throw's
+        ends = {}
+        lookat = task.grasp_centre().copy()
+        cam, vis = camera("overview"), scene_option()
+        for k in range(task.max_episode_steps):
             act = policy(obs) if policy is not None else np.zeros((n, task.act_dim), np.float32)
             r = task.step(act)
             v = task.sim.views
-            closest = np.minimum(closest, np.linalg.norm(v["obj_pos"] - task.grasp_centre(), axis=1))
+            for w in np.flatnonzero(r.done & ~ended):
+                ends[int(w)] = r  # the step that ended world w (its outcome; its views: the next throw)
+            ended |= r.done
+            live = ~ended
+            closest = np.where(live, np.minimum(closest, np.linalg.norm(v["obj_pos"] - task.grasp_centre(), axis=1)),
+                               closest)
             speed["t"].append(len(speed["t"]) * task.dt)
-            speed["hand"].append(np.linalg.norm(v["palm_linvel"], axis=1))
-            speed["object"].append(np.linalg.norm(v["obj_linvel"], axis=1))
-            if renderer is not None and not r.done.any():
-                tiles = []
-                for w in range(n):
+            speed["hand"].append(np.where(live, np.linalg.norm(v["palm_linvel"], axis=1), np.nan))
+            speed["object"].append(np.where(live, np.linalg.norm(v["obj_linvel"], axis=1), np.nan))
+            if renderer is not None and live.any():
+                lookat = 0.8 * lookat + 0.2 * task.grasp_centre()  # the camera follows the hand, smoothly
+                for w in np.flatnonzero(live):  # an ended world's tile stays at its last frame
                     mjm, mjd = task.sim.to_mujoco(w)
                     renderer.update_scene(mjd, camera=cam, scene_option=vis)
-                    tiles.append(renderer.render().copy())
-                frames.append(_mosaic(tiles))
+                    last_tile[w] = renderer.render().copy()
+                    f = close_up.frame(mjm, mjd, lookat=lookat[w])
+                    if f is not None:
+                        raw_last[w] = (f, k)
+                        clip_dist[w].append(float(np.linalg.norm(v["obj_pos"][w] - task.grasp_centre()[w])))
+                        world_clips[w].append(caption(f, clip_title(w, k), [f"slow motion {SLOW_MOTION:g}x"]))
+                frames.append(_mosaic(last_tile))
             obs = r.obs
-            if r.done.all():
-                result = r
+            if ended.all():
                 break
         if renderer is not None:
             renderer.close()
+            close_up.close()
         for w in range(n):
             name = group[int(task.world_objects[w])]
-            sw = int(result.info["switch_step"][w])
+            res = ends.get(w, r)  # the step that ended the world's episode
+            sw = int(res.info["switch_step"][w])
+            caught, failure = bool(res.success[w]), FAILURES[int(res.info["failure"][w])]
             rows.append({"object": name, "throw": "mean" if w % dc.throws == 0 else "random",
-                         "caught": bool(result.success[w]), "failure": FAILURES[int(result.info["failure"][w])],
+                         "caught": caught, "failure": failure,
                          "switch_time_s": None if sw < 0 else round(sw * task.dt, 3),
                          "closest_to_grasp_centre_m": round(float(closest[w]), 4)})
-            traces.append({"object": name, "caught": bool(result.success[w]), "switch_step": sw,
+            traces.append({"object": name, "caught": caught, "switch_step": sw,
                            "t": speed["t"], "hand": [float(x[w]) for x in speed["hand"]],
                            "object_speed": [float(x[w]) for x in speed["object"]]})
+            if world_clips[w]:
+                outcome = "CAUGHT" if caught else f"not caught: {failure}"
+                f, k = raw_last[w]
+                end = caption(f, clip_title(w, k), [f"{outcome} - slow motion {SLOW_MOTION:g}x"])
+                hold = int(round(HOLD_LAST_S * SLOW_MOTION / task.dt))
+                if poster is None and caught:  # the README's picture: a caught throw as the object arrives
+                    arrive = next((i for i, d in enumerate(clip_dist[w]) if d < 0.15), len(clip_dist[w]) - 1)
+                    poster = world_clips[w][max(0, arrive - 1)]
+                clips += world_clips[w] + [end] * hold
         task.close()
     files = {}
     if frames:
@@ -188,8 +210,16 @@ def main(args) -> int:
         h = max(f.shape[0] for f in frames)
         wmax = max(f.shape[1] for f in frames)
         padded = [np.pad(f, ((0, h - f.shape[0]), (0, wmax - f.shape[1]), (0, 0))) for f in frames]
-        imageio.mimwrite(out / "catch.mp4", padded, fps=50, macro_block_size=1)
+        imageio.mimwrite(out / "overview.mp4", padded, fps=50, macro_block_size=1)
+        files["overview_video"] = str(out / "overview.mp4")
+    if clips:
+        import imageio.v2 as imageio
+
+        fps = SLOW_MOTION / (1.0 / 50.0)  # one control step (20 ms) per frame, shown SLOW_MOTION x as fast
+        imageio.mimwrite(out / "catch.mp4", clips, fps=fps, macro_block_size=1)
+        imageio.imwrite(out / "first_frame.png", poster if poster is not None else clips[0])
         files["video"] = str(out / "catch.mp4")
+        files["first_frame"] = str(out / "first_frame.png")
     _velocity_figure(out / "velocity.png", traces)
     files["velocity_figure"] = str(out / "velocity.png")
     report = {"mjcf": str(mjcf), "system": label, "throws": rows,

@@ -11,6 +11,19 @@ one world behind the ordinary ``gymnasium.Env`` API so tools written for one env
 The batched task resets a world by itself when its episode ends; this view hides that: the
 ``step`` that ends an episode returns the episode's last observation, and the next
 ``reset`` starts a new one.
+
+Registered with Gymnasium when ``warpcatch`` is imported (:data:`GYM_IDS`), task options as
+keyword arguments::
+
+    import gymnasium as gym
+    import warpcatch  # noqa: F401  (registers the ids; or gym.make("warpcatch:warpcatch/Reach-v0"))
+
+    env = gym.make("warpcatch/Catch-v0", objects=("ball",), render_mode="rgb_array")
+
+``warpcatch/Reach-v0`` is the reaching task (paper III-C), ``warpcatch/Catch-v0`` the catching
+task with the grasping policy acting after the hand-coded switch (III-D), ``warpcatch/Gate-v0``
+the gating task (III-E: the shipped grasping policy in the loop). The episode's length is the
+task's own (``episode_time``), so no TimeLimit wrapper is added.
 """
 
 from __future__ import annotations
@@ -19,6 +32,16 @@ import gymnasium as gym
 import numpy as np
 
 from warpcatch.errors import WarpcatchError
+
+GYM_IDS = {"warpcatch/Reach-v0": "reach", "warpcatch/Catch-v0": "catch", "warpcatch/Gate-v0": "gate"}
+
+
+def register_gym_ids() -> None:
+    """Register :data:`GYM_IDS` with Gymnasium (again: nothing)."""
+    for env_id, task in GYM_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point="warpcatch.gym_env:TaskGymEnv", kwargs={"task": task},
+                         disable_env_checker=False)
 
 
 class TaskGymEnv(gym.Env):
@@ -64,6 +87,8 @@ class TaskGymEnv(gym.Env):
         return obs.astype(np.float32).copy(), float(r.reward[0]), term, trunc, info
 
     def render(self):
+        """An RGB frame (240, 320, 3) of the world for ``render_mode="rgb_array"`` (the robot and
+        the object, :mod:`warpcatch.render`); None without a render mode or an OpenGL context."""
         if self.render_mode != "rgb_array":
             return None
         return self.task.render(0)

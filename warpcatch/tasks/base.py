@@ -188,8 +188,11 @@ class BatchedTask(abc.ABC):
         """An RGB frame (H, W, 3) uint8 of one world, or None when no renderer is available."""
         return None
 
-    def close(self) -> None:  # noqa: B027 - optional hook: a task with nothing to release keeps it
-        """Release the task's resources (nothing by default)."""
+    def close(self) -> None:
+        """Release the task's resources: its frame renderer, where :meth:`render` made one."""
+        r = self.__dict__.pop("_frame_renderer", None)
+        if r is not None:
+            r.close()
 
     def ping(self) -> float:
         return time.time()

@@ -97,6 +97,9 @@ PALM_KP, FINGER_KP, THUMB_KP = slice(0, 4), slice(4, 13), slice(13, 16)  # the s
 APPROACHES = ("paper", "velocity")
 
 
+MAX_ACTION_LATENCY = 10  # control ticks (200 ms)
+
+
 @dataclasses.dataclass(frozen=True)
 class CatchConfig(Config):
     """The catching episode; ranges from the paper where it gives them, the rest ours."""
@@ -201,6 +204,12 @@ class CatchConfig(Config):
     # for training (ours): each episode's noise is obs_noise times one of these levels, drawn per
     # world at its reset (level 0: the exact observations); () : obs_noise in every episode
     obs_noise_levels: tuple[float, ...] = spec((), lo=0.0, hi=1.0, help="noise levels drawn per episode (x obs_noise)")
+    # Robustness training (ours; issue 29, Catch It!'s one-step delay): each episode's commands
+    # (the arm twist and the finger targets) reach the robot this many control ticks late, drawn
+    # per world at its reset uniformly from the integers in [low, high]; until the first command
+    # arrives the robot holds still with the hand open. (0, 0): no latency
+    action_latency: tuple[int, int] = spec((0, 0), lo=0, hi=MAX_ACTION_LATENCY,
+                                           help="control ticks (low, high): the commands' delay per episode")
     nconmax: int = spec(48, lo=1, hi=10_000)
     njmax: int = spec(160, lo=1, hi=100_000)
     graph: bool = True
@@ -208,6 +217,8 @@ class CatchConfig(Config):
     def check(self):
         if self.switch_time[0] > self.switch_time[1]:
             return "switch_time", "expected (low, high)"
+        if self.action_latency[0] > self.action_latency[1]:
+            return "action_latency", "expected (low, high)"
         if not self.objects:
             return "objects", "at least one object"
         if self.catch_x is not None and self.catch_x[0] > self.catch_x[1]:
@@ -399,6 +410,10 @@ class CatchTask(BatchedTask):
         self.hold_count = np.zeros(n, np.int64)
         self.arm_action = np.zeros((n, 6))  # the executed arm action after the switch (action_rate_penalty)
         self.had_action = np.zeros(n, bool)  # ... and whether there was one the step before
+        # the commands on their way to the robot (action_latency): [k] was computed k ticks ago
+        lat_hi = int(cfg.action_latency[1])
+        self.latency = np.zeros(n, np.int64)
+        self._sent = np.zeros((lat_hi + 1, n, 6 + len(self.hand_open)), np.float64) if lat_hi else None
         self.floor = np.zeros(n, bool)
         self.obs_low = -np.ones(self.obs_dim, np.float32) * 5.0
         self.obs_high = -self.obs_low
@@ -423,6 +438,11 @@ class CatchTask(BatchedTask):
             a[idx] = False
         self.hold_count[idx] = 0
         self.had_action[idx] = False
+        if self._sent is not None:  # action_latency: this episode's delay; until then, still and open
+            lo, hi = self.cfg.action_latency
+            self.latency[idx] = self.rng.integers(lo, hi + 1, size=idx.size)
+            self._sent[:, idx, :6] = 0.0
+            self._sent[:, idx, 6:] = self.hand_open
         self.selector.reset(mask)
         if self.observer is not None:
             if self.cfg.obs_noise_levels:
@@ -601,6 +621,11 @@ class CatchTask(BatchedTask):
         cfg, sim = self.cfg, self.sim
         n = self.num_envs
         twist, fingers, after = self._controls(action)
+        if self._sent is not None:  # action_latency: what reaches the robot now was sent latency ticks ago
+            self._sent[1:] = self._sent[:-1].copy()
+            self._sent[0, :, :6], self._sent[0, :, 6:] = twist, fingers
+            arrived = self._sent[self.latency, np.arange(n)]
+            twist, fingers = arrived[:, :6], arrived[:, 6:]
         sim.set_twist(twist)
         sim.set_fingers(fingers.astype(np.float32))
         t0 = time.perf_counter()

@@ -537,16 +537,14 @@ class ReachTask(BatchedTask):
 
     # ------------------------------------------------------------------------------------
     def render(self, world: int = 0, width: int = 320, height: int = 240):
-        import warnings
+        """World ``world`` seen by the demo's overview camera, every geom group drawn (the robot
+        included: :mod:`warpcatch.render`); None where no OpenGL context can be made."""
+        from warpcatch.render import FrameRenderer
 
-        import mujoco
-
-        try:
-            mjm, mjd = self.sim.to_mujoco(world)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # GLFW complains loudly when there is no display
-                with mujoco.Renderer(mjm, height=height, width=width) as r:
-                    r.update_scene(mjd)
-                    return r.render().copy()
-        except Exception:  # no OpenGL context (headless): no frame
-            return None
+        r = self.__dict__.get("_frame_renderer")
+        if r is None or (r.width, r.height) != (int(width), int(height)):
+            if r is not None:
+                r.close()
+            r = self.__dict__["_frame_renderer"] = FrameRenderer(width, height)
+        mjm, mjd = self.sim.to_mujoco(world)
+        return r.frame(mjm, mjd)
