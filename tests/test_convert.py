@@ -478,3 +478,44 @@ def test_fuse_fixed_keeps_kinematics_dynamics_and_exclusions():
                                 or (min(body[g1], body[g2]), max(body[g1], body[g2])) in pairs)}
 
     assert excluded(plain) <= excluded(fused)
+
+
+def test_a_spec_naming_a_mimic_joint_is_refused(tmp_path, capsys):
+    """A mimic joint follows its leader and gets no actuator: a spec giving it gains (here as a
+    hand joint) would have them silently dropped, so the spec is refused, naming the leader."""
+    urdf = make_package(tmp_path)
+    mimic = variant(urdf, '<limit lower="-1" upper="1" effort="10" velocity="1"/>',
+                    '<limit lower="-1" upper="1" effort="10" velocity="1"/>'
+                    '<mimic joint="joint1" multiplier="-0.5" offset="0.1"/>', "mimic.urdf")
+    spec = variant(urdf.with_suffix(".toml"), 'joints = ["finger_joint"]\nopen   = [0.25]\nkp     = [5.0]\n'
+                   'kv     = [0.2]', 'joints = ["finger_joint", "side_joint"]\nopen   = [0.25, 0.0]\n'
+                   'kp     = [5.0, 5.0]\nkv     = [0.2, 0.2]', "mimic.toml")
+    spec.write_text(spec.read_text().replace('urdf = "fixture_arm.urdf"', 'urdf = "mimic.urdf"'))
+    err = expect_failure(tmp_path, capsys, mimic, spec, "names joint 'side_joint', which mimics 'joint1'", spec)
+    assert "list 'joint1' instead" in err
+
+
+def test_an_arm_only_spec_converts_and_the_catching_scene_says_what_it_lacks(tmp_path):
+    """A robot without a hand has a spec ([arm] alone): it converts; the catching scene, which
+    needs the fingers, the palm and the key-points, refuses it in one line naming what is missing."""
+    from warpcatch.assets.scene import SceneConfig, build_scene
+
+    urdf = make_package(tmp_path)
+    text = (urdf.with_suffix(".toml")).read_text()
+    arm_only = urdf.parent / "arm_only.toml"
+    arm_only.write_text(text[: text.index("[hand]")])
+    m = mujoco.MjModel.from_xml_string(U.convert_urdf(urdf, spec_path=arm_only))
+    assert m.nu >= 3
+    with pytest.raises(WarpcatchError, match=r"it has no \[hand\], \[palm\], \[\[keypoints\]\]"):
+        build_scene(config=SceneConfig(urdf=str(urdf), spec=str(arm_only)))
+
+
+def test_the_forearm_of_self_collision_comes_from_the_spec(tmp_path):
+    """[contacts] forearm names the links the hand may strike; an unknown one is refused."""
+    spec = load_spec(Path(__file__).resolve().parents[1] / "robots" / "panda_allegro" / "panda_allegro.toml")
+    assert spec.forearm == ("panda_link5",)
+    urdf = make_package(tmp_path)
+    bad = variant(urdf.with_suffix(".toml"), 'exclude = [["base", "finger"]]',
+                  'exclude = [["base", "finger"]]\nforearm = ["elbow"]', "forearm.toml")
+    with pytest.raises(WarpcatchError, match="forearm names link 'elbow', which the URDF lacks"):
+        U.convert_urdf(urdf, spec_path=bad)

@@ -475,7 +475,8 @@ def spec_text(arm_kv, hand_kv):
     out += ["[contacts]", "# pairs that are rigidly close or can never meet (adjacent links are excluded anyway)",
             "exclude = ["]
     out += [f'  ["{a}", "{b}"],' for a, b in contact_excludes()]
-    out += ["]", ""]
+    out += ["]", "# the links the hand can strike during a catch (self-collision with the hand's geoms)",
+            'forearm = ["panda_link5"]', ""]
     return "\n".join(out)
 
 

@@ -87,10 +87,11 @@ class SceneConfig:
     # also resists spinning in a grasp). Ours.
     friction: tuple = (1.0, 0.005, 0.0001)
     # Self-collision where the robot can really touch itself during a catch: the hand's geoms
-    # (palm and fingers) with each other and with the forearm's (SELF_BIT); other robot pairs
-    # stay untested. Adjacent links and the spec's [contacts] exclude list never collide.
+    # (palm and fingers) with each other and with the forearm's (SELF_BIT): the links the spec's
+    # [contacts] forearm names (None) or these; other robot pairs stay untested. Adjacent links
+    # and the spec's [contacts] exclude list never collide.
     self_collision: bool = True
-    forearm_links: tuple = ("panda_link5",)
+    forearm_links: tuple | None = None
 
 
 @dataclasses.dataclass
@@ -295,6 +296,12 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
         from warpcatch.assets.spec import load_spec
 
         rs = load_spec(cfg.spec)
+        missing = [s for s, v in (("[arm]", rs.arm), ("[hand]", rs.hand), ("[palm]", rs.palm),
+                                  ("[[keypoints]]", rs.keypoints)) if not v]
+        if missing:
+            raise WarpcatchError(f"{cfg.spec}: the catching scene needs the spec's [arm], [hand] (the fingers' "
+                                 f"joints), [palm] and [[keypoints]]; it has no {', '.join(missing)} (such a robot "
+                                 "converts with `warpcatch convert` but cannot catch: docs/robot-spec.md)")
         jid = lambda n: name2id(mujoco.mjtObj.mjOBJ_JOINT, n)  # noqa: E731
         aid = lambda n: name2id(mujoco.mjtObj.mjOBJ_ACTUATOR, f"act_{n}")  # noqa: E731
         arm = [jid(n) for n in rs.arm.joints]
@@ -329,14 +336,14 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
              and mjm.geom_bodyid[g] != obody]
         )
         if cfg.self_collision:
-            _enable_self_collision(mjm, scene, cfg)
+            _enable_self_collision(mjm, scene, cfg.forearm_links if cfg.forearm_links is not None else rs.forearm)
         for ids in (scene.arm_act, scene.hand_act, scene.kp_sites, scene.arm_joints):
             if (np.asarray(ids) < 0).any():
                 raise WarpcatchError(f"{cfg.spec}: converted robot lacks a named joint, actuator or site")
     return scene
 
 
-def _enable_self_collision(mjm, scene: Scene, cfg: SceneConfig) -> None:
+def _enable_self_collision(mjm, scene: Scene, forearm_links) -> None:
     """Hand geoms collide with each other and with the forearm's (see SceneConfig.self_collision).
 
     A hand geom gets SELF_BIT in contype and conaffinity, a forearm geom in conaffinity only, so
@@ -350,10 +357,11 @@ def _enable_self_collision(mjm, scene: Scene, cfg: SceneConfig) -> None:
         if int(parent[b]) in hand:
             hand.add(b)
     forearm = set()
-    for name in cfg.forearm_links:
+    for name in forearm_links:
         b = mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_BODY, name)
         if b < 0:
-            raise WarpcatchError(f"SceneConfig.forearm_links: no body named {name!r} in the robot")
+            raise WarpcatchError(f"the forearm link {name!r} ([contacts] forearm) is not a body of the robot's model "
+                                 "(a link fused into its parent by the converter has no body of its own)")
         forearm.add(b)
     for g in scene.robot_geoms:
         b = int(mjm.geom_bodyid[g])

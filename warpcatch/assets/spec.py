@@ -63,6 +63,7 @@ class RobotSpec:
     palm: Palm | None = None
     keypoints: tuple[Keypoint, ...] = ()
     exclude: tuple[tuple[str, str], ...] = ()
+    forearm: tuple[str, ...] = ()  # links the hand can strike during a catch (self-collision)
 
     @property
     def groups(self) -> tuple[JointGroup, ...]:
@@ -80,9 +81,11 @@ class RobotSpec:
                         d[key] = vals[i]
         return out
 
-    def check_against(self, links, joints, movable_joints, urdf_path=None) -> None:
-        """Fail if the spec names a link or joint the URDF lacks (or a fixed joint)."""
+    def check_against(self, links, joints, movable_joints, urdf_path=None, mimics=None) -> None:
+        """Fail if the spec names a link or joint the URDF lacks, a fixed joint, or a mimic joint
+        (``mimics``: joint -> the joint it follows; it has no actuator, so no gains or pose)."""
         links, joints, movable = set(links), set(joints), set(movable_joints)
+        mimics = dict(mimics or {})
         where = f" (URDF {urdf_path})" if urdf_path else ""
         for section, g in (("arm", self.arm), ("hand", self.hand)):
             if g is None:
@@ -92,11 +95,16 @@ class RobotSpec:
                     raise fail(self.path, f"[{section}] names joint '{j}', which the URDF lacks{where}")
                 if j not in movable:
                     raise fail(self.path, f"[{section}] names joint '{j}', which is not a movable joint{where}")
+                if j in mimics:
+                    raise fail(self.path, f"[{section}] names joint '{j}', which mimics '{mimics[j]}' in the URDF"
+                                          f"{where}: a mimic joint follows that joint and has no actuator (no gains, "
+                                          f"no pose of its own); list '{mimics[j]}' instead")
         used = []
         if self.palm is not None:
             used.append(("[palm]", self.palm.link))
         used += [(f"[[keypoints]] #{i}", k.link) for i, k in enumerate(self.keypoints)]
         used += [("[contacts] exclude", n) for pair in self.exclude for n in pair]
+        used += [("[contacts] forearm", n) for n in self.forearm]
         for section, name in used:
             if name not in links:
                 raise fail(self.path, f"{section} names link '{name}', which the URDF lacks{where}")
@@ -259,9 +267,12 @@ def parse_spec(data: dict, path=None) -> RobotSpec:
         keypoints.append(Keypoint(ctx.string(k["link"], f"{where} link"), ctx.numbers(k["pos"], f"{where} pos", 3)))
 
     exclude = []
+    forearm: tuple[str, ...] = ()
     c = ctx.table(data, "contacts")
     if c is not None:
-        ctx.unknown(c, {"exclude"}, "[contacts]")
+        ctx.unknown(c, {"exclude", "forearm"}, "[contacts]")
+        if "forearm" in c:
+            forearm = ctx.strings(c["forearm"], "[contacts] forearm")
         ex = c.get("exclude", [])
         if not isinstance(ex, list):
             raise ctx.err("[contacts] exclude must be a list of [link_a, link_b] pairs")
@@ -283,6 +294,7 @@ def parse_spec(data: dict, path=None) -> RobotSpec:
         palm=palm,
         keypoints=tuple(keypoints),
         exclude=tuple(exclude),
+        forearm=tuple(forearm),
     )
 
 

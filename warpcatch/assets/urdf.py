@@ -720,7 +720,8 @@ def convert_urdf(urdf_path, spec_path=None, out_path=None, package_dirs=None, fu
     robot = model.robot
     if spec is not None:
         movable = [j.name for j in robot.joints if j.type != "fixed"]
-        spec.check_against([l.name for l in robot.links], [j.name for j in robot.joints], movable, urdf_path)
+        mimics = {j.name: j.mimic.joint for j in robot.joints if getattr(j, "mimic", None) is not None}
+        spec.check_against([l.name for l in robot.links], [j.name for j in robot.joints], movable, urdf_path, mimics)
     conv = _Converter(model, urdf_path, spec, MeshResolver(urdf_path, package_dirs), out_path, fuse_fixed)
     root, meshes = conv.build()  # resolves (and checks) every mesh; writes nothing
 
