@@ -11,8 +11,8 @@ predicted and the target pose the quality network chose on it:
    its last prediction, or at once when the newest measured position is more than
    ``repredict_distance`` from where the last prediction put the object at that time (a
    perturbation, or a poor early prediction). Between predictions the cached trajectory is
-   used, its past states dropped. With ``predict_every = 1`` (the system's default) every
-   update predicts anew; the catching task uses more, measured in ``docs/catch.md``.
+   used, its past states dropped. With ``predict_every = 1`` (the system's default, and the
+   catching task's) every update predicts anew.
 3. The quality network scores every predicted pose still ahead (every ``stride``-th) inside
    the catch region (within ``radius`` of ``centre``, x in ``x_range``, z >= ``min_z``: the
    catching task passes the region the reaching policy was trained to reach) for the current
