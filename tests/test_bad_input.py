@@ -264,6 +264,11 @@ CASES = [
     ("eval-gate-num-envs-0", [], ["eval", "gate", "--num-envs", "0"], "--num-envs"),
     ("eval-gate-out-is-a-file", ["afile"], ["eval", "gate", "--episodes", "1", "--out", "afile"], "is not a folder"),
     ("eval-catch-unknown-scenario", [], ["eval", "catch", "--scenario", "windy"], "--scenario"),
+    ("eval-catch-record-without-out", [], ["eval", "catch", "--scenario", "integrated", "--record", "1"], "--out"),
+    ("eval-catch-record-negative", [], ["eval", "catch", "--scenario", "integrated", "--record", "-1"], "--record"),
+    # replay
+    ("replay-missing-record", [], ["replay", "nothere.npz"], "nothere.npz"),
+    ("replay-not-a-record", ["afile"], ["replay", "afile"], "not a throw record"),
     ("eval-catch-trials-0", [], ["eval", "catch", "--scenario", "switch-0.15", "--trials", "0"], "--trials"),
     ("eval-catch-no-grasp", [], ["eval", "catch", "--scenario", "switch-0.15", "--grasp", "nothere"], "nothere"),
     ("eval-catch-unknown-object", [], ["eval", "catch", "--scenario", "switch-0.15", "--objects", "teapot"],
@@ -468,7 +473,7 @@ def test_flags_show_the_recipe_defaults():
     assert "reward_weights=[10.0, 1.0, 2.0]" in text
 
 
-HELP_COMMANDS = [["convert"], ["objects", "list"], ["objects", "import"], ["demo"], ["data", "flights"],
+HELP_COMMANDS = [["convert"], ["objects", "list"], ["objects", "import"], ["demo"], ["replay"], ["data", "flights"],
                  ["data", "quality"], ["bench", "sim"], ["bench", "catch"], ["bench", "predictor"],
                  ["bench", "catchability"],
                  *[[verb, name] for verb in ("train", "eval") for name in cli.LEARNERS],

@@ -73,6 +73,7 @@ COMMANDS = {
     "demo": ("warpcatch.demo", "throw an object at the arm and report what happened"),
     "bench": ("warpcatch.bench", "speed benchmarks (ratios against references, same run)"),
     "data": ("warpcatch.learn.data", "record datasets (flights, quality)"),
+    "replay": ("warpcatch.evaluation.replay", "replay a recorded throw as an MP4 and a page to scrub in a browser"),
 }
 # what each `warpcatch train|eval NAME` does (its -h description where the module gives none)
 LEAF_DESCRIPTIONS = {

@@ -365,6 +365,11 @@ def write_text_atomic(path, text: str) -> None:
         Path(tmp).write_text(text)
 
 
+def write_bytes_atomic(path, data: bytes) -> None:
+    with atomic_path(path) as tmp:
+        Path(tmp).write_bytes(data)
+
+
 def sha256_file(path) -> str:
     """The SHA-256 of a file's content (hex), read in 1 MiB chunks."""
     import hashlib

@@ -69,7 +69,8 @@ class FrameRenderer:
         self._model = None
         self.error: str | None = None
 
-    def frame(self, mjm, mjd, lookat=None) -> np.ndarray | None:
+    def frame(self, mjm, mjd, lookat=None, overlay=None) -> np.ndarray | None:
+        """``overlay(scene)``: adds geoms to MuJoCo's scene after it is updated (markers)."""
         import warnings
 
         if self.error is not None:
@@ -82,6 +83,8 @@ class FrameRenderer:
                     self._r = renderer_class()(mjm, height=self.height, width=self.width)
                 self._model = mjm
             self._r.update_scene(mjd, camera=camera(self.camera_name, lookat), scene_option=scene_option())
+            if overlay is not None:
+                overlay(self._r.scene)
             return self._r.render().copy()
         except Exception as e:  # noqa: BLE001 - no OpenGL context (headless without EGL): no frame
             self.error = f"{type(e).__name__}: {str(e)[:120]}"

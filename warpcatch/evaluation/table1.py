@@ -89,11 +89,13 @@ def module_episode(policy, drop: tuple = ()) -> dict:
 
 
 def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, num_envs: int | None = None,
-                 progress: bool = False, batches: tuple | None = None, **task_options) -> dict:
+                 progress: bool = False, batches: tuple | None = None, record: int = 0, **task_options) -> dict:
     """``episodes`` catching episodes of task ``catch`` or ``gate`` (each world's first episode),
     ``policy`` acting (None: zero actions, for the baselines). Per episode: success, failure
     reason, object, switch step. ``batches`` (first, stop): only those batches of ``num_envs``
-    worlds (batch b is seeded ``seed + b``), so a cell split into chunks gives the whole cell's."""
+    worlds (batch b is seeded ``seed + b``), so a cell split into chunks gives the whole cell's.
+    ``record``: the first that many episodes are also kept step by step (``res["records"]``,
+    :class:`warpcatch.evaluation.replay.EpisodeRecorder`); recording changes no episode."""
     from tqdm import tqdm
 
     from warpcatch.tasks.catch import FAILURES
@@ -110,6 +112,7 @@ def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, n
             raise WarpcatchError(f"eval: the policy takes {want} observations, the {task_name} task gives "
                                  f"{task.obs_dim}")
     rec = {k: [] for k in ("success", "failure", "variant", "switch_step")}
+    records = []
     bar = tqdm(total=episodes, desc=f"eval {task_name}", unit="ep", disable=not progress)
     zero = np.zeros((n, task.act_dim), np.float32)
     for b in range(*(batches or (0, math.ceil(episodes / n)))):
@@ -117,16 +120,26 @@ def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, n
         variant = task.variant.copy()
         alive = np.ones(n, bool)
         out = {"success": np.zeros(n, bool), "failure": np.zeros(n, np.int64), "switch_step": np.full(n, -1)}
+        want = min(n, episodes - b * n, max(0, int(record) - len(records)))
+        recorder = None
+        if want > 0:
+            from warpcatch.evaluation.replay import EpisodeRecorder
+
+            recorder = EpisodeRecorder(task, np.arange(want))
         for _ in range(task.max_episode_steps):
             r = task.step(policy(obs) if policy is not None else zero)
             d = r.done & alive
             out["success"][d] = r.success[d]
             out["failure"][d] = r.info["failure"][d]
             out["switch_step"][d] = r.info["switch_step"][d]
+            if recorder is not None:
+                recorder.after_step(alive & ~r.done)  # a world's sample after its end is the next throw's
             alive &= ~r.done
             obs = r.obs
             if not alive.any():
                 break
+        if recorder is not None:
+            records += recorder.finish(out, seed=seed + b, task_name=task_name, objects=tuple(task.cfg.objects))
         take = min(n, episodes - b * n)
         for k, v in (("variant", variant), *out.items()):
             rec[k].append(v[:take])
@@ -136,7 +149,7 @@ def run_episodes(task_name: str, policy, episodes: int, seed: int = EVAL_SEED, n
     names = list(task.cfg.objects)
     dt = task.dt
     task.close()
-    return {"R": R, "objects": names, "failures": FAILURES, "dt": dt}
+    return {"R": R, "objects": names, "failures": FAILURES, "dt": dt, "records": records}
 
 
 def summarise(res: dict) -> dict:
@@ -172,9 +185,10 @@ class CellWorker:
         self.without_gate = without_gate
 
     def cell(self, scenario: str, obj: str, trials: int, seed: int, num_envs: int | None = None,
-             after_switch: str = "agent", switch_time=None, batches: tuple | None = None) -> dict:
+             after_switch: str = "agent", switch_time=None, batches: tuple | None = None, record: int = 0) -> dict:
         """One (scenario, object) cell; ``after_switch`` "scripted" / "none" (hand-coded switch
-        rows only) runs a baseline instead of the grasping policy, ``switch_time`` overrides T."""
+        rows only) runs a baseline instead of the grasping policy, ``switch_time`` overrides T;
+        ``record``: the cell's first that many throws step by step (``out["records"]``)."""
         integrated, opts = SCENARIOS[scenario]
         if switch_time is not None:
             opts = {**opts, "switch_time": tuple(switch_time)}
@@ -182,13 +196,13 @@ class CellWorker:
         s = cell_seed(seed, scenario, obj)
         if integrated and not self.without_gate:
             gate_opts = module_episode(self.gate)
-            res = run_episodes("gate", self.gate, trials, seed=s, num_envs=num_envs, batches=batches,
+            res = run_episodes("gate", self.gate, trials, seed=s, num_envs=num_envs, batches=batches, record=record,
                                **{**gate_opts, "objects": (obj,), "grasp_checkpoint": str(self.grasp_path), **opts})
             system = "integrated (gating network)"
         else:
             extra = {"switch_time": WITHOUT_GATE_SWITCH} if integrated else {}
             res = run_episodes("catch", self.grasp if after_switch == "agent" else None, trials, seed=s,
-                               num_envs=num_envs, batches=batches,
+                               num_envs=num_envs, batches=batches, record=record,
                                **{**base, "objects": (obj,), "after_switch": after_switch, **extra, **opts})
             system = (f"hand-coded switch T={WITHOUT_GATE_SWITCH[0]} s (no gating network)" if integrated
                       else "hand-coded switch")
@@ -199,6 +213,8 @@ class CellWorker:
                     "scenario": scenario, "object": obj, "seed": s, "system": system}
         out = summarise(res)
         out.update({"scenario": scenario, "object": obj, "seed": s, "system": system})
+        if res["records"]:
+            out["records"] = [dict(r, scenario=scenario, system=system) for r in res["records"]]
         return out
 
 
@@ -238,13 +254,14 @@ def run_cells_ray(cells, trials: int, seed: int, kw: dict, num_envs: int | None,
 
 def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, shards: int = 1, progress=True,
               num_envs: int | None = None, ray: str | None = None, done: dict | None = None,
-              on_cell=None, desc: str = "cells") -> list[dict]:
+              on_cell=None, desc: str = "cells", record: int = 0) -> list[dict]:
     """Evaluate ``cells`` over ``shards`` processes (in order): (scenario, object) tuples, optionally
     with ``after_switch`` and ``switch_time`` for :meth:`CellWorker.cell`; with ``ray`` (an
     address or "auto") as Ray tasks instead (:func:`run_cells_ray`), with the same results.
     ``done``: results already at hand by cell (a resumed run's), not run again; ``on_cell(cell,
     result)`` is called as each cell ends (``eval table1`` writes it then). ``desc``: the
-    progress bar's name (the command's)."""
+    progress bar's name (the command's). ``record``: each cell's first that many throws are
+    kept step by step (its result's ``records``; local and shard runs only)."""
     from tqdm import tqdm
 
     done = dict(done or {})
@@ -257,6 +274,13 @@ def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, sh
         if on_cell is not None:
             on_cell(tuple(c), r)
 
+    if record and ray is not None:
+        raise WarpcatchError("--record keeps the throws of a local run: leave out --ray")
+
+    def args_of(c):  # CellWorker.cell's arguments for cell c
+        full = (list(c[2:]) + ["agent", None])[:2]
+        return (c[0], c[1], trials, seed, num_envs, *full, None, record)
+
     if ray is not None and todo:
         for c, r in zip(todo, run_cells_ray(todo, trials, seed, kw, num_envs, ray, progress, desc)):
             finish(c, r)
@@ -265,7 +289,7 @@ def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, sh
     if todo and shards <= 1:
         w = CellWorker(**kw)
         for c in todo:
-            finish(c, w.cell(c[0], c[1], trials, seed, num_envs, *c[2:]))
+            finish(c, w.cell(*args_of(c)))
             bar.update(1)
     elif todo:
         from warpcatch.sim.shards import ShardPool
@@ -275,7 +299,7 @@ def run_cells(cells, trials: int, seed: int, grasp, gate, without_gate: bool, sh
             for i in range(0, len(todo), n):
                 part = list(todo[i:i + n])
                 pad = part + [part[-1]] * (n - len(part))
-                res = pool.call("cell", per_shard=[(c[0], c[1], trials, seed, num_envs, *c[2:]) for c in pad])
+                res = pool.call("cell", per_shard=[args_of(c) for c in pad])
                 for c, r in zip(part, res):
                     finish(c, r)
                 bar.update(len(part))
@@ -414,9 +438,14 @@ def _mesh_arguments(p: argparse.ArgumentParser) -> None:
 
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     """``warpcatch eval catch``."""
+    from warpcatch.configs import int_flag
+
     p.add_argument("--scenario", required=True, choices=tuple(SCENARIOS), help="a scenario of the paper's Table I")
     _common(p, 100)
     _mesh_arguments(p)
+    p.add_argument("--record", type=int_flag(0, 1000), default=0, metavar="N",
+                   help="keep each object's first N throws step by step in OUT/records (needs --out; "
+                        "`warpcatch replay` shows one)")
 
 
 def import_objects(args) -> tuple[list[dict], list[dict]]:
@@ -472,16 +501,28 @@ def eval_main(args) -> int:
     for sk in skipped:  # one line each; the other objects still run
         print(f"warpcatch: error: {' '.join(sk['error'].split())} (skipped; the other objects run)", file=sys.stderr)
     objects, grasp, gate = _checkpoints(args, [args.scenario], [m["name"] for m in imported])
+    if args.record and args.out is None:
+        raise WarpcatchError("--record needs --out (the records go to OUT/records)")
+    if args.record and args.ray is not None:
+        raise WarpcatchError("--record keeps the throws of a local run: leave out --ray")
     out = prepare_dir(args.out) if args.out else None
     t0 = time.time()
     res = run_cells([(args.scenario, ob) for ob in objects], args.trials, args.seed, grasp, gate, args.without_gate,
                     shards=args.shards, progress=not args.json, num_envs=args.num_envs, ray=args.ray,
-                    desc="eval catch")
+                    desc="eval catch", record=min(args.record, args.trials))
+    records = []
+    if out is not None and args.record:
+        from warpcatch.evaluation.replay import write_records
+
+        records = write_records(out, res)
+    for r in res:
+        r.pop("records", None)
     tab = table(res, [args.scenario], objects)[args.scenario]
     doc = {"scenario": args.scenario, "trials": args.trials, "seed": args.seed, "success_rate": tab["avg"],
            "per_object": tab["per_object"], "failures": tab["failures"], "failures_per_object":
            tab["failures_per_object"], "system": tab["system"], "paper_avg": paper_mean(args.scenario, objects),
-           "wall_time_s": round(time.time() - t0, 1), "imported": imported, "skipped": skipped}
+           "wall_time_s": round(time.time() - t0, 1), "imported": imported, "skipped": skipped,
+           **({"records": records} if records else {})}
     if out is not None:
         write_json_atomic(out / f"eval_{args.scenario}.json", doc)
         write_text_atomic(out / f"eval_{args.scenario}.md", object_table_md(doc) + "\n")
