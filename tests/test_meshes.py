@@ -233,11 +233,11 @@ def test_eval_catch_on_three_new_meshes_and_a_bad_one(tmp_path, capfd):
     errors = [ln for ln in err.splitlines() if ln.startswith("warpcatch: error")]
     assert len(errors) == 1 and "broken.obj" in errors[0] and "non-finite" in errors[0]
     doc = json.loads(out.strip().splitlines()[-1])
-    assert list(doc["per_object"]) == ["box", "torus", "ellipsoid"]
+    assert list(doc["per_object_percent"]) == ["box", "torus", "ellipsoid"]
     assert [s["file"] for s in doc["skipped"]] == [files[1]]
     for name, fails in doc["failures_per_object"].items():
         assert set(fails) == set(FAILURES[1:])
-        succeeded = round(doc["per_object"][name] / 100 * 2)
+        succeeded = round(doc["per_object_percent"][name] / 100 * 2)
         assert sum(fails.values()) + succeeded == 2, (name, fails)
     table = (tmp_path / "o" / "eval_switch-0.15.md").read_text()
     assert "| torus |" in table and "broken.obj" in table and "not imported" in table

@@ -42,8 +42,9 @@ def test_eval_catch_keeps_the_first_throws_step_by_step(recorded):
     # the object flies towards the robot (x falls) until it is caught or lost
     assert rec["qpos"][0, 23] > rec["qpos"][T // 2, 23] and rec["object"] == "ball" and rec["scenario"] == "integrated"
     # the record's outcome is the evaluation's: the ball's success is this throw's and the other's
-    assert doc["per_object"]["ball"] >= (50.0 if rec["success"] else 0.0)
-    assert doc["per_object"]["ball"] <= (100.0 if rec["success"] else 50.0)
+    assert doc["per_object_percent"]["ball"] >= (50.0 if rec["success"] else 0.0)
+    assert doc["per_object_percent"]["ball"] <= (100.0 if rec["success"] else 50.0)
+    assert doc["success_rate"] == pytest.approx(doc["success_percent"] / 100)  # units say themselves
 
 
 def test_replay_renders_the_throw_to_mp4_and_a_page_chromium_draws(recorded, gl, tmp_path, capsys):

@@ -361,7 +361,9 @@ def write_outputs(out: Path, tab: dict, objects, meta: dict) -> dict:
     notes = sorted({row["system"] for row in tab.values() if row["system"]})
     write_text_atomic(out / "table1.md", "\n".join(md) + "\n\nSystems: " + "; ".join(notes) + "\n")
     _heatmap(out / "table1.png", tab, objects)
-    doc = {"table": tab, "paper": {sc: {"avg": a, "per_object": dict(zip(PAPER_OBJECTS, p))}
+    doc = {"units": {"table": "percent of throws (avg, per_object)", "paper": "percent of throws",
+                     "cells": "success_rate: fraction of throws (0-1), as every command's *_rate"},
+           "table": tab, "paper": {sc: {"avg": a, "per_object": dict(zip(PAPER_OBJECTS, p))}
                                    for sc, (a, p) in PAPER_TABLE1.items()}, **meta}
     write_json_atomic(out / "table1.json", doc)
     return doc
@@ -518,9 +520,11 @@ def eval_main(args) -> int:
     for r in res:
         r.pop("records", None)
     tab = table(res, [args.scenario], objects)[args.scenario]
-    doc = {"scenario": args.scenario, "trials": args.trials, "seed": args.seed, "success_rate": tab["avg"],
-           "per_object": tab["per_object"], "failures": tab["failures"], "failures_per_object":
-           tab["failures_per_object"], "system": tab["system"], "paper_avg": paper_mean(args.scenario, objects),
+    # units (every command's JSON): *_rate is a fraction of episodes (0-1), *_percent a percentage
+    doc = {"scenario": args.scenario, "trials": args.trials, "seed": args.seed,
+           "success_rate": None if tab["avg"] is None else tab["avg"] / 100.0, "success_percent": tab["avg"],
+           "per_object_percent": tab["per_object"], "failures": tab["failures"], "failures_per_object":
+           tab["failures_per_object"], "system": tab["system"], "paper_percent": paper_mean(args.scenario, objects),
            "wall_time_s": round(time.time() - t0, 1), "imported": imported, "skipped": skipped,
            **({"records": records} if records else {})}
     if out is not None:
@@ -529,7 +533,7 @@ def eval_main(args) -> int:
     if args.json:
         print(json_text(doc, indent=None))
         return 0
-    pm = doc["paper_avg"]
+    pm = doc["paper_percent"]
     print(f"{args.scenario} ({tab['system']}), {args.trials} throws per object: success {tab['avg']:.1f} % "
           + (f"(paper {pm:.1f} % over the same objects)" if pm is not None else "(no paper figure for these objects)"))
     print(object_table_md(doc))
@@ -544,7 +548,7 @@ def object_table_md(doc: dict) -> str:
     src = {m["name"]: Path(m["file"]).name for m in doc.get("imported", [])}
     head = ["object", "success %", "paper %", *reasons, "source"]
     rows = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for ob, v in doc["per_object"].items():
+    for ob, v in doc["per_object_percent"].items():
         f = doc["failures_per_object"].get(ob, {})
         paper = paper_value(doc["scenario"], ob)
         rows.append("| " + " | ".join([ob, f"{v:.0f}", "" if paper is None else str(paper),
