@@ -249,6 +249,8 @@ CASES = [
     ("gate-epochs-0", [], ["train", "gate", *R, "--epochs", "0", "--out", "g"], "--epochs 0"),
     ("gate-task-unknown", [], ["train", "gate", *R, "--task", "colour=1", "--out", "g"], "colour"),
     ("gate-prior-unknown", [], ["train", "gate", *R, "--task", "gate_prior='soft'", "--out", "g"], "gate_prior"),
+    ("grasp-task-arm-gain-scale-reversed", [], ["train", "grasp", *R, "--task", "arm_gain_scale=[1.5,0.5]",
+                                                "--out", "g"], "arm_gain_scale"),
     ("grasp-task-action-latency-reversed", [], ["train", "grasp", *R, "--task", "action_latency=[2,1]", "--out", "g"],
      "action_latency"),
     ("grasp-task-action-latency-too-long", [], ["train", "grasp", *R, "--task", "action_latency=[0,50]",

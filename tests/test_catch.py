@@ -623,3 +623,44 @@ def test_action_latency_delivers_each_episodes_commands_its_ticks_late():
     plain = make_task("catch", 2, seed=3, episode_time=0.2, graph=False)
     assert plain._sent is None
     plain.close()
+
+
+def test_arm_gain_scale_draws_each_episodes_servo_gains():
+    """CatchConfig.arm_gain_scale (ours, robustness training): each reset world's arm servo kp
+    and kv are the spec's times its own factor from [low, high], in the batched device model;
+    a softer servo follows the same command more slowly. Off by default: the model unbatched."""
+    from warpcatch.tasks.registry import make_task
+
+    n = 4
+    task = make_task("catch", n, seed=1, arm_gain_scale=(0.3, 1.0), episode_time=0.3, graph=False)
+    plain = make_task("catch", n, seed=1, episode_time=0.3, graph=False)
+    try:
+        sim, act = task.sim, task.sim.scene.arm_act
+        s = sim.arm_gain.copy()
+        assert ((s >= 0.3) & (s <= 1.0)).all() and len(set(s.round(6))) == n
+        gain, bias = sim.m.actuator_gainprm.numpy(), sim.m.actuator_biasprm.numpy()
+        kp, kv = sim.mjm.actuator_gainprm[act, 0], -sim.mjm.actuator_biasprm[act, 2]
+        np.testing.assert_allclose(gain[:, act, 0], s[:, None] * kp, rtol=1e-5)
+        np.testing.assert_allclose(-bias[:, act, 1], s[:, None] * kp, rtol=1e-5)
+        np.testing.assert_allclose(-bias[:, act, 2], s[:, None] * kv, rtol=1e-5)
+        hand = sim.scene.hand_act
+        np.testing.assert_allclose(gain[:, hand, 0], np.tile(sim.mjm.actuator_gainprm[hand, 0], (n, 1)), rtol=1e-6)
+        assert plain.sim.m.actuator_gainprm.shape[0] == 1  # not batched when off
+        # the same twist for both: the softer servos lag more behind the commanded joint speed
+        tw = np.tile([0.0, 0.0, 0.8, 0.0, 0.0, 0.0], (n, 1))
+        lag = {}
+        for name, t in (("scaled", task), ("plain", plain)):
+            t.reset(seed=1)
+            for _ in range(3):
+                t.sim.set_twist(tw)
+                t.sim.set_fingers(np.tile(t.hand_open, (n, 1)).astype(np.float32))
+                t.sim.step()
+            qd = t.sim.d.qvel.numpy()[:, t.sim.scene.arm_dof]
+            lag[name] = np.abs(qd - t.sim.cmd_vel.numpy()).sum(axis=1)
+        assert (lag["scaled"] > lag["plain"]).all(), lag
+        # a reset draws anew
+        task.reset(seed=2)
+        assert not np.allclose(task.sim.arm_gain, s)
+    finally:
+        task.close()
+        plain.close()

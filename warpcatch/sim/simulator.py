@@ -86,6 +86,11 @@ class SimConfig:
     joint_limit_margin: float = 0.02  # rad from a limit counts as "at the limit"
     diverge_speed: float = 200.0  # |qvel| beyond this is a diverged world
     on_overflow: str = "raise"  # or "reset": reset the worlds whose contact buffers overflowed
+    # Robustness training (ours; issue 29): each reset world's arm servo gains (kp and kv alike)
+    # are the spec's times a factor drawn uniformly from [low, high], while the feed-forward
+    # keeps the nominal kv / kp (a real arm's gains are not the ones the controller assumes);
+    # (1, 1): the spec's gains, the model unbatched
+    arm_gain_scale: tuple = (1.0, 1.0)
     scene: SceneConfig = SceneConfig()
 
 
@@ -154,6 +159,12 @@ class Simulator:
         mjm = sc.mjm
         batched = {f: n for f in VARIANT_FIELDS + (MESH_VARIANT_FIELDS if sc.inactive_mesh >= 0 else ())} \
             if sc.nvariant > 1 else {}
+        lo, hi = (float(x) for x in cfg.arm_gain_scale)
+        if not (0.0 < lo <= hi) or not np.isfinite(hi):
+            raise WarpcatchError(f"SimConfig.arm_gain_scale {cfg.arm_gain_scale}: expected 0 < low <= high")
+        self.gain_randomized = cfg.robot and (lo, hi) != (1.0, 1.0)
+        if self.gain_randomized:
+            batched.update(actuator_gainprm=n, actuator_biasprm=n)
         with wp.ScopedDevice(self.device):
             self.m = mjw.put_model(mjm, batch_sizes=batched)
             # Buffer overflows are faults (a silently wrong trajectory); solver iteration
@@ -201,6 +212,7 @@ class Simulator:
             self.arm_vel_ff = (kv / kp).astype(np.float32)
             self.arm_acc_ff = (kv * kv / (4.0 * kp * kp)).astype(np.float32)
             self.arm_torque_limit = np.abs(mjm.actuator_forcerange[sc.arm_act]).max(axis=1).astype(np.float32)
+            self.arm_gain = np.ones(n)  # each world's arm servo gain factor (arm_gain_scale)
             hr = mjm.actuator_ctrlrange[sc.hand_act]
             self.hand_lo, self.hand_hi = hr[:, 0].astype(np.float32), hr[:, 1].astype(np.float32)
         else:
@@ -315,6 +327,20 @@ class Simulator:
         return _LazyViews(self, names)
 
     # ------------------------------------------------------------------------------------
+    def _draw_arm_gains(self, idx) -> None:
+        """New arm servo gains for worlds ``idx`` (arm_gain_scale), written to the batched model."""
+        mjm, act = self.mjm, self.scene.arm_act
+        lo, hi = self.cfg.arm_gain_scale
+        self.arm_gain[idx] = self.rng.uniform(lo, hi, size=len(idx))
+        gain = np.tile(mjm.actuator_gainprm.astype(np.float32), (self.nworld, 1, 1))
+        bias = np.tile(mjm.actuator_biasprm.astype(np.float32), (self.nworld, 1, 1))
+        s = self.arm_gain[:, None].astype(np.float32)
+        gain[:, act, 0] *= s  # kp
+        bias[:, act, 1] *= s  # -kp
+        bias[:, act, 2] *= s  # -kv
+        self.m.actuator_gainprm.assign(gain)
+        self.m.actuator_biasprm.assign(bias)
+
     def sample_throws(self, count: int) -> dict[str, np.ndarray]:
         return self.cfg.throw.sample(self.rng, count)
 
@@ -339,6 +365,8 @@ class Simulator:
             if np.asarray(th[key]).shape != (idx.size, 4 if key == "quat" else 3):
                 raise WarpcatchError(f"reset: throws[{key!r}] must have shape "
                                      f"({idx.size}, {4 if key == 'quat' else 3})")
+        if self.gain_randomized:
+            self._draw_arm_gains(idx)
         hold_arr = (np.broadcast_to(np.asarray(hold, bool), (idx.size,)) if np.ndim(hold) == 0
                     else np.asarray(hold, bool).reshape(-1))
         if hold_arr.size == n and idx.size != n:

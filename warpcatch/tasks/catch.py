@@ -210,6 +210,10 @@ class CatchConfig(Config):
     # arrives the robot holds still with the hand open. (0, 0): no latency
     action_latency: tuple[int, int] = spec((0, 0), lo=0, hi=MAX_ACTION_LATENCY,
                                            help="control ticks (low, high): the commands' delay per episode")
+    # ... and each episode's arm servo gains (kp and kv) are the spec's times a factor drawn
+    # uniformly from [low, high] while the feed-forward assumes the spec's (SimConfig.arm_gain_scale)
+    arm_gain_scale: tuple[float, float] = spec((1.0, 1.0), lo=0.1, hi=10.0,
+                                               help="(low, high): each episode's arm servo gain factor")
     nconmax: int = spec(48, lo=1, hi=10_000)
     njmax: int = spec(160, lo=1, hi=100_000)
     graph: bool = True
@@ -219,6 +223,8 @@ class CatchConfig(Config):
             return "switch_time", "expected (low, high)"
         if self.action_latency[0] > self.action_latency[1]:
             return "action_latency", "expected (low, high)"
+        if self.arm_gain_scale[0] > self.arm_gain_scale[1]:
+            return "arm_gain_scale", "expected (low, high)"
         if not self.objects:
             return "objects", "at least one object"
         if self.catch_x is not None and self.catch_x[0] > self.catch_x[1]:
@@ -361,7 +367,7 @@ class CatchTask(BatchedTask):
         self.sim = sim = Simulator(SimConfig(
             nworld=n, device=device, objects=tuple(cfg.objects), object_contacts=True, seed=seed, graph=cfg.graph,
             throw=cfg.throw, nconmax=cfg.nconmax, njmax=cfg.njmax, on_overflow="reset",
-            ik_nullspace_gain=float(rcfg.get("ik_nullspace_gain", 0.0)),
+            ik_nullspace_gain=float(rcfg.get("ik_nullspace_gain", 0.0)), arm_gain_scale=tuple(cfg.arm_gain_scale),
             perturb=PerturbConfig() if cfg.perturb else None))
         self.device = sim.device
         self.dt = sim.control_dt
