@@ -32,8 +32,10 @@ again (each is minutes; they have no checkpoints of their own). Without ``--resu
 holding an unfinished stage is refused, so a run is never continued by accident; a folder whose
 stage inputs changed is started again. A resume continues the run under the code it started with
 (its snapshot ``DIR/code``: the package, robots, objects and checkpoints copied when the run
-started, which the stages import through ``PYTHONPATH``), even when the repository changed meanwhile: a run longer than
-a working session resumes in the next one, one lineage.
+started, which the stages import through ``PYTHONPATH``), even when the repository changed
+meanwhile: ``train all --resume`` itself reruns as a child process from the snapshot, so the
+stages' commands and budgets are the run's too. A run longer than a working session resumes in
+the next one, one lineage.
 
 **Budgets** (:data:`BUDGETS`): ``full`` is the paper's sizes (10,000 flights, 4 M steps per
 policy, N x M x K = 1000 x 20 x 10, Table I at 100 trials), with the grasp stage at 12 M steps
@@ -583,8 +585,54 @@ def train_main(args) -> int:
             for a in pipe.commands(s):
                 print("  warpcatch " + shlex.join(pipe.concrete(a)))
         return 0
+    if args.resume:  # before the folder's lock: the child takes it
+        kept = pipe._own_snapshot() if run.is_dir() else None
+        if kept is not None and (run / "code").resolve() != _package_root():
+            return _resume_from_snapshot(pipe, kept, args)
     prepare_dir(run, "run folder")
     keep_outputs()  # a stage's log and outputs stay, whatever happens next (execute checks the folder first)
     summary = pipe.execute(resume=args.resume)
     print(json_text(summary))
     return 0
+
+
+def _package_root() -> Path:
+    from warpcatch.paths import ROOT
+
+    return Path(ROOT).resolve()
+
+
+def _resume_from_snapshot(pipe: Pipeline, kept: dict, args) -> int:
+    """Continue the run with the whole of its own code, ``train all`` included: the same
+    command, as a child process importing the snapshot (so a stage's commands and budgets are
+    the run's, not an edited repository's, and its inputs still match)."""
+    snap = pipe.run / "code"
+    if code_hash() != kept["code"]:
+        commit = (kept.get("commit") or "unknown")[:12]
+        print(f"train all: resuming under the run's own code ({snap}, commit {commit}); the repository's code has "
+              "changed since", flush=True)
+    argv = ["train", "all", "--out", str(pipe.run), "--budget", pipe.budget, "--recipe", pipe.recipe, "--resume"]
+    if args.stages:
+        argv += ["--stages", args.stages]
+    if args.ray:
+        argv += ["--ray", args.ray]
+    env = {**os.environ, "PYTHONPATH": str(snap), "PYTHONUNBUFFERED": "1"}
+    if kept.get("commit"):
+        env["WARPCATCH_COMMIT"] = kept["commit"]
+    if imported_package(env) != (snap / "warpcatch").resolve():
+        raise WarpcatchError(f"train all: the resume would not import the run's snapshot {snap}")
+
+    def die_with_parent():  # pragma: no cover - runs in the child before exec
+        with contextlib.suppress(OSError):
+            import ctypes
+
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+
+    # a Ctrl-C reaches the child too (same process group); this process waits for it to stop
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        proc = subprocess.Popen([sys.executable, "-P", "-m", "warpcatch.cli", *argv], env=env,
+                                preexec_fn=die_with_parent)
+        return proc.wait()
+    finally:
+        signal.signal(signal.SIGINT, old)
