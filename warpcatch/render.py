@@ -19,8 +19,9 @@ import numpy as np
 CAMERAS = {
     # the arm and the throws' last metre, from the side and above (the demo's overview tiles)
     "overview": ((0.45, -0.3, 0.55), 2.2, -35.0, -15.0),
-    # closer: the hand's workspace in front of the arm, where the catch happens
-    "hand": ((0.45, -0.35, 0.75), 1.25, -30.0, -12.0),
+    # closer, from the side: the palm and the object arriving from +x into it (the demo's clips
+    # and the replays follow the palm with it; from behind the arm the hand hid the object)
+    "hand": ((0.45, -0.35, 0.75), 1.2, 75.0, -10.0),
 }
 
 
