@@ -71,6 +71,9 @@ def add_arguments(p) -> None:
     k.add_argument("--predict-every", type=_int_flag(), default=None,
                    help="control steps between a world's predictions (default the grasp recipe's or policy's)")
     k.add_argument("--no-sharded", action="store_true", help="skip the sharded control-steps/s figure")
+    k.add_argument("--profile", action="store_true",
+                   help="also time one physics step by MuJoCo Warp stage after the measured steps (the objects in "
+                        "flight or in the hand: contacts, the solver's real load), as bench sim --profile")
     k.add_argument("--latency", type=_int_flag(0), default=0, metavar="TICKS",
                    help="also time TICKS ticks of the one-world CatchingSystem (gate mode, the same predictor, "
                    "--predict-every or else 1: python -m warpcatch.system.controller); default 0: not")
@@ -362,7 +365,7 @@ def _int_flag(lo: int = 1):
 
 def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkpoint=None, log=print,
                     predictor=None, predict_every: int | None = None, sharded: bool = True,
-                    latency_ticks: int = 0) -> dict:
+                    latency_ticks: int = 0, profile: bool = False) -> dict:
     """ms per control step of the catching task by part (one process, one thread), then
     control-steps/s of the sharded VecEnv with the policy acting (world-steps at 50 Hz).
 
@@ -370,7 +373,9 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
     window model); ``predict_every``: overrides the recipe's (or the policy's) value;
     ``sharded=False`` skips the sharded figure; ``latency_ticks`` > 0 also times that many
     ticks of the one-world :class:`~warpcatch.system.controller.CatchingSystem` (gate mode,
-    the same predictor, ``predict_every`` or else 1)."""
+    the same predictor, ``predict_every`` or else 1). ``profile``: after the measured steps (by
+    then the objects are near or in the hands, so contacts load the solver), one physics step
+    timed by stage (:func:`warpcatch.sim.profile.physics_stage_profile`)."""
     import torch
 
     from warpcatch.learn.recipes import get_recipe
@@ -429,12 +434,22 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
              "quality_network": per(task.selector.timings["quality_s"]),
              "policies": per(task.timings["reach_policy_s"] + t_pol)}
     parts["other_host"] = per(total) - sum(parts.values())
+    stage_profile = None
+    if profile:
+        from warpcatch.sim.profile import physics_stage_profile
+
+        contacts = int(task.sim.d.nacon.numpy()[0])
+        stage_profile = physics_stage_profile(task.sim, reps=20) | {"contacts": contacts}
+        log(f"  one physics step by stage ({contacts} contacts in {nworld} worlds): "
+            + ", ".join(f"{k} {v:.2f}" for k, v in stage_profile["stages_ms"].items()) + " ms")
     task.close()
     res = {"nworld": nworld, "steps": steps, "policy": str(policy.path) if policy else None, "task_options": opts,
            "predictor": str(task.predictor.checkpoint_path), "predictor_mode": task.predictor.mode,
            "predict_every": task.cfg.predict_every,
            "ms_per_control_step": per(total), "ms_per_control_step_parts": parts,
            "predictor_quality_share": (parts["predictor"] + parts["quality_network"]) / per(total)}
+    if stage_profile is not None:
+        res["physics_stage_profile"] = stage_profile
     log(f"  {res['ms_per_control_step']:.1f} ms per control step: " +
         ", ".join(f"{k} {v:.1f}" for k, v in parts.items()))
     if latency_ticks:
@@ -514,7 +529,8 @@ def main(args) -> int:
         log = (lambda *a, **k: None) if args.json else print
         res = run_catch_bench(args.nworld, args.steps, args.shards, args.seconds, args.checkpoint, log=log,
                               predictor=args.predictor, predict_every=args.predict_every,
-                              sharded=not args.no_sharded, latency_ticks=args.latency)
+                              sharded=not args.no_sharded, latency_ticks=args.latency,
+                              profile=args.profile)
         if args.json:
             print(json_text(res, indent=None))
         return 0
