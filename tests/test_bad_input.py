@@ -67,6 +67,13 @@ FILES = {
     "ok.obj": MESH_OK,
     "objs/evil/evil.urdf": '<robot name="e"><link name="b"><collision><geometry><mesh filename="../../ok.obj"/>'
                            '</geometry></collision></link></robot>',
+    "arm.urdf": '<robot name="a"><link name="base"/><link name="tool"/><joint name="j" type="revolute">'
+                '<parent link="base"/><child link="tool"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" '
+                'effort="1" velocity="1"/></joint></robot>',
+    "hand.urdf": '<robot name="h"><link name="palm"/><link name="finger"/><joint name="f" type="revolute">'
+                 '<parent link="palm"/><child link="finger"/><axis xyz="0 1 0"/><limit lower="0" upper="1" '
+                 'effort="1" velocity="1"/></joint></robot>',
+    "emptydir/.keep": "",
     "n_nan.toml": "n = nan\n",
     "n_text.toml": 'n = "ten"\n',
     "n_huge.toml": "n = 1e30\n",
@@ -94,6 +101,30 @@ CASES = [
     ("convert-output-is-a-folder", ["afile"], ["convert", "robots/x.urdf", "-o", "."], "is a folder"),
     ("convert-output-under-a-file", ["afile"], ["convert", "X.urdf", "-o", "afile/out.xml"], "is not a folder"),
     ("convert-output-unwritable", [], ["convert", "X.urdf", "-o", "/sys/warpcatch-test/out.xml"], "cannot"),
+    # assemble
+    ("assemble-arm-missing", [], ["assemble", "nothere.urdf", "hand.urdf", "--parent", "l", "-o", "o.urdf"],
+     "nothere.urdf"),
+    ("assemble-parent-unknown", ["arm.urdf", "hand.urdf"], ["assemble", "arm.urdf", "hand.urdf", "--parent", "nope",
+                                                             "-o", "o.urdf"], "no link 'nope'"),
+    ("assemble-name-clash", ["arm.urdf"], ["assemble", "arm.urdf", "arm.urdf", "--parent", "tool", "-o", "o.urdf"],
+     "is also the arm's"),
+    ("assemble-xyz-two-numbers", ["arm.urdf", "hand.urdf"], ["assemble", "arm.urdf", "hand.urdf", "--parent", "tool",
+                                                             "--xyz", "0,1", "-o", "o.urdf"], "--xyz"),
+    ("assemble-output-is-a-folder", ["arm.urdf", "hand.urdf"], ["assemble", "arm.urdf", "hand.urdf", "--parent",
+                                                                "tool", "-o", "."], "is a folder"),
+    # --robot, on the commands that simulate
+    ("train-reach-robot-unknown", [], ["train", "reach", "--robot", "nope", "--out", "r", *R], "no robot 'nope'"),
+    ("train-grasp-robot-folder-empty", ["emptydir/.keep"], ["train", "grasp", "--robot", "emptydir", "--out", "r",
+                                                            *R], "expected one robot spec"),
+    ("train-all-robot-unknown", [], ["train", "all", "--robot", "nope", "--out", "r"], "no robot 'nope'"),
+    ("eval-catch-robot-unknown", [], ["eval", "catch", "--scenario", "integrated", "--robot", "nope"],
+     "no robot 'nope'"),
+    ("eval-table1-robot-untrained", [], ["eval", "table1", "--robot", "iiwa_allegro"], "has no grasp checkpoint"),
+    ("eval-robot-robot-unknown", [], ["eval", "robot", "--robot", "nope"], "no robot 'nope'"),
+    ("demo-robot-unknown", [], ["demo", "--robot", "nope", "--out", "d"], "no robot 'nope'"),
+    ("bench-sim-robot-unknown", [], ["bench", "sim", "--robot", "nope"], "no robot 'nope'"),
+    ("bench-catchability-robot-unknown", [], ["bench", "catchability", "--robot", "nope", "--throws", "2"],
+     "no robot 'nope'"),
     # objects
     ("import-mass-huge", [], ["objects", "import", "nan.obj", "--name", "o", "--mass", "1e30", "--catalog", "c/u.toml"],
      "mass must be"),
@@ -475,7 +506,7 @@ def test_flags_show_the_recipe_defaults():
     assert "reward_weights=[10.0, 1.0, 2.0]" in text
 
 
-HELP_COMMANDS = [["convert"], ["objects", "list"], ["objects", "import"], ["demo"], ["replay"], ["data", "flights"],
+HELP_COMMANDS = [["convert"], ["assemble"], ["objects", "list"], ["objects", "import"], ["demo"], ["replay"], ["data", "flights"],
                  ["data", "quality"], ["bench", "sim"], ["bench", "catch"], ["bench", "predictor"],
                  ["bench", "catchability"],
                  *[[verb, name] for verb in ("train", "eval") for name in cli.LEARNERS],

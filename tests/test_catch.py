@@ -52,6 +52,31 @@ def test_selector_reuses_its_prediction_until_due_or_off_course():
     assert not sel.have[0] and np.isinf(sel.arrival[0])
 
 
+# the Panda + Allegro spec's key-point sides: 4 palm, 9 finger (index, middle, ring), 3 thumb
+PANDA_SIDES = np.array([0] * 4 + [1] * 9 + [2] * 3)
+
+
+def _held(*a, **kw):
+    return hold_condition(*a, kp_side=kw.pop("kp_side", PANDA_SIDES), **kw)
+
+
+def test_the_shipped_spec_gives_every_key_point_its_side():
+    from warpcatch.assets.scene import build_scene
+
+    assert build_scene(("ball",), object_contacts=False).kp_side.tolist() == PANDA_SIDES.tolist()
+
+
+def test_the_sides_come_from_the_spec_not_from_the_key_points_order():
+    """A hand of 5 key-points, thumb first: touching key-points 0 and 4 is thumb and palm."""
+    kc, obj, centre, v_obj, v_palm = np.zeros((1, 5), int), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), \
+        np.zeros((1, 3))
+    kc[0, [0, 4]] = 1
+    held, sides = hold_condition(kc, obj, centre, v_obj, v_palm, [False], 0.1, 0.3, kp_side=[2, 1, 1, 1, 0])
+    assert held[0] and sides[0] == 2
+    held, sides = hold_condition(kc, obj, centre, v_obj, v_palm, [False], 0.1, 0.3, kp_side=[2, 1, 1, 1, 2])
+    assert not held[0] and sides[0] == 1
+
+
 def _hand(n=1):
     return np.zeros((n, 16), int), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
 
@@ -60,10 +85,10 @@ def test_an_object_resting_in_the_closed_hand_is_held():
     kc, obj, centre, v_obj, v_palm = _hand()
     kc[0, 1] = kc[0, 5] = 1  # palm and index finger
     obj[0] = [0.02, 0.0, 0.0]
-    held, sides = hold_condition(kc, obj, centre, v_obj, v_palm, [False], 0.1, 0.3)
+    held, sides = _held(kc, obj, centre, v_obj, v_palm, [False], 0.1, 0.3)
     assert held[0] and sides[0] == 2
     # moving with the hand counts as held, too
-    held, _ = hold_condition(kc, obj, centre, v_obj + 1.0, v_palm + 1.0, [False], 0.1, 0.3)
+    held, _ = _held(kc, obj, centre, v_obj + 1.0, v_palm + 1.0, [False], 0.1, 0.3)
     assert held[0]
 
 
@@ -75,8 +100,8 @@ def test_a_long_object_held_off_its_middle_is_held_by_its_axis_not_by_its_centre
     obj[:] = [[0.0, 0.0, 0.13], [0.0, 0.0, 0.13], [0.0, 0.0, 0.25]]  # 13 cm, 13 cm, 25 cm along z
     axis = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]])  # a cylinder, a ball, a cylinder
     span = np.array([[-0.1, 0.1], [0.0, 0.0], [-0.1, 0.1]])  # 200 mm long
-    by_centre, _ = hold_condition(kc, obj, centre, v_obj, v_palm, [False] * 3, 0.1, 0.3)
-    by_axis, _ = hold_condition(kc, obj, centre, v_obj, v_palm, [False] * 3, 0.1, 0.3, obj_axis=axis, axis_span=span)
+    by_centre, _ = _held(kc, obj, centre, v_obj, v_palm, [False] * 3, 0.1, 0.3)
+    by_axis, _ = _held(kc, obj, centre, v_obj, v_palm, [False] * 3, 0.1, 0.3, obj_axis=axis, axis_span=span)
     assert not by_centre.any()
     # the first cylinder's end is 3 cm from the grasp centre; the ball has no axis; the second
     # cylinder's end is 15 cm away
@@ -111,12 +136,12 @@ def test_axis_spans_of_the_catalog():
 def test_dropped_and_bounced_objects_are_not_held_and_fail():
     kc, obj, centre, v_obj, v_palm = _hand()
     kc[0, 1] = kc[0, 14] = 1  # palm and thumb
-    assert not hold_condition(kc, obj, centre, v_obj, v_palm, [True], 0.1, 0.3)[0][0]  # on the floor
+    assert not _held(kc, obj, centre, v_obj, v_palm, [True], 0.1, 0.3)[0][0]  # on the floor
     v_obj[0] = [2.0, 0.0, 0.0]  # bouncing off: fast relative to the palm
-    assert not hold_condition(kc, obj, centre, v_obj, v_palm, [False], 0.1, 0.3)[0][0]
+    assert not _held(kc, obj, centre, v_obj, v_palm, [False], 0.1, 0.3)[0][0]
     kc[:] = 0
     kc[0, 2] = 1  # one side only
-    assert not hold_condition(kc, obj, centre, np.zeros((1, 3)), v_palm, [False], 0.1, 0.3)[0][0]
+    assert not _held(kc, obj, centre, np.zeros((1, 3)), v_palm, [False], 0.1, 0.3)[0][0]
     f = lambda **kw: FAILURES[int(failure_reason(*(np.array([kw.get(k, False)]) for k in (  # noqa: E731
         "success", "floor", "before", "held_end", "two_sided", "after")))[0])]
     assert f(success=True) == "none"

@@ -163,6 +163,21 @@ def test_a_changed_output_makes_exactly_its_dependants_stale(killed_and_resumed,
     # another budget or recipe is another set of inputs for every stage
     assert all(P.Pipeline(run, budget="full").state(s) != "done" for s in P.STAGES)
     assert all(P.Pipeline(run, budget="smoke", recipe="paper").state(s) != "done" for s in P.STAGES)
+    # ... and so is another robot for the stages that simulate it and those downstream of them
+    other = {s.name: P.Pipeline(run, budget="smoke", robot="iiwa_allegro").state(s) for s in P.STAGES}
+    assert other["flights"] == other["predictor"] == "done"  # the object's own stages: shared
+    assert all(other[s] != "done" for s in ("reach", "grasp", "gate", "table1"))
+
+
+def test_the_robot_goes_to_the_stages_that_simulate_it(tmp_path):
+    by = {s.name: s for s in P.STAGES}
+    pipe = P.Pipeline(tmp_path / "r", budget="smoke", robot="iiwa_allegro")
+    for name in ("reach", "grasp", "gate", "table1"):
+        cmd = pipe.commands(by[name])[0]
+        assert cmd[-2:] == ["--robot", "iiwa_allegro"], cmd
+    for name in ("flights", "predictor", "quality_data", "quality"):  # no robot, or the reaching policy's
+        assert all("--robot" not in c for c in pipe.commands(by[name]))
+    assert "robot" in pipe.inputs(by["reach"]) and "robot" not in P.Pipeline(tmp_path / "r").inputs(by["reach"])
 
 
 def test_two_runs_into_one_folder_the_second_is_refused(tmp_path):

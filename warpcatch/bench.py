@@ -37,7 +37,7 @@ class BenchConfig(Config):
 FLAGS = ("nworld", "seconds", "shards", "object")
 
 
-CATCH_FLAGS = ("throws", "seed", "start", "objects", "ik_seeds", "reaction_time", "min_x")
+CATCH_FLAGS = ("throws", "seed", "robot", "start", "objects", "ik_seeds", "reaction_time", "min_x")
 
 
 def add_arguments(p) -> None:
@@ -53,6 +53,9 @@ def add_arguments(p) -> None:
                    help="also report ms per physics step by stage and ms per control step by part")
     s.add_argument("--json", action="store_true", help="print one JSON object")
     add_catalog_argument(s)
+    from warpcatch.assets.robots import add_robot_argument
+
+    add_robot_argument(s)
     from pathlib import Path
 
     from warpcatch.analysis.catchability import CatchabilityConfig
@@ -108,12 +111,13 @@ def add_predictor_arguments(p) -> None:
 class BenchWorker:
     """One simulator shard running the benchmark loops (also used in-process)."""
 
-    def __init__(self, nworld: int, obj: str, seed: int = 0, self_collision: bool = True):
-        from warpcatch.assets.scene import SceneConfig
+    def __init__(self, nworld: int, obj: str, seed: int = 0, self_collision: bool = True, robot: str | None = None):
+        from warpcatch.assets.robots import robot_scene_config
         from warpcatch.sim.simulator import SimConfig, Simulator
 
+        self.robot = robot
         self.sim = Simulator(SimConfig(nworld=nworld, objects=(obj,), seed=seed, on_overflow="reset",
-                                       scene=SceneConfig(self_collision=self_collision)))
+                                       scene=robot_scene_config(robot, self_collision=self_collision)))
         self.rng = np.random.default_rng(seed)
         self._reward = None
 
@@ -205,7 +209,9 @@ class BenchWorker:
         per joint, towards its farther range end, 0.6 s), as a fraction of its published limit."""
         from warpcatch.sim.simulator import SimConfig, Simulator
 
-        sim = Simulator(SimConfig(nworld=7, objects=self.sim.cfg.objects, object_contacts=False))
+        narm = len(self.sim.scene.arm_joints)
+        sim = Simulator(SimConfig(nworld=narm, objects=self.sim.cfg.objects, object_contacts=False,
+                                  scene=self.sim.cfg.scene))
         lo, hi, q0, lim = sim.arm_lo, sim.arm_hi, sim.scene.arm_start, sim.arm_vel_limit
         sign = np.where(hi - q0 > q0 - lo, 1.0, -1.0)
         cmd = np.diag(sign * lim * 2.0).astype(np.float32)  # more than the limit: the limits must cut it
@@ -213,7 +219,7 @@ class BenchWorker:
         sim.set_joint_velocity(cmd)
         for _ in range(int(round(0.6 / sim.control_dt))):
             sim.step()
-        peak = sim.views["arm_peak_qd"][np.arange(7), np.arange(7)]
+        peak = sim.views["arm_peak_qd"][np.arange(narm), np.arange(narm)]
         return {"joint_speed_fraction": (peak / lim).tolist(), "velocity_limit": lim.tolist(),
                 "commanded_share": sim.cfg.arm_speed_share}
 
@@ -242,22 +248,23 @@ def mujoco_c_rollout(scene, nworld: int, nthread: int, seconds: float, seed: int
     return {"world_steps_per_s": n * nstep * nworld / dt, "seconds": dt, "threads": nthread}
 
 
-def pybullet_physics(obj: str, seconds: float) -> dict:
+def pybullet_physics(obj: str, seconds: float, robot: str | None = None) -> dict:
     """PyBullet on the same URDF and a cylinder of the same size, 2 ms step, one world."""
     import pybullet as pb
 
-    from warpcatch.assets import scene as S
     from warpcatch.assets.objects import load_catalog
+    from warpcatch.assets.robots import resolve_robot
     from warpcatch.assets.spec import load_spec
 
-    spec = load_spec(S.ROBOT_SPEC)
+    rob = resolve_robot(robot)
+    spec = load_spec(rob.spec)
     cid = pb.connect(pb.DIRECT)
     try:
         pb.setGravity(*C.GRAVITY, physicsClientId=cid)
         pb.setTimeStep(C.PHYSICS_DT, physicsClientId=cid)
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
         pb.createMultiBody(0, plane, physicsClientId=cid)
-        robot = pb.loadURDF(str(S.ROBOT_URDF), useFixedBase=True, physicsClientId=cid)
+        robot = pb.loadURDF(str(rob.urdf), useFixedBase=True, physicsClientId=cid)
         ospec = load_catalog()[obj]
         r = ospec.bounding_radius()
         part = ospec.parts[0]
@@ -290,13 +297,13 @@ def pybullet_physics(obj: str, seconds: float) -> dict:
 
 
 def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: bool = True, log=print,
-                  profile: bool = False) -> dict:
+                  profile: bool = False, robot: str | None = None) -> dict:
     from warpcatch.sim.shards import ShardPool
 
     res: dict = {"nworld_per_shard": nworld, "shards": shards, "object": obj, "seconds_per_figure": seconds,
                  "cpu_count": os.cpu_count(), "timestep_s": C.PHYSICS_DT, "decimation": C.CONTROL_DECIMATION}
     log("building one shard (first run compiles Warp kernels) ...")
-    w = BenchWorker(nworld, obj)
+    w = BenchWorker(nworld, obj, robot=robot)
     w.warmup()
     res["warp_1shard_physics"] = w.run_physics(seconds)
     log(f"  warp cpu, 1 shard, physics   {res['warp_1shard_physics']['world_steps_per_s']:10.0f} world-steps/s")
@@ -305,7 +312,7 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
         f"({res['warp_1shard_task']['control_steps_per_s']:.0f} control-steps/s)")
     res.update(w.joint_speed())
     # what the robot's self-collision pairs cost: the same physics without them
-    w_ns = BenchWorker(nworld, obj, self_collision=False)
+    w_ns = BenchWorker(nworld, obj, self_collision=False, robot=robot)
     w_ns.warmup()
     res["warp_1shard_physics_no_self_collision"] = w_ns.run_physics(seconds)
     del w_ns
@@ -321,7 +328,7 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
     del w
     log(f"starting {shards} shard process(es) ...")
     with ShardPool("warpcatch.bench:BenchWorker",
-                   [{"nworld": nworld, "obj": obj, "seed": i} for i in range(shards)]) as pool:
+                   [{"nworld": nworld, "obj": obj, "seed": i, "robot": robot} for i in range(shards)]) as pool:
         pool.call("warmup")
         phys = pool.call("run_physics", seconds)
         task = pool.call("run_task", seconds)
@@ -339,7 +346,7 @@ def run_sim_bench(nworld: int, seconds: float, shards: int, obj: str, pybullet: 
         log(f"  mujoco C rollout, {nt} thread(s) {r['world_steps_per_s']:10.0f} world-steps/s")
     if pybullet:
         try:
-            r = pybullet_physics(obj, seconds)
+            r = pybullet_physics(obj, seconds, robot)
             res["pybullet"] = r
             log(f"  pybullet, 1 world            {r['world_steps_per_s']:10.0f} world-steps/s")
         except ImportError as e:
@@ -404,11 +411,11 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
     if predict_every is not None:
         opts["predict_every"] = int(predict_every)
     rng = np.random.default_rng(0)
-    act = (lambda o: policy(o)) if policy is not None else (lambda o: rng.uniform(-1, 1, (len(o), 22)).astype(
-        np.float32))
     log(f"catch bench: {nworld} worlds in one process, {steps} control steps, "
         f"{'policy ' + str(policy.path) if policy else 'random actions (no grasping policy)'}")
     task = make_task("catch", nworld, seed=0, **opts)
+    act = (lambda o: policy(o)) if policy is not None else (
+        lambda o: rng.uniform(-1, 1, (len(o), task.act_dim)).astype(np.float32))
     log(f"  predictor {task.predictor.checkpoint_path} ({task.predictor.mode} mode), predict_every "
         f"{task.cfg.predict_every}")
     obs = task.reset()
@@ -494,7 +501,7 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
 
 
 def catchability_main(args) -> int:
-    from warpcatch.analysis.catchability import CatchabilityConfig, catchability
+    from warpcatch.analysis.catchability import CatchabilityConfig, catchability, shipped_start
     from warpcatch.assets.objects import load_catalog
     from warpcatch.io_util import json_text
 
@@ -503,8 +510,8 @@ def catchability_main(args) -> int:
         load_catalog().check_names(cc.objects, "--objects")
     log = (lambda *a, **k: None) if args.json else print
     if not args.json:
-        print(f"catchability ceiling: {cc.throws} throws per object, seed {cc.seed}, start "
-              + ",".join(f"{x:.4f}" for x in cc.start))
+        print(f"catchability ceiling: {cc.throws} throws per object, seed {cc.seed}, robot {cc.robot}, start "
+              + ",".join(f"{x:.4f}" for x in (cc.start or shipped_start(cc.robot))))
     res = catchability(cc, log=log)
     if args.json:
         print(json_text(res, indent=None))
@@ -541,8 +548,15 @@ def main(args) -> int:
     bc = resolve(BenchConfig, layers=[flag_layer(args, BenchConfig, FLAGS, prefix="bench")])
     load_catalog().check_names([bc.object], "--object")
     log = (lambda *a, **k: None) if args.json else print
+    if args.robot:
+        from warpcatch.assets.robots import resolve_robot
+
+        resolve_robot(args.robot)  # a bad --robot: one line, before any work
     res = run_sim_bench(bc.nworld, bc.seconds, bc.shards, bc.object, pybullet=not args.no_pybullet, log=log,
-                        profile=args.profile)
+                        profile=args.profile, robot=args.robot)
+    from warpcatch.assets.robots import DEFAULT_ROBOT
+
+    res["robot"] = args.robot or DEFAULT_ROBOT
     if args.json:
         print(json_text(res, indent=None))
         return 0

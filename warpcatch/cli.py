@@ -69,6 +69,7 @@ def _sentence(text: str) -> str:
 
 COMMANDS = {
     "convert": ("warpcatch.assets.convert", "convert a URDF (+ sidecar spec) to MJCF"),
+    "assemble": ("warpcatch.assets.assemble", "mount a hand URDF on an arm URDF: one arm-hand URDF"),
     "objects": ("warpcatch.assets.objects_cli", "list or import catchable objects"),
     "demo": ("warpcatch.demo", "throw an object at the arm and report what happened"),
     "bench": ("warpcatch.bench", "speed benchmarks (ratios against references, same run)"),

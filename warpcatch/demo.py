@@ -56,17 +56,21 @@ FLAGS = ("objects", "throws", "seed", "device", "video")
 def add_arguments(p) -> None:
     from warpcatch.assets.objects import add_catalog_argument
 
+    from warpcatch.assets.robots import add_robot_argument
+
     add_flags(p, DemoConfig, FLAGS, prefix="demo")
     add_catalog_argument(p)
+    add_robot_argument(p, "the robot whose shipped system catches (checkpoints/NAME for a robot other than the "
+                          "default; without its policies, the scripted grasp)")
     p.add_argument("--out", default="out/demo", help="folder for the MJCF, the video, the figure and the report")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _system():
-    """(task name, options, label) of the best shipped system."""
+def _system(robot=None):
+    """(task name, options, label, checkpoint) of the best shipped system of ``robot``."""
     from warpcatch.paths import shipped_checkpoint
 
-    grasp, gate = shipped_checkpoint("grasp"), shipped_checkpoint("gate")
+    grasp, gate = shipped_checkpoint("grasp", robot), shipped_checkpoint("gate", robot)
     if (gate / "model.pt").is_file() and (grasp / "model.pt").is_file():
         return "gate", {"grasp_checkpoint": str(grasp)}, "integrated: gating network blending reach and grasp", gate
     if (grasp / "model.pt").is_file():
@@ -88,8 +92,8 @@ def _mosaic(tiles: list) -> np.ndarray:
 
 
 def main(args) -> int:
-    from warpcatch.assets import scene as S
     from warpcatch.assets.objects import load_catalog
+    from warpcatch.assets.robots import resolve_robot
     from warpcatch.assets.urdf import convert_urdf
     from warpcatch.io_util import json_text, prepare_dir, write_json_atomic
     from warpcatch.sim import check_device
@@ -101,9 +105,10 @@ def main(args) -> int:
     check_device(dc.device)
     out = prepare_dir(args.out)  # checked (and created) before any work; removed again on failure
     t0 = time.perf_counter()
-    mjcf = out / "panda_allegro.xml"
-    convert_urdf(S.ROBOT_URDF, spec_path=S.ROBOT_SPEC, out_path=mjcf)
-    task_name, opts, label, ckpt = _system()
+    robot = resolve_robot(args.robot)
+    mjcf = out / f"{robot.name}.xml"
+    convert_urdf(robot.urdf, spec_path=robot.spec, out_path=mjcf)
+    task_name, opts, label, ckpt = _system(args.robot)
     policy = None
     if ckpt is not None:
         from warpcatch.evaluation.table1 import module_episode
@@ -112,6 +117,8 @@ def main(args) -> int:
         policy = load_policy(ckpt)
         # the exact observations and unperturbed throws, whatever the module was trained with
         opts = {**module_episode(policy, ("after_switch",)), **opts}
+    elif args.robot:  # the scripted grasp: no module's episode says which robot
+        opts = {**opts, "robot": args.robot}
     frames, clips, rows, traces = [], [], [], []
     poster = None
     from warpcatch.render import FrameRenderer, camera, caption, renderer_class, scene_option

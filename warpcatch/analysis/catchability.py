@@ -60,19 +60,20 @@ import mujoco
 import numpy as np
 
 from warpcatch import config as C
+from warpcatch.assets.robots import DEFAULT_ROBOT
 from warpcatch.configs import SEED_MAX, Config, spec
 from warpcatch.errors import WarpcatchError
 
 TRAINING_OBJECTS = ("cylinder0", "cylinder1", "cylinder2", "ball")
 
 
-@functools.lru_cache(maxsize=1)
-def shipped_start() -> tuple:
-    """The arm start configuration of the shipped robot spec (``[arm] start``)."""
-    from warpcatch.assets.scene import ROBOT_SPEC
+@functools.lru_cache(maxsize=8)
+def shipped_start(robot: str | None = None) -> tuple:
+    """The arm start configuration of a robot's spec (``[arm] start``; None: the default robot)."""
+    from warpcatch.assets.robots import resolve_robot
     from warpcatch.assets.spec import load_spec
 
-    return tuple(float(x) for x in load_spec(ROBOT_SPEC).arm.pose)
+    return tuple(float(x) for x in load_spec(resolve_robot(robot).spec).arm.pose)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,8 +83,11 @@ class CatchabilityConfig(Config):
     throws: int = spec(1000, lo=1, hi=1_000_000, help="throws per object")
     seed: int = spec(0, lo=0, hi=SEED_MAX, help="random seed of the throws")
     objects: tuple = spec((), help="catalog objects, comma-separated; empty: the whole catalog")
-    start: tuple = spec(default_factory=shipped_start, lo=-2 * math.pi, hi=2 * math.pi, length=7,
-                        help="arm start configuration, 7 comma-separated joint angles in rad")
+    # the arm and hand (warpcatch.assets.robots: a shipped robot's name, a folder or a spec .toml)
+    robot: str = spec(DEFAULT_ROBOT, help="robot: name, folder or spec .toml (docs/robots.md)")
+    start: tuple = spec((), lo=-2 * math.pi, hi=2 * math.pi,
+                        help="arm start configuration, one angle per arm joint in rad, comma-separated "
+                             "(empty: the robot's [arm] start)")
     step: float = spec(0.01, lo=0.001, hi=0.1, help="s between candidate points of a flight")
     horizon: float = spec(1.5, lo=0.0, lo_open=True, hi=10.0, help="s of flight searched")
     reach_radius: float = spec(1.0, lo=0.0, lo_open=True, hi=5.0, help="m: points within this of the shoulder")
@@ -123,13 +127,15 @@ class Flights:
 class CatchModel:
     """The arm's side of the ceiling: kinematics, the tool point, the shoulder, joint limits."""
 
-    def __init__(self, scene=None):
+    def __init__(self, scene=None, robot: str | None = None):
+        from warpcatch.assets.robots import robot_scene_config
         from warpcatch.assets.scene import build_scene
         from warpcatch.sim.arm_kinematics import ArmKinematics
         from warpcatch.sim.simulator import SimConfig
         from warpcatch.tasks.reach import geometric_median
 
-        self.scene = sc = scene if scene is not None else build_scene(TRAINING_OBJECTS, object_contacts=False)
+        self.scene = sc = scene if scene is not None else build_scene(TRAINING_OBJECTS, object_contacts=False,
+                                                                      config=robot_scene_config(robot))
         self.kin = ArmKinematics(sc)
         m = sc.mjm
         d = mujoco.MjData(m)
@@ -313,8 +319,10 @@ def catchability(cfg: CatchabilityConfig, model: CatchModel | None = None, log=N
     t0 = time.perf_counter()
     cat = load_catalog()
     objects = cat.check_names(cfg.objects, "--objects") if cfg.objects else tuple(cat.names())
-    model = model or CatchModel()
-    q = np.asarray(cfg.start, np.float64)
+    model = model or CatchModel(robot=cfg.robot)
+    q = np.asarray(cfg.start or model.scene.arm_start, np.float64)
+    if len(q) != model.kin.narm:
+        raise WarpcatchError(f"--start: {len(q)} joint angle(s) given; the robot's arm has {model.kin.narm} joints")
     out = np.flatnonzero((q < model.q_lo) | (q > model.q_hi))
     if out.size:
         j = int(out[0])
@@ -434,7 +442,7 @@ def task_space_starts(model: CatchModel, rng: np.random.Generator, n: int, box=(
     e2 = np.cross(normal, e1)
     roll = rng.uniform(-np.pi, np.pi, n)[:, None]
     axis = np.cos(roll) * e1 + np.sin(roll) * e2
-    q0 = np.where(rng.uniform(size=(n, 1)) < 0.5, np.asarray(shipped_start())[None],
+    q0 = np.where(rng.uniform(size=(n, 1)) < 0.5, np.asarray(model.scene.arm_start, np.float64)[None],
                   rng.uniform(kin.q_lo, kin.q_hi, size=(n, kin.narm)))
     sol = kin.solve(q0, np.zeros(3), pos, normal, axis, iters=100, limit_margin=0.3)
     ok = (sol.position_error < 0.01) & (sol.normal_dot > 0.99) & (sol.axis_dot > 0.99)

@@ -124,6 +124,7 @@ class Scene:
     palm_body: int = -1
     kp_sites: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     kp_bodies: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    kp_side: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     palm_normal: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))  # in palm frame
     palm_major: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     robot_geoms: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
@@ -293,7 +294,7 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
         inactive_mesh=name2id(mujoco.mjtObj.mjOBJ_MESH, INACTIVE_MESH),
     )
     if cfg.robot:
-        from warpcatch.assets.spec import load_spec
+        from warpcatch.assets.spec import KEYPOINT_SIDES, load_spec
 
         rs = load_spec(cfg.spec)
         missing = [s for s, v in (("[arm]", rs.arm), ("[hand]", rs.hand), ("[palm]", rs.palm),
@@ -321,6 +322,8 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
         k = len(rs.keypoints)
         scene.kp_sites = np.asarray([name2id(mujoco.mjtObj.mjOBJ_SITE, f"kp{i}") for i in range(k)])
         scene.kp_bodies = mjm.site_bodyid[scene.kp_sites].copy()
+        # each key-point's side of the hand (index into KEYPOINT_SIDES; -1: the spec gives none)
+        scene.kp_side = np.asarray([KEYPOINT_SIDES.index(kp.side) if kp.side else -1 for kp in rs.keypoints], int)
         vel = urdf_velocity_limits(cfg.urdf)
         scene.arm_vel_limit = np.asarray([vel[n] for n in rs.arm.joints], float)
         scene.hand_vel_limit = np.asarray([vel[n] for n in rs.hand.joints], float)

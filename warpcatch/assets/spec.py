@@ -51,6 +51,12 @@ class Palm:
 class Keypoint:
     link: str
     pos: Vec3
+    # which side of the hand the key-point is on (KEYPOINT_SIDES); the catching task's success rule
+    # counts the sides that touch the object. None: not given (such a robot converts, cannot catch)
+    side: str | None = None
+
+
+KEYPOINT_SIDES = ("palm", "finger", "thumb")
 
 
 @dataclass(frozen=True)
@@ -261,10 +267,16 @@ def parse_spec(data: dict, path=None) -> RobotSpec:
         where = f"[[keypoints]] #{i}"
         if not isinstance(k, dict):
             raise ctx.err(f"{where} must be a table")
-        ctx.unknown(k, {"link", "pos"}, where)
+        ctx.unknown(k, {"link", "pos", "side"}, where)
         if "link" not in k or "pos" not in k:
             raise ctx.err(f"{where} needs 'link' and 'pos'")
-        keypoints.append(Keypoint(ctx.string(k["link"], f"{where} link"), ctx.numbers(k["pos"], f"{where} pos", 3)))
+        side = None
+        if "side" in k:
+            side = ctx.string(k["side"], f"{where} side")
+            if side not in KEYPOINT_SIDES:
+                raise ctx.err(f"{where} side must be one of {', '.join(KEYPOINT_SIDES)}, not {side!r}")
+        keypoints.append(Keypoint(ctx.string(k["link"], f"{where} link"), ctx.numbers(k["pos"], f"{where} pos", 3),
+                                  side))
 
     exclude = []
     forearm: tuple[str, ...] = ()

@@ -65,7 +65,7 @@ class EpisodeRecorder:
                 continue
             stack = {k: np.stack([s[k][i] for s in keep]) for k in keep[0] if k != "live"}
             recs.append({**stack, "dt": float(t.dt), "world": int(w), "seed": int(seed), "task": task_name,
-                         "object": objects[int(t.variant[w])], "objects": list(objects),
+                         "object": objects[int(t.variant[w])], "objects": list(objects), "robot": t.cfg.robot,
                          "success": bool(out["success"][w]), "failure": FAILURES[int(out["failure"][w])],
                          "switch_step": int(out["switch_step"][w])})
         return recs
@@ -121,12 +121,14 @@ def write_records(out_dir, cells: list[dict]) -> list[str]:
 
 # --- the scene of a record -------------------------------------------------------------------
 def record_scene(rec: dict):
-    """(MjModel, MjData) of the catch scene with the record's object, its qpos layout checked."""
+    """(MjModel, MjData) of the catch scene with the record's robot (records from before there was
+    a choice: the default robot) and object, its qpos layout checked."""
     import mujoco
 
+    from warpcatch.assets.robots import robot_scene_config
     from warpcatch.assets.scene import build_scene
 
-    scene = build_scene(objects=(rec["object"],))
+    scene = build_scene(objects=(rec["object"],), config=robot_scene_config(rec.get("robot") or None))
     mjm = scene.mjm
     if rec["qpos"].shape[1] != mjm.nq:
         raise WarpcatchError(f"record of {rec['object']}: {rec['qpos'].shape[1]} joint positions, the scene has "

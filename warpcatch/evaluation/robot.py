@@ -74,14 +74,16 @@ class RobotLoop:
         import mujoco
 
         from warpcatch.assets.objects import load_catalog
+        from warpcatch.assets.robots import robot_scene_config
         from warpcatch.assets.scene import build_scene
+        from warpcatch.tasks.catch import keypoint_sides
 
         if system.n != 1:
             raise WarpcatchError("eval robot: a CatchingSystem of one world")
         self.system, self.obj, self.cfg = system, obj, cfg
         dt = system.dt
         self.substeps = int(round(dt / cfg.servo_dt))  # RobotLoopConfig.check: a whole number, even
-        self.sc = sc = build_scene((obj,), object_contacts=True)
+        self.sc = sc = build_scene((obj,), object_contacts=True, config=robot_scene_config(system.robot))
         m = self.m = sc.mjm  # build_scene returns a fresh model: ours to change
         m.opt.timestep = cfg.servo_dt
         # the robot's own gravity compensation on its bodies (the object falls)
@@ -100,6 +102,7 @@ class RobotLoop:
         self.principal = quat_to_mat(m.body_iquat[sc.object_body].astype(np.float64)[None])[0]  # in the body frame
         self.obj_geoms = set(int(g) for g in sc.variant_geoms[0])
         self.robot_geoms = set(int(g) for g in sc.robot_geoms)
+        self.kp_side = keypoint_sides(sc)
         self.kp_of_body = collections.defaultdict(list)
         for i, b in enumerate(sc.kp_bodies):
             self.kp_of_body[int(b)].append(i)
@@ -231,7 +234,7 @@ class RobotLoop:
             axis = quat_to_mat(np.asarray(oq, np.float64)[None])[0] @ self.axis_local
             held, sides = hold_condition(kp[None], d.qpos[q0: q0 + 3][None], centre[None], d.qvel[dof: dof + 3][None],
                                          vel6[None, 3:], np.array([floor]), cfg.grasp_radius, cfg.hold_speed,
-                                         palm_pos=palm_pos[None], palm_angvel=vel6[None, :3], obj_axis=axis[None],
+                                         kp_side=self.kp_side, palm_pos=palm_pos[None], palm_angvel=vel6[None, :3], obj_axis=axis[None],
                                          axis_span=self.axis_span[None])
             two_sided |= bool(sides[0] >= 2)
             hold_count = hold_count + 1 if held[0] else 0
@@ -246,24 +249,25 @@ class RobotLoop:
 class RobotWorker:
     """One process's loops (``--shards``): the system and scene of each object it is given."""
 
-    def __init__(self, cfg: dict, grasp=None, gate=None):
+    def __init__(self, cfg: dict, grasp=None, gate=None, robot=None):
         from warpcatch.configs import from_dict
 
         self.cfg = from_dict(RobotLoopConfig, cfg, source="eval robot")
-        self.grasp, self.gate = grasp, gate
+        self.grasp, self.gate, self.robot = grasp, gate, robot
 
     def run(self, obj: str, throws: dict) -> list[dict]:
         from warpcatch.system.controller import CatchingSystem
 
-        system = CatchingSystem.from_checkpoints(grasp=self.grasp, gate=self.gate, mode="gate", objects=obj)
+        system = CatchingSystem.from_checkpoints(grasp=self.grasp, gate=self.gate, mode="gate", objects=obj,
+                                                 robot=self.robot)
         loop = RobotLoop(system, obj, self.cfg, seed=zlib.crc32(obj.encode()))  # the dropouts: per object
         n = len(throws["pos"])
         return [loop.throw({key: np.asarray(v)[j] for key, v in throws.items()}) for j in range(n)]
 
 
 def evaluate_robot(objects, trials: int, seed: int = EVAL_SEED, cfg: RobotLoopConfig = RobotLoopConfig(),
-                   grasp=None, gate=None, progress: bool = False, shards: int = 1) -> dict:
-    """Success per object of the shipped (or given) system over ``trials`` throws each, on MuJoCo C;
+                   grasp=None, gate=None, progress: bool = False, shards: int = 1, robot=None) -> dict:
+    """Success per object of the shipped (or given; ``robot``'s) system over ``trials`` throws each, on MuJoCo C;
     the objects spread over ``shards`` processes (the throws are drawn up front from ``seed``: the
     same throws for any number of shards)."""
     from tqdm import tqdm
@@ -277,7 +281,7 @@ def evaluate_robot(objects, trials: int, seed: int = EVAL_SEED, cfg: RobotLoopCo
     t0 = time.time()
     peaks = {"speed": 0.0, "acc": 0.0, "jerk": 0.0}
     kw = {"cfg": dataclasses.asdict(cfg), "grasp": None if grasp is None else str(grasp),
-          "gate": None if gate is None else str(gate)}
+          "gate": None if gate is None else str(gate), "robot": robot}
     results: dict = {}
     if shards <= 1:
         worker = RobotWorker(**kw)
@@ -331,6 +335,9 @@ def add_robot_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes, objects spread over them (default 2)")
     p.add_argument("--grasp", default=None, help="grasping policy (default the shipped one)")
     p.add_argument("--gate", default=None, help="gating network (default the shipped one)")
+    from warpcatch.assets.robots import add_robot_argument
+
+    add_robot_argument(p, "the robot whose shipped system runs (checkpoints/NAME for a robot other than the default)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -341,8 +348,12 @@ def robot_main(args) -> int:
 
     cfg = resolve(RobotLoopConfig, layers=[flag_layer(args, RobotLoopConfig, ROBOT_FLAGS, prefix="robot")])
     objects = load_catalog().select(args.objects)
+    if args.robot:
+        from warpcatch.assets.robots import resolve_robot
+
+        resolve_robot(args.robot)  # a bad --robot: one line, before any work
     res = evaluate_robot(objects, args.trials, args.seed, cfg, grasp=args.grasp, gate=args.gate,
-                         progress=not args.json, shards=args.shards)
+                         progress=not args.json, shards=args.shards, robot=args.robot)
     if args.json:
         print(json_text(res, indent=None))
         return 0

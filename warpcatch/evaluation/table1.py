@@ -406,6 +406,10 @@ def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
     p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=EVAL_SEED, help="evaluation seed")
     p.add_argument("--grasp", default=None, help=f"grasping policy (default {shipped_checkpoint('grasp')})")
     p.add_argument("--gate", default=None, help=f"gating network (default {shipped_checkpoint('gate')})")
+    from warpcatch.assets.robots import add_robot_argument
+
+    add_robot_argument(p, "the robot whose shipped policies are the defaults (checkpoints/NAME for a robot other "
+                          "than the default; given policies must be trained for it)")
     p.add_argument("--without-gate", action="store_true",
                    help="run the integrated system's rows with the hand-coded switch at T = 0.15 s")
     p.add_argument("--shards", type=int_flag(1, 64), default=2, help="processes (default 2)")
@@ -484,13 +488,24 @@ def _checkpoints(args, scenarios, extra=()):
     else:
         objects = load_catalog().select("all" if args.objects is None else args.objects)
     objects += [n for n in extra if n not in objects]
-    grasp = Path(args.grasp or shipped_checkpoint("grasp"))
-    gate = Path(args.gate) if args.gate else shipped_checkpoint("gate")
+    robot = getattr(args, "robot", None)
+    if robot:
+        from warpcatch.assets.robots import resolve_robot
+
+        resolve_robot(robot)  # a bad --robot: one line, before any work
+    grasp = Path(args.grasp or shipped_checkpoint("grasp", robot))
     need_gate = any(SCENARIOS[s][0] for s in scenarios) and not args.without_gate
+    gate = Path(args.gate) if args.gate else shipped_checkpoint("gate", robot if need_gate else None)
     if not (grasp / "model.pt").is_file() and not grasp.is_file():
         raise fail(grasp, "no grasping policy: train one with `warpcatch train grasp`")
     if need_gate and not (gate / "model.pt").is_file() and not gate.is_file():
         raise fail(gate, "no gating network: train one with `warpcatch train gate`, or pass --without-gate")
+    if robot:  # the policies given must be the robot's (the default ones are)
+        from warpcatch.policies import load_policy
+        from warpcatch.system.targets import check_robot
+
+        for path in (grasp, gate) if need_gate else (grasp,):
+            check_robot(load_policy(path), robot)
     return objects, grasp, (gate if need_gate else None)
 
 

@@ -262,6 +262,10 @@ def add_training_flags(p, recipe: PPORecipe) -> None:
                    help=f"a {recipe.task} task setting, VALUE in TOML syntax (repeatable; recipe: "
                         + ", ".join(f"{o.key}={to_dict_value(o.value)}" for o in recipe.task_overrides) + ")")
     p.add_argument("--config", help="TOML file with [ppo], [run] and [task] tables (over the recipe, under flags)")
+    from warpcatch.assets.robots import add_robot_argument
+
+    add_robot_argument(p, "the robot to train for (the task's robot setting; the frozen modules' defaults are its "
+                          "shipped ones, checkpoints/NAME)")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -285,6 +289,11 @@ def resolve_training(recipe: PPORecipe, args) -> Training:
     run = resolve(RunConfig, base=recipe.run, layers=[(f"{src}[run]", doc.get("run")),
                                                       flag_layer(args, RunConfig, RUN_FLAGS, prefix="run")])
     flags = parse_assignments(getattr(args, "task", []), "--task")
+    if getattr(args, "robot", None):  # --robot NAME is --task robot=NAME, checked now (one line)
+        from warpcatch.assets.robots import resolve_robot
+
+        resolve_robot(args.robot)
+        flags["robot"] = args.robot
     cls = config_class(recipe.task)
     task_cfg = resolve(cls, base=from_dict(cls, recipe.task_options(), source=f"recipe {recipe.task!r}"),
                        layers=[(f"{src}[task]", doc.get("task")), (lambda k: f"--task {k}=", flags)])

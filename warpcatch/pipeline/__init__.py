@@ -187,6 +187,9 @@ STAGES: tuple[Stage, ...] = (
 )
 STAGE_NAMES = tuple(s.name for s in STAGES)
 # the commands that take --ray (their results equal the local run's: tests/test_ray.py)
+# the commands that simulate the robot, given the run's --robot (data quality and the policies'
+# evaluations take it from the reaching policy they are given)
+ROBOT_COMMANDS = {("train", "reach"), ("train", "grasp"), ("train", "gate"), ("eval", "table1")}
 RAY_COMMANDS = {("data", "flights"), ("data", "quality"), ("train", "reach"), ("train", "grasp"),
                 ("train", "gate"), ("eval", "table1")}
 
@@ -220,6 +223,18 @@ def code_hash(root: Path | None = None) -> str:
     for rel, p in code_files(root):
         h.update(rel.encode())
         h.update(sha256_file(p).encode())
+    return h.hexdigest()
+
+
+def robot_files_hash(robot: str) -> str:
+    """One hash of the files in a robot's folder (its spec, URDF and meshes)."""
+    from warpcatch.assets.robots import resolve_robot
+
+    h = hashlib.sha256()
+    folder = resolve_robot(robot).folder
+    for f in _tree_files(folder):
+        h.update(str(f.relative_to(folder)).encode())
+        h.update(sha256_file(f).encode())
     return h.hexdigest()
 
 
@@ -339,7 +354,7 @@ class Pipeline:
     """The stages of one run folder, for one budget and recipe (module docstring)."""
 
     def __init__(self, run, budget: str = "full", recipe: str = "ours", only=None, echo=print,
-                 ray: str | None = None):
+                 ray: str | None = None, robot: str | None = None):
         if budget not in BUDGETS:
             raise WarpcatchError(f"--budget {budget!r}: expected one of {', '.join(BUDGETS)}")
         if recipe not in RECIPE_VARIANTS:
@@ -348,6 +363,12 @@ class Pipeline:
         if any(c in str(self.run) for c in '"\\\n'):  # the path goes into TOML strings of --task flags
             raise WarpcatchError(f"--out {run}: the run folder's path may not hold quotes, backslashes or newlines")
         self.budget, self.recipe = budget, recipe
+        # the robot (None: the default; a --robot value): an input of the stages that simulate it
+        self.robot = robot or None
+        if self.robot:
+            from warpcatch.assets.robots import resolve_robot
+
+            resolve_robot(self.robot)  # one line, before anything starts
         self.ray = ray  # where the stages that can run on Ray run; not an input (the same results)
         self.echo = echo
         self.stages = [s for s in STAGES if only is None or s.name in only]
@@ -356,7 +377,10 @@ class Pipeline:
 
     # what a stage would run, and its inputs
     def commands(self, stage: Stage) -> list[list[str]]:
-        return stage.commands(BUDGETS[self.budget][stage.name], self.recipe)
+        cmds = stage.commands(BUDGETS[self.budget][stage.name], self.recipe)
+        if self.robot:
+            cmds = [[*c, "--robot", self.robot] if tuple(c[:2]) in ROBOT_COMMANDS else c for c in cmds]
+        return cmds
 
     def concrete(self, argv: list[str]) -> list[str]:
         """``argv`` with the run's folder, and ``--ray`` where the command takes it (the data
@@ -373,8 +397,11 @@ class Pipeline:
         for dep in stage.needs:
             doc = _read_json(self.run / dep / STAGE_FILE)
             upstream[dep] = None if doc is None else doc.get("outputs")
-        return {"stage": stage.name, "pipeline_version": PIPELINE_VERSION, "budget": self.budget,
-                "recipe": self.recipe, "commands": self.commands(stage), **self._code, "upstream": upstream}
+        out = {"stage": stage.name, "pipeline_version": PIPELINE_VERSION, "budget": self.budget,
+               "recipe": self.recipe, "commands": self.commands(stage), **self._code, "upstream": upstream}
+        if self.robot and any("--robot" in c for c in out["commands"]):
+            out["robot"] = robot_files_hash(self.robot)  # a robot outside robots/ (the code hash covers those)
+        return out
 
     def state(self, stage: Stage) -> str:
         """done (skippable), partial (started, not finished, same inputs), stale, or new."""
@@ -432,7 +459,7 @@ class Pipeline:
                                      f"snapshot {self.code_root}")
 
             run_doc = {"format": "warpcatch-train-all", "version": PIPELINE_VERSION, "budget": self.budget,
-                       "recipe": self.recipe, "stages": [s.name for s in self.stages], "started": _now(),
+                       "recipe": self.recipe, **({"robot": self.robot} if self.robot else {}), "stages": [s.name for s in self.stages], "started": _now(),
                        "commit": commit, "code": snap,
                        "command": " ".join(["warpcatch", *map(shlex.quote, sys.argv[1:])]) if sys.argv else None}
             if kept is not None:  # the run's start stays on record; this call is one of its resumes
@@ -481,7 +508,7 @@ class Pipeline:
         snap = self.run / "code"
         if not doc or not doc.get("code") or not snap.is_dir() or code_hash(snap) != doc["code"]:
             return None
-        if (doc.get("budget"), doc.get("recipe")) != (self.budget, self.recipe):
+        if (doc.get("budget"), doc.get("recipe"), doc.get("robot")) != (self.budget, self.recipe, self.robot):
             return None  # another run's settings: built afresh from the repository
         return doc if any(_read_json(self.run / s.name / INPUTS_FILE) is not None
                           and _read_json(self.run / s.name / STAGE_FILE) is None for s in self.stages) else None
@@ -557,6 +584,9 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--stages", default=None, metavar="A,B",
                    help=f"only these stages, in order (default all: {','.join(STAGE_NAMES)}); their inputs must exist")
     p.add_argument("--dry-run", action="store_true", help="print each stage's state and commands, run nothing")
+    from warpcatch.assets.robots import add_robot_argument
+
+    add_robot_argument(p, "the robot to train the system for (its outputs ship to checkpoints/NAME)")
     from warpcatch.ray_pool import add_ray_argument
 
     add_ray_argument(p, "data stages, the PPO stages' environment shards and Table I's cells (not an input of "
@@ -578,7 +608,8 @@ def train_main(args) -> int:
 
     run = Path(args.out)
     refuse_shipped(run, "--out: the run folder")  # the dry run too
-    pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(args.stages), ray=args.ray)
+    pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(args.stages), ray=args.ray,
+                    robot=args.robot)
     if args.dry_run:
         for s in pipe.stages:
             print(f"{s.name}: {pipe.state(s)}" if run.exists() else f"{s.name}: new")
@@ -614,6 +645,8 @@ def _resume_from_snapshot(pipe: Pipeline, kept: dict, args) -> int:
     argv = ["train", "all", "--out", str(pipe.run), "--budget", pipe.budget, "--recipe", pipe.recipe, "--resume"]
     if args.stages:
         argv += ["--stages", args.stages]
+    if pipe.robot:
+        argv += ["--robot", pipe.robot]
     if args.ray:
         argv += ["--ray", args.ray]
     env = {**os.environ, "PYTHONPATH": str(snap), "PYTHONUNBUFFERED": "1"}

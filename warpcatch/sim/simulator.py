@@ -151,6 +151,9 @@ class Simulator:
         self.scene = scene or build_scene(cfg.objects, robot=cfg.robot, object_contacts=cfg.object_contacts,
                                           config=cfg.scene)
         sc = self.scene
+        if sc.config.robot and len(sc.arm_joints) != K.NARM:
+            raise WarpcatchError(f"{sc.config.spec}: the robot's arm has {len(sc.arm_joints)} joints; the simulator's "
+                                 f"kernels are written for {K.NARM} (warpcatch.sim.state_kernels.NARM; docs/robots.md)")
         self.mjm = sc.mjm
         self.nworld = n = int(cfg.nworld)
         self.device = wp.get_device(cfg.device)

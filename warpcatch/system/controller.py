@@ -122,7 +122,7 @@ from warpcatch.tasks.reach import (
     servo_reach_action,
 )
 
-SR_DIM, SG_DIM = 19, 39
+SR_DIM = 19  # S_r (reach_observation with its rotation matrix); S_g's width is the hand's (catch_obs_dim)
 
 
 def dls_joint_velocity(jac, twist, damping: float, q=None, posture=None, nullspace_gain: float = 0.0) -> np.ndarray:
@@ -346,11 +346,19 @@ class CatchingSystem:
             gate = None if gate is None else NumpyActor.wrap(gate)
         self.reach, self.quality, self.predictor, self.grasp, self.gate = reach, quality, predictor, grasp, gate
         self.dt = float(dt)
+        from warpcatch.system.targets import check_robot, policy_robot
+
+        # the robot: the one the reaching policy was trained for (the others must agree)
+        self.robot = policy_robot(reach)
+        for pol in (grasp, gate):
+            if pol is not None and hasattr(pol, "extra"):
+                check_robot(pol, self.robot)
         if scene is None:
+            from warpcatch.assets.robots import robot_scene_config
             from warpcatch.assets.scene import build_scene
             from warpcatch.tasks.reach import TRAINING_OBJECTS
 
-            scene = build_scene(TRAINING_OBJECTS, object_contacts=True)
+            scene = build_scene(TRAINING_OBJECTS, object_contacts=True, config=robot_scene_config(self.robot))
         self.scene = sc = scene
         self.kin = ArmKinematics(sc)
         self.fk = PalmKinematics(self.kin).fk
@@ -416,9 +424,13 @@ class CatchingSystem:
             raise WarpcatchError(f"CatchingSystem: the gate's gate_prior must be one of {GATE_PRIORS}, "
                                  f"not {self.gate_prior!r}")
         want = (getattr(gate, "extra", None) or {}).get("obs_dim") if mode == "gate" else None
-        if want is not None and int(want) != gate_obs_dim(self.gate_prior):
+        from warpcatch.tasks.catch import catch_obs_dim
+
+        self.nhand = len(sc.hand_act)
+        self.sg_dim = catch_obs_dim(self.nhand)
+        if want is not None and int(want) != gate_obs_dim(self.gate_prior, self.sg_dim):
             raise WarpcatchError(f"CatchingSystem: the gate takes {want} observations, its config (gate_prior "
-                                 f"{self.gate_prior!r}) gives {gate_obs_dim(self.gate_prior)}")
+                                 f"{self.gate_prior!r}) gives {gate_obs_dim(self.gate_prior, self.sg_dim)}")
         region = {}
         if catch_region == "reach":
             region = targets_catch_region(self.shoulder, rcfg, ecfg)
@@ -470,22 +482,24 @@ class CatchingSystem:
     # ------------------------------------------------------------------------------------
     @classmethod
     def from_checkpoints(cls, reach=None, quality=None, predictor=None, grasp=None, gate=None, *,
-                         mode: str | None = None, quality_dtype: str = "float32", **kwargs) -> CatchingSystem:
-        """From checkpoint paths (None: the shipped ``checkpoints/<module>``; the gate is
-        loaded only for ``mode="gate"``, the default when a gate path is given)."""
+                         mode: str | None = None, quality_dtype: str = "float32", robot: str | None = None,
+                         **kwargs) -> CatchingSystem:
+        """From checkpoint paths (None: the shipped ``checkpoints/<module>``, or ``robot``'s:
+        :func:`warpcatch.paths.shipped_checkpoint`; the gate is loaded only for ``mode="gate"``,
+        the default when a gate path is given)."""
         from warpcatch.errors import fail
         from warpcatch.paths import shipped_checkpoint
         from warpcatch.policies import load_policy
         from warpcatch.system.targets import load_modules
 
         mode = mode or ("gate" if gate is not None else "switch")
-        r, q, p = load_modules(reach, quality, predictor, quality_dtype)
-        g = load_policy(grasp or shipped_checkpoint("grasp"))
+        r, q, p = load_modules(reach, quality, predictor, quality_dtype, robot=robot)
+        g = load_policy(grasp or shipped_checkpoint("grasp", robot))
         if g.extra.get("task") != "catch":
             raise fail(g.path, "not a grasping policy (trained on the catching task)")
         gt = None
         if mode == "gate":
-            gt = load_policy(gate or shipped_checkpoint("gate"))
+            gt = load_policy(gate or shipped_checkpoint("gate", robot))
             if gt.extra.get("task") != "gate":
                 raise fail(gt.path, "not a gating policy (trained on the gate task)")
         return cls(r, q, p, g, gt, mode=mode, **kwargs)
@@ -777,7 +791,7 @@ class CatchingSystem:
                 sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, obj)
                 a_g = self.grasp_action(sg[after])
                 twist[after] = action_to_twist(a_g[:, :6], palm_rot[after], *self.grasp_speeds, "palm")
-                fingers[after] = self.fingers_from_action(a_g[:, 6:22])
+                fingers[after] = self.fingers_from_action(a_g[:, 6:])
             self.w_g = self.phase.astype(np.float64)
             hold = ~ready | ((self.phase == 0) & ~have)
         else:
@@ -794,15 +808,15 @@ class CatchingSystem:
             if ready.any():
                 w[ready] = gate_weight(np.asarray(self.gate(gate_obs[ready]), np.float64)[:, 0], self.prior_on[ready],
                                        self.gate_prior)
-                a_g = np.zeros((n, 22))
+                a_g = np.zeros((n, 6 + self.nhand))
                 a_g[ready] = self.grasp_action(sg[ready])
             else:
-                a_g = np.zeros((n, 22))
+                a_g = np.zeros((n, 6 + self.nhand))
             self.w_g = w
             a_r = np.concatenate([a_r6, np.tile(self.open_action, (n, 1))], axis=1)
             a = w[:, None] * a_g + (1.0 - w[:, None]) * a_r
             twist = action_to_twist(a[:, :6], palm_rot, *self.gate_speeds, "palm").astype(np.float64)
-            fingers[ready] = self.fingers_from_action(a[ready, 6:22])
+            fingers[ready] = self.fingers_from_action(a[ready, 6:])
             self.phase[ready & (w > 0.5)] = 1
         twist[hold] = 0.0
         fingers[hold] = self.hand_open
@@ -856,27 +870,29 @@ def standin_policy(obs_dim: int, act_dim: int, net_arch=(256, 256), activation: 
     return PolicyRunner(policy, np.zeros(obs_dim), np.ones(obs_dim), True, 10.0, 1e-8, {}, extra, None)
 
 
-def shipped_system(mode: str = "gate", predictor=None, **kwargs) -> tuple[CatchingSystem, list]:
+def shipped_system(mode: str = "gate", predictor=None, robot=None, **kwargs) -> tuple[CatchingSystem, list]:
     """One world with the shipped predictor (or the ``predictor`` checkpoint given, window or
     stream mode), quality network and reaching policy, and the shipped grasping / gating
-    policies, or stand-ins of their size where they are missing. Returns (system, names of
-    the stand-ins)."""
+    policies (``robot``'s: :func:`warpcatch.paths.shipped_checkpoint`), or stand-ins of their
+    size where they are missing. Returns (system, names of the stand-ins)."""
     from warpcatch.paths import shipped_checkpoint
     from warpcatch.policies import load_policy
     from warpcatch.system.targets import load_modules
+    from warpcatch.tasks.catch import catch_obs_dim, hand_joint_count
 
-    r, q, p = load_modules(predictor=predictor)
+    r, q, p = load_modules(predictor=predictor, robot=robot)
     standins = []
 
     def policy(name, obs_dim, act_dim):
         try:
-            return load_policy(shipped_checkpoint(name))
+            return load_policy(shipped_checkpoint(name, robot))
         except (WarpcatchError, OSError):
             standins.append(name)
             return standin_policy(obs_dim, act_dim)
 
-    g = policy("grasp", SG_DIM, 22)
-    gt = policy("gate", SR_DIM + SG_DIM, 1) if mode == "gate" else None
+    nhand = hand_joint_count(robot)
+    g = policy("grasp", catch_obs_dim(nhand), 6 + nhand)
+    gt = policy("gate", SR_DIM + catch_obs_dim(nhand), 1) if mode == "gate" else None
     return CatchingSystem(r, q, p, g, gt, n=1, mode=mode, **kwargs), standins
 
 

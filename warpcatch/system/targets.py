@@ -243,20 +243,42 @@ class TargetSelector:
 SYSTEM_PREDICTOR = "predictor_stream"
 
 
-def load_modules(reach=None, quality=None, predictor=None, quality_dtype: str = "float32"):
+def policy_robot(policy) -> str:
+    """The robot a policy was trained for (its task config's ``robot``; checkpoints from before
+    there was a choice: the default robot)."""
+    from warpcatch.assets.robots import DEFAULT_ROBOT
+
+    return (policy.extra.get("task_config") or {}).get("robot") or DEFAULT_ROBOT
+
+
+def check_robot(policy, robot) -> None:
+    """Refuse (one line) a policy trained for a robot other than ``robot`` (None: any)."""
+    if robot is None:
+        return
+    from warpcatch.assets.robots import robot_key
+    from warpcatch.errors import fail
+
+    theirs = policy_robot(policy)
+    if robot_key(theirs) != robot_key(robot):
+        raise fail(policy.path, f"trained for robot {theirs!r}, not {robot!r}")
+
+
+def load_modules(reach=None, quality=None, predictor=None, quality_dtype: str = "float32", robot=None):
     """The shipped (or given) reaching policy, quality network and predictor
-    (:data:`SYSTEM_PREDICTOR` by default), frozen."""
+    (:data:`SYSTEM_PREDICTOR` by default), frozen; the shipped ones of ``robot`` (a ``--robot``
+    value; None: the default robot). A reaching policy trained for another robot is refused."""
     from warpcatch.nets.predictor import Predictor
     from warpcatch.paths import shipped_checkpoint
     from warpcatch.policies import load_policy
     from warpcatch.quality import load_quality
 
-    pol = load_policy(reach or shipped_checkpoint("reach"))
-    if pol.extra.get("task") != "reach":
-        from warpcatch.errors import fail
+    from warpcatch.errors import fail
 
+    pol = load_policy(reach or shipped_checkpoint("reach", robot))
+    if pol.extra.get("task") != "reach":
         raise fail(pol.path, "not a reaching policy")
-    q = load_quality(quality or shipped_checkpoint("quality"), dtype=quality_dtype)
+    check_robot(pol, robot)
+    q = load_quality(quality or shipped_checkpoint("quality", robot), dtype=quality_dtype)
     p = Predictor.load(predictor or shipped_checkpoint(SYSTEM_PREDICTOR))
     return pol, q, p
 

@@ -73,6 +73,7 @@ import time
 import numpy as np
 
 from warpcatch import config as C
+from warpcatch.assets.robots import DEFAULT_ROBOT, robot_scene_config
 from warpcatch.configs import Config, spec
 from warpcatch.errors import WarpcatchError
 from warpcatch.geometry import quat_to_mat, relative_quat
@@ -90,7 +91,8 @@ from warpcatch.tasks.reach import (
 )
 
 FAILURES = ("none", "floor", "collision", "slip", "imbalance", "never_reached", "timeout")
-PALM_KP, FINGER_KP, THUMB_KP = slice(0, 4), slice(4, 13), slice(13, 16)  # the spec's key-point order
+# the hand's sides the success rule counts: index into the spec's key-point sides (Scene.kp_side)
+SIDES = ("palm", "finger", "thumb")
 
 
 # the approach vectors the reaching policy can be given (CatchConfig.approach, reach_approach_vector)
@@ -104,6 +106,9 @@ MAX_ACTION_LATENCY = 10  # control ticks (200 ms)
 class CatchConfig(Config):
     """The catching episode; ranges from the paper where it gives them, the rest ours."""
 
+    # the arm and hand (warpcatch.assets.robots); the frozen modules' defaults ("" below) are this
+    # robot's shipped checkpoints (warpcatch.paths.shipped_checkpoint)
+    robot: str = spec(DEFAULT_ROBOT, help="robot: name, folder or spec .toml (docs/robots.md)")
     objects: tuple = spec(TRAINING_OBJECTS, help="catalog objects, mixed over the worlds")
     throw: C.ThrowConfig = C.ThrowConfig()
     episode_time: float = spec(1.0, lo=0.1, hi=10.0, help="s after the release")
@@ -255,15 +260,17 @@ def hand_velocity_at(point, palm_pos, palm_vel, palm_angvel=None) -> np.ndarray:
 
 
 def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, grasp_radius: float,
-                   hold_speed: float, palm_pos=None, palm_angvel=None, obj_axis=None, axis_span=None):
+                   hold_speed: float, palm_pos=None, palm_angvel=None, obj_axis=None, axis_span=None, *, kp_side):
     """Per world, whether the hand holds the object now (the success rule's instant part: two
     of the hand's three sides touch it, the object within ``grasp_radius`` of the grasp centre,
     moving with the hand: its speed relative to the hand's material point where it is
     (:func:`hand_velocity_at`) below ``hold_speed``, never on the floor), and the number of
     sides touching.
 
-    ``kp_contact`` (n, 16): per key-point, whether its link touches the object (the task passes
-    the simulator's ``kp_link_contact``: anywhere on the link, not only near the key-point).
+    ``kp_contact`` (n, k): per key-point, whether its link touches the object (the task passes
+    the simulator's ``kp_link_contact``: anywhere on the link, not only near the key-point);
+    ``kp_side`` (k,): each key-point's side, an index into :data:`SIDES` (the robot spec's
+    ``side``, ``Scene.kp_side``).
     ``palm_pos``/``palm_angvel`` (n, 3): without them the palm's linear velocity alone is the
     reference, and an object held still in a turning hand would count as moving.
     "Within ``grasp_radius``": of the object's centre; or, given ``obj_axis`` (n, 3, world unit
@@ -271,7 +278,8 @@ def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, 
     object's geometry begins and ends along that axis from its centre, m), of the nearest
     point of that segment (:func:`distance_to_axis_segment`; ``CatchConfig.hold_reference``)."""
     kc = np.asarray(kp_contact) != 0
-    sides = kc[:, PALM_KP].any(1).astype(int) + kc[:, FINGER_KP].any(1) + kc[:, THUMB_KP].any(1)
+    side = np.asarray(kp_side)
+    sides = sum(kc[:, side == i].any(1).astype(int) for i in range(len(SIDES)))
     if obj_axis is None:
         dist = np.linalg.norm(np.asarray(obj_pos) - grasp_centre, axis=1)
     else:
@@ -280,6 +288,33 @@ def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, 
     ref = hand_velocity_at(obj_pos, palm_pos, palm_vel, palm_angvel if palm_pos is not None else None)
     slow = np.linalg.norm(np.asarray(obj_vel) - ref, axis=1) < hold_speed
     return (sides >= 2) & near & slow & ~np.asarray(floor, bool), sides
+
+
+def catch_obs_dim(nhand: int) -> int:
+    """S_g's width for a hand of ``nhand`` finger joints: 23 + nhand (39 for the Allegro's 16)."""
+    return 23 + int(nhand)
+
+
+def hand_joint_count(robot) -> int:
+    """The number of finger joints of ``robot`` (its spec's ``[hand]``; a ``--robot`` value)."""
+    from warpcatch.assets.robots import resolve_robot
+    from warpcatch.assets.spec import load_spec
+
+    r = resolve_robot(robot)
+    rs = load_spec(r.spec)
+    if rs.hand is None:
+        raise WarpcatchError(f"{r.spec}: the catching task needs the spec's [hand] (the fingers' joints)")
+    return len(rs.hand.joints)
+
+
+def keypoint_sides(scene) -> np.ndarray:
+    """The scene's key-point sides (index into :data:`SIDES`), refusing (one line) a robot whose
+    spec does not give every key-point a side: the success rule counts the sides that touch."""
+    side = np.asarray(scene.kp_side)
+    if len(side) == 0 or (side < 0).any():
+        raise WarpcatchError(f"{scene.config.spec}: the catching task needs side = "
+                             f"{' | '.join(repr(x) for x in SIDES)} on every [[keypoints]] (docs/robot-spec.md)")
+    return side
 
 
 def distance_to_axis_segment(point, centre, axis, span) -> np.ndarray:
@@ -294,7 +329,7 @@ def distance_to_axis_segment(point, centre, axis, span) -> np.ndarray:
 
 def soft_catch_prior(p_rel, v_obj, close_distance: float, gain: float, follow: float, max_linear_speed: float,
                      open_action, closed_action) -> np.ndarray:
-    """A scripted soft catch in the grasping policy's action space (n, 22), from S_g's quantities:
+    """A scripted soft catch in the grasping policy's action space (n, 6 + fingers), from S_g's quantities:
     ``p_rel`` the object relative to the grasp centre and ``v_obj`` its velocity, both in the palm
     frame. The hand moves towards the object (``gain`` per metre) and along with it (``follow``
     of its velocity), no rotation; the fingers close (``closed_action``) while the object is
@@ -302,7 +337,7 @@ def soft_catch_prior(p_rel, v_obj, close_distance: float, gain: float, follow: f
     state on 64 throws of the training objects: 11 % caught (docs/catch.md)."""
     p_rel = np.asarray(p_rel, np.float64)
     lin = gain * p_rel + follow * np.asarray(v_obj, np.float64)
-    a = np.zeros((len(p_rel), 22))
+    a = np.zeros((len(p_rel), 6 + np.shape(open_action)[-1]))
     a[:, :3] = lin / max_linear_speed
     near = np.linalg.norm(p_rel, axis=1) < close_distance
     a[:, 6:] = np.where(near[:, None], closed_action, open_action)
@@ -349,16 +384,24 @@ class CatchTask(BatchedTask):
     act_dim = 22
     reward_term_names = ("distance", "contact", "soft_catch", "hold", "action_rate")
 
+    def _dims(self, nhand: int) -> tuple[int, int]:
+        """(obs_dim, act_dim) for a hand of ``nhand`` finger joints: S_g and A_g."""
+        return catch_obs_dim(nhand), 6 + nhand
+
     def __init__(self, num_envs: int = 64, device: str = "cpu", seed: int = 0, config: CatchConfig = CatchConfig()):
         from warpcatch.assets.objects import load_catalog
         from warpcatch.system.targets import TargetSelector, catch_region, load_modules
 
         self.cfg = cfg = config
+        # S_g and A_g: 23 + one per finger joint, 6 + one per finger joint (39 and 22 for the Allegro)
+        self.nhand = nhand = hand_joint_count(cfg.robot)
+        self.obs_dim, self.act_dim = self._dims(nhand)
         super().__init__(num_envs, seed)
         n = self.num_envs
         self.reach, self.scorer, self.predictor = load_modules(cfg.reach_checkpoint or None,
                                                                cfg.quality_checkpoint or None,
-                                                               cfg.predictor_checkpoint or None, cfg.quality_dtype)
+                                                               cfg.predictor_checkpoint or None, cfg.quality_dtype,
+                                                               robot=cfg.robot)
         rcfg = dict(self.reach.extra.get("task_config") or {})
         self.reach_frame = rcfg.get("action_frame", "palm")
         self.reach_rotmat = bool(rcfg.get("observe_rotation_matrix", True))
@@ -368,8 +411,9 @@ class CatchTask(BatchedTask):
             nworld=n, device=device, objects=tuple(cfg.objects), object_contacts=True, seed=seed, graph=cfg.graph,
             throw=cfg.throw, nconmax=cfg.nconmax, njmax=cfg.njmax, on_overflow="reset",
             ik_nullspace_gain=float(rcfg.get("ik_nullspace_gain", 0.0)), arm_gain_scale=tuple(cfg.arm_gain_scale),
-            perturb=PerturbConfig() if cfg.perturb else None))
+            perturb=PerturbConfig() if cfg.perturb else None, scene=robot_scene_config(cfg.robot)))
         self.device = sim.device
+        self.kp_side = keypoint_sides(sim.scene)
         self.dt = sim.control_dt
         self.max_episode_steps = max(1, int(round(cfg.episode_time / self.dt)))
         self.hold_steps = max(1, int(round(cfg.hold_time / self.dt)))
@@ -596,7 +640,7 @@ class CatchTask(BatchedTask):
             twist[after] = action_to_twist(a[after, :6], self._palm_rot()[after], cfg.max_linear_speed,
                                            cfg.max_angular_speed, "palm")
             self._exec_arm = a[:, :6]
-            fingers[after] = self.fingers_from_action(a[after, 6:22])
+            fingers[after] = self.fingers_from_action(a[after, 6:])
         elif cfg.after_switch == "scripted":
             fingers[after] = self.hand_closed  # the servo moves them at their speed limit
         return twist, fingers, after
@@ -653,7 +697,8 @@ class CatchTask(BatchedTask):
             span = self.object_axis_span[self.variant]
         held, sides = hold_condition(v["kp_link_contact"], v["obj_pos"], self.grasp_centre(), v["obj_linvel"],
                                      v["palm_linvel"], self.floor, cfg.grasp_radius, cfg.hold_speed,
-                                     palm_pos=v["palm_pos"], palm_angvel=v["palm_angvel"], obj_axis=axis,
+                                     kp_side=self.kp_side, palm_pos=v["palm_pos"], palm_angvel=v["palm_angvel"],
+                                     obj_axis=axis,
                                      axis_span=span)
         self.two_sided |= sides >= 2
         self.hold_count = np.where(held, self.hold_count + 1, 0)

@@ -50,9 +50,10 @@ def gate_weight(action, switched, prior: str = "none") -> np.ndarray:
     return np.clip((a + 1.0) / 2.0, 0.0, 1.0)
 
 
-def gate_obs_dim(prior: str = "none") -> int:
-    """The gating network's observation width: S_r (19) ++ S_g (39), plus s with the switch prior."""
-    return 58 + int(prior == "switch")
+def gate_obs_dim(prior: str = "none", sg_dim: int = 39) -> int:
+    """The gating network's observation width: S_r (19) ++ S_g (``sg_dim``: 39 for the Allegro hand's
+    16 finger joints), plus s with the switch prior."""
+    return 19 + int(sg_dim) + int(prior == "switch")
 
 
 def gate_observation(s_r, s_g, switched, prior: str = "none") -> np.ndarray:
@@ -92,11 +93,14 @@ class GateTask(CatchTask):
         from warpcatch.paths import shipped_checkpoint
         from warpcatch.policies import load_policy
 
-        self.grasp = load_policy(config.grasp_checkpoint or shipped_checkpoint("grasp"))
+        self.grasp = load_policy(config.grasp_checkpoint or shipped_checkpoint("grasp", config.robot))
         if self.grasp.extra.get("task") != "catch":
             raise fail(self.grasp.path, "not a grasping policy (trained on the catching task)")
+        from warpcatch.system.targets import check_robot
+
+        check_robot(self.grasp, config.robot)
         n = int(num_envs)
-        self.obs_dim = gate_obs_dim(config.gate_prior)
+        self._gate_prior = config.gate_prior
         self.w_g = np.zeros(n)
         self.prior_on = np.zeros(n, bool)  # the hand-coded switch's state s (gate_prior "switch")
         self._reach_obs = np.zeros((n, 19), np.float32)
@@ -111,6 +115,12 @@ class GateTask(CatchTask):
         # eq. 2's inputs on the device, allocated once and refilled every step
         z = lambda dt: wp.zeros(self.num_envs, dtype=dt, device=self.device)  # noqa: E731
         self._reach_in = {"target": z(wp.vec3), "v_approach": z(wp.vec3), "axis": z(wp.vec3), "has_axis": z(wp.int32)}
+
+    def _dims(self, nhand: int) -> tuple[int, int]:
+        """(obs_dim, act_dim): S_r ++ S_g (++ s), and w_g's one action."""
+        from warpcatch.tasks.catch import catch_obs_dim
+
+        return gate_obs_dim(self._gate_prior, catch_obs_dim(nhand)), 1
 
     def _reset_worlds(self, mask: np.ndarray) -> None:
         super()._reset_worlds(mask)
@@ -147,7 +157,7 @@ class GateTask(CatchTask):
         from warpcatch.tasks.reach import action_to_twist
 
         twist = action_to_twist(a[:, :6], self._palm_rot(), cfg.max_linear_speed, cfg.max_angular_speed, "palm")
-        fingers = self.fingers_from_action(a[:, 6:22])
+        fingers = self.fingers_from_action(a[:, 6:])
         switch = (self.phase == 0) & (w > 0.5)
         self.phase[switch] = 1
         self.switch_step[switch] = self._ep_length[switch]

@@ -59,6 +59,7 @@ import warp as wp
 
 from warpcatch import config as C
 from warpcatch.assets.objects import load_catalog
+from warpcatch.assets.robots import DEFAULT_ROBOT, robot_scene_config
 from warpcatch.configs import Config, spec
 from warpcatch.errors import WarpcatchError
 from warpcatch.geometry import quat_to_mat, relative_quat
@@ -81,6 +82,8 @@ class ReachConfig(Config):
     (:mod:`warpcatch.learn.recipes`).
     """
 
+    # the arm and hand (warpcatch.assets.robots: a shipped robot's name, a folder or a spec .toml)
+    robot: str = spec(DEFAULT_ROBOT, help="robot: name, folder or spec .toml (docs/robots.md)")
     objects: tuple = spec(TRAINING_OBJECTS, help="catalog objects, mixed over the worlds")
     episode_time: float = spec(1.5, lo=0.0, lo_open=True, hi=60.0, help="s; time limit -> truncation")
     max_linear_speed: float = spec(FRANKA_MAX_LINEAR_SPEED, lo=0.0, lo_open=True, hi=10.0)
@@ -364,7 +367,7 @@ class ReachTask(BatchedTask):
         self.sim = sim = Simulator(SimConfig(
             nworld=n, device=device, objects=tuple(cfg.objects), object_contacts=False, seed=seed,
             graph=cfg.graph, nconmax=cfg.nconmax, njmax=cfg.njmax, on_overflow="reset",
-            ik_nullspace_gain=cfg.ik_nullspace_gain))
+            ik_nullspace_gain=cfg.ik_nullspace_gain, scene=robot_scene_config(cfg.robot)))
         self.device = sim.device
         self.max_episode_steps = max(1, int(round(cfg.episode_time / sim.control_dt)))
         self.success_steps = int(round(cfg.success_time / sim.control_dt))
