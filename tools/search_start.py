@@ -1,9 +1,11 @@
 """Search the arm's start configuration for the best catchability ceiling (docs/catchability.md).
 
-    PYTHONPATH=. python tools/search_start.py [--throws 100] [--search-seed 0] [--final-throws 1000] [--final-seed 7]
+    PYTHONPATH=. python tools/search_start.py [--robot NAME|DIR] [--throws 100] [--search-seed 0] [--final-throws 1000]
+        [--final-seed 7]
 
 Runs :func:`warpcatch.analysis.catchability.search_start` (the mean ceiling over the training
-objects, few throws, ``--search-seed``), then evaluates the shipped start pose and the best few
+objects, few throws, ``--search-seed``) for the robot (default the Panda; ``docs/robots.md``),
+then evaluates the robot's spec start pose and the best few
 found on more throws of another seed, and prints one JSON object. Analysis only: it changes
 no file of the robot.
 """
@@ -33,19 +35,20 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=4)
     ap.add_argument("--search-seed", type=int, default=0, help="seed of the throws and of the candidates")
     ap.add_argument("--min-x", type=float, default=-float("inf"), help="m: catch points only this far in front")
+    ap.add_argument("--robot", default=None, help="robot: a shipped robot's name, a folder or a spec .toml")
     args = ap.parse_args(argv)
     log = lambda *a: print(*a, file=sys.stderr, flush=True)  # noqa: E731
     t0 = time.perf_counter()
-    model = K.CatchModel()
+    model = K.CatchModel(robot=args.robot)
     cfg = K.CatchabilityConfig(throws=args.throws, seed=args.search_seed, objects=K.TRAINING_OBJECTS,
-                               min_x=args.min_x)
+                               min_x=args.min_x, **({"robot": args.robot} if args.robot else {}))
     res = K.search_start(model, cfg, random_samples=args.random_samples, task_samples=args.task_samples,
                          screen=args.screen, task_screen=args.screen, rounds=args.rounds,
-                         seed=args.search_seed, extra=[K.shipped_start()], log=log)
+                         seed=args.search_seed, extra=[K.shipped_start(args.robot)], log=log)
     t_search = time.perf_counter() - t0
     final_cfg = dataclasses.replace(cfg, throws=args.final_throws, seed=args.final_seed)
     fl = model.flights(final_cfg, K.TRAINING_OBJECTS)
-    shipped = np.asarray(K.shipped_start())
+    shipped = np.asarray(K.shipped_start(args.robot))
     finalists = [shipped] + [q for _, q, _, _ in res["tried"][: args.finalists]]
     out = []
     for q in finalists:
@@ -57,7 +60,7 @@ def main(argv=None) -> int:
                     "final_mean": float(np.mean(list(shares.values()))), "final": shares,
                     "checks": {k: v[0].item() for k, v in checks.items()}})
         log(f"  final {out[-1]['final_mean']:.3f} (search {search}) q {out[-1]['q']}")
-    print(json_text({"min_x": args.min_x,
+    print(json_text({"robot": args.robot or "panda_allegro", "min_x": args.min_x,
                      "search_throws": args.throws, "search_seed": args.search_seed, "final_throws": args.final_throws,
                      "final_seed": args.final_seed, "evaluated": len(res["tried"]),
                      "random_feasible": res["random_feasible"], "task_feasible": res["task_feasible"],

@@ -351,7 +351,7 @@ class CatchingSystem:
         # the robot: the one the reaching policy was trained for (the others must agree)
         self.robot = policy_robot(reach)
         for pol in (grasp, gate):
-            if pol is not None and hasattr(pol, "extra"):
+            if pol is not None and getattr(pol, "extra", None):
                 check_robot(pol, self.robot)
         if scene is None:
             from warpcatch.assets.robots import robot_scene_config

@@ -248,7 +248,8 @@ def policy_robot(policy) -> str:
     there was a choice: the default robot)."""
     from warpcatch.assets.robots import DEFAULT_ROBOT
 
-    return (policy.extra.get("task_config") or {}).get("robot") or DEFAULT_ROBOT
+    extra = getattr(policy, "extra", None) or {}  # a plain callable (tests, stand-ins): the default
+    return (extra.get("task_config") or {}).get("robot") or DEFAULT_ROBOT
 
 
 def check_robot(policy, robot) -> None:
@@ -260,7 +261,7 @@ def check_robot(policy, robot) -> None:
 
     theirs = policy_robot(policy)
     if robot_key(theirs) != robot_key(robot):
-        raise fail(policy.path, f"trained for robot {theirs!r}, not {robot!r}")
+        raise fail(getattr(policy, "path", None), f"trained for robot {theirs!r}, not {robot!r}")
 
 
 def load_modules(reach=None, quality=None, predictor=None, quality_dtype: str = "float32", robot=None):
