@@ -197,3 +197,17 @@ def test_assemble_refuses_a_name_both_use_and_leaves_nothing(tmp_path):
     with pytest.raises(WarpcatchError, match="is also the arm's"):
         assemble_urdf(arm, arm, "flange", out)
     assert not out.exists() and not (tmp_path / "o_meshes").exists()
+
+
+def test_naming_the_default_robot_changes_nothing():
+    """``--robot panda_allegro`` is the default robot: the same episodes, step for step."""
+    from warpcatch.tasks.registry import make_task
+
+    out = []
+    for kw in ({}, {"robot": str(ROBOTS_DIR / "panda_allegro")}):
+        task = make_task("catch", 4, seed=5, after_switch="scripted", switch_time=(0.15, 0.15), **kw)
+        obs = [task.reset(seed=5)]
+        for _ in range(40):
+            obs.append(task.step(np.zeros((4, task.act_dim), np.float32)).obs)
+        out.append(np.stack(obs))
+    np.testing.assert_array_equal(out[0], out[1])
