@@ -689,3 +689,30 @@ def test_arm_gain_scale_draws_each_episodes_servo_gains():
     finally:
         task.close()
         plain.close()
+
+
+def test_touch_sides_against_a_loop():
+    from warpcatch.tasks.catch import touch_sides
+
+    rng = np.random.default_rng(0)
+    kc = rng.uniform(size=(50, 16)) < 0.1
+    got = touch_sides(kc, PANDA_SIDES)
+    want = [[float(any(kc[w, i] for i in range(16) if PANDA_SIDES[i] == s)) for s in range(3)] for w in range(50)]
+    np.testing.assert_array_equal(got, want)
+
+
+def test_the_touch_observation_is_the_simulators_key_point_contacts():
+    """observe_touch: S_g 42 wide, its last 3 the sides whose key-point links touch the object."""
+    from warpcatch.tasks.catch import touch_sides
+    from warpcatch.tasks.registry import make_task
+
+    task = make_task("catch", 4, seed=2, after_switch="scripted", switch_time=(0.15, 0.15), observe_touch=True)
+    obs = task.reset(seed=2)
+    assert task.obs_dim == obs.shape[1] == 42
+    seen = 0
+    for _ in range(60):
+        obs = task.step(np.zeros((4, task.act_dim), np.float32)).obs
+        want = touch_sides(task.sim.views["kp_link_contact"], task.kp_side)
+        np.testing.assert_array_equal(obs[:, -3:], want)
+        seen += int(want.any())
+    assert seen, "no throw touched the hand: the test saw nothing"

@@ -770,3 +770,28 @@ def test_a_broken_joint_reading_is_an_error_and_a_bad_clock_too(scene):
             s.act(args["arm_q"], args["arm_qd"], args["finger_q"], 0.0)
     with pytest.raises(WarpcatchError, match="non-finite time"):
         s.observe_object(np.zeros((1, 3)), np.array([[1.0, 0, 0, 0]]), np.nan)
+
+
+def test_policies_that_sense_touch_get_the_hands_touching_sides_and_need_them(scene):
+    """CatchConfig.observe_touch: S_g ends with the 3 sides touching (palm, fingers, thumb), from
+    the key-point contacts the robot gives act(); without them act() refuses in one line."""
+    reach = Linear(19, 6, 1, bias=0.3)
+    grasp = Linear(42, 22, 2, bias=0.2)
+    grasp.extra = {"task_config": {"observe_touch": True}}
+    s = CatchingSystem(reach, closest_scorer, Ballistic(), grasp, None, n=1, mode="switch", scene=scene,
+                       catch_region="all", switch_time=10.0)  # the switch at once: S_g goes to the policy
+    assert s.needs_touch and s.sg_dim == 42
+    q, qd, fq = start(s)
+    quat = np.tile([1.0, 0.0, 0.0, 0.0], (1, 1))
+    touch = np.zeros((1, 16))
+    touch[0, [2, 14]] = 1  # a palm key-point and a thumb one
+    for i in range(8):
+        for k in (2 * i, 2 * i + 1):
+            s.observe_object(flight(1, k * DT), quat, np.full(1, k * DT))
+        if i == 0:
+            with pytest.raises(WarpcatchError, match="trained to sense touch"):
+                s.act(q, qd, fq, np.full(1, (2 * i + 1) * DT))
+        s.act(q, qd, fq, np.full(1, (2 * i + 1) * DT), touch=touch)
+    assert grasp.seen, "the grasping policy never acted"
+    assert grasp.seen[-1].shape[1] == 42
+    np.testing.assert_array_equal(grasp.seen[-1][0, -3:], [1.0, 0.0, 1.0])

@@ -198,7 +198,11 @@ class RobotLoop:
             # the tick: the newest measurements in (the pose now, as the training simulator's
             # samples end each 10 ms), the references out
             measure()
-            out = system.act(d.qpos[sc.arm_qpos][None], d.qvel[sc.arm_dof][None], d.qpos[sc.hand_qpos][None], t)
+            # the hand's touch sensing (only for policies trained with it): the key-point links'
+            # contacts with the object now
+            touch = self._contacts()[0][None] if system.needs_touch else None
+            out = system.act(d.qpos[sc.arm_qpos][None], d.qvel[sc.arm_dof][None], d.qpos[sc.hand_qpos][None], t,
+                             touch=touch)
             if switch_tick < 0 and out["phase"][0]:
                 switch_tick = tick
             peak_v = max(peak_v, float(np.max(np.abs(out["arm_qd_target"]) / system.vel_limit)))

@@ -427,7 +427,9 @@ class CatchingSystem:
         from warpcatch.tasks.catch import catch_obs_dim
 
         self.nhand = len(sc.hand_act)
-        self.sg_dim = catch_obs_dim(self.nhand)
+        # whether the policies sense touch (CatchConfig.observe_touch): act() then needs ``touch``
+        self.needs_touch = bool(_task_config(grasp).get("observe_touch", False))
+        self.sg_dim = catch_obs_dim(self.nhand, self.needs_touch)
         if want is not None and int(want) != gate_obs_dim(self.gate_prior, self.sg_dim):
             raise WarpcatchError(f"CatchingSystem: the gate takes {want} observations, its config (gate_prior "
                                  f"{self.gate_prior!r}) gives {gate_obs_dim(self.gate_prior, self.sg_dim)}")
@@ -623,8 +625,10 @@ class CatchingSystem:
         return {"pos": p[:, 2], "quat": hs["quat"][:, -1], "linvel": v}
 
     # ------------------------------------------------------------------------------------
-    def grasp_observation(self, palm_pos, palm_rot, palm_quat, palm_linvel, finger_q, obj: dict) -> np.ndarray:
-        """S_g (39, :meth:`CatchTask.grasp_observation`'s layout) with the phase flag 1."""
+    def grasp_observation(self, palm_pos, palm_rot, palm_quat, palm_linvel, finger_q, obj: dict,
+                          touch_sides=None) -> np.ndarray:
+        """S_g (:meth:`CatchTask.grasp_observation`'s layout: 39 for the Allegro) with the phase flag
+        1, then ``touch_sides`` (n, 3) when the policies sense touch."""
         rt = np.transpose(palm_rot, (0, 2, 1))
         q_rel = relative_quat(palm_quat, obj["quat"])
         parts = [np.einsum("nij,nj->ni", rt, obj["pos"] - palm_pos), q_rel, quat_to_mat(q_rel).reshape(-1, 9),
@@ -632,6 +636,8 @@ class CatchingSystem:
                  2.0 * (np.asarray(finger_q, np.float64) - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo,
                                                                                       1e-6) - 1.0,
                  np.ones((self.n, 1))]
+        if self.needs_touch:
+            parts.append(np.asarray(touch_sides, np.float64))
         return np.clip(np.concatenate(parts, axis=1).astype(np.float32), -5.0, 5.0)
 
     def grasp_action(self, sg) -> np.ndarray:
@@ -717,9 +723,12 @@ class CatchingSystem:
         self.finger_on = ~np.asarray(hold, bool)
         return {"finger_q_target": end, "finger_qd_target": (end - start) / self.dt, "finger_q_ref": start}
 
-    def act(self, arm_q, arm_qd, finger_q, t=None) -> dict:
+    def act(self, arm_q, arm_qd, finger_q, t=None, touch=None) -> dict:
         """One 50 Hz tick (module docstring): arm_q, arm_qd (n, 7), finger_q (n, 16), t (n,)
-        or a scalar (s, the measurements' clock; None: the newest measurement's time).
+        or a scalar (s, the measurements' clock; None: the newest measurement's time); ``touch``
+        (n, k) bool: per key-point of the spec, whether its link touches the object now
+        (fingertip or joint-torque sensing), needed by (only by) policies trained to sense it
+        (``CatchConfig.observe_touch``; :attr:`needs_touch`).
 
         Returns the references a robot follows (module docstring, "What a robot does with the
         outputs"): arm_q_ref, arm_qd_ref (n, 7: the arm reference at this tick's start),
@@ -736,6 +745,15 @@ class CatchingSystem:
         q = self._per_world(arm_q, self.kin.narm)
         qd = self._per_world(arm_qd, self.kin.narm)
         fq = self._per_world(finger_q, len(self.hand_lo))
+        sides = None
+        if self.needs_touch:
+            from warpcatch.tasks.catch import touch_sides
+
+            if touch is None:
+                raise WarpcatchError("CatchingSystem.act: the grasping policy was trained to sense touch "
+                                     "(observe_touch): give touch, (n, k) per key-point contact")
+            sides = touch_sides(np.asarray(self._per_world(touch, len(self.scene.kp_side))) > 0.5,
+                                self.scene.kp_side)
         for name, x in (("arm_q", q), ("arm_qd", qd), ("finger_q", fq)):
             if not np.isfinite(x).all():  # no command may come from a broken joint reading
                 bad = np.flatnonzero(~np.isfinite(x).all(axis=1)).tolist()
@@ -788,14 +806,14 @@ class CatchingSystem:
             twist = action_to_twist(a_r6, palm_rot, *self.reach_speeds, self.reach_frame).astype(np.float64)
             after = (self.phase == 1) & ready
             if after.any():
-                sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, obj)
+                sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, obj, sides)
                 a_g = self.grasp_action(sg[after])
                 twist[after] = action_to_twist(a_g[:, :6], palm_rot[after], *self.grasp_speeds, "palm")
                 fingers[after] = self.fingers_from_action(a_g[:, 6:])
             self.w_g = self.phase.astype(np.float64)
             hold = ~ready | ((self.phase == 0) & ~have)
         else:
-            sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, obj)
+            sg = self.grasp_observation(palm_pos, palm_rot, palm_quat, palm_linvel, fq, obj, sides)
             # S_r of this tick's hand pose against the newest target (the gate task observes S_r
             # after each step for the hand pose then)
             self.prev_sr = np.where(ready[:, None], sr, self.prev_sr)

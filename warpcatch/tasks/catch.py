@@ -219,6 +219,11 @@ class CatchConfig(Config):
     # uniformly from [low, high] while the feed-forward assumes the spec's (SimConfig.arm_gain_scale)
     arm_gain_scale: tuple[float, float] = spec((1.0, 1.0), lo=0.1, hi=10.0,
                                                help="(low, high): each episode's arm servo gain factor")
+    # What the grasping policy senses (ours; issue 30's first lever, off by default): S_g also holds
+    # which of the hand's three sides (palm, fingers, thumb: the spec's key-point sides) touch the
+    # object, 3 floats of 0/1 after the phase flag (the simulator's kp_link_contact; on a robot,
+    # fingertip or joint-torque sensing: CatchingSystem.act's ``touch``)
+    observe_touch: bool = spec(False, help="S_g also gets the 3 sides of the hand touching the object (ours)")
     nconmax: int = spec(48, lo=1, hi=10_000)
     njmax: int = spec(160, lo=1, hi=100_000)
     graph: bool = True
@@ -290,9 +295,18 @@ def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, 
     return (sides >= 2) & near & slow & ~np.asarray(floor, bool), sides
 
 
-def catch_obs_dim(nhand: int) -> int:
-    """S_g's width for a hand of ``nhand`` finger joints: 23 + nhand (39 for the Allegro's 16)."""
-    return 23 + int(nhand)
+def catch_obs_dim(nhand: int, touch: bool = False) -> int:
+    """S_g's width for a hand of ``nhand`` finger joints: 23 + nhand (39 for the Allegro's 16),
+    and 3 more with the touch sides (``CatchConfig.observe_touch``)."""
+    return 23 + int(nhand) + 3 * bool(touch)
+
+
+def touch_sides(kp_contact, kp_side) -> np.ndarray:
+    """(n, 3) float 0/1: whether any key-point (link) of each of the hand's sides (:data:`SIDES`)
+    touches the object; ``kp_contact`` (n, k), ``kp_side`` (k,) as :func:`hold_condition`'s."""
+    kc = np.asarray(kp_contact) != 0
+    side = np.asarray(kp_side)
+    return np.stack([kc[:, side == i].any(1) for i in range(len(SIDES))], axis=1).astype(np.float64)
 
 
 def hand_joint_count(robot) -> int:
@@ -386,7 +400,7 @@ class CatchTask(BatchedTask):
 
     def _dims(self, nhand: int) -> tuple[int, int]:
         """(obs_dim, act_dim) for a hand of ``nhand`` finger joints: S_g and A_g."""
-        return catch_obs_dim(nhand), 6 + nhand
+        return catch_obs_dim(nhand, self.cfg.observe_touch), 6 + nhand
 
     def __init__(self, num_envs: int = 64, device: str = "cpu", seed: int = 0, config: CatchConfig = CatchConfig()):
         from warpcatch.assets.objects import load_catalog
@@ -558,6 +572,8 @@ class CatchTask(BatchedTask):
                  np.einsum("nij,nj->ni", rt, o["linvel"]), np.einsum("nij,nj->ni", rt, v["palm_linvel"]),
                  2.0 * (v["finger_q"] - self.hand_lo) / np.maximum(self.hand_hi - self.hand_lo, 1e-6) - 1.0,
                  np.asarray(phase, np.float64)[:, None]]
+        if self.cfg.observe_touch:
+            parts.append(touch_sides(v["kp_link_contact"], self.kp_side))
         return np.clip(np.concatenate(parts, axis=1).astype(np.float32), -5.0, 5.0)
 
     def _observe(self) -> np.ndarray:

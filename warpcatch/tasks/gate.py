@@ -108,8 +108,8 @@ class GateTask(CatchTask):
         # the grasping policy acts as it was trained: with its prior, if it had one
         gcfg = self.grasp.extra.get("task_config") or {}
         prior = prior_settings(gcfg)
-        if prior:
-            config = dataclasses.replace(config, **prior)
+        # ... and sensing what it was trained to sense (S_g is its input, and part of the gate's)
+        config = dataclasses.replace(config, observe_touch=bool(gcfg.get("observe_touch", False)), **prior)
         super().__init__(num_envs, device, seed, config)
         self.reach_buf = RewardBuffers(self.num_envs, self.device)
         # eq. 2's inputs on the device, allocated once and refilled every step
@@ -120,7 +120,7 @@ class GateTask(CatchTask):
         """(obs_dim, act_dim): S_r ++ S_g (++ s), and w_g's one action."""
         from warpcatch.tasks.catch import catch_obs_dim
 
-        return gate_obs_dim(self._gate_prior, catch_obs_dim(nhand)), 1
+        return gate_obs_dim(self._gate_prior, catch_obs_dim(nhand, self.cfg.observe_touch)), 1
 
     def _reset_worlds(self, mask: np.ndarray) -> None:
         super()._reset_worlds(mask)
