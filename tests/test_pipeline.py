@@ -201,3 +201,46 @@ def test_the_paper_recipe_is_the_task_defaults():
     cfg = config_class("gate")()
     assert cfg.grasp_prior == "none" and cfg.gate_prior == "none" and cfg.soft_catch == "paper"
     assert cfg.reach_servo_gain == 0.0 and cfg.hold_reward == 0.0 and cfg.approach == "paper"
+
+
+def test_shipping_a_run_copies_each_module_with_its_lineage(killed_and_resumed, tmp_path):
+    """tools/ship_run.py: every module of the finished smoke run, its manifest naming the run and
+    stage, the gate's with the run's Table I; the resume state stays behind."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ship_run", Path(__file__).resolve().parents[1] / "tools" /
+                                                  "ship_run.py")
+    ship_run = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ship_run)
+    run = killed_and_resumed["run"]
+    dest = tmp_path / "checkpoints"
+    dest.mkdir()
+    (dest / "grasp").mkdir()
+    (dest / "grasp" / "old.txt").write_text("the module before")
+    ship_run.ship(run, checkpoints=dest)
+    assert sorted(p.name for p in dest.iterdir()) == ["gate", "grasp", "predictor_stream", "quality", "reach"]
+    assert not (dest / "grasp" / "old.txt").exists() and not (dest / "reach" / "last.pt").exists()
+    for folder, manifest in (("reach", "model.json"), ("predictor_stream", "predictor.json")):
+        m = json.loads((dest / folder / manifest).read_text())
+        assert m["train_all"]["run"] == run.name and m["train_all"]["budget"] == "smoke"
+        assert m["train_all"]["stage_inputs_hash"] == json.loads((run / folder.split("_")[0] / P.STAGE_FILE)
+                                                                 .read_text())["inputs_hash"]
+    t1 = json.loads((run / "table1" / "out" / "table1.json").read_text())
+    gate = json.loads((dest / "gate" / "model.json").read_text())
+    assert gate["evaluation_table1"]["mean_success_percent"]["integrated"] == t1["table"]["integrated"]["avg"]
+    from warpcatch.policies import load_policy
+
+    load_policy(dest / "grasp")  # what was shipped loads
+
+
+def test_an_unfinished_run_is_not_shipped(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ship_run", Path(__file__).resolve().parents[1] / "tools" /
+                                                  "ship_run.py")
+    ship_run = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ship_run)
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / P.RUN_FILE).write_text(json.dumps({"format": "warpcatch-train-all"}))
+    with pytest.raises(SystemExit, match="not done: flights"):
+        ship_run.ship(tmp_path / "r", checkpoints=tmp_path / "c")
