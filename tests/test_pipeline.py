@@ -203,6 +203,20 @@ def test_the_paper_recipe_is_the_task_defaults():
     assert cfg.reach_servo_gain == 0.0 and cfg.hold_reward == 0.0 and cfg.approach == "paper"
 
 
+def test_the_candidate_recipe_is_ours_plus_robustness_and_touch():
+    """--recipe candidate: our recipe unchanged, plus the robustness and touch settings on trial."""
+    from warpcatch.learn.recipes import get_recipe
+
+    assert get_recipe("reach", "candidate") == get_recipe("reach")
+    for name in ("grasp", "gate"):
+        ours, cand = get_recipe(name), get_recipe(name, "candidate")
+        assert cand.ppo == ours.ppo and cand.run == ours.run
+        assert cand.task_overrides[:len(ours.task_overrides)] == ours.task_overrides
+        extra = cand.task_options()
+        assert extra["action_latency"] == (0, 2) and extra["arm_gain_scale"] == (0.7, 1.3)
+        assert extra["observe_touch"] is True
+
+
 def test_shipping_a_run_copies_each_module_with_its_lineage(killed_and_resumed, tmp_path):
     """tools/ship_run.py: every module of the finished smoke run, its manifest naming the run and
     stage, the gate's with the run's Table I; the resume state stays behind."""

@@ -233,7 +233,35 @@ PAPER_RECIPES: dict[str, PPORecipe] = {
                                 notes="the paper's gating network: w_g = (a + 1) / 2 from scratch, "
                                       "R = w_r R_r + w_g R_g"),
 }
-VARIANTS = {"ours": RECIPES, "paper": PAPER_RECIPES}
+# --- the candidate for the next shipped recipe (``--recipe candidate``) -------------------------
+# ours plus what the open issues ask of the policies, none of it measured in a full run yet: the
+# shipped checkpoints stay ours until a `train all --recipe candidate` run beats them on Table I
+# (docs/pipeline.md, "Recipes"); then these overrides move into GRASP and GATE with their figures
+_ROBUST = (
+    Override("action_latency", (0, 2),
+             "issue 29: a robot's commands arrive 0-2 control ticks late (Catch It! trains with a one-step "
+             "delay); measured on the shipped system through its robot-facing outputs, one tick of latency costs "
+             "12.8 points (eval robot --latency-ticks 1, docs/robot.md); the goal is at most 3"),
+    Override("arm_gain_scale", (0.7, 1.3),
+             "issue 29: a real arm's servo gains are not the ones assumed (the feed-forward keeps the nominal "
+             "kv / kp): each episode's kp and kv times a factor in [0.7, 1.3]"),
+)
+_TOUCH = (
+    Override("observe_touch", True,
+             "issue 30: 301 of 522 integrated failures lost a hold (held on two sides, then dropped or slipped); "
+             "S_g gets the hand's touching sides, as fingertip or joint-torque sensing gives them"),
+)
+CANDIDATE_RECIPES: dict[str, PPORecipe] = {
+    "reach": REACH,
+    "grasp": dataclasses.replace(GRASP, task_overrides=(*GRASP.task_overrides, *_ROBUST, *_TOUCH),
+                                 notes=GRASP.notes + "; candidate: + robustness (issue 29) + touch (issue 30)"),
+    "gate": dataclasses.replace(GATE, task_overrides=(
+        *GATE.task_overrides, *_ROBUST,
+        Override("observe_touch", True, "as the grasp recipe: S_g as the grasping policy senses it (GateTask takes "
+                                        "it from the grasping policy in any case)")),
+        notes=GATE.notes + "; candidate: + robustness (issue 29), touch as the grasping policy"),
+}
+VARIANTS = {"ours": RECIPES, "paper": PAPER_RECIPES, "candidate": CANDIDATE_RECIPES}
 
 
 def get_recipe(name: str, variant: str = "ours") -> PPORecipe:
@@ -315,7 +343,8 @@ def add_train_command_arguments(p, name: str, what: str) -> None:
     add_training_flags(p, get_recipe(name))
     p.add_argument("--recipe", default="ours", choices=tuple(VARIANTS),
                    help="ours: the recipe above; paper: the paper's module as written, from the task's "
-                        "defaults (warpcatch/learn/recipes.py, PAPER_RECIPES; the flags' defaults shown are ours)")
+                        "defaults (warpcatch/learn/recipes.py, PAPER_RECIPES; the flags' defaults shown are ours); "
+                        "candidate: ours + robustness + touch, the next recipe on trial (CANDIDATE_RECIPES)")
     p.add_argument("--out", default=f"runs/{name}",
                    help=f"output folder (checkpoints, logs, curve; default runs/{name})")
     g = p.add_mutually_exclusive_group()

@@ -579,7 +579,8 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
                    help="full: the paper's sizes, the grasp stage 3x longer (about 3.5 h on 2 cores); "
                         "smoke: tiny, every stage (default full)")
     p.add_argument("--recipe", default="ours", choices=RECIPE_VARIANTS,
-                   help="ours: warpcatch/learn/recipes.py; paper: the paper's modules as written (default ours)")
+                   help="ours: warpcatch/learn/recipes.py; paper: the paper's modules as written; candidate: ours "
+                        "+ robustness (latency, servo gains) + touch, the next recipe on trial (default ours)")
     p.add_argument("--resume", action="store_true", help="continue a killed run (a stage started and not finished)")
     p.add_argument("--stages", default=None, metavar="A,B",
                    help=f"only these stages, in order (default all: {','.join(STAGE_NAMES)}); their inputs must exist")
