@@ -94,7 +94,8 @@ def test_the_second_robot_steps_holds_its_start_and_faces_the_throws():
         sim.step()
     v = sim.views
     np.testing.assert_allclose(v["arm_q"][0], sim.scene.arm_start, atol=0.05)
-    np.testing.assert_allclose(v["palm_pos"][0], [0.13, -0.51, 0.72], atol=0.03)
+    # the palm where the spec's note says the searched start pose puts it: beside the base, facing the throws
+    np.testing.assert_allclose(v["palm_pos"][0], [0.12, -0.55, 0.77], atol=0.01)
     assert v["palm_normal"][0][0] > 0.95  # towards the throws (+x)
     assert not v["robot_contact"].any()
 

@@ -19,10 +19,10 @@ Made from public files by the project's own tools, as a user would make their ow
   arm's flange, then given its sidecar spec here: the hand's joints, palm frame and key-points
   as the Panda's (the same hand), the arm's servo gains, and a start pose.
 
-The start pose (ours): the palm at the Panda start pose's palm position, normal towards the
-throws (+x), fingers up, solved by the arm's own damped least squares (ArmKinematics.solve)
-from the arm stretched up; the catchability search (``bench catchability --robot iiwa_allegro``,
-tools/search_start.py) is the way to improve it. Servo gains (ours): kp so that the data sheet
+The start pose (ours): the catchability search's best (``ARM_START``, found by
+tools/search_start.py from the first pose, the palm at the Panda start pose's palm position,
+normal towards the throws (+x), fingers up, solved by the arm's own damped least squares:
+``--solve-start`` writes that one). Servo gains (ours): kp so that the data sheet
 torque saturates at 0.15 rad of error (as the Panda's do at 0.15-0.17 rad on its big joints),
 kv critical damping at the start pose as tools/make_robot.py computes it. KUKA publishes no
 joint acceleration or jerk limits, so the spec gives none (the controller then has none).
@@ -57,8 +57,17 @@ FLANGE_Z = 0.045
 SATURATION_ERROR = 0.15  # rad: kp = torque limit / this (ours; module docstring)
 ARM_ARMATURE = [0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05]  # as the Panda's (tools/make_robot.py)
 START_PALM = (0.13, -0.51, 0.72)  # m: the Panda start pose's palm position (robots/panda_allegro)
-START_NOTE = ("palm at (0.13, -0.51, 0.72) m as the Panda's start, normal to +x (toward the throws), fingers "
-              "up: solved by ArmKinematics.solve (tools/make_iiwa_allegro.py)")
+# The start configuration (ours): the catchability search's best (tools/search_start.py --robot
+# iiwa_allegro, search seed 0, 174 candidates, 679 s; its final ceiling on 1,000 throws of seed 7,
+# training objects: 0.864 (cylinders 0.820-0.833, ball 0.977), against 0.819 for the first pose,
+# the palm at START_PALM solved by ArmKinematics.solve, which --solve-start writes instead).
+# At it the palm site is at (0.12, -0.55, 0.77) m, its normal . x = 0.991, every joint >= 0.449 rad
+# from its limits, manipulability 0.135, no self-contact (docs/robots.md)
+ARM_START = [-0.687, 1.133, 1.5617, 1.3044, 1.3256, 1.6452, -1.2254]
+START_NOTE = ("the catchability search's best start (tools/search_start.py --robot iiwa_allegro): ceiling 0.864 "
+              "on the training objects; palm site ~(0.12, -0.55, 0.77) m, normal to +x (toward the throws)")
+SOLVE_NOTE = ("palm at (0.13, -0.51, 0.72) m as the Panda's start, normal to +x (toward the throws), fingers "
+              "up: solved by ArmKinematics.solve (tools/make_iiwa_allegro.py --solve-start)")
 
 
 def source_arm() -> Path:
@@ -95,7 +104,7 @@ def hand_urdf(tmp: Path) -> Path:
     return p
 
 
-def spec_text(start, arm_kp, arm_kv, hand_kv) -> str:
+def spec_text(start, arm_kp, arm_kv, hand_kv, note=START_NOTE) -> str:
     hand_joints = [f"{f}_joint{k}" for f in MR.FINGERS for k in range(4)]
     q = lambda xs: "[" + ", ".join(f'"{x}"' for x in xs) + "]"  # noqa: E731
     out = [
@@ -108,7 +117,7 @@ def spec_text(start, arm_kp, arm_kv, hand_kv) -> str:
         "",
         "[arm]",
         f"joints = {q(ARM_JOINTS)}",
-        f"# {START_NOTE}",
+        f"# {note}",
         f"start = {MR._tl(start, lambda x: f'{x:.4f}')}",
         f"# position servo gains (N m/rad): KUKA's data sheet torques saturate at {SATURATION_ERROR} rad of error",
         f"kp = {MR._tl(arm_kp)}",
@@ -167,7 +176,7 @@ def _start_pose(urdf: Path, spec0: Path) -> np.ndarray:
     return np.round(sol.q[np.flatnonzero(ok)[np.argmax(margin[ok])]], 4)
 
 
-def build(tmp: Path) -> dict[Path, str]:
+def build(tmp: Path, solve_start: bool = False) -> dict[Path, str]:
     from warpcatch.assets.assemble import assemble_urdf
 
     arm = datasheet_arm(tmp / "arm")
@@ -180,13 +189,13 @@ def build(tmp: Path) -> dict[Path, str]:
     # a first spec (start: stretched up; nominal kv) to solve the start pose, then the real one
     spec = out.with_suffix(".toml")
     spec.write_text(spec_text([0.0] * 7, arm_kp, [1.0] * 7, [0.01] * 16))
-    start = _start_pose(out, spec)
+    start = _start_pose(out, spec) if solve_start else np.asarray(ARM_START)
     hand_joints = [f"{f}_joint{k}" for f in MR.FINGERS for k in range(4)]
     m = _inertia_diag(out, spec, {**dict(zip(ARM_JOINTS, start)),
                                   **dict(zip(hand_joints, [*MR.HAND_OPEN_FINGER * 3, *MR.HAND_OPEN_THUMB]))})
     arm_kv = [MR._sig(2 * math.sqrt(kp * (m[j] + a))) for j, kp, a in zip(ARM_JOINTS, arm_kp, ARM_ARMATURE)]
     hand_kv = [MR._sig(2 * math.sqrt(kp * (m[j] + MR.HAND_ARMATURE))) for j, kp in zip(hand_joints, hand_kp)]
-    spec.write_text(spec_text(start, arm_kp, arm_kv, hand_kv))
+    spec.write_text(spec_text(start, arm_kp, arm_kv, hand_kv, SOLVE_NOTE if solve_start else START_NOTE))
     return {p.relative_to(out.parent): p for p in sorted(out.parent.rglob("*")) if p.is_file()}
 
 
@@ -217,9 +226,11 @@ def _inertia_diag(urdf: Path, spec: Path, q_by_joint: dict) -> dict:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="fail if the shipped files differ from what this writes")
+    ap.add_argument("--solve-start", action="store_true",
+                    help="the start pose solved for the palm at the Panda's (before the catchability search)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as t:
-        files = build(Path(t))
+        files = build(Path(t), args.solve_start)
         if args.check:
             have = {p.relative_to(OUT_DIR) for p in OUT_DIR.rglob("*") if p.is_file()} if OUT_DIR.is_dir() else set()
             stale = sorted(str(r) for r, p in files.items()

@@ -273,10 +273,10 @@
     <exclude name="x_lbr_iiwa_link_5__lbr_iiwa_link_7" body1="lbr_iiwa_link_5" body2="lbr_iiwa_link_7"/>
   </contact>
   <actuator>
-    <position name="act_lbr_iiwa_joint_1" joint="lbr_iiwa_joint_1" kp="2130" kv="141" ctrllimited="true" ctrlrange="-2.96705972839 2.96705972839" forcelimited="true" forcerange="-320 320"/>
-    <position name="act_lbr_iiwa_joint_2" joint="lbr_iiwa_joint_2" kp="2130" kv="131" ctrllimited="true" ctrlrange="-2.09439510239 2.09439510239" forcelimited="true" forcerange="-320 320"/>
-    <position name="act_lbr_iiwa_joint_3" joint="lbr_iiwa_joint_3" kp="1170" kv="65.5" ctrllimited="true" ctrlrange="-2.96705972839 2.96705972839" forcelimited="true" forcerange="-176 176"/>
-    <position name="act_lbr_iiwa_joint_4" joint="lbr_iiwa_joint_4" kp="1170" kv="62.9" ctrllimited="true" ctrlrange="-2.09439510239 2.09439510239" forcelimited="true" forcerange="-176 176"/>
+    <position name="act_lbr_iiwa_joint_1" joint="lbr_iiwa_joint_1" kp="2130" kv="150" ctrllimited="true" ctrlrange="-2.96705972839 2.96705972839" forcelimited="true" forcerange="-320 320"/>
+    <position name="act_lbr_iiwa_joint_2" joint="lbr_iiwa_joint_2" kp="2130" kv="149" ctrllimited="true" ctrlrange="-2.09439510239 2.09439510239" forcelimited="true" forcerange="-320 320"/>
+    <position name="act_lbr_iiwa_joint_3" joint="lbr_iiwa_joint_3" kp="1170" kv="61.2" ctrllimited="true" ctrlrange="-2.96705972839 2.96705972839" forcelimited="true" forcerange="-176 176"/>
+    <position name="act_lbr_iiwa_joint_4" joint="lbr_iiwa_joint_4" kp="1170" kv="60.9" ctrllimited="true" ctrlrange="-2.09439510239 2.09439510239" forcelimited="true" forcerange="-176 176"/>
     <position name="act_lbr_iiwa_joint_5" joint="lbr_iiwa_joint_5" kp="730" kv="19.3" ctrllimited="true" ctrlrange="-2.96705972839 2.96705972839" forcelimited="true" forcerange="-110 110"/>
     <position name="act_lbr_iiwa_joint_6" joint="lbr_iiwa_joint_6" kp="270" kv="11.6" ctrllimited="true" ctrlrange="-2.09439510239 2.09439510239" forcelimited="true" forcerange="-40 40"/>
     <position name="act_lbr_iiwa_joint_7" joint="lbr_iiwa_joint_7" kp="270" kv="7.63" ctrllimited="true" ctrlrange="-3.05432619099 3.05432619099" forcelimited="true" forcerange="-40 40"/>
@@ -301,6 +301,6 @@
     <numeric name="warpcatch_palm_axes" size="6" data="0 0 1 1 0 0"/>
   </custom>
   <keyframe>
-    <key name="start" qpos="-0.4934 1.2913 1.3958 1.6671 1.28 1.4248 -0.9363 0 0.15 0.15 0.15 0 0.15 0.15 0.15 0 0.15 0.15 0.15 1 0.3 0.15 0.15" ctrl="-0.4934 1.2913 1.3958 1.6671 1.28 1.4248 -0.9363 0 0.15 0.15 0.15 0 0.15 0.15 0.15 0 0.15 0.15 0.15 1 0.3 0.15 0.15"/>
+    <key name="start" qpos="-0.687 1.133 1.5617 1.3044 1.3256 1.6452 -1.2254 0 0.15 0.15 0.15 0 0.15 0.15 0.15 0 0.15 0.15 0.15 1 0.3 0.15 0.15" ctrl="-0.687 1.133 1.5617 1.3044 1.3256 1.6452 -1.2254 0 0.15 0.15 0.15 0 0.15 0.15 0.15 0 0.15 0.15 0.15 1 0.3 0.15 0.15"/>
   </keyframe>
 </mujoco>
