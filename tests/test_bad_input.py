@@ -506,7 +506,8 @@ def test_flags_show_the_recipe_defaults():
     assert "reward_weights=[10.0, 1.0, 2.0]" in text
 
 
-HELP_COMMANDS = [["convert"], ["assemble"], ["objects", "list"], ["objects", "import"], ["demo"], ["replay"], ["data", "flights"],
+HELP_COMMANDS = [["convert"], ["assemble"], ["objects", "list"], ["objects", "import"], ["demo"], ["replay"],
+                 ["data", "flights"],
                  ["data", "quality"], ["bench", "sim"], ["bench", "catch"], ["bench", "predictor"],
                  ["bench", "catchability"],
                  *[[verb, name] for verb in ("train", "eval") for name in cli.LEARNERS],

@@ -149,12 +149,16 @@ def test_a_robot_whose_arm_is_not_7_dof_is_refused_in_one_line(tmp_path):
 # --- warpcatch assemble ---------------------------------------------------------------------
 INERTIAL = ('<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/>'
             '</inertial>')
-ARM = ('<?xml version="1.0"?>\n<!-- the arm: licence note -->\n<robot name="arm"><material name="m"><color rgba="1 0 0 1"/>'
-       '</material><link name="base"><visual><geometry><mesh filename="meshes/b.obj"/></geometry></visual></link>'
-       '<link name="flange">' + INERTIAL + '</link><joint name="j1" type="revolute"><parent link="base"/><child link="flange"/>'
+ARM = ('<?xml version="1.0"?>\n<!-- the arm: licence note -->\n<robot name="arm"><material name="m">'
+       '<color rgba="1 0 0 1"/></material>'
+       '<link name="base"><visual><geometry><mesh filename="meshes/b.obj"/></geometry></visual></link>'
+       '<link name="flange">' + INERTIAL + '</link>'
+       '<joint name="j1" type="revolute"><parent link="base"/><child link="flange"/>'
        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="10" velocity="2"/></joint></robot>')
-HAND = ('<robot name="hand"><link name="palm">' + INERTIAL + '<collision><geometry><box size="0.1 0.1 0.02"/></geometry>'
-        '</collision></link><link name="finger">' + INERTIAL + '</link><joint name="f1" type="revolute"><parent link="palm"/>'
+HAND = ('<robot name="hand"><link name="palm">' + INERTIAL
+        + '<collision><geometry><box size="0.1 0.1 0.02"/></geometry></collision></link>'
+        '<link name="finger">' + INERTIAL + '</link>'
+        '<joint name="f1" type="revolute"><parent link="palm"/>'
         '<child link="finger"/><axis xyz="0 1 0"/><limit lower="0" upper="1.5" effort="1" velocity="5"/></joint>'
         '</robot>')
 OBJ = "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"

@@ -103,7 +103,8 @@ def main() -> int:
                 gc = vv["palm_pos"] + np.einsum("nij,j->ni", quat_to_mat(vv["palm_quat"]), tool)
                 # the centre rule (hold_reference "centre"), as the figures in docs/catch.md were measured
                 held, _ = hold_condition(vv["kp_link_contact"], vv["obj_pos"], gc, vv["obj_linvel"], vv["palm_linvel"],
-                                         floor, 0.10, 0.3, kp_side=sim.scene.kp_side, palm_pos=vv["palm_pos"], palm_angvel=vv["palm_angvel"])
+                                         floor, 0.10, 0.3, kp_side=sim.scene.kp_side, palm_pos=vv["palm_pos"],
+                                         palm_angvel=vv["palm_angvel"])
                 hold = np.where(held, hold + 1, 0)
             normal_now = np.round(sim.views["palm_normal"][0], 2)
             fingers_now = np.round(quat_to_mat(sim.views["palm_quat"][:1])[0][:, 0], 2)

@@ -55,7 +55,6 @@ FLAGS = ("objects", "throws", "seed", "device", "video")
 
 def add_arguments(p) -> None:
     from warpcatch.assets.objects import add_catalog_argument
-
     from warpcatch.assets.robots import add_robot_argument
 
     add_flags(p, DemoConfig, FLAGS, prefix="demo")

@@ -238,7 +238,8 @@ class RobotLoop:
             axis = quat_to_mat(np.asarray(oq, np.float64)[None])[0] @ self.axis_local
             held, sides = hold_condition(kp[None], d.qpos[q0: q0 + 3][None], centre[None], d.qvel[dof: dof + 3][None],
                                          vel6[None, 3:], np.array([floor]), cfg.grasp_radius, cfg.hold_speed,
-                                         kp_side=self.kp_side, palm_pos=palm_pos[None], palm_angvel=vel6[None, :3], obj_axis=axis[None],
+                                         kp_side=self.kp_side, palm_pos=palm_pos[None], palm_angvel=vel6[None, :3],
+                                         obj_axis=axis[None],
                                          axis_span=self.axis_span[None])
             two_sided |= bool(sides[0] >= 2)
             hold_count = hold_count + 1 if held[0] else 0

@@ -459,7 +459,8 @@ class Pipeline:
                                      f"snapshot {self.code_root}")
 
             run_doc = {"format": "warpcatch-train-all", "version": PIPELINE_VERSION, "budget": self.budget,
-                       "recipe": self.recipe, **({"robot": self.robot} if self.robot else {}), "stages": [s.name for s in self.stages], "started": _now(),
+                       "recipe": self.recipe, **({"robot": self.robot} if self.robot else {}),
+                       "stages": [s.name for s in self.stages], "started": _now(),
                        "commit": commit, "code": snap,
                        "command": " ".join(["warpcatch", *map(shlex.quote, sys.argv[1:])]) if sys.argv else None}
             if kept is not None:  # the run's start stays on record; this call is one of its resumes

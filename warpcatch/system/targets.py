@@ -268,12 +268,11 @@ def load_modules(reach=None, quality=None, predictor=None, quality_dtype: str = 
     """The shipped (or given) reaching policy, quality network and predictor
     (:data:`SYSTEM_PREDICTOR` by default), frozen; the shipped ones of ``robot`` (a ``--robot``
     value; None: the default robot). A reaching policy trained for another robot is refused."""
+    from warpcatch.errors import fail
     from warpcatch.nets.predictor import Predictor
     from warpcatch.paths import shipped_checkpoint
     from warpcatch.policies import load_policy
     from warpcatch.quality import load_quality
-
-    from warpcatch.errors import fail
 
     pol = load_policy(reach or shipped_checkpoint("reach", robot))
     if pol.extra.get("task") != "reach":
