@@ -154,7 +154,7 @@ CASES = [
     ("bench-what-unknown", [], ["bench", "speed"], "invalid choice"),
     ("catchability-throws-0", [], ["bench", "catchability", "--throws", "0"], "--throws 0: must be >= 1"),
     ("catchability-throws-text", [], ["bench", "catchability", "--throws", "many"], "expected an integer"),
-    ("catchability-start-short", [], ["bench", "catchability", "--start", "1,2,3"], "expected 7 values"),
+    ("catchability-start-short", [], ["bench", "catchability", "--start", "1,2,3"], "the robot's arm has 7 joints"),
     ("catchability-start-nan", [], ["bench", "catchability", "--start", "0,0,0,-1,0,1,nan"], "not NaN"),
     ("catchability-start-outside-range", [], ["bench", "catchability", "--throws", "1", "--start", "0,0,0,0,0,1,0"],
      "joint 4 = 0 is outside its range"),

@@ -85,7 +85,7 @@ class CatchabilityConfig(Config):
     objects: tuple = spec((), help="catalog objects, comma-separated; empty: the whole catalog")
     # the arm and hand (warpcatch.assets.robots: a shipped robot's name, a folder or a spec .toml)
     robot: str = spec(DEFAULT_ROBOT, help="robot: name, folder or spec .toml (docs/robots.md)")
-    start: tuple = spec((), lo=-2 * math.pi, hi=2 * math.pi,
+    start: tuple[float, ...] = spec((), lo=-2 * math.pi, hi=2 * math.pi,
                         help="arm start configuration, one angle per arm joint in rad, comma-separated "
                              "(empty: the robot's [arm] start)")
     step: float = spec(0.01, lo=0.001, hi=0.1, help="s between candidate points of a flight")
