@@ -355,7 +355,11 @@ def test_train_reach_without_flags_is_the_shipped_recipe():
     for key in set(got) - set(shipped["ppo"]):
         assert key in later and got.pop(key) == later[key], key
     assert got == shipped["ppo"]
-    assert configs.to_dict(tr.task_config) == shipped["task_config"]
+    task = configs.to_dict(tr.task_config)
+    later_task = {"robot": "panda_allegro"}  # added 2026-12-22; the only robot there was
+    for key in set(task) - set(shipped["task_config"]):
+        assert key in later_task and task.pop(key) == later_task[key], key
+    assert task == shipped["task_config"]
     assert (tr.run.num_envs, tr.run.shards, tr.run.seed) == (shipped["num_envs"], shipped["shards"], shipped["seed"])
     # and the task's own defaults stay the paper's eq. 2 and plain IK
     from warpcatch.tasks.reach import ReachConfig
