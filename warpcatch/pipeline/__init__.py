@@ -309,15 +309,19 @@ def run_lock(run: Path):
         yield
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
-    """A stage's process ends when ``train all`` does (SIGKILL included: Linux's parent-death signal)."""
-    try:
+def _parent_death_signal() -> None:  # pragma: no cover - runs in the child before exec
+    """The child process ends when its parent does (SIGKILL included: Linux's parent-death signal)."""
+    with contextlib.suppress(OSError):
         import ctypes
 
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
-    os.setpgrp()  # its own process group: a Ctrl-C is forwarded once, by train all
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+    """A stage's process ends when ``train all`` does, in its own process group (a Ctrl-C is
+    forwarded once, by train all)."""
+    _parent_death_signal()
+    os.setpgrp()
 
 
 def imported_package(env: dict) -> Path:
@@ -657,17 +661,11 @@ def _resume_from_snapshot(pipe: Pipeline, kept: dict, args) -> int:
     if imported_package(env) != (snap / "warpcatch").resolve():
         raise WarpcatchError(f"train all: the resume would not import the run's snapshot {snap}")
 
-    def die_with_parent():  # pragma: no cover - runs in the child before exec
-        with contextlib.suppress(OSError):
-            import ctypes
-
-            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-
     # a Ctrl-C reaches the child too (same process group); this process waits for it to stop
     old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         proc = subprocess.Popen([sys.executable, "-P", "-m", "warpcatch.cli", *argv], env=env,
-                                preexec_fn=die_with_parent)
+                                preexec_fn=_parent_death_signal)  # same process group: Ctrl-C reaches it
         return proc.wait()
     finally:
         signal.signal(signal.SIGINT, old)
