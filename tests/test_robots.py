@@ -25,13 +25,59 @@ def test_both_robots_ship_and_resolve_by_name_folder_and_spec():
     assert resolve_robot(None).name == resolve_robot("").name == DEFAULT_ROBOT
 
 
-def test_a_user_robot_folder_is_a_robot(tmp_path):
+def _user_copy(tmp_path, name="mine"):
+    """The Panda's files in a user folder, its spec named ``name``."""
     import shutil
 
     shutil.copytree(ROBOTS_DIR / "panda_allegro", tmp_path / "mine")
-    (tmp_path / "mine" / "panda_allegro.toml").rename(tmp_path / "mine" / "spec.toml")
-    r = resolve_robot(str(tmp_path / "mine"))
-    assert r.name == "panda_allegro" and not r.shipped and r.urdf == (tmp_path / "mine" / "panda_allegro.urdf")
+    spec = tmp_path / "mine" / "spec.toml"
+    (tmp_path / "mine" / "panda_allegro.toml").rename(spec)
+    spec.write_text(spec.read_text().replace('name = "panda_allegro"', f'name = "{name}"'))
+    return tmp_path / "mine"
+
+
+def test_a_user_robot_folder_is_a_robot(tmp_path):
+    folder = _user_copy(tmp_path)
+    r = resolve_robot(str(folder))
+    assert r.name == "mine" and not r.shipped and r.urdf == folder / "panda_allegro.urdf"
+
+
+def test_a_user_robot_may_not_take_a_shipped_robots_name(tmp_path):
+    """Checkpoints are filed by the robot's name: a copy named panda_allegro would take the Panda's."""
+    with pytest.raises(WarpcatchError, match="is a shipped robot's; give your robot its own name"):
+        resolve_robot(str(_user_copy(tmp_path, name="panda_allegro")))
+
+
+def test_a_joint_in_neither_arm_nor_hand_is_refused(tmp_path):
+    """A gripper left on the arm: its joint would get a servo no module drives."""
+    from warpcatch.assets.robots import robot_scene_config
+    from warpcatch.assets.scene import build_scene
+
+    folder = _user_copy(tmp_path)
+    spec = folder / "spec.toml"
+    spec.write_text(spec.read_text().replace(', "thumb_joint3"]', ']', 1)
+                    .replace("0.15, 0.15]\nkp", "0.15]\nkp", 1))
+    text = spec.read_text()
+    for key in ("kp", "kv", "armature"):  # the hand's lists lose their last entry (the arm's come first)
+        i = text.index(f"\n{key} = [", text.index("[hand]"))
+        j = text.index("]", i)
+        text = text[:i] + text[i:j].rsplit(",", 1)[0] + text[j:]
+    spec.write_text(text)
+    with pytest.raises(WarpcatchError, match="joint 'thumb_joint3' moves but is in neither"):
+        build_scene(("ball",), object_contacts=False, config=robot_scene_config(str(folder)))
+
+
+def test_both_robots_kv_damp_their_servos_critically():
+    """The specs' kv are warpcatch.assets.tuning.critical_kv (what `convert --print-kv` prints)."""
+    from warpcatch.assets.spec import load_spec
+    from warpcatch.assets.tuning import critical_kv
+
+    for name in ("panda_allegro", "iiwa_allegro"):
+        r = resolve_robot(name)
+        rs = load_spec(r.spec)
+        kv = critical_kv(r.urdf, r.spec)
+        assert [kv[j] for j in rs.arm.joints] == list(rs.arm.kv), name
+        assert [kv[j] for j in rs.hand.joints] == list(rs.hand.kv), name
 
 
 @pytest.mark.parametrize("bad, needle", [("nope", "no robot 'nope'"), ("robots", "expected one robot spec")])

@@ -190,37 +190,16 @@ def build(tmp: Path, solve_start: bool = False) -> dict[Path, str]:
     spec = out.with_suffix(".toml")
     spec.write_text(spec_text([0.0] * 7, arm_kp, [1.0] * 7, [0.01] * 16))
     start = _start_pose(out, spec) if solve_start else np.asarray(ARM_START)
+    from warpcatch.assets.tuning import critical_kv
+
     hand_joints = [f"{f}_joint{k}" for f in MR.FINGERS for k in range(4)]
-    m = _inertia_diag(out, spec, {**dict(zip(ARM_JOINTS, start)),
-                                  **dict(zip(hand_joints, [*MR.HAND_OPEN_FINGER * 3, *MR.HAND_OPEN_THUMB]))})
-    arm_kv = [MR._sig(2 * math.sqrt(kp * (m[j] + a))) for j, kp, a in zip(ARM_JOINTS, arm_kp, ARM_ARMATURE)]
-    hand_kv = [MR._sig(2 * math.sqrt(kp * (m[j] + MR.HAND_ARMATURE))) for j, kp in zip(hand_joints, hand_kp)]
+    kv = critical_kv(out, spec, {**dict(zip(ARM_JOINTS, arm_kp)), **dict(zip(hand_joints, hand_kp))},
+                     {**dict(zip(ARM_JOINTS, ARM_ARMATURE)), **dict.fromkeys(hand_joints, MR.HAND_ARMATURE)},
+                     {**dict(zip(ARM_JOINTS, start)),
+                      **dict(zip(hand_joints, [*MR.HAND_OPEN_FINGER * 3, *MR.HAND_OPEN_THUMB]))})
+    arm_kv, hand_kv = [kv[j] for j in ARM_JOINTS], [kv[j] for j in hand_joints]
     spec.write_text(spec_text(start, arm_kp, arm_kv, hand_kv, SOLVE_NOTE if solve_start else START_NOTE))
     return {p.relative_to(out.parent): p for p in sorted(out.parent.rglob("*")) if p.is_file()}
-
-
-def _inertia_diag(urdf: Path, spec: Path, q_by_joint: dict) -> dict:
-    """The joint-space inertia diagonal at a configuration, from the converted model (the
-    armature left out: it is added to it above)."""
-    import mujoco
-
-    from warpcatch.assets.urdf import convert_urdf
-
-    model = mujoco.MjModel.from_xml_string(convert_urdf(urdf, spec))
-    model.dof_armature[:] = 0.0
-    data = mujoco.MjData(model)
-    for name, q in q_by_joint.items():
-        data.qpos[model.jnt_qposadr[model.joint(name).id]] = q
-    mujoco.mj_forward(model, data)
-    out = {}
-    for j in range(model.njnt):
-        if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
-            continue
-        e, col = np.zeros(model.nv), np.zeros(model.nv)
-        e[model.jnt_dofadr[j]] = 1.0
-        mujoco.mj_mulM(model, data, col, e)
-        out[model.joint(j).name] = col[model.jnt_dofadr[j]]
-    return out
 
 
 def main(argv=None):

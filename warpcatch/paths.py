@@ -32,5 +32,6 @@ def shipped_checkpoint(module: str, robot: str | None = None) -> Path:
         from warpcatch.errors import WarpcatchError
 
         raise WarpcatchError(f"{path}: robot {name!r} has no {module} checkpoint; train its system with "
-                             f"`warpcatch train all --robot {robot}` (docs/robots.md), or pass the checkpoint")
+                             f"`warpcatch train all --robot {robot}` (docs/robots.md), or give the command that "
+                             f"checkpoint's path (e.g. --{module} PATH where it takes one)")
     return path

@@ -23,6 +23,9 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--fuse-fixed", action="store_true",
                         help="compile links welded by fixed joints into one body (as the simulator's scene does)")
+    parser.add_argument("--print-kv", action="store_true",
+                        help="also print the servo D gains that damp the spec's kp critically at its start and open "
+                             "pose, for the spec's [arm] and [hand] kv (docs/robots.md)")
 
 
 def parse_package_dirs(items) -> dict[str, Path]:
@@ -46,4 +49,15 @@ def main(args) -> int:
     n_bodies = text.count("<body ")
     n_act = text.count("<position ")
     print(f"wrote {args.output} ({n_bodies} bodies, {n_act} actuators)")
+    if args.print_kv:
+        from warpcatch.assets.spec import load_spec
+        from warpcatch.assets.tuning import critical_kv
+
+        if args.spec is None:
+            raise fail(None, "--print-kv needs --spec (its kp, armature and poses)")
+        kv = critical_kv(args.urdf, args.spec)
+        rs = load_spec(args.spec)
+        for section, group in (("arm", rs.arm), ("hand", rs.hand)):
+            if group is not None and group.kp is not None:
+                print(f"[{section}] kv = [{', '.join(repr(kv[j]) for j in group.joints)}]  # critical damping")
     return 0

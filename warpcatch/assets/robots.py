@@ -81,7 +81,12 @@ def resolve_robot(robot: str | None = None) -> Robot:
     urdf = Path(rs.urdf) if rs.urdf is not None else spec.with_suffix(".urdf")
     if not urdf.is_file():
         raise WarpcatchError(f"{spec}: its URDF {urdf} does not exist (set [robot] urdf in the spec)")
-    return Robot(name=rs.name or spec.stem, spec=spec, urdf=urdf.resolve())
+    out = Robot(name=rs.name or spec.stem, spec=spec, urdf=urdf.resolve())
+    if not out.shipped and out.name in shipped_robots():
+        # checkpoints are filed by the robot's name: a copy keeping a shipped name would take its modules
+        raise WarpcatchError(f"{spec}: [robot] name {out.name!r} is a shipped robot's; give your robot its own "
+                             "name (its checkpoints are filed under it: checkpoints/NAME)")
+    return out
 
 
 def robot_scene_config(robot: str | None = None, **kw):

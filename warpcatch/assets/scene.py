@@ -258,6 +258,19 @@ def build_scene(
     return _index_scene(mjm, xml, cfg, specs)
 
 
+def _refuse_unlisted_joints(mjm, spec, listed: set) -> None:
+    """A robot joint that moves on its own but is in neither ``[arm]`` nor ``[hand]`` (a gripper
+    left on the arm, say) would get a servo no module drives and collide unseen: one line naming
+    it. Joints that follow another (a URDF mimic: a joint equality) belong to their leader."""
+    followers = {int(mjm.eq_obj1id[e]) for e in range(mjm.neq) if mjm.eq_type[e] == mujoco.mjtEq.mjEQ_JOINT}
+    for j in range(mjm.njnt):
+        if mjm.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE or j in listed or j in followers:
+            continue
+        name = mujoco.mj_id2name(mjm, mujoco.mjtObj.mjOBJ_JOINT, j)
+        raise WarpcatchError(f"{spec}: joint '{name}' moves but is in neither [arm] nor [hand] joints: remove it "
+                             "from the URDF (a gripper left on the arm?) or list it (docs/robots.md)")
+
+
 def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scene:
     name2id = lambda kind, n: mujoco.mj_name2id(mjm, kind, n)  # noqa: E731
     obody = name2id(mujoco.mjtObj.mjOBJ_BODY, "object")
@@ -307,6 +320,7 @@ def _index_scene(mjm: mujoco.MjModel, xml: str, cfg: SceneConfig, specs) -> Scen
         aid = lambda n: name2id(mujoco.mjtObj.mjOBJ_ACTUATOR, f"act_{n}")  # noqa: E731
         arm = [jid(n) for n in rs.arm.joints]
         hand = [jid(n) for n in rs.hand.joints]
+        _refuse_unlisted_joints(mjm, cfg.spec, set(arm) | set(hand))
         scene.arm_joints = np.asarray(arm)
         scene.hand_joints = np.asarray(hand)
         scene.arm_qpos = mjm.jnt_qposadr[arm].copy()

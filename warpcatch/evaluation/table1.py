@@ -404,8 +404,10 @@ def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
     add_catalog_argument(p, "; --mesh imports go to it")
     p.add_argument("--trials", type=int_flag(1, 100_000), default=trials_default, help="throws per object")
     p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=EVAL_SEED, help="evaluation seed")
-    p.add_argument("--grasp", default=None, help=f"grasping policy (default {shipped_checkpoint('grasp')})")
-    p.add_argument("--gate", default=None, help=f"gating network (default {shipped_checkpoint('gate')})")
+    p.add_argument("--grasp", default=None, help=f"grasping policy (default {shipped_checkpoint('grasp')}, or "
+                                                 "checkpoints/NAME/grasp with --robot NAME)")
+    p.add_argument("--gate", default=None, help=f"gating network (default {shipped_checkpoint('gate')}, or "
+                                                "checkpoints/NAME/gate with --robot NAME)")
     from warpcatch.assets.robots import add_robot_argument
 
     add_robot_argument(p, "the robot whose shipped policies are the defaults (checkpoints/NAME for a robot other "
