@@ -186,6 +186,9 @@ def test_a_robot_whose_arm_is_not_7_dof_is_refused_in_one_line(tmp_path):
         vals, end, tail = rest.partition("]")
         text = head + sep + ", ".join(vals.split(", ")[:6]) + end + tail  # the first (the arm's) list of each
     spec.write_text(text)
+    urdf = tmp_path / "six" / "panda_allegro.urdf"  # joint 7 welded: a 6-DoF arm
+    urdf.write_text(urdf.read_text().replace('<joint name="panda_joint7" type="revolute">',
+                                             '<joint name="panda_joint7" type="fixed">'))
     with pytest.raises(WarpcatchError, match="arm has 6 joints; the simulator's kernels are written for 7"):
         Simulator(SimConfig(nworld=1, objects=("ball",), scene=SceneConfig(urdf=str(tmp_path / "six" /
                                                                                 "panda_allegro.urdf"),
