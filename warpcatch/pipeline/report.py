@@ -49,9 +49,19 @@ def _run_manifests(run: Path) -> dict:
             for k in ("predictor", "reach", "quality", "grasp", "gate")}
 
 
-def _shipped_manifests() -> dict:
-    return {"predictor": _read_json(shipped_checkpoint("predictor_stream") / "predictor.json"),
-            **{k: _read_json(shipped_checkpoint(k) / "model.json") for k in ("reach", "quality", "grasp", "gate")}}
+def _shipped(module: str, robot, name: str):
+    """The shipped manifest of ``robot``'s module (None where that robot has none yet)."""
+    from warpcatch.errors import WarpcatchError
+
+    try:
+        return _read_json(shipped_checkpoint(module, robot) / name)
+    except WarpcatchError:
+        return None
+
+
+def _shipped_manifests(robot=None) -> dict:
+    return {"predictor": _shipped("predictor_stream", robot, "predictor.json"),
+            **{k: _shipped(k, robot, "model.json") for k in ("reach", "quality", "grasp", "gate")}}
 
 
 def build_report(run) -> dict:
@@ -69,7 +79,8 @@ def build_report(run) -> dict:
     t1 = _read_json(run / "table1" / "out" / "table1.json")
     rows = {}
     objects = list((t1 or {}).get("objects") or [])
-    shipped_t1 = _get(_read_json(shipped_checkpoint("gate") / "model.json"), "evaluation_table1") or {}
+    robot = meta.get("robot")  # the run's robot: compared with that robot's shipped system, if any
+    shipped_t1 = _get(_shipped("gate", robot, "model.json"), "evaluation_table1") or {}
     shipped_means = shipped_t1.get("mean_success_percent") or {}
     for sc in PAPER_TABLE1:
         ours = _get(t1, "table", sc, "avg")
@@ -77,7 +88,7 @@ def build_report(run) -> dict:
         rows[sc] = {"run_percent": ours, "shipped_18_objects_percent": shipped_means.get(sc),
                     "paper_same_objects_percent": paper}
     run_fig = module_figures(_run_manifests(run))
-    ship_fig = module_figures(_shipped_manifests())
+    ship_fig = module_figures(_shipped_manifests(robot))
     return {"run": str(run), "budget": meta.get("budget"), "recipe": meta.get("recipe"), "units": UNITS,
             "stages": stages,
             "total_stage_time_s": round(sum(s["wall_time_s"] or 0.0 for s in stages), 1),
