@@ -471,3 +471,25 @@ def test_a_masked_reset_keeps_the_other_worlds_contacts():
                                              for k, v in rest.items()})
     f = s.views["floor_contact"]
     assert f[0] != 0 and f[1] == 0  # world 0 untouched; world 1 now 1 m up
+
+
+def test_the_palm_frame_is_mujocos_site_frame(sim):
+    """The observe kernel builds the palm frame from its body's rotation (so it reads neither
+    mujoco_warp 4.0's site_xmat nor 4.2's site_xquat): it is MuJoCo C's palm site, pose for pose."""
+    from warpcatch.geometry import quat_to_mat
+
+    sim.reset()
+    n = sim.nworld
+    qd = np.random.default_rng(4).uniform(-1.0, 1.0, (n, len(sim.scene.arm_joints))).astype(np.float32)
+    sim.set_joint_velocity(qd)
+    for _ in range(10):
+        sim.step()
+    v = sim.views
+    site = sim.scene.palm_site
+    for w in range(min(n, 4)):
+        _, mjd = sim.to_mujoco(w)
+        np.testing.assert_allclose(v["palm_pos"][w], mjd.site_xpos[site], atol=1e-5)
+        np.testing.assert_allclose(quat_to_mat(v["palm_quat"][w:w + 1].astype(np.float64))[0],
+                                   mjd.site_xmat[site].reshape(3, 3), atol=1e-5)
+        np.testing.assert_allclose(v["palm_normal"][w], mjd.site_xmat[site].reshape(3, 3) @ sim.scene.palm_normal,
+                                   atol=1e-5)

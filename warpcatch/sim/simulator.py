@@ -201,6 +201,12 @@ class Simulator:
         self._hand_act = _i32(sc.hand_act, dev)
         self._kp_sites = _i32(sc.kp_sites, dev)
         self._kp_bodies = _i32(sc.kp_bodies, dev)
+        # the palm site's body and its rotation there (warp's x, y, z, w): the observe kernel builds
+        # the palm frame from the body's xquat (mujoco_warp 4.0's site_xmat, 4.2's site_xquat: neither)
+        site = max(sc.palm_site, 0)
+        self._palm_body = int(mjm.site_bodyid[site]) if mjm.nsite else 0
+        sq = mjm.site_quat[site] if mjm.nsite else np.array([1.0, 0.0, 0.0, 0.0])
+        self._palm_site_quat = wp.quat(float(sq[1]), float(sq[2]), float(sq[3]), float(sq[0]))
         if robot:
             rng_ = mjm.jnt_range[sc.arm_joints]
             self.arm_lo, self.arm_hi = rng_[:, 0].astype(np.float32), rng_[:, 1].astype(np.float32)
@@ -595,7 +601,8 @@ class Simulator:
         K.launch_observe(
             # scene layout
             obj_body=sc.object_body, obj_qadr=sc.object_qpos, obj_dadr=sc.object_dof,
-            palm_site=max(sc.palm_site, 0), kp_sites_in=self._kp_sites, arm_jnt_in=self._arm_jnt,
+            palm_site=max(sc.palm_site, 0), palm_body=self._palm_body, palm_site_quat=self._palm_site_quat,
+            kp_sites_in=self._kp_sites, arm_jnt_in=self._arm_jnt,
             arm_qadr_in=self._arm_qadr, arm_dadr_in=self._arm_dadr, arm_act_in=self._arm_act,
             hand_qadr_in=self._hand_qadr, q_lo_in=self._q_lo, q_hi_in=self._q_hi,
             vel_limit_in=self._vel_limit, torque_limit_in=self._torque_limit,
@@ -604,7 +611,7 @@ class Simulator:
             nq=self.mjm.nq, nv=self.mjm.nv,
             # mujoco_warp Data
             qpos_in=d.qpos, qvel_in=d.qvel, qacc_in=d.qacc, xquat_in=d.xquat, site_xpos_in=d.site_xpos,
-            site_xmat_in=d.site_xmat, xaxis_in=d.xaxis, xanchor_in=d.xanchor,
+            xaxis_in=d.xaxis, xanchor_in=d.xanchor,
             actuator_force_in=d.actuator_force,
             # outputs
             jac_out=self._jac, obj_pos_out=self.obj_pos, obj_quat_out=self.obj_quat,

@@ -538,6 +538,8 @@ def observe(
     obj_qadr: int,
     obj_dadr: int,
     palm_site: int,
+    palm_body: int,  # the palm site's body
+    palm_site_quat: wp.quat,  # the site's rotation in that body's frame (warp's x, y, z, w)
     kp_sites_in: wp.array(dtype=wp.int32),
     arm_jnt_in: wp.array(dtype=wp.int32),
     arm_qadr_in: wp.array(dtype=wp.int32),
@@ -560,7 +562,6 @@ def observe(
     qacc_in: wp.array2d(dtype=wp.float32),
     xquat_in: wp.array2d(dtype=wp.quat),
     site_xpos_in: wp.array2d(dtype=wp.vec3),
-    site_xmat_in: wp.array2d(dtype=wp.mat33),
     xaxis_in: wp.array2d(dtype=wp.vec3),
     xanchor_in: wp.array2d(dtype=wp.vec3),
     actuator_force_in: wp.array2d(dtype=wp.float32),
@@ -617,7 +618,10 @@ def observe(
 
     if arm_jnt_in.shape[0] > 0:
         p = site_xpos_in[w, palm_site]
-        rm = site_xmat_in[w, palm_site]
+        # the palm frame from its body's rotation (MuJoCo's own site_xmat is the same product;
+        # mujoco_warp 4.2 keeps site_xquat in its place, 4.0 site_xmat: this reads neither)
+        bq = xquat_in[w, palm_body]  # w-first
+        rm = wp.quat_to_matrix(wp.quat(bq[1], bq[2], bq[3], bq[0]) * palm_site_quat)
         palm_pos_out[w] = p
         pq = wp.quat_from_matrix(rm)
         palm_quat_out[w] = wp.vec4(pq[3], pq[0], pq[1], pq[2])
@@ -874,11 +878,11 @@ def launch_observe(
     *,
     # In:
     #   scene layout
-    obj_body, obj_qadr, obj_dadr, palm_site, kp_sites_in, arm_jnt_in, arm_qadr_in, arm_dadr_in,
-    arm_act_in, hand_qadr_in, q_lo_in, q_hi_in, vel_limit_in, torque_limit_in, pos_margin,
+    obj_body, obj_qadr, obj_dadr, palm_site, palm_body, palm_site_quat, kp_sites_in, arm_jnt_in, arm_qadr_in,
+    arm_dadr_in, arm_act_in, hand_qadr_in, q_lo_in, q_hi_in, vel_limit_in, torque_limit_in, pos_margin,
     diverge_speed, palm_normal_local, palm_major_local, nq, nv,
     #   mujoco_warp Data
-    qpos_in, qvel_in, qacc_in, xquat_in, site_xpos_in, site_xmat_in, xaxis_in, xanchor_in,
+    qpos_in, qvel_in, qacc_in, xquat_in, site_xpos_in, xaxis_in, xanchor_in,
     actuator_force_in,
     # Out:
     jac_out, obj_pos_out, obj_quat_out, obj_linvel_out, obj_angvel_out, obj_linacc_out, obj_angacc_out,
@@ -890,11 +894,11 @@ def launch_observe(
         observe, dim=flags_out.shape[0],
         inputs=[
             # scene layout
-            obj_body, obj_qadr, obj_dadr, palm_site, kp_sites_in, arm_jnt_in, arm_qadr_in, arm_dadr_in,
-            arm_act_in, hand_qadr_in, q_lo_in, q_hi_in, vel_limit_in, torque_limit_in, pos_margin,
-            diverge_speed, palm_normal_local, palm_major_local, nq, nv,
+            obj_body, obj_qadr, obj_dadr, palm_site, palm_body, palm_site_quat, kp_sites_in, arm_jnt_in,
+            arm_qadr_in, arm_dadr_in, arm_act_in, hand_qadr_in, q_lo_in, q_hi_in, vel_limit_in, torque_limit_in,
+            pos_margin, diverge_speed, palm_normal_local, palm_major_local, nq, nv,
             # mujoco_warp Data
-            qpos_in, qvel_in, qacc_in, xquat_in, site_xpos_in, site_xmat_in, xaxis_in, xanchor_in,
+            qpos_in, qvel_in, qacc_in, xquat_in, site_xpos_in, xaxis_in, xanchor_in,
             actuator_force_in,
         ],
         outputs=[jac_out, obj_pos_out, obj_quat_out, obj_linvel_out, obj_angvel_out, obj_linacc_out, obj_angacc_out,
