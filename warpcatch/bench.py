@@ -548,10 +548,6 @@ def main(args) -> int:
     bc = resolve(BenchConfig, layers=[flag_layer(args, BenchConfig, FLAGS, prefix="bench")])
     load_catalog().check_names([bc.object], "--object")
     log = (lambda *a, **k: None) if args.json else print
-    if args.robot:
-        from warpcatch.assets.robots import resolve_robot
-
-        resolve_robot(args.robot)  # a bad --robot: one line, before any work
     res = run_sim_bench(bc.nworld, bc.seconds, bc.shards, bc.object, pybullet=not args.no_pybullet, log=log,
                         profile=args.profile, robot=args.robot)
     from warpcatch.assets.robots import DEFAULT_ROBOT

@@ -60,7 +60,7 @@ def add_arguments(p) -> None:
     add_flags(p, DemoConfig, FLAGS, prefix="demo")
     add_catalog_argument(p)
     add_robot_argument(p, "the robot whose shipped system catches (checkpoints/NAME for a robot other than the "
-                          "default; without its policies, the scripted grasp)")
+                          "default)")
     p.add_argument("--out", default="out/demo", help="folder for the MJCF, the video, the figure and the report")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 

@@ -102,8 +102,21 @@ def robot_key(robot: str | None) -> str:
     return resolve_robot(robot).name
 
 
+def robot_flag(text: str) -> str:
+    """``--robot``'s argparse type: the value as given, once it names a robot (else a one-line
+    usage error, exit 2, before the command does any work)."""
+    import argparse
+
+    try:
+        resolve_robot(text)
+    except WarpcatchError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+    return text
+
+
 def add_robot_argument(parser, what: str = "the robot to simulate") -> None:
-    """The ``--robot NAME|DIR|SPEC.toml`` flag every command that simulates shares."""
-    parser.add_argument("--robot", default=None, metavar="NAME|DIR",
+    """The ``--robot NAME|DIR|SPEC.toml`` flag every command that simulates shares (checked as it
+    is parsed: :func:`robot_flag`)."""
+    parser.add_argument("--robot", default=None, metavar="NAME|DIR", type=robot_flag,
                         help=f"{what}: a shipped robot ({', '.join(shipped_robots()) or DEFAULT_ROBOT}), a folder "
                              f"with a robot spec, or a spec .toml (default {DEFAULT_ROBOT}; docs/robots.md)")

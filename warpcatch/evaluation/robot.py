@@ -353,10 +353,6 @@ def robot_main(args) -> int:
 
     cfg = resolve(RobotLoopConfig, layers=[flag_layer(args, RobotLoopConfig, ROBOT_FLAGS, prefix="robot")])
     objects = load_catalog().select(args.objects)
-    if args.robot:
-        from warpcatch.assets.robots import resolve_robot
-
-        resolve_robot(args.robot)  # a bad --robot: one line, before any work
     res = evaluate_robot(objects, args.trials, args.seed, cfg, grasp=args.grasp, gate=args.gate,
                          progress=not args.json, shards=args.shards, robot=args.robot)
     if args.json:

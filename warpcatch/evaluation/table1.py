@@ -491,10 +491,6 @@ def _checkpoints(args, scenarios, extra=()):
         objects = load_catalog().select("all" if args.objects is None else args.objects)
     objects += [n for n in extra if n not in objects]
     robot = getattr(args, "robot", None)
-    if robot:
-        from warpcatch.assets.robots import resolve_robot
-
-        resolve_robot(robot)  # a bad --robot: one line, before any work
     grasp = Path(args.grasp or shipped_checkpoint("grasp", robot))
     need_gate = any(SCENARIOS[s][0] for s in scenarios) and not args.without_gate
     gate = Path(args.gate) if args.gate else shipped_checkpoint("gate", robot if need_gate else None)

@@ -317,10 +317,7 @@ def resolve_training(recipe: PPORecipe, args) -> Training:
     run = resolve(RunConfig, base=recipe.run, layers=[(f"{src}[run]", doc.get("run")),
                                                       flag_layer(args, RunConfig, RUN_FLAGS, prefix="run")])
     flags = parse_assignments(getattr(args, "task", []), "--task")
-    if getattr(args, "robot", None):  # --robot NAME is --task robot=NAME, checked now (one line)
-        from warpcatch.assets.robots import resolve_robot
-
-        resolve_robot(args.robot)
+    if getattr(args, "robot", None):  # --robot NAME (checked by the flag) is --task robot=NAME
         flags["robot"] = args.robot
     cls = config_class(recipe.task)
     task_cfg = resolve(cls, base=from_dict(cls, recipe.task_options(), source=f"recipe {recipe.task!r}"),

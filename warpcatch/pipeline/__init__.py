@@ -186,10 +186,10 @@ STAGES: tuple[Stage, ...] = (
           ("table1.json",), what="Table I"),
 )
 STAGE_NAMES = tuple(s.name for s in STAGES)
-# the commands that take --ray (their results equal the local run's: tests/test_ray.py)
 # the commands that simulate the robot, given the run's --robot (data quality and the policies'
 # evaluations take it from the reaching policy they are given)
 ROBOT_COMMANDS = {("train", "reach"), ("train", "grasp"), ("train", "gate"), ("eval", "table1")}
+# the commands that take --ray (their results equal the local run's: tests/test_ray.py)
 RAY_COMMANDS = {("data", "flights"), ("data", "quality"), ("train", "reach"), ("train", "grasp"),
                 ("train", "gate"), ("eval", "table1")}
 
@@ -219,9 +219,14 @@ def code_files(root: Path | None = None, trees=CODE_TREES) -> list[tuple[str, Pa
 def code_hash(root: Path | None = None) -> str:
     """One hash of the code and assets every stage runs (:data:`CODE_TREES`) under ``root``
     (default: this package's repository)."""
+    return _files_hash(code_files(root))
+
+
+def _files_hash(files) -> str:
+    """One hash of ``(relative name, path)`` pairs: each name and its file's content hash, in order."""
     h = hashlib.sha256()
-    for rel, p in code_files(root):
-        h.update(rel.encode())
+    for rel, p in files:
+        h.update(str(rel).encode())
         h.update(sha256_file(p).encode())
     return h.hexdigest()
 
@@ -230,12 +235,8 @@ def robot_files_hash(robot: str) -> str:
     """One hash of the files in a robot's folder (its spec, URDF and meshes)."""
     from warpcatch.assets.robots import resolve_robot
 
-    h = hashlib.sha256()
     folder = resolve_robot(robot).folder
-    for f in _tree_files(folder):
-        h.update(str(f.relative_to(folder)).encode())
-        h.update(sha256_file(f).encode())
-    return h.hexdigest()
+    return _files_hash((f.relative_to(folder), f) for f in _tree_files(folder))
 
 
 def snapshot_code(dest: Path) -> str:

@@ -203,9 +203,8 @@ class Simulator:
         self._kp_bodies = _i32(sc.kp_bodies, dev)
         # the palm site's body and its rotation there (warp's x, y, z, w): the observe kernel builds
         # the palm frame from the body's xquat (mujoco_warp 4.0's site_xmat, 4.2's site_xquat: neither)
-        site = max(sc.palm_site, 0)
-        self._palm_body = int(mjm.site_bodyid[site]) if mjm.nsite else 0
-        sq = mjm.site_quat[site] if mjm.nsite else np.array([1.0, 0.0, 0.0, 0.0])
+        self._palm_body = max(sc.palm_body, 0)
+        sq = mjm.site_quat[sc.palm_site] if sc.palm_site >= 0 else np.array([1.0, 0.0, 0.0, 0.0])
         self._palm_site_quat = wp.quat(float(sq[1]), float(sq[2]), float(sq[3]), float(sq[0]))
         if robot:
             rng_ = mjm.jnt_range[sc.arm_joints]

@@ -74,6 +74,7 @@ import numpy as np
 
 from warpcatch import config as C
 from warpcatch.assets.robots import DEFAULT_ROBOT, robot_scene_config
+from warpcatch.assets.spec import KEYPOINT_SIDES
 from warpcatch.configs import Config, spec
 from warpcatch.errors import WarpcatchError
 from warpcatch.geometry import quat_to_mat, relative_quat
@@ -91,8 +92,8 @@ from warpcatch.tasks.reach import (
 )
 
 FAILURES = ("none", "floor", "collision", "slip", "imbalance", "never_reached", "timeout")
-# the hand's sides the success rule counts: index into the spec's key-point sides (Scene.kp_side)
-SIDES = ("palm", "finger", "thumb")
+# the hand's sides the success rule counts (Scene.kp_side indexes them): the spec's key-point sides
+SIDES = KEYPOINT_SIDES
 
 
 # the approach vectors the reaching policy can be given (CatchConfig.approach, reach_approach_vector)
@@ -282,9 +283,7 @@ def hold_condition(kp_contact, obj_pos, grasp_centre, obj_vel, palm_vel, floor, 
     vectors; zero rows for objects without a major axis) and ``axis_span`` (n, 2: where the
     object's geometry begins and ends along that axis from its centre, m), of the nearest
     point of that segment (:func:`distance_to_axis_segment`; ``CatchConfig.hold_reference``)."""
-    kc = np.asarray(kp_contact) != 0
-    side = np.asarray(kp_side)
-    sides = sum(kc[:, side == i].any(1).astype(int) for i in range(len(SIDES)))
+    sides = touch_sides(kp_contact, kp_side).sum(axis=1).astype(int)
     if obj_axis is None:
         dist = np.linalg.norm(np.asarray(obj_pos) - grasp_centre, axis=1)
     else:
