@@ -101,6 +101,7 @@ CASES = [
     ("convert-output-is-a-folder", ["afile"], ["convert", "robots/x.urdf", "-o", "."], "is a folder"),
     ("convert-output-under-a-file", ["afile"], ["convert", "X.urdf", "-o", "afile/out.xml"], "is not a folder"),
     ("convert-output-unwritable", [], ["convert", "X.urdf", "-o", "/sys/warpcatch-test/out.xml"], "cannot"),
+    ("convert-print-kv-without-spec", [], ["convert", "X.urdf", "--print-kv", "-o", "out.xml"], "needs --spec"),
     # assemble
     ("assemble-arm-missing", [], ["assemble", "nothere.urdf", "hand.urdf", "--parent", "l", "-o", "o.urdf"],
      "nothere.urdf"),

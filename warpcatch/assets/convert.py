@@ -43,6 +43,8 @@ def main(args) -> int:
     from warpcatch.io_util import prepare_file
 
     pkgs = parse_package_dirs(args.package_dir)
+    if args.print_kv and args.spec is None:
+        raise fail(None, "--print-kv needs --spec (its kp, armature and poses)")
     prepare_file(args.output, "MJCF output")  # a folder, or a folder that cannot be written: fail first
     text = convert_urdf(args.urdf, spec_path=args.spec, out_path=args.output, package_dirs=pkgs,
                         fuse_fixed=args.fuse_fixed)
@@ -53,8 +55,6 @@ def main(args) -> int:
         from warpcatch.assets.spec import load_spec
         from warpcatch.assets.tuning import critical_kv
 
-        if args.spec is None:
-            raise fail(None, "--print-kv needs --spec (its kp, armature and poses)")
         kv = critical_kv(args.urdf, args.spec)
         rs = load_spec(args.spec)
         for section, group in (("arm", rs.arm), ("hand", rs.hand)):
