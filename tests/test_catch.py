@@ -716,3 +716,27 @@ def test_the_touch_observation_is_the_simulators_key_point_contacts():
         np.testing.assert_array_equal(obs[:, -3:], want)
         seen += int(want.any())
     assert seen, "no throw touched the hand: the test saw nothing"
+
+
+def test_a_curriculum_changes_the_noise_levels_at_the_next_reset_and_nothing_else():
+    """CatchTask.set_curriculum: obs_noise_levels (drawn at each reset) may change during
+    training; a setting fixed at construction is refused in one line, a bad value too."""
+    from warpcatch.errors import WarpcatchError
+    from warpcatch.tasks.registry import make_task
+
+    task = make_task("catch", 4, seed=4, obs_noise=(0.15, 15.0), obs_noise_levels=(1.0,), episode_time=0.2,
+                     graph=False)
+    try:
+        assert (task.noise_level == 1.0).all()
+        task.set_curriculum({"obs_noise_levels": (0.0,)})
+        assert task.cfg.obs_noise_levels == (0.0,) and (task.noise_level == 1.0).all()  # until the next reset
+        task.reset(seed=1)
+        assert (task.noise_level == 0.0).all()
+        with pytest.raises(WarpcatchError, match=r"^catch: catch_radius cannot change during training") as e:
+            task.set_curriculum({"catch_radius": 0.9})
+        assert "\n" not in str(e.value)
+        with pytest.raises(WarpcatchError, match="obs_noise_levels"):
+            task.set_curriculum({"obs_noise_levels": (2.0,)})
+        assert task.cfg.obs_noise_levels == (0.0,)
+    finally:
+        task.close()

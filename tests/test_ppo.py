@@ -98,3 +98,75 @@ def test_actions_the_task_did_not_execute_do_not_move_the_policy(tmp_path, mask)
     actor_moved = any(not torch.equal(sd[k], sd0[k]) for k in actor)
     assert actor_moved != mask
     assert any(not torch.equal(sd[k], sd0[k]) for k in critic)
+
+
+class CurriculumToyVecEnv(ToyVecEnv):
+    """The toy env, recording each ``set_curriculum`` call with the steps taken so far."""
+
+    def __init__(self, calls):
+        super().__init__(acted=True)
+        self.calls, self.steps = calls, 0
+
+    def step_wait(self):
+        self.steps += self.num_envs
+        return super().step_wait()
+
+    def set_curriculum(self, changes):
+        self.calls.append((self.steps, dict(changes)))
+
+
+def test_a_curriculum_sets_each_phase_at_its_step_and_a_resume_continues_its_phase(tmp_path):
+    """Phase 0 before the first reset, the recipe's own value once the phase's last step is past
+    (at the next rollout: 64 samples each here), and a run resumed after the phase starts in the
+    task's own settings."""
+    import dataclasses
+
+    @dataclasses.dataclass(frozen=True)
+    class Final:
+        obs_noise_levels: tuple = (0.0, 0.5, 1.0)
+
+    cfg = PPOConfig(total_steps=256, n_steps=16, batch_size=32, n_epochs=1, net_arch=(8,), checkpoint_every=64,
+                    curve_window=4, lr_schedule="phases")
+    cur = [{"until_step": 128, "task": {"obs_noise_levels": (0.0,)}}]
+    calls = []
+    kw = dict(cfg=cfg, out_dir=tmp_path / "run", task="toy", task_config=Final(), seed=0, progress=False,
+              curriculum=cur)
+    train_ppo(make_env=lambda: CurriculumToyVecEnv(calls), stop_after_steps=192, **kw)
+    assert calls == [(0, {"obs_noise_levels": (0.0,)}), (128, {"obs_noise_levels": (0.0, 0.5, 1.0)})]
+    calls.clear()
+    train_ppo(make_env=lambda: CurriculumToyVecEnv(calls), resume=True, **kw)
+    assert calls == [(0, {"obs_noise_levels": (0.0, 0.5, 1.0)})]  # set once, before the resumed run's reset
+
+
+def test_phase_learning_rate_decays_to_zero_in_each_phase():
+    from warpcatch.errors import WarpcatchError
+    from warpcatch.learn.ppo import curriculum_phase, learning_rate_schedule, phase_bounds
+
+    bounds = phase_bounds([{"until_step": 800, "task": {}}], 1200)
+    assert bounds == [800, 1200]
+    assert [curriculum_phase(bounds, s) for s in (0, 799, 800, 1199, 1200)] == [0, 0, 1, 1, 1]
+    lr = learning_rate_schedule(PPOConfig(learning_rate=1e-3, lr_schedule="phases"), bounds)
+    steps = np.array([0, 400, 799, 800, 1000, 1200])
+    got = [lr(1.0 - s / 1200) for s in steps]  # SB3 passes the remaining progress
+    want = [1e-3, 5e-4, 1e-3 / 800, 1e-3, 5e-4, 0.0]
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+    linear = learning_rate_schedule(PPOConfig(learning_rate=1e-3, lr_schedule="linear"), bounds)
+    np.testing.assert_allclose([linear(1.0 - s / 1200) for s in steps], 1e-3 * (1.0 - steps / 1200))
+    # without a curriculum, phases is linear
+    one = learning_rate_schedule(PPOConfig(learning_rate=1e-3, lr_schedule="phases"), phase_bounds([], 1200))
+    assert one(0.25) == pytest.approx(2.5e-4)
+    for bad in ([{"until_step": 1200, "task": {}}], [{"until_step": 600, "task": {}}, {"until_step": 300, "task": {}}]):
+        with pytest.raises(WarpcatchError, match="in order inside the run"):
+            phase_bounds(bad, 1200)
+
+
+def test_the_grasp_recipe_trains_two_thirds_exact_then_its_noise_mix():
+    from warpcatch.learn.recipes import GATE, GRASP, PAPER_RECIPES, get_recipe
+
+    steps = GRASP.curriculum_steps(12_000_000)
+    assert steps == [{"until_step": 8_000_000, "task": {"obs_noise_levels": [0.0]}}]
+    assert GRASP.task_options()["obs_noise_levels"] == (0.0, 0.3333333, 1.0)  # the final episode: the mix
+    assert GRASP.describe()["curriculum"][0]["settings"] == {"obs_noise_levels": [0.0]}
+    assert get_recipe("grasp", "candidate").curriculum == GRASP.curriculum
+    assert not GATE.curriculum and GATE.ppo.lr_schedule == "linear"
+    assert not PAPER_RECIPES["grasp"].curriculum and PAPER_RECIPES["grasp"].ppo.lr_schedule == "linear"

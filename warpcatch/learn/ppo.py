@@ -29,7 +29,7 @@ import csv
 import dataclasses
 import io
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -56,8 +56,9 @@ class PPOConfig(Config):
     batch_size: int = spec(2048, lo=2, help="minibatch size")
     n_epochs: int = spec(10, lo=1, help="epochs per rollout")
     learning_rate: float = spec(3e-4, lo=0.0, lo_open=True, hi=1.0, help="initial learning rate")
-    lr_schedule: str = spec("linear", choices=("linear", "constant"),
-                            help="linear: decays to 0 at total_steps (across resumes)")
+    lr_schedule: str = spec("linear", choices=("linear", "constant", "phases"),
+                            help="linear: decays to 0 at total_steps (across resumes); phases: decays to 0 at "
+                                 "the end of each curriculum phase (as linear without a curriculum)")
     gamma: float = spec(0.99, lo=0.0, hi=1.0)
     gae_lambda: float = spec(0.95, lo=0.0, hi=1.0)
     clip_range: float = spec(0.2, lo=0.0, lo_open=True)
@@ -168,6 +169,49 @@ def resumed_config(state, config_doc: dict, command: str, allow_changed: bool = 
     return rec
 
 
+def phase_bounds(curriculum: Sequence[dict], total_steps: int) -> list[int]:
+    """The last step of each curriculum phase, the run's end last (one bound without a curriculum)."""
+    ends = [int(p["until_step"]) for p in curriculum]
+    if any(not 0 < b < total_steps for b in ends) or ends != sorted(set(ends)):
+        raise WarpcatchError(f"curriculum phases must end in order inside the run's {total_steps} steps, got {ends}")
+    return [*ends, int(total_steps)]
+
+
+def curriculum_phase(bounds: Sequence[int], steps: int) -> int:
+    """The phase (0-based; ``len(bounds) - 1`` is the recipe's own task) that step ``steps`` is in."""
+    return next((i for i, b in enumerate(bounds) if steps < b), len(bounds) - 1)
+
+
+def curriculum_settings(curriculum: Sequence[dict], task_config) -> list[dict]:
+    """Each phase's task settings, the last (after the curriculum) ``task_config``'s values of
+    every setting a phase changes, so the task returns to its configured episode."""
+    if not curriculum:
+        return []
+    keys = sorted({k for p in curriculum for k in p["task"]})
+    final = {k: getattr(task_config, k) for k in keys}
+    return [{**final, **p["task"]} for p in curriculum] + [final]
+
+
+def learning_rate_schedule(cfg: PPOConfig, bounds: Sequence[int]):
+    """SB3's learning rate: constant, linear to 0 at the run's end, or (``phases``) linear to 0
+    at each curriculum phase's end. SB3 passes the remaining progress, 1 - steps / total, the total
+    counting resumed steps, so a resumed run continues the same schedule."""
+    lr0 = float(cfg.learning_rate)
+    if cfg.lr_schedule == "constant":
+        return lr0
+    if cfg.lr_schedule == "linear" or len(bounds) == 1:
+        return lambda progress: lr0 * max(float(progress), 0.0)
+    total = float(bounds[-1])
+
+    def per_phase(progress: float) -> float:
+        steps = (1.0 - float(progress)) * total
+        i = curriculum_phase(bounds, int(steps))
+        lo, hi = (bounds[i - 1] if i else 0), bounds[i]
+        return lr0 * min(max((hi - steps) / (hi - lo), 0.0), 1.0)
+
+    return per_phase
+
+
 def mask_advantages(advantages: np.ndarray, acted: np.ndarray) -> np.ndarray:
     """Advantages (n_steps, n_envs) with the executed samples (``acted``) normalised to mean 0 and
     std 1 over the rollout and the others 0 (``PPOConfig.mask_unused_actions``). In place."""
@@ -232,6 +276,7 @@ def train_ppo(
     init_from=None,
     allow_changed: bool = False,
     name: str | None = None,
+    curriculum: Sequence[dict] = (),
 ) -> dict:
     """Train (or resume) a PPO policy; see the module docstring for what lands in ``out_dir``.
 
@@ -245,7 +290,10 @@ def train_ppo(
     run's original record (command, config) and appends itself to ``config["resumes"]``; settings
     that differ from the run's (any PPO, task or run setting, the seed) are refused unless
     ``allow_changed`` (:func:`resumed_config`). ``name``: the module's name in the progress bar
-    (``train grasp``; default the task's). Returns a summary dict.
+    (``train grasp``; default the task's). ``curriculum``: the early phases of the run, in order,
+    each ``{"until_step": N, "task": {setting: value}}`` (:meth:`PPORecipe.curriculum_steps`):
+    before step N the task runs with those settings, after the last phase with ``task_config``'s
+    (:func:`curriculum_phase`; a resume continues the phase it stopped in). Returns a summary dict.
     """
     import torch
     from stable_baselines3 import PPO
@@ -309,9 +357,9 @@ def train_ppo(
     venv = VecNormalize(raw, norm_obs=cfg.normalize_obs, norm_reward=cfg.normalize_reward, clip_obs=cfg.clip_obs,
                         gamma=cfg.gamma)
     n_env = raw.num_envs
-    lr0 = float(cfg.learning_rate)
-    # SB3 passes the remaining progress, 1 - steps / total (the total includes resumed steps)
-    learning_rate = (lambda progress: lr0 * max(float(progress), 0.0)) if cfg.lr_schedule == "linear" else lr0
+    bounds = phase_bounds(curriculum, cfg.total_steps)
+    learning_rate = learning_rate_schedule(cfg, bounds)
+    phase_settings = curriculum_settings(curriculum, task_config)
     model = PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
                 learning_rate=learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,
                 ent_coef=cfg.ent_coef, vf_coef=cfg.vf_coef, max_grad_norm=cfg.max_grad_norm, target_kl=cfg.target_kl,
@@ -346,6 +394,16 @@ def train_ppo(
         if cfg.normalize_obs and "obs_rms.mean" in sd:
             _load_rms(venv.obs_rms, sd, "obs_rms")
 
+    applied = {"phase": None}
+
+    def enter_phase(steps: int) -> None:
+        """Set the task's curriculum settings for the phase ``steps`` lies in, if it changed."""
+        i = curriculum_phase(bounds, steps)
+        if phase_settings and i != applied["phase"]:
+            raw.env_method("set_curriculum", phase_settings[i])
+            applied["phase"] = i
+
+    enter_phase(steps0)  # before SB3's first reset, so the first episodes are the phase's
     t_start = time.time()
 
     def wall() -> float:
@@ -385,6 +443,9 @@ def train_ppo(
 
         def _on_rollout_start(self):
             torch.set_num_threads(max(1, int(cfg.torch_threads)))
+            enter_phase(int(self.num_timesteps))
+            if phase_settings:
+                self.logger.record("train/curriculum_phase", applied["phase"])
 
         def _on_training_start(self):
             self.bar = tqdm(total=cfg.total_steps, initial=min(steps0, cfg.total_steps), unit="step",

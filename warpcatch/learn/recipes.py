@@ -55,14 +55,30 @@ class Override:
 
 
 @dataclasses.dataclass(frozen=True)
+class Phase:
+    """One early phase of a training curriculum: until ``until`` x the run's total steps the task
+    runs with ``overrides`` instead of the recipe's values of those settings (only settings a task
+    reads afresh at each reset: its ``curriculum_keys``). After the last phase the task is the
+    recipe's, which is what the policy's manifest records and what its evaluations run."""
+
+    until: float
+    overrides: tuple[Override, ...]
+    reason: str
+
+    def settings(self) -> dict:
+        return {o.key: o.value for o in self.overrides}
+
+
+@dataclasses.dataclass(frozen=True)
 class PPORecipe:
-    """PPO settings + run + task overrides of one trainable task."""
+    """PPO settings + run + task overrides of one trainable task, and its curriculum."""
 
     task: str
     ppo: PPOConfig
     run: RunConfig
     task_overrides: tuple[Override, ...]
     notes: str  # where the history of the choices lives
+    curriculum: tuple[Phase, ...] = ()
 
     def task_options(self) -> dict:
         return {o.key: o.value for o in self.task_overrides}
@@ -72,7 +88,22 @@ class PPORecipe:
         return {"task": self.task, "ppo": to_dict(self.ppo), "run": to_dict(self.run),
                 "task_overrides": [{"key": o.key, "value": to_dict_value(o.value), "reason": o.reason}
                                    for o in self.task_overrides],
+                "curriculum": [{"until": ph.until, "settings": {k: to_dict_value(v) for k, v in ph.settings().items()},
+                                "reason": ph.reason} for ph in self.curriculum],
                 "notes": self.notes}
+
+    def curriculum_steps(self, total_steps: int) -> list[dict]:
+        """The curriculum for a run of ``total_steps``: each phase's last step and settings, in
+        order (what :func:`warpcatch.learn.ppo.train_ppo` takes)."""
+        out, prev = [], 0.0
+        for ph in self.curriculum:
+            if not prev < ph.until < 1.0:
+                raise WarpcatchError(f"recipe {self.task!r}: curriculum phases must end in order inside the run "
+                                     f"(0 < until < 1), got {ph.until}")
+            prev = ph.until
+            out.append({"until_step": int(round(ph.until * total_steps)),
+                        "task": {k: to_dict_value(v) for k, v in ph.settings().items()}})
+        return out
 
 
 def to_dict_value(v):
@@ -129,8 +160,9 @@ GRASP = PPORecipe(
     # mask_unused_actions: before the switch (40-55 % of an episode's steps) the agent's action is
     # not executed, so its advantage there is noise to the policy gradient; only the executed
     # samples move the policy (docs/catch.md, recipe step 8)
+    # lr_schedule phases: the learning rate decays linearly to 0 within each curriculum phase (below)
     ppo=PPOConfig(total_steps=4_000_000, n_steps=64, batch_size=4096, n_epochs=10, learning_rate=3e-4,
-                  lr_schedule="linear", net_arch=(256, 256), log_std_init=-1.6, torch_threads=1,
+                  lr_schedule="phases", net_arch=(256, 256), log_std_init=-1.6, torch_threads=1,
                   torch_threads_update=2, mask_unused_actions=True),
     run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=50),
     task_overrides=(
@@ -189,11 +221,21 @@ GRASP = PPORecipe(
     *NOISE_MIX,
     ),
     notes="docs/catch.md: the catching episode, the success rule and what the grasp recipe changes",
+    curriculum=(
+        Phase(2 / 3, (Override("obs_noise_levels", (0.0,), "exact observations only"),),
+              "the fine-tune chain this recipe replaces trained 25 M steps on exact observations before its last "
+              "3 M on the noise mix (recipe step 13: training success 0.64-0.66 exact, then 0.50-0.52 over the mix; "
+              "own evaluation 0.745), while one 12 M-step run on the mix from the start (train all's first full "
+              "run, runs/all) trained at 0.43 and scored 0.655 on the same throws; so the chain's order inside one "
+              "run: two thirds exact, then the mix, each phase with its own linear learning-rate decay as each of "
+              "the chain's runs had (lr_schedule phases; measured by train all's second full run, docs/pipeline.md)"),
+    ),
 )
 
 GATE = PPORecipe(
     task="gate",
-    ppo=dataclasses.replace(GRASP.ppo, mask_unused_actions=False),  # the gate's action acts at every step
+    # the gate's action acts at every step; no curriculum, so one linear decay
+    ppo=dataclasses.replace(GRASP.ppo, mask_unused_actions=False, lr_schedule="linear"),
     run=RunConfig(num_envs=512, shards=2, seed=0, eval_episodes=50),
     task_overrides=(
         Override("catch_x", (0.0, 0.7), "as the grasp recipe: the catch region the grasping policy was trained on"),
@@ -220,13 +262,15 @@ RECIPES: dict[str, PPORecipe] = {"reach": REACH, "grasp": GRASP, "gate": GATE}
 # reaching policy moving the hand itself, no grasp prior, the gate blending from scratch); these
 # recipes keep only what the paper leaves open and the episode needs: the catch region and the
 # episode's length (the same as ours, so the two systems are compared on one episode), and PPO
-# settings of a policy trained from scratch (the reach recipe's: std 0.6, every action in the loss)
+# settings of a policy trained from scratch (the reach recipe's: std 0.6, every action in the loss,
+# one linear decay; no curriculum: the paper trains on exact states)
 _PAPER_EPISODE = tuple(o for o in GRASP.task_overrides if o.key in ("catch_x", "catch_radius", "episode_time"))
-_PAPER_PPO = dataclasses.replace(GRASP.ppo, log_std_init=REACH.ppo.log_std_init, mask_unused_actions=False)
+_PAPER_PPO = dataclasses.replace(GRASP.ppo, log_std_init=REACH.ppo.log_std_init, mask_unused_actions=False,
+                                 lr_schedule="linear")
 PAPER_RECIPES: dict[str, PPORecipe] = {
     "reach": dataclasses.replace(REACH, task_overrides=(),
                                  notes="the paper's reaching policy: eq. 2 exactly, plain IK"),
-    "grasp": dataclasses.replace(GRASP, ppo=_PAPER_PPO, task_overrides=_PAPER_EPISODE,
+    "grasp": dataclasses.replace(GRASP, ppo=_PAPER_PPO, task_overrides=_PAPER_EPISODE, curriculum=(),
                                  notes="the paper's grasping policy: eq. 3/4 as given, no prior, the reaching "
                                        "policy moving the hand itself, the paper's approach vector"),
     "gate": dataclasses.replace(GATE, ppo=_PAPER_PPO, task_overrides=_PAPER_EPISODE,
@@ -348,6 +392,8 @@ def add_train_command_arguments(p, name: str, what: str) -> None:
     g.add_argument("--resume", action="store_true", default=None,
                    help="resume from OUT/last.pt (automatic when it exists)")
     g.add_argument("--no-resume", dest="resume", action="store_false", help="start afresh even if OUT has a checkpoint")
+    p.add_argument("--no-curriculum", action="store_true",
+                   help="train on the recipe's final episode from the start (skip the recipe's curriculum phases)")
     p.add_argument("--allow-changed", action="store_true",
                    help="resume even with settings other than the run's (recorded in its manifest)")
     p.add_argument("--init-from", default=None, metavar="CKPT",
@@ -373,6 +419,7 @@ def train_command(args, name: str, evaluate=None) -> int:
     run = tr.run
 
     ray = getattr(args, "ray", None)
+    curriculum = [] if getattr(args, "no_curriculum", False) else recipe.curriculum_steps(tr.ppo.total_steps)
 
     def make_env():
         return make_vec_env(recipe.task, run.num_envs, seed=run.seed, shards=run.shards, ray=ray, **tr.task_options)
@@ -382,8 +429,8 @@ def train_command(args, name: str, evaluate=None) -> int:
                         stop_after_steps=args.stop_after, init_from=getattr(args, "init_from", None),
                         allow_changed=getattr(args, "allow_changed", False),
                         evaluate=(lambda policy: evaluate(policy, tr)) if evaluate and run.eval_episodes > 0 else None,
-                        progress=not args.no_progress, name=name,
-                        run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run,
+                        progress=not args.no_progress, name=name, curriculum=curriculum,
+                        run_info={"num_envs": run.num_envs, "shards": run.shards, "run": run, "curriculum": curriculum,
                                   "recipe": recipe.describe(), "backend": f"ray ({ray})" if ray else "local"})
     print(json_text(summary))
     return 0

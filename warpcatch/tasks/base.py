@@ -178,6 +178,21 @@ class BatchedTask(abc.ABC):
                           success=succ, info=info,
                           acted=None if tr.acted is None else np.asarray(tr.acted, bool).copy())
 
+    # settings read afresh at each world's reset, which a training curriculum may change between
+    # rollouts (warpcatch/learn/recipes.py, Phase); a task names its own
+    curriculum_keys: tuple = ()
+
+    def set_curriculum(self, changes: dict) -> None:
+        """Change curriculum settings (:attr:`curriculum_keys`) of the task's config; worlds
+        meet them at their next reset. Other settings are refused in one line."""
+        from warpcatch.configs import from_dict
+
+        bad = sorted(set(changes) - set(self.curriculum_keys))
+        if bad:
+            raise WarpcatchError(f"{self.name}: {', '.join(bad)} cannot change during training (the curriculum "
+                                 f"settings of this task: {', '.join(self.curriculum_keys) or 'none'})")
+        self.cfg = from_dict(type(self.cfg), dict(changes), base=self.cfg, source="curriculum")
+
     def get_attr(self, name: str) -> Any:
         return getattr(self, name)
 

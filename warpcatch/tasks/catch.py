@@ -396,6 +396,8 @@ class CatchTask(BatchedTask):
     obs_dim = 39
     act_dim = 22
     reward_term_names = ("distance", "contact", "soft_catch", "hold", "action_rate")
+    # each episode's noise level is drawn at its reset (_reset_worlds)
+    curriculum_keys = ("obs_noise_levels",)
 
     def _dims(self, nhand: int) -> tuple[int, int]:
         """(obs_dim, act_dim) for a hand of ``nhand`` finger joints: S_g and A_g."""
