@@ -384,7 +384,10 @@ def test_stream_training_and_checkpoint_round_trip(tmp_path, capsys):
                    str(P.DEFAULT_CHECKPOINT), "--nworld", "4", "--horizon", "3", "--rounds", "1", "--json"])
     res = json.loads(capsys.readouterr().out)
     assert rc == 0 and res["mode"] == "stream" and res["reference_mode"] == "window"
-    assert set(res["speedup_median"]) == {"rollout", "stream_rollout"} and res["median_ms"]["stream_observe"] > 0
+    from warpcatch.nets import rollout_compiled
+
+    loops = {"stream_rollout_torch", "stream_rollout_compiled"} if rollout_compiled.available() else set()
+    assert set(res["speedup_median"]) == {"rollout", "stream_rollout", *loops} and res["median_ms"]["stream_observe"] > 0
 
 
 def test_sequence_loss_scores_only_after_the_warm_up_and_inside_the_flight(tmp_path):
@@ -440,3 +443,50 @@ def test_shipped_stream_checkpoint_loads_and_predicts():
     err = np.abs(traj[0, :, 0:3].double().numpy() - S[12:62, 0:3]).max(1)
     assert err[9] < 2e-5 and err[49] < 3e-4  # 0.1 s and 0.5 s ahead (measured: 3.6e-6, 5.6e-5 m)
     np.testing.assert_allclose(m.rollout(S[None, :12], 50), traj.double().numpy(), atol=1e-6)
+
+
+@pytest.mark.parametrize("shipped", [False, True])
+def test_compiled_and_torch_rollouts_agree_to_float32_rounding(shipped):
+    """The stream's two rollout loops (torch; numba, ``rollout_compiled``) on the same carried
+    state: the same steps, the same stop masks, the states within float32 rounding: against the
+    same folded weights rolled out in float64, the compiled loop's error is no larger than the
+    torch loop's (measured on the shipped model over 40 steps: 2e-4 against 8e-4, in its angular
+    accelerations of up to 35 rad/s^2), and the positions agree to 1e-5 m."""
+    from warpcatch.nets import rollout_compiled
+
+    if not rollout_compiled.available():
+        pytest.skip("numba is not installed")
+    m = P.Predictor.load(P.shipped_checkpoint("predictor_stream")) if shipped else _stream_model()
+    hist = _histories(T=16, n=5)
+    a, b = m.stream(5, backend="torch"), m.stream(5, backend="compiled")
+    a.observe(hist)
+    b.observe(hist)
+    assert a._uses_compiled(5) is False and b._uses_compiled(5) is True
+    torch.testing.assert_close(b.h, a.h, atol=1e-5, rtol=1e-5)  # the observed history, read by each loop
+    torch.testing.assert_close(b.c, a.c, atol=1e-5, rtol=1e-5)
+    W64 = {k: v.double() for k, v in a._w.items()}
+    from warpcatch.nets.predictor import _stream_rollout
+
+    exact, _ = _stream_rollout(W64, {}, a.h.double(), a.c.double(), a.last.double(), 40, 0.0, False)
+    ra, rb = a.rollout(40), b.rollout(40)
+    err_a, err_b = (ra.double() - exact).abs().max(), (rb.double() - exact).abs().max()
+    assert err_b <= 1.5 * err_a + 1e-6, (err_b, err_a)
+    torch.testing.assert_close(rb[..., 0:3], ra[..., 0:3], atol=1e-5, rtol=0)
+    mask = np.array([True, False, True, True, False])
+    ta, oka = a.predict_trajectory(max_horizon=60, stop_x=float(hist[:, -1, 0].mean()) - 0.3, mask=mask)
+    tb, okb = b.predict_trajectory(max_horizon=60, stop_x=float(hist[:, -1, 0].mean()) - 0.3, mask=mask)
+    assert ta.shape == tb.shape and torch.equal(oka, okb) and not oka[~mask].any()
+    torch.testing.assert_close(tb[mask][..., 0:3], ta[mask][..., 0:3], atol=1e-5, rtol=0)
+    assert torch.isnan(tb[~mask]).all()
+    # another network's rollout is far outside that tolerance
+    other = _stream_model(seed=3).stream(5, backend="compiled")
+    other.observe(hist)
+    assert (other.rollout(40) - a.rollout(40)).abs().max() > 1e-3
+    # auto: compiled for a few worlds, torch for a batch
+    auto = m.stream(5)
+    assert auto._uses_compiled(5) and not auto._uses_compiled(rollout_compiled.MAX_WORLDS + 1)
+
+
+def test_an_unknown_stream_backend_is_refused():
+    with pytest.raises(WarpcatchError, match="backend 'gpu': expected one of auto, torch, compiled"):
+        _stream_model().stream(2, backend="gpu")

@@ -469,6 +469,16 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
                                            "predictor_mode": system.selector.mode}
         log(f"  CatchingSystem, one world, gate mode, predict_every {pe}: median {lat['median_ms']:.2f} ms, "
             f"p99 {lat['p99_ms']:.2f} ms per tick (predictor {lat['predictor_ms']:.2f} ms)")
+        stream = getattr(system.selector, "stream", None)
+        if stream is not None and stream._uses_compiled(1):  # the reference: the torch loop, same run
+            stream.backend = "torch"
+            ref = measure_latency(system, int(latency_ticks))
+            stream.backend = "auto"
+            res["controller_latency_torch_loop"] = ref
+            res["controller_latency"]["torch_loop_over_this_median"] = ref["median_ms"] / lat["median_ms"]
+            log(f"  ... with the predictor's torch loop instead of the compiled one: median {ref['median_ms']:.2f} ms, "
+                f"p99 {ref['p99_ms']:.2f} ms (predictor {ref['predictor_ms']:.2f} ms): "
+                f"{ref['median_ms'] / lat['median_ms']:.2f}x the compiled loop's median")
         # the same with Table I's noise-15 estimator on the measurements (adding the noise itself)
         from warpcatch.evaluation.table1 import SCENARIOS
         from warpcatch.system.observer import ESTIMATOR_KEYS

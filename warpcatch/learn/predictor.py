@@ -378,19 +378,25 @@ def compare_speed(model: Predictor, reference: Predictor, nworld: int = 256, hor
     h = torch.as_tensor(synthetic_history(nworld, n) if history is None else np.asarray(history, np.float32))
     cases = {"reference_rollout": lambda: reference.rollout(h, horizon), "rollout": lambda: model.rollout(h, horizon)}
     if model.mode == "stream":
-        st = model.stream(nworld)
-        st.observe(h)
-        cases["stream_rollout"] = lambda: st.rollout(horizon)
+        from warpcatch.nets import rollout_compiled
+
+        # the loop the system runs at this size (auto), and each loop by name (nets/rollout_compiled.py)
+        backends = ("auto", "torch", "compiled") if rollout_compiled.available() else ("auto",)
+        for b in backends:
+            st = model.stream(nworld, backend=b)
+            st.observe(h)
+            cases["stream_rollout" if b == "auto" else f"stream_rollout_{b}"] = st.rollout
         obs = model.stream(nworld)
         cases["stream_observe"] = lambda: obs.observe(h[:, -1])
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     times = {k: [] for k in cases}
     try:
-        for fn in cases.values():
-            fn()  # warm-up (buffers, TorchScript)
+        calls = {k: (lambda f=fn: f(horizon)) if k.startswith("stream_rollout") else fn for k, fn in cases.items()}
+        for fn in calls.values():
+            fn()  # warm-up (buffers, TorchScript, numba)
         for _ in range(int(rounds)):
-            for k, fn in cases.items():
+            for k, fn in calls.items():
                 t = time.perf_counter()
                 fn()
                 times[k].append(1000.0 * (time.perf_counter() - t))
@@ -400,10 +406,10 @@ def compare_speed(model: Predictor, reference: Predictor, nworld: int = 256, hor
            "median_ms": {k: float(np.median(v)) for k, v in times.items()},
            "min_ms": {k: float(np.min(v)) for k, v in times.items()}}
     ref = res["median_ms"]["reference_rollout"]
-    res["speedup_median"] = {k: ref / v for k, v in res["median_ms"].items() if k.endswith("rollout")
+    res["speedup_median"] = {k: ref / v for k, v in res["median_ms"].items() if "rollout" in k
                              and k != "reference_rollout"}
     ref = res["min_ms"]["reference_rollout"]
-    res["speedup_min"] = {k: ref / v for k, v in res["min_ms"].items() if k.endswith("rollout")
+    res["speedup_min"] = {k: ref / v for k, v in res["min_ms"].items() if "rollout" in k
                           and k != "reference_rollout"}
     return res
 

@@ -204,9 +204,9 @@ class Predictor(torch.nn.Module):
             self.__dict__["_fused_cache"] = cache
         return cache[1]
 
-    def stream(self, n_worlds: int) -> PredictorStream:
+    def stream(self, n_worlds: int, backend: str = "auto") -> PredictorStream:
         """A carried LSTM state for ``n_worlds`` worlds (stream mode); see :class:`PredictorStream`."""
-        return PredictorStream(self, n_worlds)
+        return PredictorStream(self, n_worlds, backend=backend)
 
     def _as_tensor(self, history):
         torch = _torch()
@@ -531,10 +531,19 @@ class PredictorStream:
     earlier predictions are allowed but were never scored). The network runs folded into a
     few matrices (:meth:`Predictor.fused_weights`, refolded when the model changes). Inputs
     may be numpy or torch (on the model's device); results are float32 torch tensors, rows
-    of worlds outside a rollout's mask NaN."""
+    of worlds outside a rollout's mask NaN.
 
-    def __init__(self, model: Predictor, n_worlds: int):
+    ``backend`` picks the rollout's loop: ``torch`` (TorchScript, batched products), ``compiled``
+    (:mod:`warpcatch.nets.rollout_compiled`, numba: a few worlds without per-op overhead), or
+    ``auto`` (the default: compiled for at most ``rollout_compiled.MAX_WORLDS`` worlds on the CPU
+    when numba is installed, else torch). Both give the same states to float32 rounding."""
+
+    BACKENDS = ("auto", "torch", "compiled")
+
+    def __init__(self, model: Predictor, n_worlds: int, backend: str = "auto"):
         torch = _torch()
+        if backend not in self.BACKENDS:
+            raise WarpcatchError(f"predictor stream backend {backend!r}: expected one of {', '.join(self.BACKENDS)}")
         if model.cfg.mode != "stream":
             raise WarpcatchError("a predictor stream needs a stream-mode predictor (this one re-reads windows)")
         if int(n_worlds) < 1:
@@ -550,6 +559,27 @@ class PredictorStream:
         self.last = torch.zeros(self.n_worlds, STATE_DIM, device=dev)
         self.last[:, 3] = 1.0
         self.count = torch.zeros(self.n_worlds, dtype=torch.int64, device=dev)
+        from warpcatch.nets import rollout_compiled
+
+        if backend == "compiled" and not rollout_compiled.available():
+            raise WarpcatchError("predictor stream backend 'compiled' needs numba (pip install numba)")
+        if backend == "compiled" and dev.type != "cpu":
+            raise WarpcatchError(f"predictor stream backend 'compiled' runs on the CPU, the model is on {dev}")
+        self.backend = backend
+
+    def _uses_compiled(self, worlds: int) -> bool:
+        from warpcatch.nets import rollout_compiled
+
+        if self.backend == "auto":
+            return rollout_compiled.available() and self.device.type == "cpu" and worlds <= rollout_compiled.MAX_WORLDS
+        return self.backend == "compiled"
+
+    def _rollout(self, h, c, last, horizon: int, stop_x: float, stop: bool):
+        if self._uses_compiled(h.shape[0]):
+            from warpcatch.nets.rollout_compiled import stream_rollout
+
+            return stream_rollout(self._w, h, c, last, horizon, stop_x, stop)
+        return _stream_rollout(self._w, self._ws, h, c, last, horizon, stop_x, stop)
 
     @property
     def _w(self) -> dict:
@@ -604,7 +634,11 @@ class PredictorStream:
         prev = torch.where(fresh, first[:, 0:3] - (first[:, 7:10] * DT - 0.5 * DT**2 * first[:, 13:16]), last[:, 0:3])
         m = self.model
         with torch.inference_mode():
-            if x.shape[1] == 1:  # the running system's case: one LSTM step with the folded weights
+            if self._uses_compiled(x.shape[0]):  # a few worlds: the folded weights' steps, compiled
+                from warpcatch.nets.rollout_compiled import stream_observe
+
+                h, c = stream_observe(self._w, x, prev, h, c)
+            elif x.shape[1] == 1:  # one LSTM step with the folded weights
                 h, c = _observe_step(self._w, x[:, 0], prev, h, c)
             else:
                 f = (m.features(x, prev) - m.in_mean) / m.in_std
@@ -626,9 +660,9 @@ class PredictorStream:
                     torch.zeros(self.n_worlds, 0, dtype=torch.bool, device=self.device))
         with torch.inference_mode():
             if idx is None:
-                return _stream_rollout(self._w, self._ws, self.h, self.c, self.last, horizon, stop_x, stop)
+                return self._rollout(self.h, self.c, self.last, horizon, stop_x, stop)
             h, c, last = self.h[idx], self.c[idx], self.last[idx]
-            traj, ok = _stream_rollout(self._w, self._ws, h, c, last, horizon, stop_x, stop)
+            traj, ok = self._rollout(h, c, last, horizon, stop_x, stop)
             full = torch.full((self.n_worlds,) + tuple(traj.shape[1:]), float("nan"), device=self.device)
             full[idx] = traj
             valid = torch.zeros((self.n_worlds, traj.shape[1]), dtype=torch.bool, device=self.device)

@@ -981,10 +981,14 @@ def main(argv=None) -> None:
     ap.add_argument("--predictor", default=None,
                     help="predictor checkpoint, window or stream mode (default the system's, the stream "
                     "model checkpoints/predictor_stream; the window model: checkpoints/predictor)")
+    ap.add_argument("--loop", choices=("auto", "torch", "compiled"), default="auto",
+                    help="the stream predictor's rollout loop (warpcatch/nets/rollout_compiled.py; default auto)")
     a = ap.parse_args(argv)
     system, standins = shipped_system(a.mode, predictor=a.predictor, predict_every=a.predict_every)
+    if getattr(system.selector, "stream", None) is not None:
+        system.selector.stream.backend = a.loop
     res = measure_latency(system, a.ticks)
-    res.update({"mode": a.mode, "predict_every": a.predict_every, "standins": standins,
+    res.update({"mode": a.mode, "predict_every": a.predict_every, "standins": standins, "loop": a.loop,
                 "predictor": str(getattr(system.predictor, "checkpoint_path", a.predictor)),
                 "predictor_mode": system.selector.mode})
     print(json.dumps(res, indent=1))
