@@ -387,7 +387,8 @@ def test_stream_training_and_checkpoint_round_trip(tmp_path, capsys):
     from warpcatch.nets import rollout_compiled
 
     loops = {"stream_rollout_torch", "stream_rollout_compiled"} if rollout_compiled.available() else set()
-    assert set(res["speedup_median"]) == {"rollout", "stream_rollout", *loops} and res["median_ms"]["stream_observe"] > 0
+    assert set(res["speedup_median"]) == {"rollout", "stream_rollout", *loops}
+    assert res["median_ms"]["stream_observe"] > 0
 
 
 def test_sequence_loss_scores_only_after_the_warm_up_and_inside_the_flight(tmp_path):
