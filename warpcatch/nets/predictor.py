@@ -193,16 +193,33 @@ class Predictor(torch.nn.Module):
         d = self.forward(states) * self.out_std + self.out_mean
         return self.decode(states[:, -1], d)
 
-    def fused_weights(self) -> dict:
-        """The network folded for streaming (:func:`_fused_weights`), kept until a parameter or
-        buffer changes (training steps, ``load_state_dict``, ``set_normalization``, ``.to``)."""
+    def _cached(self, name: str, make):
+        """``make(self)``, kept until a parameter or buffer changes (training steps,
+        ``load_state_dict``, ``set_normalization``, ``.to``)."""
         key = tuple((t.data_ptr(), t._version) for t in (*self.parameters(), *self.buffers()))
-        cache = self.__dict__.get("_fused_cache")
+        caches = self.__dict__.setdefault("_weight_caches", {})
+        cache = caches.get(name)
         if cache is None or cache[0] != key:
             with _torch().no_grad():
-                cache = (key, _fused_weights(self))
-            self.__dict__["_fused_cache"] = cache
+                cache = (key, make(self))
+            caches[name] = cache
         return cache[1]
+
+    def fused_weights(self) -> dict:
+        """The network folded for streaming (:func:`_fused_weights`), cached."""
+        return self._cached("fused", _fused_weights)
+
+    def lstm_weights(self) -> dict:
+        """The LSTM cell as the compiled observe loop reads it (``rollout_compiled.stream_observe``),
+        unfolded, so it reads states as exactly as ``nn.LSTM`` does: the input normalisation, the
+        input and recurrent weights transposed, the summed biases (torch's gate order i, f, g, o).
+        Float32 on the CPU, cached."""
+        def make(m):
+            f32 = {"in_mean": m.in_mean, "in_std": m.in_std, "w_ih_t": m.lstm.weight_ih_l0.T,
+                   "w_hh_t": m.lstm.weight_hh_l0.T, "b": m.lstm.bias_ih_l0 + m.lstm.bias_hh_l0}
+            return {k: v.detach().to("cpu", _torch().float32).contiguous().numpy() for k, v in f32.items()}
+
+        return self._cached("lstm", make)
 
     def stream(self, n_worlds: int, backend: str = "auto") -> PredictorStream:
         """A carried LSTM state for ``n_worlds`` worlds (stream mode); see :class:`PredictorStream`."""
@@ -637,7 +654,7 @@ class PredictorStream:
             if self._uses_compiled(x.shape[0]):  # a few worlds: the folded weights' steps, compiled
                 from warpcatch.nets.rollout_compiled import stream_observe
 
-                h, c = stream_observe(self._w, x, prev, h, c)
+                h, c = stream_observe(m.lstm_weights(), x, prev, h, c)
             elif x.shape[1] == 1:  # one LSTM step with the folded weights
                 h, c = _observe_step(self._w, x[:, 0], prev, h, c)
             else:

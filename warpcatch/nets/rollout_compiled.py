@@ -2,10 +2,13 @@
 
 A running controller predicts one world's flight at every 50 Hz tick: 44-60 LSTM steps of a
 64-unit network. In torch (TorchScript) that is about 15 small ops a step, and their dispatch
-costs more than their arithmetic (docs/catch.md, "Speed"). This module runs the same folded
-weights (:func:`warpcatch.nets.predictor._fused_weights`) and the same steps as
-:func:`warpcatch.nets.predictor._rollout_loop` as plain loops that numba compiles to machine
-code once (cached on disk), so a one-world rollout is arithmetic only.
+costs more than their arithmetic (docs/catch.md, "Speed"). This module runs the same steps as
+plain loops that numba compiles to machine code once (cached on disk), so a one-world tick is
+arithmetic only: the rollout on the same folded weights as
+:func:`warpcatch.nets.predictor._rollout_loop` (:func:`stream_rollout`), and the observed states
+on the LSTM cell unfolded (:func:`stream_observe`), which reads them as exactly as ``nn.LSTM``
+does (folding the input normalisation into the weights costs float32 digits: 3.5e-5 in h over 78
+states against float64, the unfolded cell 4e-7).
 
 It is ours, and optional: without numba the torch loop runs. Batched training (hundreds of
 worlds) keeps the torch loop, whose matrix products use BLAS; :data:`MAX_WORLDS` is where the
@@ -130,41 +133,46 @@ def _loop(W_x, b_g, W_fc, b_fc, W_z, b_z, C, R, h0, c0, s, horizon, stop_x, stop
     return horizon
 
 
-def _observe_loop(W_x, b_g, R, x, prev, h, c):  # pragma: no cover - compiled by _compiled
+def _observe_loop(in_mean, in_std, w_ih_t, w_hh_t, bias, x, prev, h, c):  # pragma: no cover - compiled
     """Read the states x (B, T, 19) in order into the LSTM state (h, c) (B, H), in place, as
-    :func:`warpcatch.nets.predictor._observe_step` does one state at a time; ``prev`` (B, 3) is
-    the position before each world's first state."""
+    ``nn.LSTM`` reads the stream model's features (``Predictor.features``: the displacement, the
+    rotation's first two columns, the velocities and accelerations), normalised; ``prev`` (B, 3)
+    is the position before each world's first state. Torch's gate order i, f, g, o."""
     B, T = x.shape[0], x.shape[1]
     Hn = h.shape[1]
-    nx, G = W_x.shape[0], W_x.shape[1]
-    v = np.zeros(nx, np.float32)
-    gates = np.zeros(G, np.float32)
+    nf = w_ih_t.shape[0]
+    f = np.zeros(nf, np.float32)
+    gates = np.zeros(4 * Hn, np.float32)
     for b in range(B):
         for t in range(T):
-            for j in range(12):  # [v, w, a, al | displacement | r6 | h]
-                v[j] = x[b, t, 7 + j]
             for j in range(3):
-                v[12 + j] = x[b, t, j] - (prev[b, j] if t == 0 else x[b, t - 1, j])
-            for j in range(6):
-                acc = np.float32(0.0)
-                for a in range(4):
-                    for e in range(4):
-                        acc += x[b, t, 3 + a] * x[b, t, 3 + e] * R[a * 4 + e, j]
-                v[15 + j] = acc
-            for j in range(Hn):
-                v[21 + j] = h[b, j]
-            for j in range(G):
-                gates[j] = b_g[j]
-            for i in range(nx):
-                vi = v[i]
-                for j in range(G):
-                    gates[j] += vi * W_x[i, j]
+                f[j] = x[b, t, j] - (prev[b, j] if t == 0 else x[b, t - 1, j])
+            w, qx, qy, qz = x[b, t, 3], x[b, t, 4], x[b, t, 5], x[b, t, 6]
+            f[3] = 1 - 2 * (qy * qy + qz * qz)  # the rotation matrix's column 0, then column 1
+            f[4] = 2 * (qx * qy + w * qz)
+            f[5] = 2 * (qx * qz - w * qy)
+            f[6] = 2 * (qx * qy - w * qz)
+            f[7] = 1 - 2 * (qx * qx + qz * qz)
+            f[8] = 2 * (qy * qz + w * qx)
+            for j in range(12):
+                f[9 + j] = x[b, t, 7 + j]
+            for j in range(nf):
+                f[j] = (f[j] - in_mean[j]) / in_std[j]
+            for j in range(4 * Hn):
+                gates[j] = bias[j]
+            for i in range(nf):
+                fi = f[i]
+                for j in range(4 * Hn):
+                    gates[j] += fi * w_ih_t[i, j]
+            for i in range(Hn):
+                hi = h[b, i]
+                for j in range(4 * Hn):
+                    gates[j] += hi * w_hh_t[i, j]
             for j in range(Hn):
                 gi = 1.0 / (1.0 + np.exp(-gates[j]))
                 gf = 1.0 / (1.0 + np.exp(-gates[Hn + j]))
-                go = 1.0 / (1.0 + np.exp(-gates[2 * Hn + j]))
-                gg = 1.0 / (1.0 + np.exp(-gates[3 * Hn + j]))
-                cj = np.float32(gf * c[b, j] + 2.0 * gi * gg - gi)
+                go = 1.0 / (1.0 + np.exp(-gates[3 * Hn + j]))
+                cj = np.float32(gf * c[b, j] + gi * np.tanh(gates[2 * Hn + j]))
                 c[b, j] = cj
                 h[b, j] = np.float32(go * np.tanh(cj))
 
@@ -184,14 +192,15 @@ def _np32(t):
     return t.detach().to("cpu", torch.float32).contiguous().numpy()
 
 
-def stream_observe(W: dict, x, prev, h, c):
+def stream_observe(L: dict, x, prev, h, c):
     """The LSTM state (h, c) after reading the states x (B, T, 19) in order, the position
-    before the first being ``prev`` (B, 3): as :func:`warpcatch.nets.predictor._observe_step`
-    applied T times, through the compiled loop; float32 torch tensors."""
+    before the first being ``prev`` (B, 3), with the cell ``L`` of ``Predictor.lstm_weights``:
+    what ``nn.LSTM`` gives, through the compiled loop; float32 torch tensors."""
     import torch
 
     hn, cn = _np32(h).copy(), _np32(c).copy()
-    _compiled(_observe_loop)(_np32(W["W_x"]), _np32(W["b_g"]), _np32(W["R"]), _np32(x), _np32(prev), hn, cn)
+    _compiled(_observe_loop)(L["in_mean"], L["in_std"], L["w_ih_t"], L["w_hh_t"], L["b"], _np32(x), _np32(prev),
+                             hn, cn)
     return torch.from_numpy(hn), torch.from_numpy(cn)
 
 
