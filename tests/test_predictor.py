@@ -461,7 +461,9 @@ def test_compiled_and_torch_rollouts_agree_to_float32_rounding(shipped):
     hist = _histories(T=16, n=5)
     a, b = m.stream(5, backend="torch"), m.stream(5, backend="compiled")
     a.observe(hist)
-    b.observe(hist)
+    b.observe(hist[:, :9].numpy())  # numpy input takes the compiled stream's numpy path
+    b.observe(hist[:, 9:].numpy(), mask=np.ones(5, bool))
+    assert b.count.tolist() == a.count.tolist() and torch.equal(b.last, a.last)
     assert a._uses_compiled(5) is False and b._uses_compiled(5) is True
     torch.testing.assert_close(b.h, a.h, atol=1e-5, rtol=1e-5)  # the observed history, read by each loop
     torch.testing.assert_close(b.c, a.c, atol=1e-5, rtol=1e-5)

@@ -209,6 +209,11 @@ class Predictor(torch.nn.Module):
         """The network folded for streaming (:func:`_fused_weights`), cached."""
         return self._cached("fused", _fused_weights)
 
+    def fused_weights_numpy(self) -> dict:
+        """:meth:`fused_weights` as float32 numpy arrays on the CPU (the compiled loop's), cached."""
+        return self._cached("fused_np", lambda m: {k: v.detach().cpu().contiguous().numpy()
+                                                   for k, v in m.fused_weights().items()})
+
     def lstm_weights(self) -> dict:
         """The LSTM cell as the compiled observe loop reads it (``rollout_compiled.stream_observe``),
         unfolded, so it reads states as exactly as ``nn.LSTM`` does: the input normalisation, the
@@ -595,7 +600,7 @@ class PredictorStream:
         if self._uses_compiled(h.shape[0]):
             from warpcatch.nets.rollout_compiled import stream_rollout
 
-            return stream_rollout(self._w, h, c, last, horizon, stop_x, stop)
+            return stream_rollout(self.model.fused_weights_numpy(), h, c, last, horizon, stop_x, stop)
         return _stream_rollout(self._w, self._ws, h, c, last, horizon, stop_x, stop)
 
     @property
@@ -632,6 +637,8 @@ class PredictorStream:
         """Feed the newest observed state(s) of the masked worlds (None: all): (B, 19), or
         (B, T, 19) for T states in order. Rows of unmasked worlds are ignored."""
         torch = _torch()
+        if not isinstance(states, torch.Tensor) and self.device.type == "cpu" and self._uses_compiled(self.n_worlds):
+            return self._observe_numpy(states, mask)
         x = torch.as_tensor(np.asarray(states, np.float32) if not isinstance(states, torch.Tensor) else states,
                             dtype=torch.float32, device=self.device)
         if x.ndim == 2:
@@ -665,6 +672,38 @@ class PredictorStream:
         self.c[sel] = c
         self.last[sel] = x[:, -1]
         self.count[sel] = n + x.shape[1]
+
+    def _observe_numpy(self, states, mask) -> None:
+        """:meth:`observe` for numpy input and the compiled loop: the carried state updated in
+        place through numpy views of its tensors, without torch's per-op overhead."""
+        from warpcatch.nets.rollout_compiled import observe_into
+
+        n = self.n_worlds
+        x = np.asarray(states, np.float32)
+        if x.ndim == 2:
+            x = x[:, None]
+        if x.ndim != 3 or x.shape[0] != n or x.shape[2] != STATE_DIM:
+            raise WarpcatchError(f"stream states must be ({n}, {STATE_DIM}) or ({n}, T, {STATE_DIM}), got {x.shape}")
+        if x.shape[1] == 0:
+            return
+        if mask is None:
+            sel = np.arange(n)
+        else:
+            m = np.asarray(mask)
+            if m.dtype != bool or m.shape != (n,):
+                raise WarpcatchError(f"stream mask must be bool ({n},), got {m.dtype} {m.shape}")
+            sel = np.flatnonzero(m)
+            if sel.size == 0:
+                return
+        h, c, last, count = (t.numpy() for t in (self.h, self.c, self.last, self.count))
+        xs = np.ascontiguousarray(x[sel])
+        first = xs[:, 0]
+        start = first[:, 0:3] - (first[:, 7:10] * DT - 0.5 * DT**2 * first[:, 13:16])  # a fresh world's (features)
+        prev = np.where((count[sel] == 0)[:, None], start, last[sel, 0:3]).astype(np.float32)
+        hs, cs = h[sel], c[sel]  # copies
+        observe_into(self.model.lstm_weights(), xs, prev, hs, cs)
+        h[sel], c[sel], last[sel] = hs, cs, xs[:, -1]
+        count[sel] += x.shape[1]
 
     def _predict(self, horizon: int, mask, stop_x: float, stop: bool):
         torch = _torch()

@@ -192,24 +192,29 @@ def _np32(t):
     return t.detach().to("cpu", torch.float32).contiguous().numpy()
 
 
+def observe_into(L: dict, x: np.ndarray, prev: np.ndarray, h: np.ndarray, c: np.ndarray) -> None:
+    """Read the states x (B, T, 19) in order into (h, c) (B, H), in place (float32 numpy), the
+    position before the first being ``prev`` (B, 3), with the cell ``L`` of
+    ``Predictor.lstm_weights``: what ``nn.LSTM`` gives, through the compiled loop."""
+    _compiled(_observe_loop)(L["in_mean"], L["in_std"], L["w_ih_t"], L["w_hh_t"], L["b"], x, prev, h, c)
+
+
 def stream_observe(L: dict, x, prev, h, c):
-    """The LSTM state (h, c) after reading the states x (B, T, 19) in order, the position
-    before the first being ``prev`` (B, 3), with the cell ``L`` of ``Predictor.lstm_weights``:
-    what ``nn.LSTM`` gives, through the compiled loop; float32 torch tensors."""
+    """:func:`observe_into` on torch tensors: the new (h, c) as float32 torch tensors."""
     import torch
 
     hn, cn = _np32(h).copy(), _np32(c).copy()
-    _compiled(_observe_loop)(L["in_mean"], L["in_std"], L["w_ih_t"], L["w_hh_t"], L["b"], _np32(x), _np32(prev),
-                             hn, cn)
+    observe_into(L, _np32(x), _np32(prev), hn, cn)
     return torch.from_numpy(hn), torch.from_numpy(cn)
 
 
 def stream_rollout(W: dict, h, c, s, horizon: int, stop_x: float, stop: bool):
     """As :func:`warpcatch.nets.predictor._stream_rollout` (same arguments but the workspace,
-    same results as float32 torch tensors), through the compiled loop."""
+    same results as float32 torch tensors), through the compiled loop; ``W`` as torch tensors or
+    as float32 numpy arrays (``Predictor.fused_weights_numpy``)."""
     import torch
 
-    Wn = {k: _np32(v) for k, v in W.items()}
+    Wn = W if isinstance(W["W_x"], np.ndarray) else {k: _np32(v) for k, v in W.items()}
     s_np = _np32(s)
     B = s_np.shape[0]
     Z = np.zeros((B, horizon, 25), np.float32)
