@@ -738,5 +738,9 @@ def test_a_curriculum_changes_the_noise_levels_at_the_next_reset_and_nothing_els
         with pytest.raises(WarpcatchError, match="obs_noise_levels"):
             task.set_curriculum({"obs_noise_levels": (2.0,)})
         assert task.cfg.obs_noise_levels == (0.0,)
+        # back to no levels (every episode at obs_noise): the next reset is noisy again
+        task.set_curriculum({"obs_noise_levels": ()})
+        task.reset(seed=2)
+        assert (task.noise_level == 1.0).all()
     finally:
         task.close()

@@ -152,6 +152,11 @@ def test_phase_learning_rate_decays_to_zero_in_each_phase():
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
     linear = learning_rate_schedule(PPOConfig(learning_rate=1e-3, lr_schedule="linear"), bounds)
     np.testing.assert_allclose([linear(1.0 - s / 1200) for s in steps], 1e-3 * (1.0 - steps / 1200))
+    # SB3 asks after each rollout: the rate is the rollout's first step's, in the phase it was
+    # collected in (rollouts of 300 here: 600-900 is phase 0's last, 900-1200 phase 1's first)
+    per_rollout = learning_rate_schedule(PPOConfig(learning_rate=1e-3, lr_schedule="phases"), bounds, rollout=300)
+    got = [per_rollout(1.0 - end / 1200) for end in (300, 600, 900, 1200)]
+    np.testing.assert_allclose(got, [1e-3, 1e-3 * 500 / 800, 1e-3 * 200 / 800, 1e-3 * 300 / 400])
     # without a curriculum, phases is linear
     one = learning_rate_schedule(PPOConfig(learning_rate=1e-3, lr_schedule="phases"), phase_bounds([], 1200))
     assert one(0.25) == pytest.approx(2.5e-4)

@@ -493,3 +493,7 @@ def test_compiled_and_torch_rollouts_agree_to_float32_rounding(shipped):
 def test_an_unknown_stream_backend_is_refused():
     with pytest.raises(WarpcatchError, match="backend 'gpu': expected one of auto, torch, compiled"):
         _stream_model().stream(2, backend="gpu")
+    st = _stream_model().stream(2)
+    with pytest.raises(WarpcatchError, match="backend 'fast': expected one of"):
+        st.backend = "fast"  # a later change is checked too
+    assert st.backend == "auto"

@@ -471,9 +471,11 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
             f"p99 {lat['p99_ms']:.2f} ms per tick (predictor {lat['predictor_ms']:.2f} ms)")
         stream = getattr(system.selector, "stream", None)
         if stream is not None and stream._uses_compiled(1):  # the reference: the torch loop, same run
-            stream.backend = "torch"
-            ref = measure_latency(system, int(latency_ticks))
-            stream.backend = "auto"
+            was, stream.backend = stream.backend, "torch"
+            try:
+                ref = measure_latency(system, int(latency_ticks))
+            finally:
+                stream.backend = was
             res["controller_latency_torch_loop"] = ref
             res["controller_latency"]["torch_loop_over_this_median"] = ref["median_ms"] / lat["median_ms"]
             log(f"  ... with the predictor's torch loop instead of the compiled one: median {ref['median_ms']:.2f} ms, "

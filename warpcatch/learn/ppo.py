@@ -192,10 +192,14 @@ def curriculum_settings(curriculum: Sequence[dict], task_config) -> list[dict]:
     return [{**final, **p["task"]} for p in curriculum] + [final]
 
 
-def learning_rate_schedule(cfg: PPOConfig, bounds: Sequence[int]):
+def learning_rate_schedule(cfg: PPOConfig, bounds: Sequence[int], rollout: int = 0):
     """SB3's learning rate: constant, linear to 0 at the run's end, or (``phases``) linear to 0
     at each curriculum phase's end. SB3 passes the remaining progress, 1 - steps / total, the total
-    counting resumed steps, so a resumed run continues the same schedule."""
+    counting resumed steps, so a resumed run continues the same schedule. SB3 updates it after a
+    rollout and before training on it, so with ``phases`` a rollout's update takes the phase the
+    rollout was collected in, at the rate of the rollout's first step (``rollout`` = n_steps x
+    worlds samples before): the last rollout of a phase is trained at its phase's decayed rate,
+    not at the next one's restarted rate."""
     lr0 = float(cfg.learning_rate)
     if cfg.lr_schedule == "constant":
         return lr0
@@ -204,10 +208,10 @@ def learning_rate_schedule(cfg: PPOConfig, bounds: Sequence[int]):
     total = float(bounds[-1])
 
     def per_phase(progress: float) -> float:
-        steps = (1.0 - float(progress)) * total
-        i = curriculum_phase(bounds, int(steps))
+        start = (1.0 - float(progress)) * total - int(rollout)  # the rollout's first step
+        i = curriculum_phase(bounds, int(round(start)))
         lo, hi = (bounds[i - 1] if i else 0), bounds[i]
-        return lr0 * min(max((hi - steps) / (hi - lo), 0.0), 1.0)
+        return lr0 * min(max((hi - start) / (hi - lo), 0.0), 1.0)
 
     return per_phase
 
@@ -358,7 +362,7 @@ def train_ppo(
                         gamma=cfg.gamma)
     n_env = raw.num_envs
     bounds = phase_bounds(curriculum, cfg.total_steps)
-    learning_rate = learning_rate_schedule(cfg, bounds)
+    learning_rate = learning_rate_schedule(cfg, bounds, rollout=cfg.n_steps * raw.num_envs)
     phase_settings = curriculum_settings(curriculum, task_config)
     model = PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, n_epochs=cfg.n_epochs,
                 learning_rate=learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_range,

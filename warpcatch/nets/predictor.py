@@ -564,8 +564,6 @@ class PredictorStream:
 
     def __init__(self, model: Predictor, n_worlds: int, backend: str = "auto"):
         torch = _torch()
-        if backend not in self.BACKENDS:
-            raise WarpcatchError(f"predictor stream backend {backend!r}: expected one of {', '.join(self.BACKENDS)}")
         if model.cfg.mode != "stream":
             raise WarpcatchError("a predictor stream needs a stream-mode predictor (this one re-reads windows)")
         if int(n_worlds) < 1:
@@ -581,13 +579,24 @@ class PredictorStream:
         self.last = torch.zeros(self.n_worlds, STATE_DIM, device=dev)
         self.last[:, 3] = 1.0
         self.count = torch.zeros(self.n_worlds, dtype=torch.int64, device=dev)
+        self.backend = backend
+
+    @property
+    def backend(self) -> str:
+        """The rollout's loop (class docstring); setting it is checked."""
+        return self._backend
+
+    @backend.setter
+    def backend(self, backend: str) -> None:
         from warpcatch.nets import rollout_compiled
 
+        if backend not in self.BACKENDS:
+            raise WarpcatchError(f"predictor stream backend {backend!r}: expected one of {', '.join(self.BACKENDS)}")
         if backend == "compiled" and not rollout_compiled.available():
             raise WarpcatchError("predictor stream backend 'compiled' needs numba (pip install numba)")
-        if backend == "compiled" and dev.type != "cpu":
-            raise WarpcatchError(f"predictor stream backend 'compiled' runs on the CPU, the model is on {dev}")
-        self.backend = backend
+        if backend == "compiled" and self.device.type != "cpu":
+            raise WarpcatchError(f"predictor stream backend 'compiled' runs on the CPU, the model is on {self.device}")
+        self._backend = backend
 
     def _uses_compiled(self, worlds: int) -> bool:
         from warpcatch.nets import rollout_compiled

@@ -399,6 +399,13 @@ class CatchTask(BatchedTask):
     # each episode's noise level is drawn at its reset (_reset_worlds)
     curriculum_keys = ("obs_noise_levels",)
 
+    def set_curriculum(self, changes: dict) -> None:
+        changes = dict(changes)
+        if self.observer is not None and tuple(changes.get("obs_noise_levels", (None,))) == ():
+            # no levels is every episode at obs_noise itself: drawn so, since a reset draws only given levels
+            changes["obs_noise_levels"] = (1.0,)
+        super().set_curriculum(changes)
+
     def _dims(self, nhand: int) -> tuple[int, int]:
         """(obs_dim, act_dim) for a hand of ``nhand`` finger joints: S_g and A_g."""
         return catch_obs_dim(nhand, self.cfg.observe_touch), 6 + nhand
