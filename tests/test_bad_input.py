@@ -275,6 +275,7 @@ CASES = [
     ("bench-catch-nworld-0", [], ["bench", "catch", "--nworld", "0"], "--nworld"),
     ("bench-catch-predict-every-0", [], ["bench", "catch", "--predict-every", "0"], "--predict-every"),
     ("bench-catch-latency-text", [], ["bench", "catch", "--latency", "some"], "--latency"),
+    ("bench-catch-objects-unknown", [], ["bench", "catch", "--objects", "teapot"], "unknown object"),
     ("bench-catch-no-predictor", [], ["bench", "catch", "--predictor", "nothere"], "nothere"),
     ("bench-catch-empty-predictor", ["empty.pt"], ["bench", "catch", "--predictor", "empty.pt"], "empty.pt"),
     # train / eval gate, eval catch / table1
@@ -352,6 +353,9 @@ CASES = [
     ("eval-table1-objects-twice", [], ["eval", "table1", "--objects", "ball,ball"], "ball named twice"),
     ("train-all-stages-unknown", [], ["train", "all", "--stages", "nope", "--out", "r"], "--stages 'nope'"),
     ("train-all-budget-unknown", [], ["train", "all", "--budget", "huge", "--out", "r"], "invalid choice"),
+    ("train-all-train-objects-unknown", [], ["train", "all", "--train-objects", "shapes", "--out", "r"],
+     "invalid choice"),
+    ("objects-list-split-unknown", [], ["objects", "list", "--split", "shapes"], "invalid choice"),
     ("train-all-into-checkpoints", [], ["train", "all", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"
                                                                      / "x")], "inside the shipped checkpoints/"),
     ("train-all-quote-in-out", [], ["train", "all", "--out", 'a"b'], "may not hold quotes"),

@@ -186,6 +186,32 @@ def test_catch_episode_in_the_loop(catch_task):
     assert ((r.info["failure"] == 0) == r.success).all()
 
 
+def test_every_member_of_the_training_family_is_thrown_and_simulated():
+    """The generated family (issue 30, ours) in one batch: each world throws its own member (16
+    variants in one model: boxes, cylinders, capsules, ellipsoids, convex meshes), the scripted
+    catch runs to the time limit with finite observations, and the failure reasons are the task's."""
+    from warpcatch.assets.objects import load_catalog
+    from warpcatch.tasks.registry import make_task
+
+    family = tuple(load_catalog(user=False).names("family"))
+    n = len(family)
+    task = make_task("catch", n, seed=5, objects=family, after_switch="scripted", predict_every=5)
+    try:
+        task.world_objects = np.arange(n)
+        obs = task.reset(seed=5)
+        assert task.sim.variant.numpy().tolist() == list(range(n))
+        for _ in range(task.max_episode_steps):
+            r = task.step(np.zeros((n, task.act_dim), np.float32))
+            assert np.isfinite(r.obs).all()
+        assert r.truncated.all() and obs.shape == (n, task.obs_dim)
+        assert set(r.info["failure"].tolist()) <= set(range(len(FAILURES)))
+        assert ((r.info["failure"] == 0) == r.success).all()
+        # the reaching policy brings the hand to most of them (the hand touched the object)
+        assert (r.info["failure"] != FAILURES.index("never_reached")).sum() >= n // 2
+    finally:
+        task.close()
+
+
 def test_soft_catch_prior_moves_to_the_object_and_closes_near_it():
     from warpcatch.tasks.catch import soft_catch_prior
 

@@ -100,7 +100,7 @@ def test_user_catalog_is_outside_the_package(tmp_path, monkeypatch):
         O.load_catalog()
     other.parent.mkdir()
     other.write_text("version = 1\n")
-    assert "cube" not in O.load_catalog() and len(O.load_catalog()) == 18
+    assert "cube" not in O.load_catalog() and len(O.load_catalog().select("all")) == 18
 
 
 def test_reimport_is_cached_by_content_hash(tmp_path):
@@ -121,7 +121,7 @@ def test_reimport_is_cached_by_content_hash(tmp_path):
     trimesh.creation.box((0.08, 0.05, 0.03)).export(src)
     changed = O.import_object(src, catalog=cat)
     assert not changed.cached and changed.spec.source_sha256 != first.spec.source_sha256
-    assert len(O.load_catalog(user=cat)) == 18 + 3
+    assert len(O.load_catalog(user=cat).select("all")) == 18 + 3
 
 
 def test_fit_size_and_major_axis(tmp_path):

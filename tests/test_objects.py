@@ -29,11 +29,45 @@ def cat():
     return load_catalog(O.default_catalog_path(), user=False)
 
 
+FAMILY = [f"family{i:02d}" for i in range(16)]
+
+
 def test_names_splits_labels(cat):
-    assert len(cat) == 18
+    assert len(cat) == 18 + 16
+    assert cat.select("all") == TRAIN + TEST  # Table I's objects: never the generated family
     assert cat.names("train") == TRAIN
     assert cat.names("test") == TEST
     assert [cat[n].label for n in TRAIN + TEST] == LABELS
+
+
+def test_training_family(cat):
+    """The generated family (ours, issue 30): 16 shapes of 5 kinds at the paper's 0.3 kg, sized to
+    what the hand closes on, apart from Table I's objects, and drawn the same on every build."""
+    assert cat.names("family") == cat.select("family") == FAMILY
+    kinds = [cat[n].shape() for n in FAMILY]
+    assert {"box", "cylinder", "capsule", "ellipsoid", "mesh"} <= set(kinds)
+    for n in FAMILY:
+        s = cat[n]
+        assert s.mass == pytest.approx(0.3) and s.split == "family"
+        ext = np.sort(s.extents())
+        assert 0.035 <= ext[0] <= 0.095 and ext[2] <= 0.23, (n, ext)  # across the grasp, and length
+        com, _, _ = s.inertial()
+        assert np.allclose(com, 0.0, atol=1e-6)  # the frame's origin is the centre of mass
+        if s.major_axis is not None:
+            assert np.linalg.norm(s.major_axis) == pytest.approx(1.0, abs=1e-5)
+    # rebuilt from its seed, the family is the one in the catalog (tools/make_objects.py)
+    import importlib.util
+
+    tool = Path(O.__file__).parents[2] / "tools" / "make_objects.py"
+    spec = importlib.util.spec_from_file_location("make_objects", tool)
+    mk = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mk)
+    rows = mk.family_objects()
+    assert [r[0] for r in rows] == FAMILY
+    for name, _, _, _, _, note, geom in rows:
+        assert cat[name].note == note
+        if isinstance(geom, list):
+            assert np.allclose(cat[name].parts[0].size, geom[0]["size"], atol=1e-6)
 
 
 def test_unknown_name_lists_valid(cat):
@@ -79,7 +113,7 @@ def test_dimensions_and_axis(cat, name):
 
 
 def test_major_axes_choice(cat):
-    none = {n for n in cat.names() if cat[n].major_axis is None}
+    none = {n for n in cat.select("all") if cat[n].major_axis is None}
     assert none == {"ball", "rubiks_cube", "orange", "peach", "lemon", "apple"}
 
 
@@ -105,7 +139,7 @@ def test_analytic_inertia():
     assert np.allclose(quat, [1, 0, 0, 0])
 
 
-@pytest.mark.parametrize("name", TRAIN + TEST)
+@pytest.mark.parametrize("name", TRAIN + TEST + FAMILY)
 def test_compiles_in_mujoco(cat, name):
     s = cat[name]
     assets, geoms, inertial = object_mjcf(s, prefix="obj")
@@ -203,7 +237,7 @@ def test_import_cli_l_shape_then_merged(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "added 'ell'" in r.stdout
     cat = load_catalog(user=cat_path)  # shipped + this one
-    assert len(cat) == 19 and cat["ell"].mass == 0.25
+    assert len(cat) == 18 + 16 + 1 and cat["ell"].mass == 0.25 and "ell" in cat.select("all")
     assert len(cat["ell"].parts) >= 2
     assert cat["ell"].extents().max() == pytest.approx(0.21, abs=0.003)
     r = run_cli("list", "--json", "--catalog", str(cat_path))

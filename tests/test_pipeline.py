@@ -180,6 +180,31 @@ def test_the_robot_goes_to_the_stages_that_simulate_it(tmp_path):
     assert "robot" in pipe.inputs(by["reach"]) and "robot" not in P.Pipeline(tmp_path / "r").inputs(by["reach"])
 
 
+def test_the_training_family_goes_to_the_policies_only(tmp_path):
+    """--train-objects family (issue 30, ours): the grasping policy and the gate train on the
+    catalog's 16 generated shapes; the other stages, their inputs and so their outputs, are the
+    paper-object run's."""
+    from warpcatch.assets.objects import load_catalog
+    from warpcatch.configs import parse_assignments
+    from warpcatch.errors import WarpcatchError
+
+    by = {s.name: s for s in P.STAGES}
+    paper = P.Pipeline(tmp_path / "r", budget="smoke")
+    fam = P.Pipeline(tmp_path / "r", budget="smoke", train_objects="family")
+    family = load_catalog(user=False).names("family")
+    assert len(family) == 16
+    for name in ("grasp", "gate"):
+        (cmd,) = fam.commands(by[name])
+        tasks = [cmd[i + 1] for i, a in enumerate(cmd) if a == "--task"]
+        assert parse_assignments(tasks, "--task")["objects"] == family
+        assert P._digest(fam.inputs(by[name])) != P._digest(paper.inputs(by[name]))
+    for name in ("flights", "predictor", "reach", "quality_data", "quality", "table1"):
+        assert fam.commands(by[name]) == paper.commands(by[name])
+        assert P._digest(fam.inputs(by[name])) == P._digest(paper.inputs(by[name]))
+    with pytest.raises(WarpcatchError, match="--train-objects 'shapes'"):
+        P.Pipeline(tmp_path / "r", train_objects="shapes")
+
+
 def test_two_runs_into_one_folder_the_second_is_refused(tmp_path):
     from warpcatch.errors import WarpcatchError
 

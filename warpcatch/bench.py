@@ -80,6 +80,8 @@ def add_arguments(p) -> None:
     k.add_argument("--latency", type=_int_flag(0), default=0, metavar="TICKS",
                    help="also time TICKS ticks of the one-world CatchingSystem (gate mode, the same predictor, "
                    "--predict-every or else 1: python -m warpcatch.system.controller); default 0: not")
+    k.add_argument("--objects", default=None,
+                   help="thrown objects: train, test, family, all or names (default the policy's training objects)")
     k.add_argument("--json", action="store_true", help="print one JSON object")
     add_predictor_arguments(sub.add_parser("predictor", help="rollout time of a (stream) predictor against the "
                                            "shipped window predictor, same run, one thread"))
@@ -372,7 +374,7 @@ def _int_flag(lo: int = 1):
 
 def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkpoint=None, log=print,
                     predictor=None, predict_every: int | None = None, sharded: bool = True,
-                    latency_ticks: int = 0, profile: bool = False) -> dict:
+                    latency_ticks: int = 0, profile: bool = False, objects=None) -> dict:
     """ms per control step of the catching task by part (one process, one thread), then
     control-steps/s of the sharded VecEnv with the policy acting (world-steps at 50 Hz).
 
@@ -410,6 +412,8 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
         opts["predictor_checkpoint"] = str(predictor)
     if predict_every is not None:
         opts["predict_every"] = int(predict_every)
+    if objects is not None:  # e.g. the generated family: what more object variants cost
+        opts["objects"] = tuple(objects)
     rng = np.random.default_rng(0)
     log(f"catch bench: {nworld} worlds in one process, {steps} control steps, "
         f"{'policy ' + str(policy.path) if policy else 'random actions (no grasping policy)'}")
@@ -549,7 +553,8 @@ def main(args) -> int:
         res = run_catch_bench(args.nworld, args.steps, args.shards, args.seconds, args.checkpoint, log=log,
                               predictor=args.predictor, predict_every=args.predict_every,
                               sharded=not args.no_sharded, latency_ticks=args.latency,
-                              profile=args.profile)
+                              profile=args.profile,
+                              objects=None if args.objects is None else load_catalog().select(args.objects))
         if args.json:
             print(json_text(res, indent=None))
         return 0

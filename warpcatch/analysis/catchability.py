@@ -318,7 +318,7 @@ def catchability(cfg: CatchabilityConfig, model: CatchModel | None = None, log=N
 
     t0 = time.perf_counter()
     cat = load_catalog()
-    objects = cat.check_names(cfg.objects, "--objects") if cfg.objects else tuple(cat.names())
+    objects = cat.check_names(cfg.objects, "--objects") if cfg.objects else tuple(cat.select("all"))
     model = model or CatchModel(robot=cfg.robot)
     q = np.asarray(cfg.start or model.scene.arm_start, np.float64)
     if len(q) != model.kin.narm:

@@ -54,7 +54,8 @@ from warpcatch.errors import WarpcatchError, fail
 from warpcatch.geometry import mat_to_quat, quat_to_mat
 from warpcatch.io_util import command_outputs, prepare_dir
 
-SPLITS = ("train", "test")
+SPLITS = ("train", "test", "family")  # family: generated training shapes (ours), never in "all"
+ALL_SPLITS = ("train", "test")  # "all": the paper's Table I objects and user imports
 PRIMITIVES = {"sphere": 1, "cylinder": 2, "box": 3, "capsule": 2, "ellipsoid": 3}  # size arity
 PART_TYPES = tuple(PRIMITIVES) + ("mesh",)
 NAME_RE = re.compile(r"^[a-z][a-z0-9_]{0,47}$")
@@ -218,10 +219,14 @@ class Catalog:
             ) from None
 
     def select(self, spec: str, flag: str = "--objects") -> list[str]:
-        """The objects a user named: a split (``train``, ``test``), ``all``, or a comma-separated
-        list of names (checked: an unknown name is one line naming ``flag``)."""
-        if spec in (*SPLITS, "all"):
-            return self.names(None if spec == "all" else spec)
+        """The objects a user named: a split (``train``, ``test``, ``family``), ``all``, or a
+        comma-separated list of names (checked: an unknown name is one line naming ``flag``).
+        ``all`` is the ``train`` and ``test`` splits (the paper's Table I objects and user
+        imports), never the generated training ``family``."""
+        if spec == "all":
+            return [n for n, o in self._objects.items() if o.split in ALL_SPLITS]
+        if spec in SPLITS:
+            return self.names(spec)
         return list(self.check_names(spec, flag))
 
     def unit_axes(self, names) -> np.ndarray:

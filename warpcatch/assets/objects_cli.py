@@ -1,6 +1,6 @@
 """``warpcatch objects``: list the catchable objects, or import a mesh as a new one.
 
-    warpcatch objects list [--json] [--split train|test] [--catalog PATH]
+    warpcatch objects list [--json] [--split train|test|family] [--catalog PATH]
     warpcatch objects import FILE.(obj|stl|dae|ply|urdf) [--name NAME] [--scale S | --fit-size M]
                              [--mass KG] [--major-axis auto|none|X,Y,Z] [--split test] [--label L]
                              [--catalog PATH]
@@ -20,12 +20,12 @@ from warpcatch.errors import WarpcatchError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from warpcatch.assets.objects import add_catalog_argument
+    from warpcatch.assets.objects import SPLITS, add_catalog_argument
 
     sub = parser.add_subparsers(dest="action", required=True, metavar="ACTION")
     lp = sub.add_parser("list", help="print the catalog")
     lp.add_argument("--json", action="store_true", help="print a JSON list instead of a table")
-    lp.add_argument("--split", choices=("train", "test"), help="only this split")
+    lp.add_argument("--split", choices=SPLITS, help="only this split")
     add_catalog_argument(lp)
     ip = sub.add_parser("import", help="add a mesh (OBJ, STL, DAE, PLY) or a URDF object as a catchable object")
     ip.add_argument("mesh", help="object file: .obj, .stl, .dae, .ply, or .urdf with its meshes")

@@ -76,7 +76,8 @@ class FlightsConfig(Config):
     # at most 100 x the paper's 10,000 flights: ~1.6 GB of records (our bound, so a typo does
     # not ask for terabytes)
     n: int = spec(10000, lo=1, hi=1_000_000, help="number of flights (paper IV-A: 10,000)")
-    objects: str = spec("train", choices=("train", "test", "all"), help="catalog split of the thrown objects")
+    objects: str = spec("train", choices=("train", "test", "family", "all"),
+                        help="catalog split of the thrown objects (all: train + test)")
     nworld: int = spec(512, lo=1, hi=65536, help="worlds simulated at once")
     seed: int = spec(0, lo=0, hi=SEED_MAX, help="random seed")
     device: str = spec("cpu", help="Warp device")

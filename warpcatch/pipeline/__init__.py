@@ -190,6 +190,27 @@ STAGE_NAMES = tuple(s.name for s in STAGES)
 # evaluations take it from the reaching policy they are given)
 ROBOT_COMMANDS = {("train", "reach"), ("train", "grasp"), ("train", "gate"), ("eval", "table1")}
 # the commands that take --ray (their results equal the local run's: tests/test_ray.py)
+# the commands whose episodes throw the run's --train-objects (the predictor's flights, the
+# quality data and Table I keep theirs)
+OBJECT_COMMANDS = {("train", "grasp"), ("train", "gate")}
+# --train-objects: paper keeps the recipes' objects (the paper's four); family trains the
+# policies on the catalog's generated family (ours: tools/make_objects.py, family_objects)
+TRAIN_OBJECT_SETS = {"paper": None, "family": "family"}
+
+
+def training_objects(kind: str) -> tuple[str, ...] | None:
+    """The catalog objects a ``--train-objects`` set names (None: the recipes' own)."""
+    split = TRAIN_OBJECT_SETS[kind]
+    if split is None:
+        return None
+    from warpcatch.assets.objects import load_catalog
+
+    names = tuple(load_catalog(user=False).names(split))
+    if not names:
+        raise WarpcatchError(f"--train-objects {kind}: the shipped catalog has no '{split}' objects")
+    return names
+
+
 RAY_COMMANDS = {("data", "flights"), ("data", "quality"), ("train", "reach"), ("train", "grasp"),
                 ("train", "gate"), ("eval", "table1")}
 
@@ -359,7 +380,7 @@ class Pipeline:
     """The stages of one run folder, for one budget and recipe (module docstring)."""
 
     def __init__(self, run, budget: str = "full", recipe: str = "ours", only=None, echo=print,
-                 ray: str | None = None, robot: str | None = None):
+                 ray: str | None = None, robot: str | None = None, train_objects: str = "paper"):
         if budget not in BUDGETS:
             raise WarpcatchError(f"--budget {budget!r}: expected one of {', '.join(BUDGETS)}")
         if recipe not in RECIPE_VARIANTS:
@@ -368,6 +389,9 @@ class Pipeline:
         if any(c in str(self.run) for c in '"\\\n'):  # the path goes into TOML strings of --task flags
             raise WarpcatchError(f"--out {run}: the run folder's path may not hold quotes, backslashes or newlines")
         self.budget, self.recipe = budget, recipe
+        if train_objects not in TRAIN_OBJECT_SETS:
+            raise WarpcatchError(f"--train-objects {train_objects!r}: expected one of {', '.join(TRAIN_OBJECT_SETS)}")
+        self.train_objects = train_objects
         # the robot (None: the default; a --robot value): an input of the stages that simulate it
         self.robot = robot or None
         if self.robot:
@@ -383,6 +407,10 @@ class Pipeline:
     # what a stage would run, and its inputs
     def commands(self, stage: Stage) -> list[list[str]]:
         cmds = stage.commands(BUDGETS[self.budget][stage.name], self.recipe)
+        names = training_objects(self.train_objects)
+        if names is not None:  # the policies' episodes throw these instead of their recipe's objects
+            task = "objects=[" + ", ".join(f'"{n}"' for n in names) + "]"
+            cmds = [[*c, "--task", task] if tuple(c[:2]) in OBJECT_COMMANDS else c for c in cmds]
         if self.robot:
             cmds = [[*c, "--robot", self.robot] if tuple(c[:2]) in ROBOT_COMMANDS else c for c in cmds]
         return cmds
@@ -465,6 +493,7 @@ class Pipeline:
 
             run_doc = {"format": "warpcatch-train-all", "version": PIPELINE_VERSION, "budget": self.budget,
                        "recipe": self.recipe, **({"robot": self.robot} if self.robot else {}),
+                       **({"train_objects": self.train_objects} if self.train_objects != "paper" else {}),
                        "stages": [s.name for s in self.stages], "started": _now(),
                        "commit": commit, "code": snap,
                        "command": " ".join(["warpcatch", *map(shlex.quote, sys.argv[1:])]) if sys.argv else None}
@@ -514,7 +543,8 @@ class Pipeline:
         snap = self.run / "code"
         if not doc or not doc.get("code") or not snap.is_dir() or code_hash(snap) != doc["code"]:
             return None
-        if (doc.get("budget"), doc.get("recipe"), doc.get("robot")) != (self.budget, self.recipe, self.robot):
+        if ((doc.get("budget"), doc.get("recipe"), doc.get("robot"), doc.get("train_objects", "paper"))
+                != (self.budget, self.recipe, self.robot, self.train_objects)):
             return None  # another run's settings: built afresh from the repository
         return doc if any(_read_json(self.run / s.name / INPUTS_FILE) is not None
                           and _read_json(self.run / s.name / STAGE_FILE) is None for s in self.stages) else None
@@ -587,6 +617,10 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--recipe", default="ours", choices=RECIPE_VARIANTS,
                    help="ours: warpcatch/learn/recipes.py; paper: the paper's modules as written; candidate: ours "
                         "+ robustness (latency, servo gains) + touch, the next recipe on trial (default ours)")
+    p.add_argument("--train-objects", default="paper", choices=tuple(TRAIN_OBJECT_SETS),
+                   help="what the grasping policy and the gate train on: paper, the paper's four training objects "
+                        "(their recipes'); family, the 16 generated shapes of the catalog's family split (ours, "
+                        "issue 30; docs/pipeline.md). Table I's household objects are unseen in both (default paper)")
     p.add_argument("--resume", action="store_true", help="continue a killed run (a stage started and not finished)")
     p.add_argument("--stages", default=None, metavar="A,B",
                    help=f"only these stages, in order (default all: {','.join(STAGE_NAMES)}); their inputs must exist")
@@ -616,7 +650,7 @@ def train_main(args) -> int:
     run = Path(args.out)
     refuse_shipped(run, "--out: the run folder")  # the dry run too
     pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(args.stages), ray=args.ray,
-                    robot=args.robot)
+                    robot=args.robot, train_objects=args.train_objects)
     if args.dry_run:
         for s in pipe.stages:
             print(f"{s.name}: {pipe.state(s)}" if run.exists() else f"{s.name}: new")
@@ -654,6 +688,8 @@ def _resume_from_snapshot(pipe: Pipeline, kept: dict, args) -> int:
         argv += ["--stages", args.stages]
     if pipe.robot:
         argv += ["--robot", pipe.robot]
+    if pipe.train_objects != "paper":
+        argv += ["--train-objects", pipe.train_objects]
     if args.ray:
         argv += ["--ray", args.ray]
     env = {**os.environ, "PYTHONPATH": str(snap), "PYTHONUNBUFFERED": "1"}

@@ -89,7 +89,8 @@ def build_report(run) -> dict:
                     "paper_same_objects_percent": paper}
     run_fig = module_figures(_run_manifests(run))
     ship_fig = module_figures(_shipped_manifests(robot))
-    return {"run": str(run), "budget": meta.get("budget"), "recipe": meta.get("recipe"), "units": UNITS,
+    return {"run": str(run), "budget": meta.get("budget"), "recipe": meta.get("recipe"),
+            "train_objects": meta.get("train_objects", "paper"), "units": UNITS,
             "stages": stages,
             "total_stage_time_s": round(sum(s["wall_time_s"] or 0.0 for s in stages), 1),
             "modules": {"run": run_fig, "shipped": ship_fig},
@@ -102,8 +103,11 @@ def _f(v, fmt="{:.3f}"):
 
 
 def report_markdown(rep: dict) -> str:
+    trained_on = "the generated family" if rep.get("train_objects") == "family" else "the paper's four objects"
     lines = [f"# `warpcatch train all` report: {rep['run']}", "",
-             f"Budget `{rep['budget']}`, recipe `{rep['recipe']}`. Stage times sum to "
+             f"Budget `{rep['budget']}`, recipe `{rep['recipe']}`, the policies trained on "
+             f"{trained_on}"
+             f" (`--train-objects {rep.get('train_objects', 'paper')}`). Stage times sum to "
              f"{_fmt_s(rep['total_stage_time_s'])}.", "", "| stage | what | time | command(s) |", "|---|---|---|---|"]
     for s in rep["stages"]:
         cmds = "<br>".join(f"`{c}`" for c in (s["commands"] or [])) or "(not run)"
