@@ -358,12 +358,33 @@ def test_numpy_actor_of_the_shipped_reaching_policy():
 
 
 def test_palm_kinematics_equals_arm_kinematics(scene):
+    from warpcatch.system import fk_compiled
     from warpcatch.system.controller import PalmKinematics
 
     s = make(scene)
     rng = np.random.default_rng(2)
     q = rng.uniform(s.q_lo, s.q_hi, (20, 7))
-    for got, want in zip(PalmKinematics(s.kin).fk(q), s.kin.fk(q)):
+    walks = [PalmKinematics(s.kin, compiled=False).fk]
+    if fk_compiled.available():  # the compiled walk (a dependency: so it runs wherever the tests do)
+        walks.append(PalmKinematics(s.kin, compiled=True).fk)
+    assert len(walks) == 2
+    for fk in walks:
+        for got, want in zip(fk(q), s.kin.fk(q)):
+            np.testing.assert_allclose(got, want, atol=1e-12)
+        for got, want in zip(fk(q[:1]), s.kin.fk(q[:1])):  # one world, as a controller's tick
+            np.testing.assert_allclose(got, want, atol=1e-12)
+    # the palm quaternion of the compiled walk against scipy's (mat_to_quat), every branch of
+    # Shepperd's method: the trace and each diagonal element the largest
+    from warpcatch.geometry import mat_to_quat, quat_to_mat
+
+    kin = PalmKinematics(s.kin, compiled=True)
+    qs = rng.uniform(s.q_lo, s.q_hi, (400, 7))
+    p, r, jac, quat = kin.fk_quat(qs)
+    np.testing.assert_allclose(quat, mat_to_quat(r), atol=1e-12)
+    branch = np.argmax(np.c_[np.einsum("nii->n", r), r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]], axis=1)
+    assert set(branch.tolist()) == {0, 1, 2, 3}
+    np.testing.assert_allclose(quat_to_mat(quat), r, atol=1e-12)
+    for got, want in zip(PalmKinematics(s.kin, compiled=False).fk_quat(qs), (p, r, jac, quat)):
         np.testing.assert_allclose(got, want, atol=1e-12)
 
 

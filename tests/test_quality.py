@@ -52,6 +52,58 @@ def test_features_ignore_the_quaternion_sign_and_have_the_stated_sizes():
         features(po, qo, vo, ph, qh, "fancy")
 
 
+def test_the_numpy_scorer_is_the_torch_network_to_float32():
+    """The scorer's numpy path (a controller's few candidates, without torch's dispatch) gives the
+    torch network's scores to float32 rounding, for both feature sets and every activation, the
+    shipped network included; ``auto`` takes numpy up to NUMPY_MAX_ROWS and torch above."""
+    import torch
+
+    from warpcatch.quality import (
+        FEATURE_SETS,
+        NUMPY_MAX_ROWS,
+        QualityScorer,
+        features,
+        features_numpy,
+        load_quality,
+        make_network,
+    )
+
+    rng = np.random.default_rng(3)
+    k = 70
+    args = (rng.normal(size=(k, 1, 3)), rng.normal(size=(k, 1, 4)), rng.normal(size=(k, 1, 3)),
+            rng.normal(size=(k, 3)), rng.normal(size=(k, 4)))
+    scorers = [load_quality()]
+    for i, (kind, act) in enumerate([("ours", "relu"), ("paper", "tanh"), ("ours", "elu")]):
+        torch.manual_seed(i)
+        net = make_network(FEATURE_SETS[kind], (32, 16), act)
+        with torch.no_grad():
+            net.in_mean.normal_()
+            net.in_std.uniform_(0.5, 2.0)
+            net.out_mean.fill_(0.3)
+            net.out_std.fill_(1.7)
+        scorers.append(QualityScorer(net, kind, {}, None))
+    for sc in scorers:
+        t = [torch.as_tensor(np.asarray(a, np.float32)) for a in args]
+        np.testing.assert_allclose(features_numpy(*args[:3], args[3][:, None], args[4][:, None], sc.kind)[:, 0],
+                                   features(t[0], t[1], t[2], t[3][:, None], t[4][:, None], sc.kind).numpy()[:, 0],
+                                   atol=2e-6)
+        sc.backend = "torch"
+        ref = sc(*args)
+        sc.backend = "numpy"
+        got = sc(*args)
+        assert got.shape == ref.shape == (k, 1) and got.dtype == np.float32
+        np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-5 * float(np.abs(ref).max()))
+        sc.backend = "auto"
+        calls = []
+        sc.score_numpy = lambda *a, _f=sc.score_numpy, _c=calls: _c.append(1) or _f(*a)
+        sc(*args)
+        big = tuple(np.repeat(a, NUMPY_MAX_ROWS // k + 1, axis=0) for a in args)
+        sc(*big)
+        assert calls == [1]  # the small call in numpy, the large one in torch
+    with pytest.raises(WarpcatchError, match="backend must be auto, torch or numpy"):
+        scorers[0].backend = "jax"
+
+
 # --- the data generator, end to end on a few rollouts ----------------------------------------
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):

@@ -474,17 +474,29 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
         log(f"  CatchingSystem, one world, gate mode, predict_every {pe}: median {lat['median_ms']:.2f} ms, "
             f"p99 {lat['p99_ms']:.2f} ms per tick (predictor {lat['predictor_ms']:.2f} ms)")
         stream = getattr(system.selector, "stream", None)
-        if stream is not None and stream._uses_compiled(1):  # the reference: the torch loop, same run
-            was, stream.backend = stream.backend, "torch"
+        kin, scorer = system.palm_kinematics, system.selector.scorer
+        if (stream is not None and stream._uses_compiled(1)) or kin.compiled:
+            # the reference, same run: the predictor's torch loop, the numpy chain walk, the torch scorer
+            was, fk_was = (stream.backend if stream is not None else None), kin.compiled
+            sc_was = getattr(scorer, "backend", None)
+            if stream is not None:
+                stream.backend = "torch"
+            kin.compiled = False
+            if sc_was is not None:
+                scorer.backend = "torch"
             try:
                 ref = measure_latency(system, int(latency_ticks))
             finally:
-                stream.backend = was
+                if stream is not None:
+                    stream.backend = was
+                kin.compiled = fk_was
+                if sc_was is not None:
+                    scorer.backend = sc_was
             res["controller_latency_torch_loop"] = ref
             res["controller_latency"]["torch_loop_over_this_median"] = ref["median_ms"] / lat["median_ms"]
-            log(f"  ... with the predictor's torch loop instead of the compiled one: median {ref['median_ms']:.2f} ms, "
-                f"p99 {ref['p99_ms']:.2f} ms (predictor {ref['predictor_ms']:.2f} ms): "
-                f"{ref['median_ms'] / lat['median_ms']:.2f}x the compiled loop's median")
+            log(f"  ... with the predictor's torch loop, the numpy kinematics and the torch scorer instead: median "
+                f"{ref['median_ms']:.2f} ms, p99 {ref['p99_ms']:.2f} ms (predictor {ref['predictor_ms']:.2f} ms, fk "
+                f"{ref['fk_ms']:.2f} ms): {ref['median_ms'] / lat['median_ms']:.2f}x the compiled loops' median")
         # the same with Table I's noise-15 estimator on the measurements (adding the noise itself)
         from warpcatch.evaluation.table1 import SCENARIOS
         from warpcatch.system.observer import ESTIMATOR_KEYS

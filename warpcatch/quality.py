@@ -34,6 +34,12 @@ from warpcatch.errors import WarpcatchError, fail
 from warpcatch.paths import shipped_checkpoint
 
 FEATURE_SETS = {"paper": 14, "ours": 38}
+# QualityScorer(backend="auto") scores in numpy up to this many candidates a call, in torch above.
+# Ours, measured 2026-12-22 on the shipped network, one thread, ms a call (torch, numpy): 60
+# candidates (a one-world controller's tick) 0.33, 0.16; 256: 0.44, 0.34; 1024: 0.76, 1.05;
+# 30,000 (a training batch) 30.2, 38.9. Numpy saves torch's per-op dispatch, torch's products win
+# on large batches.
+NUMPY_MAX_ROWS = 512
 MODEL_NAME = "model.pt"
 DEFAULT_CHECKPOINT = shipped_checkpoint("quality")
 KIND = "quality-net"
@@ -67,6 +73,25 @@ def features(obj_pos, obj_quat, obj_vel, hand_pos, hand_quat, kind: str = "ours"
         parts += [po - ph, quat_to_mat(qo).reshape(*shape, 9), quat_to_mat(qh).reshape(*shape, 9),
                   obj_vel.expand(*shape, 3)]
     return torch.cat(parts, dim=-1).float()
+
+
+def features_numpy(obj_pos, obj_quat, obj_vel, hand_pos, hand_quat, kind: str = "ours") -> np.ndarray:
+    """:func:`features` in float32 numpy (the same layout and operations)."""
+    from warpcatch.geometry import quat_to_mat
+
+    if kind not in FEATURE_SETS:
+        raise WarpcatchError(f"quality features must be one of {', '.join(FEATURE_SETS)}, not {kind!r}")
+    f32 = lambda a: np.asarray(a, np.float32)  # noqa: E731
+    po, qo, vo, ph, qh = f32(obj_pos), f32(obj_quat), f32(obj_vel), f32(hand_pos), f32(hand_quat)
+    shape = np.broadcast_shapes(po.shape[:-1], ph.shape[:-1])
+    unit = lambda q: _canonical(q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), np.float32(1e-12)))  # noqa: E731
+    qo, qh = np.broadcast_to(unit(qo), shape + (4,)), np.broadcast_to(unit(qh), shape + (4,))
+    po, ph = np.broadcast_to(po, shape + (3,)), np.broadcast_to(ph, shape + (3,))
+    parts = [po, qo, ph, qh]
+    if kind == "ours":
+        parts += [po - ph, quat_to_mat(qo).reshape(*shape, 9), quat_to_mat(qh).reshape(*shape, 9),
+                  np.broadcast_to(vo, shape + (3,))]
+    return np.concatenate([np.asarray(p, np.float32) for p in parts], axis=-1)
 
 
 def _torch_module():
@@ -109,7 +134,7 @@ class QualityScorer:
     accuracy against float32 is measured by ``warpcatch eval quality``).
     """
 
-    def __init__(self, net, kind: str, manifest: dict, path: Path, dtype: str = "float32"):
+    def __init__(self, net, kind: str, manifest: dict, path: Path, dtype: str = "float32", backend: str = "auto"):
         import torch
 
         self.net = net.eval()
@@ -117,7 +142,9 @@ class QualityScorer:
         self.manifest = manifest
         self.path = path
         self.dtype = dtype
+        self.backend = backend
         self._torch = torch
+        self._numpy = None
         self._half = None
         if dtype == "bfloat16":
             import copy
@@ -135,9 +162,58 @@ class QualityScorer:
                 return self._half(x.to(torch.bfloat16)).float()
             return self.net(x)
 
+    @property
+    def backend(self) -> str:
+        """Where :meth:`__call__` scores: ``torch``, ``numpy`` (the same float32 network as plain
+        numpy products, without torch's per-op dispatch: a one-world controller's tick scores
+        about 60 candidates), or ``auto`` (numpy up to :data:`NUMPY_MAX_ROWS` candidates)."""
+        return self._backend
+
+    @backend.setter
+    def backend(self, value: str) -> None:
+        if value not in ("auto", "torch", "numpy"):
+            raise WarpcatchError(f"quality scorer backend must be auto, torch or numpy, not {value!r}")
+        self._backend = value
+
+    def _numpy_layers(self):
+        """The network as float32 numpy arrays (cached: a scorer's network is frozen)."""
+        if self._numpy is None:
+            t = self._torch
+            acts = {t.nn.ReLU: lambda x: np.maximum(x, np.float32(0.0)), t.nn.Tanh: np.tanh,
+                    t.nn.ELU: lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, np.float32(0.0))))}
+            layers = []
+            for m in self.net.net:
+                if isinstance(m, t.nn.Linear):
+                    layers.append([m.weight.detach().float().numpy().T.copy(), m.bias.detach().float().numpy().copy(),
+                                   None])
+                else:
+                    layers[-1][2] = acts[type(m)]
+            f = lambda b: b.detach().float().numpy().copy()  # noqa: E731
+            self._numpy = ([tuple(x) for x in layers], f(self.net.in_mean), f(self.net.in_std),
+                           np.float32(self.net.out_mean.item()), np.float32(self.net.out_std.item()))
+        return self._numpy
+
+    def score_numpy(self, obj_pos, obj_quat, obj_vel, hand_pos, hand_quat) -> np.ndarray:
+        """:meth:`__call__` in float32 numpy: the torch network's scores to float32 rounding."""
+        layers, in_mean, in_std, out_mean, out_std = self._numpy_layers()
+        x = features_numpy(obj_pos, obj_quat, obj_vel, hand_pos, hand_quat, self.kind)
+        z = (x - in_mean) / in_std
+        for w, b, act in layers:
+            z = z @ w + b
+            if act is not None:
+                z = act(z)
+        return z[..., 0] * out_std + out_mean
+
     def __call__(self, obj_pos, obj_quat, obj_vel, hand_pos, hand_quat) -> np.ndarray:
         """Scores (n, m) of m candidate object poses (n, m, 3/4/3) for n hand poses (n, 3/4)."""
         torch = self._torch
+        po = np.asarray(obj_pos, np.float32)
+        if self._half is None and (self._backend == "numpy"
+                                   or (self._backend == "auto" and po.size // 3 <= NUMPY_MAX_ROWS)):
+            ph, qh = np.asarray(hand_pos, np.float32), np.asarray(hand_quat, np.float32)
+            if po.ndim == 3 and ph.ndim == 2:
+                ph, qh = ph[:, None], qh[:, None]
+            return self.score_numpy(po, np.asarray(obj_quat, np.float32), np.asarray(obj_vel, np.float32), ph, qh)
         t = lambda a: torch.as_tensor(np.asarray(a, np.float32))  # noqa: E731
         po, qo, vo = t(obj_pos), t(obj_quat), t(obj_vel)
         ph, qh = t(hand_pos), t(hand_quat)

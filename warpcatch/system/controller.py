@@ -172,7 +172,11 @@ class PalmKinematics:
     pose and 6 x narm Jacobian) with each joint's Rodrigues matrices precomputed: the same
     chain walk, several times faster for one world."""
 
-    def __init__(self, kin):
+    def __init__(self, kin, compiled: bool | None = None):
+        """``compiled``: walk the chain in the compiled loop (:mod:`warpcatch.system.fk_compiled`,
+        the same results to float64 rounding); None: where numba is installed."""
+        from warpcatch.system import fk_compiled
+
         self.kin = kin
         self.steps = []
         for lk in kin.links:
@@ -181,8 +185,37 @@ class PalmKinematics:
                 k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
                 joints.append((c, axis, anchor, q0, k, k @ k))
             self.steps.append((lk.pos, lk.rot, joints))
+        self._chain = None
+        self.compiled = fk_compiled.available() if compiled is None else compiled
+
+    @property
+    def compiled(self) -> bool:
+        """Whether :meth:`fk` walks the chain in the compiled loop (settable)."""
+        return self._use_chain
+
+    @compiled.setter
+    def compiled(self, on: bool) -> None:
+        from warpcatch.system import fk_compiled
+
+        if on and self._chain is None:
+            if not fk_compiled.available():
+                raise WarpcatchError("PalmKinematics: the compiled walk needs numba (pip install numba)")
+            self._chain = fk_compiled.CompiledChain(self.kin, self.steps)
+        self._use_chain = bool(on)
 
     def fk(self, q):
+        """(palm position (n, 3), rotation (n, 3, 3), Jacobian (n, 6, narm)) at joints q (n, narm)."""
+        return self._chain.fk(q) if self._use_chain else self.fk_numpy(q)
+
+    def fk_quat(self, q):
+        """:meth:`fk` and the palm's unit quaternion (n, 4), w first, w >= 0 (``mat_to_quat``)."""
+        if self._use_chain:
+            p, r, jac = self._chain.fk(q)
+            return p, r, jac, self._chain.last_quat
+        p, r, jac = self.fk_numpy(q)
+        return p, r, jac, mat_to_quat(r)
+
+    def fk_numpy(self, q):
         q = np.atleast_2d(np.asarray(q, np.float64))
         nb, na = q.shape[0], self.kin.narm
         pos = np.zeros((nb, 3))
@@ -361,7 +394,8 @@ class CatchingSystem:
             scene = build_scene(TRAINING_OBJECTS, object_contacts=True, config=robot_scene_config(self.robot))
         self.scene = sc = scene
         self.kin = ArmKinematics(sc)
-        self.fk = PalmKinematics(self.kin).fk
+        self.palm_kinematics = PalmKinematics(self.kin)
+        self.fk = self.palm_kinematics.fk
         simcfg = SimConfig()
         rcfg = _task_config(reach)
         self.reach_frame = rcfg.get("action_frame", "palm")
@@ -760,8 +794,7 @@ class CatchingSystem:
                 raise WarpcatchError(f"CatchingSystem.act: non-finite {name} in world(s) {bad}: the joint reading "
                                      "is broken; the robot must hold on its own (no reference is given)")
         t0 = time.perf_counter()
-        palm_pos, palm_rot, jac = self.fk(q)
-        palm_quat = mat_to_quat(palm_rot)
+        palm_pos, palm_rot, jac, palm_quat = self.palm_kinematics.fk_quat(q)
         centre = palm_pos + np.einsum("nij,j->ni", palm_rot, self.grasp_local)
         palm_linvel = np.einsum("nij,nj->ni", jac[:, :3], qd)
         te = time.perf_counter()
@@ -982,11 +1015,18 @@ def main(argv=None) -> None:
                     help="predictor checkpoint, window or stream mode (default the system's, the stream "
                     "model checkpoints/predictor_stream; the window model: checkpoints/predictor)")
     ap.add_argument("--loop", choices=("auto", "torch", "compiled"), default="auto",
-                    help="the stream predictor's rollout loop (warpcatch/nets/rollout_compiled.py; default auto)")
+                    help="the tick's per-world loops: the stream predictor's rollout (warpcatch/nets/"
+                         "rollout_compiled.py), the palm's kinematics (warpcatch/system/fk_compiled.py) and the "
+                         "quality network (numpy); torch: the predictor's torch loop, the numpy chain walk and the "
+                         "torch quality network, as before they were compiled (default auto)")
     a = ap.parse_args(argv)
     system, standins = shipped_system(a.mode, predictor=a.predictor, predict_every=a.predict_every)
     if getattr(system.selector, "stream", None) is not None:
         system.selector.stream.backend = a.loop
+    if a.loop != "auto":
+        system.palm_kinematics.compiled = a.loop == "compiled"
+        if hasattr(system.selector.scorer, "backend"):
+            system.selector.scorer.backend = "numpy" if a.loop == "compiled" else "torch"
     res = measure_latency(system, a.ticks)
     res.update({"mode": a.mode, "predict_every": a.predict_every, "standins": standins, "loop": a.loop,
                 "predictor": str(getattr(system.predictor, "checkpoint_path", a.predictor)),
