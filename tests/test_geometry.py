@@ -209,6 +209,30 @@ def test_make_quat_continuous():
     assert not np.array_equal(q * flips, q)  # the test did flip some
 
 
+def test_make_quat_continuous_is_the_one_at_a_time_flip_bit_for_bit():
+    """The running-product signs equal flipping each quaternion against its flipped neighbour,
+    one at a time (plain numpy, below), bit for bit: random jumps, a zero dot product and a NaN
+    (which restart the sign at +1) included."""
+
+    def one_at_a_time(q):
+        q = np.array(q, float, copy=True)
+        q[:, 0] = np.where(q[:, 0, :1] < 0, -q[:, 0], q[:, 0])
+        for k in range(1, q.shape[1]):
+            d = np.sum(q[:, k] * q[:, k - 1], axis=-1, keepdims=True)
+            q[:, k] = np.where(d < 0, -q[:, k], q[:, k])
+        return q
+
+    rng = np.random.default_rng(21)
+    q = rng.normal(size=(6, 30, 4))  # unrelated neighbours: every sign pattern
+    np.testing.assert_array_equal(G.make_quat_continuous(q), one_at_a_time(q))
+    q[1, 7] = [0.0, 0.0, 0.0, 1.0]
+    q[1, 6] = [1.0, 0.0, 0.0, 0.0]  # a zero dot product
+    q[2, 9, 2] = np.nan
+    np.testing.assert_array_equal(G.make_quat_continuous(q), one_at_a_time(q))
+    np.testing.assert_array_equal(G.make_quat_continuous(q[:, :1]), one_at_a_time(q[:, :1]))
+    assert G.make_quat_continuous(np.zeros((0, 4)), axis=0).shape == (0, 4)
+
+
 # --- edge cases -------------------------------------------------------------------------------
 def test_identity():
     ident = np.array([1.0, 0.0, 0.0, 0.0])

@@ -75,6 +75,16 @@ def make_quat_continuous(q, axis: int = -2) -> np.ndarray:
     product; the first is canonical (w >= 0). float64."""
     q = np.array(q, float, copy=True)
     q = np.moveaxis(q, axis, 0)
+    if q.shape[0] == 0:
+        return np.moveaxis(q, 0, axis)
+    # Each sign is the previous one times the sign of the unflipped neighbours' dot product, so
+    # the signs are a running product (negation is exact: the same bits as flipping one at a time).
+    # A zero or non-finite dot product restarts the sign at +1 there: the loop below does that.
+    d = np.sum(q[1:] * q[:-1], axis=-1, keepdims=True)
+    if np.isfinite(d).all() and (d != 0).all():
+        s0 = np.where(q[0][..., :1] < 0, -1.0, 1.0)
+        sign = np.concatenate([s0[None], s0[None] * np.cumprod(np.where(d < 0, -1.0, 1.0), axis=0)], axis=0)
+        return np.moveaxis(q * sign, 0, axis)
     q[0] = np.where(q[0][..., :1] < 0, -q[0], q[0])
     for k in range(1, q.shape[0]):
         d = np.sum(q[k] * q[k - 1], axis=-1, keepdims=True)
