@@ -134,6 +134,8 @@ CASES = [
     ("import-nan-vertex", ["nan.obj"], ["objects", "import", "nan.obj", "--name", "o", "--catalog", "c/d/u.toml"],
      "non-finite"),
     ("import-scale-zero", ["nan.obj"], ["objects", "import", "nan.obj", "--name", "o", "--scale", "0"], "--scale"),
+    ("import-split-family", ["nan.obj"], ["objects", "import", "nan.obj", "--name", "o", "--split", "family"],
+     "invalid choice"),
     ("catalog-unknown-key", ["typo_key.toml"], ["objects", "list", "--catalog", "typo_key.toml"],
      "unknown key(s) mas"),
     ("catalog-other-version", ["version_2.toml"], ["objects", "list", "--catalog", "version_2.toml"],

@@ -386,6 +386,9 @@ def test_palm_kinematics_equals_arm_kinematics(scene):
     np.testing.assert_allclose(quat_to_mat(quat), r, atol=1e-12)
     for got, want in zip(PalmKinematics(s.kin, compiled=False).fk_quat(qs), (p, r, jac, quat)):
         np.testing.assert_allclose(got, want, atol=1e-12)
+    for bad in (qs[:, :6], np.c_[qs, qs[:, :1]]):  # the compiled loop checks no bounds: the wrapper does
+        with pytest.raises(WarpcatchError, match=r"palm kinematics: joints of shape .*expected \(n, 7\)"):
+            kin.fk(bad)
 
 
 def sim_tick(system, sim, first: bool) -> dict:

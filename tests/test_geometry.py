@@ -233,6 +233,13 @@ def test_make_quat_continuous_is_the_one_at_a_time_flip_bit_for_bit():
     assert G.make_quat_continuous(np.zeros((0, 4)), axis=0).shape == (0, 4)
 
 
+def test_quaternion_functions_refuse_other_widths():
+    with pytest.raises(ValueError, match="quat_mul"):
+        G.quat_mul(np.ones((2, 5)), np.ones((2, 4)))
+    with pytest.raises(ValueError, match="quat_to_mat"):
+        G.quat_to_mat(np.ones((2, 3)))
+
+
 # --- edge cases -------------------------------------------------------------------------------
 def test_identity():
     ident = np.array([1.0, 0.0, 0.0, 0.0])

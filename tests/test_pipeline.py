@@ -205,6 +205,22 @@ def test_the_training_family_goes_to_the_policies_only(tmp_path):
         P.Pipeline(tmp_path / "r", train_objects="shapes")
 
 
+def test_a_resume_keeps_the_runs_training_objects(tmp_path, capsys):
+    """``--resume`` without ``--train-objects`` continues the run's own setting (run.json), so a
+    family run is not retrained on the paper's objects by a resume typed without the flag."""
+    import json
+
+    from warpcatch import cli
+
+    run = tmp_path / "r"
+    run.mkdir()
+    (run / P.RUN_FILE).write_text(json.dumps({"budget": "smoke", "recipe": "ours", "train_objects": "family"}))
+    for argv, family in ((["--resume"], True), ([], False), (["--resume", "--train-objects", "paper"], False)):
+        assert cli.main(["train", "all", "--out", str(run), "--budget", "smoke", "--dry-run", *argv]) == 0
+        grasp = [ln for ln in capsys.readouterr().out.splitlines() if "train grasp" in ln]
+        assert len(grasp) == 1 and ('"family00"' in grasp[0]) == family, (argv, grasp)
+
+
 def test_two_runs_into_one_folder_the_second_is_refused(tmp_path):
     from warpcatch.errors import WarpcatchError
 

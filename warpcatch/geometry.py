@@ -36,6 +36,8 @@ def quat_mul(a, b) -> np.ndarray:
     Written into one output array component by component (no ``moveaxis``/``stack``: at one
     world their dispatch cost more than the arithmetic; the same operations, so the same bits)."""
     a, b = np.asarray(a), np.asarray(b)
+    if a.shape[-1:] != (4,) or b.shape[-1:] != (4,):
+        raise ValueError(f"quat_mul: quaternions (..., 4), got {a.shape} and {b.shape}")
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     out = np.empty(np.broadcast_shapes(a.shape, b.shape), np.result_type(a, b))
@@ -116,6 +118,8 @@ def quat_to_mat(q) -> np.ndarray:
     """Quaternions (..., 4), normalised here (|q| floored at 1e-12) -> rotation matrices
     (..., 3, 3), float64."""
     q = quat_normalize(q)
+    if q.shape[-1:] != (4,):
+        raise ValueError(f"quat_to_mat: quaternions (..., 4), got {q.shape}")
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     m = np.empty(q.shape[:-1] + (3, 3))  # component by component, as quat_mul
     m[..., 0, 0] = 1 - 2 * (y * y + z * z)

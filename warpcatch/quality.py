@@ -134,7 +134,7 @@ class QualityScorer:
     accuracy against float32 is measured by ``warpcatch eval quality``).
     """
 
-    def __init__(self, net, kind: str, manifest: dict, path: Path, dtype: str = "float32", backend: str = "auto"):
+    def __init__(self, net, kind: str, manifest: dict, path: Path, dtype: str = "float32", backend: str = "torch"):
         import torch
 
         self.net = net.eval()
@@ -164,9 +164,11 @@ class QualityScorer:
 
     @property
     def backend(self) -> str:
-        """Where :meth:`__call__` scores: ``torch``, ``numpy`` (the same float32 network as plain
-        numpy products, without torch's per-op dispatch: a one-world controller's tick scores
-        about 60 candidates), or ``auto`` (numpy up to :data:`NUMPY_MAX_ROWS` candidates)."""
+        """Where :meth:`__call__` scores: ``torch`` (the default: the batched tasks, training and
+        Table I, so their seeded results stay bit for bit), ``numpy`` (the same float32 network as
+        plain numpy products, without torch's per-op dispatch, to float32 rounding), or ``auto``
+        (numpy up to :data:`NUMPY_MAX_ROWS` candidates a call: what a running
+        :class:`~warpcatch.system.controller.CatchingSystem` sets, its tick scoring about 60)."""
         return self._backend
 
     @backend.setter
@@ -222,8 +224,9 @@ class QualityScorer:
         return self.score_tensors(po, qo, vo, ph, qh).numpy()
 
 
-def load_quality(path=DEFAULT_CHECKPOINT, dtype: str = "float32") -> QualityScorer:
-    """Load a quality network checkpoint (a ``model.pt`` or the folder holding one)."""
+def load_quality(path=DEFAULT_CHECKPOINT, dtype: str = "float32", backend: str = "torch") -> QualityScorer:
+    """Load a quality network checkpoint (a ``model.pt`` or the folder holding one); ``backend``
+    as :attr:`QualityScorer.backend`."""
     from warpcatch.nets.checkpoint import load_checkpoint, load_state_into
 
     ck = load_checkpoint(path, MODEL_NAME)
@@ -235,4 +238,4 @@ def load_quality(path=DEFAULT_CHECKPOINT, dtype: str = "float32") -> QualityScor
         raise fail(ck.path, f"unknown feature set {kind!r}")
     net = make_network(FEATURE_SETS[kind], tuple(ex.get("hidden", (100, 100))), ex.get("activation", "relu"))
     load_state_into(net, ck.state_dict, ck.path)
-    return QualityScorer(net, kind, ck.manifest, ck.path, dtype=dtype)
+    return QualityScorer(net, kind, ck.manifest, ck.path, dtype=dtype, backend=backend)

@@ -18,7 +18,7 @@ Catalog format (TOML)::
 
     [[object]]
     name = "red_can"            # [a-z][a-z0-9_]*, unique across merged catalogs
-    split = "test"              # "train" or "test"
+    split = "test"              # "train", "test" or "family" (generated training shapes, never in "all")
     label = "rcan."             # Table I column label
     major_axis = [0.0, 0.0, 1.0]  # unit vector in the object frame; omit when none
     mass = 0.3                  # kg
@@ -477,7 +477,7 @@ def load_mesh(path: Path):
     return m
 
 
-def _primitive_unit_props(t: str, s: tuple) -> tuple[float, np.ndarray]:
+def primitive_unit_props(t: str, s: tuple) -> tuple[float, np.ndarray]:
     """(volume, inertia about its centre per unit density, in the geom frame)."""
     if t == "sphere":
         r = s[0]
@@ -533,7 +533,7 @@ def _mass_properties(spec: ObjectSpec) -> tuple[np.ndarray, np.ndarray, float]:
                 except WarpcatchError as e:
                     raise fail(p.file, str(e)) from None
             else:
-                v, inertia = _primitive_unit_props(p.type, p.size)
+                v, inertia = primitive_unit_props(p.type, p.size)
                 c = np.zeros(3)
             items.append((v, np.asarray(p.pos) + R @ c, R @ inertia @ R.T))
     vol, com, tensor = _combine_unit_props(items)
@@ -1124,8 +1124,8 @@ def import_object(
     mass = check_mass(OBJECT_MASS if mass is None else mass, "--mass")
     if name is not None and (not isinstance(name, str) or not NAME_RE.match(name)):
         raise WarpcatchError(f"object name {name!r} must match {NAME_RE.pattern}")
-    if split not in SPLITS:
-        raise WarpcatchError(f"split {split!r} must be one of {', '.join(SPLITS)}")
+    if split not in ALL_SPLITS:  # the family is generated (tools/make_objects.py), not imported
+        raise WarpcatchError(f"split {split!r} must be one of {', '.join(ALL_SPLITS)}")
     if isinstance(major_axis, str) and major_axis not in ("auto", "none"):
         raise WarpcatchError(f"major axis {major_axis!r}: use auto, none or three numbers")
     if major_axis is not None and not isinstance(major_axis, str):

@@ -36,7 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="scale so the longest side is this long")
     ip.add_argument("--mass", type=_number, default=None, help="kg (default 0.3, the paper's)")
     ip.add_argument("--major-axis", default="auto", help="auto (principal axes of inertia), none, or X,Y,Z")
-    ip.add_argument("--split", default="test", help="train or test (default test)")
+    ip.add_argument("--split", default="test", choices=("train", "test"),
+                    help="train or test (default test; the family split is generated, not imported)")
     ip.add_argument("--label", help="short label for tables (default: the name)")
     add_catalog_argument(ip, "; the import is appended to it")
 

@@ -332,7 +332,8 @@ def add_robot_arguments(p: argparse.ArgumentParser) -> None:
     p.description = ("The shipped catching system in a closed loop on plain MuJoCo C through its robot-facing "
                      "outputs only (joint references; a generic PD + velocity feed-forward servo), per object "
                      "with the catching task's success rule (docs/robot.md).")
-    p.add_argument("--objects", default="train", help="train, test, all, or a comma-separated list (default train)")
+    p.add_argument("--objects", default="train",
+                   help="train, test, family, all, or a comma-separated list (default train)")
     add_catalog_argument(p)
     p.add_argument("--trials", type=int_flag(1, 100_000), default=20, help="throws per object (default 20)")
     p.add_argument("--seed", type=int_flag(0, SEED_MAX), default=EVAL_SEED, help=f"throw seed (default {EVAL_SEED})")

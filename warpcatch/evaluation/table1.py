@@ -399,7 +399,7 @@ def _common(p: argparse.ArgumentParser, trials_default: int) -> None:
     from warpcatch.configs import SEED_MAX, int_flag
     from warpcatch.ray_pool import add_ray_argument
 
-    p.add_argument("--objects", default=None, help="train, test, all, or a comma-separated list of names "
+    p.add_argument("--objects", default=None, help="train, test, family, all, or a comma-separated list of names "
                    "(default all, or only the --mesh / --objects-dir objects when there are any)")
     add_catalog_argument(p, "; --mesh imports go to it")
     p.add_argument("--trials", type=int_flag(1, 100_000), default=trials_default, help="throws per object")

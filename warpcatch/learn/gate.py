@@ -162,7 +162,8 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     from warpcatch.configs import SEED_MAX, int_flag
 
     p.add_argument("--checkpoint", default=None, help=f"gating network (default {DEFAULT_CHECKPOINT})")
-    p.add_argument("--objects", default="train", help="train, test, all, or a comma-separated list of names")
+    p.add_argument("--objects", default="train",
+                   help="train, test, family, all (train + test), or a comma-separated list of names")
     from warpcatch.assets.objects import add_catalog_argument
 
     add_catalog_argument(p)

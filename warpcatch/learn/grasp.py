@@ -109,7 +109,8 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--switch-time", type=_switch_time, default=None, help="T in seconds (fixed)")
     g.add_argument("--switch-time-range", type=_switch_range, default=None,
                    help="A,B: T uniform in [A, B] s (default 0.05,0.20, the paper's Table I)")
-    p.add_argument("--objects", default="train", help="train, test, all, or a comma-separated list of names")
+    p.add_argument("--objects", default="train",
+                   help="train, test, family, all (train + test), or a comma-separated list of names")
     from warpcatch.assets.objects import add_catalog_argument
 
     add_catalog_argument(p)

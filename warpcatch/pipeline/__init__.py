@@ -617,10 +617,11 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--recipe", default="ours", choices=RECIPE_VARIANTS,
                    help="ours: warpcatch/learn/recipes.py; paper: the paper's modules as written; candidate: ours "
                         "+ robustness (latency, servo gains) + touch, the next recipe on trial (default ours)")
-    p.add_argument("--train-objects", default="paper", choices=tuple(TRAIN_OBJECT_SETS),
+    p.add_argument("--train-objects", default=None, choices=tuple(TRAIN_OBJECT_SETS),
                    help="what the grasping policy and the gate train on: paper, the paper's four training objects "
                         "(their recipes'); family, the 16 generated shapes of the catalog's family split (ours, "
-                        "issue 30; docs/pipeline.md). Table I's household objects are unseen in both (default paper)")
+                        "issue 30; docs/pipeline.md). Table I's household objects are unseen in both (default paper; "
+                        "with --resume, the run's own)")
     p.add_argument("--resume", action="store_true", help="continue a killed run (a stage started and not finished)")
     p.add_argument("--stages", default=None, metavar="A,B",
                    help=f"only these stages, in order (default all: {','.join(STAGE_NAMES)}); their inputs must exist")
@@ -649,8 +650,12 @@ def train_main(args) -> int:
 
     run = Path(args.out)
     refuse_shipped(run, "--out: the run folder")  # the dry run too
+    train_objects = args.train_objects
+    if train_objects is None:  # a resume continues the run's own (run.json names it when not the paper's)
+        kept = _read_json(run / RUN_FILE) if args.resume else None
+        train_objects = (kept or {}).get("train_objects", "paper")
     pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(args.stages), ray=args.ray,
-                    robot=args.robot, train_objects=args.train_objects)
+                    robot=args.robot, train_objects=train_objects)
     if args.dry_run:
         for s in pipe.stages:
             print(f"{s.name}: {pipe.state(s)}" if run.exists() else f"{s.name}: new")

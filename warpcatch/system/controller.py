@@ -340,7 +340,9 @@ class CatchingSystem:
     ``mode``: "switch" or "gate" (default: "gate" when a gate is given). ``objects``: the
     object's catalog name (one, or one per world) or its major axis per world (zero: none).
     ``scene``: the robot's scene (:func:`~warpcatch.assets.scene.build_scene`, built when None).
-    ``numpy_policies``: PolicyRunners run as :class:`NumpyActor` (same actions, faster at n = 1).
+    ``numpy_policies``: PolicyRunners run as :class:`NumpyActor` (same actions, faster at n = 1),
+    and a scorer whose ``backend`` is ``torch`` set to ``auto`` (its few candidates a tick in
+    numpy, to float32 rounding: :attr:`~warpcatch.quality.QualityScorer.backend`).
     ``estimator``: None (the measurements are taken as exact), or the object pose estimator's
     settings by the catching task's names (``CatchConfig``'s ``obs_noise`` (m, deg: the sensor's
     noise, which sets the test for the flight's end), ``obs_fit``, ``obs_break``, ``obs_hold``,
@@ -377,6 +379,8 @@ class CatchingSystem:
         if numpy_policies:  # the same actions, less overhead per call (NumpyActor)
             reach, grasp = NumpyActor.wrap(reach), NumpyActor.wrap(grasp)
             gate = None if gate is None else NumpyActor.wrap(gate)
+            if getattr(quality, "backend", None) == "torch":
+                quality.backend = "auto"
         self.reach, self.quality, self.predictor, self.grasp, self.gate = reach, quality, predictor, grasp, gate
         self.dt = float(dt)
         from warpcatch.system.targets import check_robot, policy_robot

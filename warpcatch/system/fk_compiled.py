@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from warpcatch.errors import WarpcatchError
+
 try:  # optional: the numpy walk runs without it
     import numba
 except ImportError:  # pragma: no cover - depends on the installation
@@ -29,7 +31,8 @@ def _walk(q, link_pos, link_rot, link_j0, j_col, j_axis, j_anchor, j_q0, j_k, j_
     per joint: its column, axis, anchor, zero, K and K @ K. Writes p (B, 3), r (B, 3, 3),
     jac (B, 6, na) (rows: linear, then angular) and r's unit quaternion (B, 4), w first, w >= 0
     (as :func:`warpcatch.geometry.mat_to_quat`: the largest of the trace and the diagonal picks
-    the formula, Shepperd's method, as scipy's ``Rotation.from_matrix``)."""
+    the formula, S. W. Shepperd, "Quaternion from rotation matrix", J. Guidance and Control 1(3),
+    1978)."""
     nb = q.shape[0]
     nl = link_pos.shape[0]
     na = q.shape[1]
@@ -155,6 +158,8 @@ class CompiledChain:
 
     def fk(self, q):
         q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, np.float64)))
+        if q.ndim != 2 or q.shape[1] != self.narm:  # the compiled loop checks no bounds
+            raise WarpcatchError(f"palm kinematics: joints of shape {q.shape}, expected (n, {self.narm})")
         nb = q.shape[0]
         p, r, jac = np.empty((nb, 3)), np.empty((nb, 3, 3)), np.empty((nb, 6, self.narm))
         self.last_quat = np.empty((nb, 4))
