@@ -96,9 +96,12 @@ Each ``act`` returns the next 20 ms of a joint reference, for the robot's own jo
   the fingers open (``scene.hand_open``); the policies were trained with the robot's gravity
   compensated by its own controller (Franka's and Allegro's do), so the servo above adds
   gravity compensation.
-* **timing**: a tick's output is meant for the 20 ms after its measurements; one tick of
-  latency (the output applied 20 ms late) is measured in ``docs/robot.md``, as is the tick's
-  compute time (``measure_latency``).
+* **timing and the latency budget**: a tick's output is meant for the 20 ms after its
+  measurements. The policies were trained with none of that time lost, so the budget is the
+  tick's own compute (3-4 ms for one world here: ``measure_latency``) plus the robot's
+  transport, well inside one tick. One whole tick of latency (the output applied 20 ms late)
+  costs 12.8 points in ``warpcatch eval robot``; fractions of a tick are not measured yet
+  (``docs/robot.md``).
 
 ``warpcatch eval robot`` (:mod:`warpcatch.evaluation.robot`) closes this loop on plain MuJoCo C
 through these outputs only, with a generic PD + velocity feed-forward servo.
