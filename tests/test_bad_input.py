@@ -342,6 +342,8 @@ CASES = [
     ("eval-robot-unknown-object", [], ["eval", "robot", "--objects", "nope"], "nope"),
     ("eval-robot-servo-dt", [], ["eval", "robot", "--servo-dt", "0.003"], "--servo-dt"),
     ("eval-robot-latency", [], ["eval", "robot", "--latency-ticks", "-1"], "--latency-ticks"),
+    ("eval-robot-latency-ms-tick", [], ["eval", "robot", "--latency-ms", "20"], "--latency-ms"),
+    ("eval-robot-latency-ms-fraction", [], ["eval", "robot", "--latency-ms", "2.5"], "--latency-ms"),
     ("eval-robot-trials-0", [], ["eval", "robot", "--trials", "0"], "--trials"),
     ("eval-robot-dropout", [], ["eval", "robot", "--dropout", "1.5"], "--dropout"),
     ("eval-reach-seed-negative", [], ["eval", "reach", "--seed", "-5"], "--seed"),

@@ -129,6 +129,43 @@ def test_eval_robot_closes_the_loop_on_mujoco_c_through_the_robot_facing_outputs
     assert res["peak_reference_jerk_share"] <= 1.0 + 1e-6
 
 
+def test_a_sub_tick_latency_follows_the_reference_that_much_later():
+    """``latency_ms``: the servo follows the chained reference shifted by the delay (the previous
+    segment's end, then this one's start), continuous in position and velocity; 0 is the tick's
+    own segment."""
+    from warpcatch.configs import resolve
+    from warpcatch.errors import WarpcatchError
+    from warpcatch.evaluation.robot import RobotLoopConfig, delayed_reference
+    from warpcatch.system.controller import reference_at
+
+    dt, servo = 0.02, 0.001
+    rng = np.random.default_rng(4)
+
+    def segment(q0, v0):
+        a = rng.normal(size=(1, 7))
+        return {"arm_q_ref": q0, "arm_qd_ref": v0, "arm_qdd_target": a,
+                "arm_q_target": q0 + v0 * dt + 0.5 * a * dt * dt, "arm_qd_target": v0 + a * dt,
+                "finger_q_ref": rng.normal(size=(1, 16)),
+                "finger_qd_target": rng.normal(size=(1, 16))}
+
+    one = segment(rng.normal(size=(1, 7)), rng.normal(size=(1, 7)))
+    two = segment(one["arm_q_target"], one["arm_qd_target"])
+    for shift in (0, 3, 10, 19):
+        for k in range(20):
+            got = delayed_reference(one, two, k, shift, servo, dt)
+            t = dt + (k - shift) * servo  # on the chained reference's clock, from one's start
+            want = reference_at(one, t, dt) if t < dt else reference_at(two, t - dt, dt)
+            for key in ("arm_q", "arm_qd"):
+                np.testing.assert_allclose(got[key], want[key], atol=1e-12)
+    for k in range(20):
+        assert delayed_reference(one, two, k, 0, servo, dt)["arm_q"].tolist() == reference_at(two, k * servo,
+                                                                                               dt)["arm_q"].tolist()
+    with pytest.raises(WarpcatchError, match="latency_ms"):
+        resolve(RobotLoopConfig, layers=[("test", {"latency_ms": 2.5})])
+    with pytest.raises(WarpcatchError, match="latency_ms"):
+        resolve(RobotLoopConfig, layers=[("test", {"latency_ms": 20.0})])
+
+
 def test_eval_gate_gives_the_same_throws_over_any_number_of_shards():
     """eval gate's objects spread over shard processes: the same seeds, the same results."""
     from warpcatch.learn.gate import evaluate_gate, own_episode

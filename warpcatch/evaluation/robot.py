@@ -25,7 +25,11 @@ This is what a robot would run, outside the simulator that trained the policies:
   gate's training episode (1.3 s), and the last 0.2 s must be held.
 
 ``latency_ticks`` applies each tick's output that many ticks late, as a robot whose command
-path is slow would. Until then the arm holds its start pose.
+path is slow would. Until then the arm holds its start pose. ``latency_ms`` adds a delay of a
+fraction of a tick: the servo follows the reference shifted that much later in time (the end
+of the previous tick's segment for the first milliseconds of a tick, then the rest of this
+tick's; positions and velocities stay continuous, since each segment starts where the last
+ended). A robot's latency budget is read off the two.
 
 Figures: ``docs/robot.md``.
 """
@@ -53,6 +57,8 @@ class RobotLoopConfig(Config):
 
     servo_dt: float = spec(0.001, lo=1e-4, hi=0.01, help="s: the robot's servo period and the physics step")
     latency_ticks: int = spec(0, lo=0, hi=10, help="control ticks between a tick's output and its use")
+    latency_ms: float = spec(0.0, lo=0.0, hi=20.0, hi_open=True,
+                             help="ms more: the reference followed this much later (a fraction of a 20 ms tick)")
     feedforward: bool = spec(True, help="velocity feed-forward (ctrl = q_ref + kv / kp qd_ref)")
     dropout: float = spec(0.0, lo=0.0, hi=1.0, help="share of 100 Hz object measurements lost (passed as NaN)")
     episode_time: float = spec(1.3, lo=0.1, hi=10.0, help="s after the release (the gate's training episode)")
@@ -64,7 +70,20 @@ class RobotLoopConfig(Config):
         ratio = (1.0 / C.CONTROL_HZ) / self.servo_dt
         if abs(ratio - round(ratio)) > 1e-6 or round(ratio) % 2:
             return "servo_dt", "must divide the 10 ms between two 100 Hz samples (0.001, 0.002, 0.005, 0.01 s)"
+        steps = self.latency_ms * 1e-3 / self.servo_dt
+        if abs(steps - round(steps)) > 1e-6:
+            return "latency_ms", f"must be a whole number of servo periods ({self.servo_dt * 1e3:g} ms)"
         return None
+
+
+def delayed_reference(prev: dict, seg: dict, k: int, shift: int, servo_dt: float, dt: float) -> dict:
+    """The reference at servo step ``k`` of a tick, followed ``shift`` servo periods late: this
+    tick's segment ``seg`` from step ``shift`` on, the end of the previous tick's ``prev`` before
+    (:func:`~warpcatch.system.controller.reference_at` of each)."""
+    from warpcatch.system.controller import reference_at
+
+    tau = (k - shift) * servo_dt
+    return reference_at(seg, tau, dt) if k >= shift else reference_at(prev, dt + tau, dt)
 
 
 class RobotLoop:
@@ -162,7 +181,6 @@ class RobotLoop:
         import mujoco
 
         from warpcatch.geometry import quat_to_mat
-        from warpcatch.system.controller import reference_at
         from warpcatch.tasks.catch import FAILURES, failure_reason, hold_condition
 
         sc, d, m, system, cfg = self.sc, self.d, self.m, self.system, self.cfg
@@ -181,6 +199,8 @@ class RobotLoop:
                 "arm_qd_target": np.zeros((1, len(sc.arm_qpos))), "finger_q_ref": sc.hand_open[None].astype(float),
                 "finger_qd_target": np.zeros((1, len(sc.hand_qpos)))}
         queue = collections.deque([hold] * cfg.latency_ticks)
+        prev_seg = hold  # the segment the servo followed last tick (its end covers a sub-tick delay)
+        shift = int(round(cfg.latency_ms * 1e-3 / cfg.servo_dt))  # servo periods
         sub = self.substeps
         per_sample = int(round(sub / 2))  # 100 Hz samples: two per 50 Hz tick
         floor = touched_before = touched_after = two_sided = False
@@ -217,12 +237,13 @@ class RobotLoop:
             for k in range(sub):
                 if k and k % per_sample == 0:  # the sample 10 ms into the tick
                     measure()
-                ref = reference_at(seg, k * cfg.servo_dt, system.dt)
+                ref = delayed_reference(prev_seg, seg, k, shift, cfg.servo_dt, system.dt)
                 d.ctrl[sc.arm_act] = ref["arm_q"][0] + self.vel_ff * ref["arm_qd"][0]
                 d.ctrl[sc.hand_act] = ref["finger_q"][0]
                 self._drag()
                 mujoco.mj_step(m, d)
                 t += cfg.servo_dt
+            prev_seg = seg
             # the task's rule, once per tick
             kp, robot, on_floor = self._contacts()
             floor |= on_floor
@@ -322,7 +343,7 @@ def evaluate_robot(objects, trials: int, seed: int = EVAL_SEED, cfg: RobotLoopCo
 
 
 # --- CLI ------------------------------------------------------------------------------------
-ROBOT_FLAGS = ("servo_dt", "latency_ticks", "feedforward", "dropout", "episode_time")
+ROBOT_FLAGS = ("servo_dt", "latency_ticks", "latency_ms", "feedforward", "dropout", "episode_time")
 
 
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
@@ -359,7 +380,7 @@ def robot_main(args) -> int:
     if args.json:
         print(json_text(res, indent=None))
         return 0
-    print(f"eval robot (MuJoCo C, generic servo, latency {cfg.latency_ticks} tick(s)): success "
+    print(f"eval robot (MuJoCo C, generic servo, latency {cfg.latency_ticks} tick(s) + {cfg.latency_ms:g} ms): success "
           f"{100 * res['success_rate']:.1f} % over {len(objects)} object(s) x {args.trials} throws, "
           f"{res['wall_time_s']:.0f} s; failures {res['failures']}")
     for name, r in res["per_object"].items():
