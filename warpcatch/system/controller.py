@@ -99,9 +99,9 @@ Each ``act`` returns the next 20 ms of a joint reference, for the robot's own jo
 * **timing and the latency budget**: a tick's output is meant for the 20 ms after its
   measurements. The policies were trained with none of that time lost, so the budget is the
   tick's own compute (3-4 ms for one world here: ``measure_latency``) plus the robot's
-  transport, well inside one tick. One whole tick of latency (the output applied 20 ms late)
-  costs 12.8 points in ``warpcatch eval robot``; fractions of a tick are not measured yet
-  (``docs/robot.md``).
+  transport. In ``warpcatch eval robot`` 5 ms of latency cost 2.0 points, 10 ms 7.0 and one
+  whole tick (20 ms) 12.8 (``--latency-ms``, ``--latency-ticks``; ``docs/robot.md``): keep it
+  within about 5 ms.
 
 ``warpcatch eval robot`` (:mod:`warpcatch.evaluation.robot`) closes this loop on plain MuJoCo C
 through these outputs only, with a generic PD + velocity feed-forward servo.
