@@ -344,6 +344,7 @@ CASES = [
     ("eval-robot-latency", [], ["eval", "robot", "--latency-ticks", "-1"], "--latency-ticks"),
     ("eval-robot-latency-ms-tick", [], ["eval", "robot", "--latency-ms", "20"], "--latency-ms"),
     ("eval-robot-latency-ms-fraction", [], ["eval", "robot", "--latency-ms", "2.5"], "--latency-ms"),
+    ("eval-robot-gain-scale-0", [], ["eval", "robot", "--gain-scale", "0"], "--gain-scale"),
     ("eval-robot-trials-0", [], ["eval", "robot", "--trials", "0"], "--trials"),
     ("eval-robot-dropout", [], ["eval", "robot", "--dropout", "1.5"], "--dropout"),
     ("eval-reach-seed-negative", [], ["eval", "reach", "--seed", "-5"], "--seed"),

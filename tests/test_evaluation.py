@@ -166,6 +166,23 @@ def test_a_sub_tick_latency_follows_the_reference_that_much_later():
         resolve(RobotLoopConfig, layers=[("test", {"latency_ms": 20.0})])
 
 
+def test_a_robot_with_other_servo_gains_keeps_the_assumed_feed_forward():
+    """``gain_scale``: the arm servos' kp and kv scaled on the MuJoCo C model, the feed-forward's
+    kv / kp the assumed one (a real arm whose gains are not the controller's assumption)."""
+    from warpcatch.evaluation.robot import RobotLoop, RobotLoopConfig
+    from warpcatch.system.controller import shipped_system
+
+    system, _ = shipped_system("gate")
+    plain = RobotLoop(system, "ball", RobotLoopConfig())
+    soft = RobotLoop(system, "ball", RobotLoopConfig(gain_scale=0.7))
+    act = plain.sc.arm_act
+    np.testing.assert_allclose(soft.m.actuator_gainprm[act, 0], 0.7 * plain.m.actuator_gainprm[act, 0])
+    np.testing.assert_allclose(soft.m.actuator_biasprm[act, 1:3], 0.7 * plain.m.actuator_biasprm[act, 1:3])
+    np.testing.assert_array_equal(soft.vel_ff, plain.vel_ff)
+    hand = plain.sc.hand_act
+    np.testing.assert_array_equal(soft.m.actuator_gainprm[hand], plain.m.actuator_gainprm[hand])
+
+
 def test_eval_gate_gives_the_same_throws_over_any_number_of_shards():
     """eval gate's objects spread over shard processes: the same seeds, the same results."""
     from warpcatch.learn.gate import evaluate_gate, own_episode

@@ -60,6 +60,8 @@ class RobotLoopConfig(Config):
     latency_ms: float = spec(0.0, lo=0.0, hi=20.0, hi_open=True,
                              help="ms more: the reference followed this much later (a fraction of a 20 ms tick)")
     feedforward: bool = spec(True, help="velocity feed-forward (ctrl = q_ref + kv / kp qd_ref)")
+    gain_scale: float = spec(1.0, lo=0.1, hi=10.0,
+                             help="the arm servos' kp and kv times this (a robot whose gains are not the assumed ones)")
     dropout: float = spec(0.0, lo=0.0, hi=1.0, help="share of 100 Hz object measurements lost (passed as NaN)")
     episode_time: float = spec(1.3, lo=0.1, hi=10.0, help="s after the release (the gate's training episode)")
     hold_time: float = spec(0.2, lo=0.0, hi=5.0, help="s the grasp must hold at the end (the task's rule)")
@@ -114,6 +116,10 @@ class RobotLoop:
         kp = m.actuator_gainprm[sc.arm_act, 0].astype(np.float64)
         kv = -m.actuator_biasprm[sc.arm_act, 2].astype(np.float64)
         self.vel_ff = kv / kp if cfg.feedforward else np.zeros_like(kp)
+        # a robot whose servo is stiffer or softer than assumed: kp and kv scaled (position
+        # actuators: force = kp ctrl - kp q - kv qd); the feed-forward's kv / kp is unchanged by it
+        m.actuator_gainprm[sc.arm_act, 0] *= cfg.gain_scale
+        m.actuator_biasprm[sc.arm_act, 1:3] *= cfg.gain_scale
         from warpcatch.geometry import quat_to_mat
 
         self.mass = float(m.body_mass[sc.object_body])
@@ -343,7 +349,7 @@ def evaluate_robot(objects, trials: int, seed: int = EVAL_SEED, cfg: RobotLoopCo
 
 
 # --- CLI ------------------------------------------------------------------------------------
-ROBOT_FLAGS = ("servo_dt", "latency_ticks", "latency_ms", "feedforward", "dropout", "episode_time")
+ROBOT_FLAGS = ("servo_dt", "latency_ticks", "latency_ms", "feedforward", "gain_scale", "dropout", "episode_time")
 
 
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
