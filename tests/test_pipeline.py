@@ -221,6 +221,31 @@ def test_a_resume_keeps_the_runs_training_objects(tmp_path, capsys):
         assert len(grasp) == 1 and ('"family00"' in grasp[0]) == family, (argv, grasp)
 
 
+def test_a_resume_under_the_runs_snapshot_passes_its_settings_on(tmp_path, monkeypatch):
+    """The child that continues a run under its own code gets the run's budget, recipe, robot and
+    training objects (so its stages' inputs, and their hashes, are the run's)."""
+    import argparse
+
+    seen = {}
+
+    class Child:
+        def __init__(self, argv, env, preexec_fn=None):
+            seen["argv"], seen["env"] = argv, env
+
+        def wait(self):
+            return 0
+
+    monkeypatch.setattr(P, "imported_package", lambda env: (tmp_path / "r" / "code" / "warpcatch").resolve())
+    monkeypatch.setattr(P.subprocess, "Popen", Child)
+    pipe = P.Pipeline(tmp_path / "r", budget="smoke", recipe="candidate", robot="iiwa_allegro", train_objects="family")
+    args = argparse.Namespace(stages=None, ray=None)
+    assert P._resume_from_snapshot(pipe, {"code": "x", "commit": "abc"}, args) == 0
+    argv = seen["argv"][seen["argv"].index("train"):]
+    assert argv == ["train", "all", "--out", str(pipe.run), "--budget", "smoke", "--recipe", "candidate", "--resume",
+                    "--robot", "iiwa_allegro", "--train-objects", "family"]
+    assert seen["env"]["PYTHONPATH"] == str(pipe.run / "code") and seen["env"]["WARPCATCH_COMMIT"] == "abc"
+
+
 def test_two_runs_into_one_folder_the_second_is_refused(tmp_path):
     from warpcatch.errors import WarpcatchError
 
