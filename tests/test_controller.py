@@ -391,6 +391,30 @@ def test_palm_kinematics_equals_arm_kinematics(scene):
             kin.fk(bad)
 
 
+def test_the_compiled_states_are_the_numpy_finite_differences():
+    """The controller's compiled twin of ``finite_difference_states`` gives the numpy function's
+    states (its stencils, the same operations): smooth and tumbling flights, a still object (the
+    zero-angle branch), one world and several, a longer window."""
+    from warpcatch.geometry import make_quat_continuous, rotvec_to_quat
+    from warpcatch.states import finite_difference_states
+    from warpcatch.system import states_compiled
+
+    assert states_compiled.available()  # numba is a dependency
+    rng = np.random.default_rng(8)
+    for b, t, spin in ((1, 3, 0.05), (1, 4, 2.0), (5, 12, 0.3), (2, 6, 0.0)):
+        p = rng.normal(size=(b, t, 3))
+        rv = np.cumsum(rng.normal(scale=spin, size=(b, t, 3)), axis=1) if spin else np.zeros((b, t, 3))
+        q = make_quat_continuous(rotvec_to_quat(rv) * rng.choice([-1.0, 1.0], size=(b, 1, 1)), axis=-2)
+        want = finite_difference_states(p, q, continuous=True)
+        got = states_compiled.finite_difference_states(p, q)
+        assert got.shape == want.shape == (b, t - 2, 19)
+        np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12)
+    with pytest.raises(WarpcatchError, match="continuous"):
+        states_compiled.finite_difference_states(p, q, continuous=False)
+    with pytest.raises(WarpcatchError, match="poses"):
+        states_compiled.finite_difference_states(p[:, :2], q[:, :2])
+
+
 def sim_tick(system, sim, first: bool) -> dict:
     """One controller tick on the simulator's state: its two newest 100 Hz samples (at the
     first tick only the reset pose) and its joint states."""

@@ -479,6 +479,10 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
             # the reference, same run: the predictor's torch loop, the numpy chain walk, the torch scorer
             was, fk_was = (stream.backend if stream is not None else None), kin.compiled
             sc_was = getattr(scorer, "backend", None)
+            fd_was = system.selector.finite_differences
+            from warpcatch.states import finite_difference_states
+
+            system.selector.finite_differences = finite_difference_states
             if stream is not None:
                 stream.backend = "torch"
             kin.compiled = False
@@ -492,6 +496,7 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
                 kin.compiled = fk_was
                 if sc_was is not None:
                     scorer.backend = sc_was
+                system.selector.finite_differences = fd_was
             res["controller_latency_torch_loop"] = ref
             res["controller_latency"]["torch_loop_over_this_median"] = ref["median_ms"] / lat["median_ms"]
             log(f"  ... with the predictor's torch loop, the numpy kinematics and the torch scorer instead: median "

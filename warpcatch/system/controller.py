@@ -483,6 +483,10 @@ class CatchingSystem:
         self.selector = TargetSelector(predictor, quality, n, horizon=horizon, stride=stride,
                                        predict_every=predict_every, repredict_distance=repredict_distance,
                                        stop_x=stop_x, **region)
+        from warpcatch.system import states_compiled
+
+        if states_compiled.available():  # the stream's states in one compiled loop (the same to float64 rounding)
+            self.selector.finite_differences = states_compiled.finite_difference_states
         self.k = k = self.selector.samples_needed
         self.observer = None
         if estimator is not None:
@@ -1032,6 +1036,10 @@ def main(argv=None) -> None:
         system.selector.stream.backend = a.loop
     if a.loop != "auto":
         system.palm_kinematics.compiled = a.loop == "compiled"
+        if a.loop == "torch":
+            from warpcatch.states import finite_difference_states
+
+            system.selector.finite_differences = finite_difference_states
         if hasattr(system.selector.scorer, "backend"):
             system.selector.scorer.backend = "numpy" if a.loop == "compiled" else "torch"
     res = measure_latency(system, a.ticks)

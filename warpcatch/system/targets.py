@@ -95,6 +95,11 @@ class TargetSelector:
         if self.mode not in ("window", "stream"):
             raise WarpcatchError(f"TargetSelector: unknown predictor mode {self.mode!r} (window or stream)")
         self.stream = None
+        # the stream's states from its poses: warpcatch.states' numpy function (a CatchingSystem
+        # sets the compiled twin, warpcatch/system/states_compiled.py, for its one world)
+        from warpcatch.states import finite_difference_states
+
+        self.finite_differences = finite_difference_states
         if self.mode == "stream":  # the carried LSTM state (module docstring)
             self.stream = predictor.stream(n)
             self.observed_time = np.full(n, np.nan)  # newest pose each world's stream has read; NaN: none
@@ -119,7 +124,6 @@ class TargetSelector:
         """Stream mode: the masked worlds' streams read the states of the given poses they have
         not read yet, in time order (module docstring)."""
         from warpcatch.geometry import make_quat_continuous
-        from warpcatch.states import finite_difference_states
 
         n, k = self.n, self.window  # the given poses make ``window`` states
         with np.errstate(invalid="ignore"):
@@ -138,7 +142,7 @@ class TargetSelector:
         # over the whole window first, so their signs are those the whole window's states have
         tmax = int(counts.max())
         q = make_quat_continuous(quat[idx], axis=-2)[:, k - tmax:]
-        states = finite_difference_states(pos[idx, k - tmax:], q, continuous=True).astype(np.float32)  # (b, tmax, 19)
+        states = self.finite_differences(pos[idx, k - tmax:], q, continuous=True).astype(np.float32)  # (b, tmax, 19)
         for t in np.unique(counts):  # usually one group: every world has the same new samples
             sel = counts == t
             x = np.zeros((n, int(t), states.shape[2]), np.float32)
