@@ -490,6 +490,28 @@ def test_compiled_and_torch_rollouts_agree_to_float32_rounding(shipped):
     assert auto._uses_compiled(5) and not auto._uses_compiled(rollout_compiled.MAX_WORLDS + 1)
 
 
+def test_a_frozen_stream_takes_the_weights_once():
+    """A running controller's stream is frozen: its compiled loops read the weights taken at
+    their first use (no walk over the parameters each tick); an unfrozen stream sees a weight
+    changed in place (as training does) at its next rollout."""
+    from warpcatch.nets import rollout_compiled
+
+    if not rollout_compiled.available():
+        pytest.skip("numba is not installed")
+    m = _stream_model()
+    hist = _histories(T=12, n=2).numpy()
+    frozen, live = m.stream(2, backend="compiled"), m.stream(2, backend="compiled")
+    frozen.frozen = True
+    for st in (frozen, live):
+        st.observe(hist)
+    before = frozen.rollout(10).clone()
+    torch.testing.assert_close(live.rollout(10), before)
+    with torch.no_grad():
+        next(m.parameters()).mul_(1.5)
+    torch.testing.assert_close(frozen.rollout(10), before)
+    assert (live.rollout(10) - before).abs().max() > 1e-4
+
+
 def test_an_unknown_stream_backend_is_refused():
     with pytest.raises(WarpcatchError, match="backend 'gpu': expected one of auto, torch, compiled"):
         _stream_model().stream(2, backend="gpu")

@@ -580,6 +580,19 @@ class PredictorStream:
         self.last[:, 3] = 1.0
         self.count = torch.zeros(self.n_worlds, dtype=torch.int64, device=dev)
         self.backend = backend
+        # frozen: the model's weights are taken once, at the first use, and never checked again
+        # (a running controller's; :meth:`Predictor._cached` otherwise walks every parameter on
+        # each call to see whether training changed one)
+        self.frozen = False
+        self._frozen_weights: dict = {}
+
+    def _weights(self, name: str) -> dict:
+        """``fused_weights_numpy`` or ``lstm_weights`` of the model (taken once when frozen)."""
+        if not self.frozen:
+            return getattr(self.model, name)()
+        if name not in self._frozen_weights:
+            self._frozen_weights[name] = getattr(self.model, name)()
+        return self._frozen_weights[name]
 
     @property
     def backend(self) -> str:
@@ -609,7 +622,7 @@ class PredictorStream:
         if self._uses_compiled(h.shape[0]):
             from warpcatch.nets.rollout_compiled import stream_rollout
 
-            return stream_rollout(self.model.fused_weights_numpy(), h, c, last, horizon, stop_x, stop)
+            return stream_rollout(self._weights("fused_weights_numpy"), h, c, last, horizon, stop_x, stop)
         return _stream_rollout(self._w, self._ws, h, c, last, horizon, stop_x, stop)
 
     @property
@@ -670,7 +683,7 @@ class PredictorStream:
             if self._uses_compiled(x.shape[0]):  # a few worlds: the folded weights' steps, compiled
                 from warpcatch.nets.rollout_compiled import stream_observe
 
-                h, c = stream_observe(m.lstm_weights(), x, prev, h, c)
+                h, c = stream_observe(self._weights("lstm_weights"), x, prev, h, c)
             elif x.shape[1] == 1:  # one LSTM step with the folded weights
                 h, c = _observe_step(self._w, x[:, 0], prev, h, c)
             else:
@@ -710,7 +723,7 @@ class PredictorStream:
         start = first[:, 0:3] - (first[:, 7:10] * DT - 0.5 * DT**2 * first[:, 13:16])  # a fresh world's (features)
         prev = np.where((count[sel] == 0)[:, None], start, last[sel, 0:3]).astype(np.float32)
         hs, cs = h[sel], c[sel]  # copies
-        observe_into(self.model.lstm_weights(), xs, prev, hs, cs)
+        observe_into(self._weights("lstm_weights"), xs, prev, hs, cs)
         h[sel], c[sel], last[sel] = hs, cs, xs[:, -1]
         count[sel] += x.shape[1]
 

@@ -487,6 +487,8 @@ class CatchingSystem:
 
         if states_compiled.available():  # the stream's states in one compiled loop (the same to float64 rounding)
             self.selector.finite_differences = states_compiled.finite_difference_states
+        if self.selector.stream is not None:  # acting: the predictor's weights are frozen
+            self.selector.stream.frozen = True
         self.k = k = self.selector.samples_needed
         self.observer = None
         if estimator is not None:
