@@ -98,7 +98,7 @@ Each ``act`` returns the next 20 ms of a joint reference, for the robot's own jo
   gravity compensation.
 * **timing and the latency budget**: a tick's output is meant for the 20 ms after its
   measurements. The policies were trained with none of that time lost, so the budget is the
-  tick's own compute (3-4 ms for one world here: ``measure_latency``) plus the robot's
+  tick's own compute (about 2.6 ms for one world here: ``measure_latency``) plus the robot's
   transport. In ``warpcatch eval robot`` 5 ms of latency cost 2.0 points, 10 ms 7.0 and one
   whole tick (20 ms) 12.8 (``--latency-ms``, ``--latency-ticks``; ``docs/robot.md``): keep it
   within about 5 ms.
