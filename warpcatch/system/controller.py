@@ -1032,8 +1032,17 @@ def main(argv=None) -> None:
                          "rollout_compiled.py), the palm's kinematics (warpcatch/system/fk_compiled.py) and the "
                          "quality network (numpy); torch: the predictor's torch loop, the numpy chain walk and the "
                          "torch quality network, as before they were compiled (default auto)")
+    ap.add_argument("--estimator", choices=("none", "noise-5", "noise-15"), default="none",
+                    help="a Table I noise row's estimator on the measurements, its noise added (default none)")
     a = ap.parse_args(argv)
-    system, standins = shipped_system(a.mode, predictor=a.predictor, predict_every=a.predict_every)
+    est = None
+    if a.estimator != "none":
+        from warpcatch.evaluation.table1 import SCENARIOS
+        from warpcatch.system.observer import ESTIMATOR_KEYS
+
+        est = {k: v for k, v in SCENARIOS[a.estimator][1].items() if k in ESTIMATOR_KEYS}
+    system, standins = shipped_system(a.mode, predictor=a.predictor, predict_every=a.predict_every,
+                                      **({"estimator": est, "add_noise": True} if est else {}))
     if getattr(system.selector, "stream", None) is not None:
         system.selector.stream.backend = a.loop
     if a.loop != "auto":
@@ -1046,6 +1055,7 @@ def main(argv=None) -> None:
             system.selector.scorer.backend = "numpy" if a.loop == "compiled" else "torch"
     res = measure_latency(system, a.ticks)
     res.update({"mode": a.mode, "predict_every": a.predict_every, "standins": standins, "loop": a.loop,
+                "estimator": a.estimator,
                 "predictor": str(getattr(system.predictor, "checkpoint_path", a.predictor)),
                 "predictor_mode": system.selector.mode})
     print(json.dumps(res, indent=1))
