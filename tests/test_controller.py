@@ -401,7 +401,7 @@ def test_the_compiled_states_are_the_numpy_finite_differences():
 
     assert states_compiled.available()  # numba is a dependency
     rng = np.random.default_rng(8)
-    for b, t, spin in ((1, 3, 0.05), (1, 4, 2.0), (5, 12, 0.3), (2, 6, 0.0)):
+    for b, t, spin in ((1, 3, 0.05), (1, 4, 2.0), (5, 12, 0.3), (2, 6, 0.0), (2, 5, 1e-13)):  # 1e-13: the w branch
         p = rng.normal(size=(b, t, 3))
         rv = np.cumsum(rng.normal(scale=spin, size=(b, t, 3)), axis=1) if spin else np.zeros((b, t, 3))
         q = make_quat_continuous(rotvec_to_quat(rv) * rng.choice([-1.0, 1.0], size=(b, 1, 1)), axis=-2)
@@ -409,10 +409,33 @@ def test_the_compiled_states_are_the_numpy_finite_differences():
         got = states_compiled.finite_difference_states(p, q)
         assert got.shape == want.shape == (b, t - 2, 19)
         np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12)
+    # a CatchingSystem installs it (and freezes its stream); a selector of the batched tasks keeps numpy
+    from warpcatch.system.controller import shipped_system
+    from warpcatch.system.targets import TargetSelector
+
+    system, _ = shipped_system("gate")
+    assert system.selector.finite_differences is states_compiled.finite_difference_states
+    assert system.selector.stream.frozen and system.selector.scorer.backend == "auto"
+    plain = TargetSelector(system.predictor, system.selector.scorer, 4)
+    assert plain.finite_differences is finite_difference_states and not plain.stream.frozen
     with pytest.raises(WarpcatchError, match="continuous"):
         states_compiled.finite_difference_states(p, q, continuous=False)
     with pytest.raises(WarpcatchError, match="poses"):
         states_compiled.finite_difference_states(p[:, :2], q[:, :2])
+
+
+def test_the_latency_command_takes_the_loops_and_an_estimator(capsys):
+    """``python -m warpcatch.system.controller``: ``--loop torch`` times the uncompiled tick,
+    ``--estimator`` a noise row's estimator; each prints its figures as JSON."""
+    import json
+
+    from warpcatch.system import controller
+
+    for argv, est in ((["--loop", "torch"], "none"), (["--estimator", "noise-5"], "noise-5")):
+        controller.main(["--ticks", "3", *argv])
+        out = json.loads(capsys.readouterr().out)
+        assert out["estimator"] == est and out["ticks"] == 3 and out["median_ms"] > 0
+        assert (out["estimator_ms"] > 0.02) == (est != "none")  # without one, the stage is a check (~0.3 us)
 
 
 def sim_tick(system, sim, first: bool) -> dict:

@@ -183,6 +183,29 @@ def test_a_robot_with_other_servo_gains_keeps_the_assumed_feed_forward():
     np.testing.assert_array_equal(soft.m.actuator_gainprm[hand], plain.m.actuator_gainprm[hand])
 
 
+def test_a_throw_with_a_sub_tick_latency_follows_the_previous_segment_first(monkeypatch):
+    """In a throw, each tick's first servo steps follow the segment the servo followed last tick
+    (the hold pose at the first tick), then this tick's."""
+    from warpcatch import config as C
+    from warpcatch.evaluation import robot as R
+    from warpcatch.system.controller import shipped_system
+
+    system, _ = shipped_system("gate")
+    loop = R.RobotLoop(system, "ball", R.RobotLoopConfig(latency_ms=5.0, episode_time=0.3))
+    calls, real = [], R.delayed_reference
+    monkeypatch.setattr(R, "delayed_reference", lambda prev, seg, k, shift, *a: calls.append((id(prev), id(seg), k,
+                                                                                                shift))
+                        or real(prev, seg, k, shift, *a))
+    throws = C.ThrowConfig().sample(np.random.default_rng(3), 1)
+    res = loop.throw({key: np.asarray(v)[0] for key, v in throws.items()})
+    assert set(res) >= {"success", "failure"}
+    ticks = [c for c in calls if c[2] == 0]
+    assert len(ticks) == loop.ticks and all(c[3] == 5 for c in calls)
+    for before, now in zip(ticks, ticks[1:]):
+        assert now[0] == before[1]  # this tick's "previous" is what the last tick followed
+    assert ticks[1][1] != ticks[0][1]  # and each tick follows its own new segment
+
+
 def test_eval_gate_gives_the_same_throws_over_any_number_of_shards():
     """eval gate's objects spread over shard processes: the same seeds, the same results."""
     from warpcatch.learn.gate import evaluate_gate, own_episode

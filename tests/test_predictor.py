@@ -506,10 +506,20 @@ def test_a_frozen_stream_takes_the_weights_once():
         st.observe(hist)
     before = frozen.rollout(10).clone()
     torch.testing.assert_close(live.rollout(10), before)
+    import copy
+
+    untouched = copy.deepcopy(m).stream(2, backend="compiled")
+    untouched.observe(hist)
     with torch.no_grad():
         next(m.parameters()).mul_(1.5)
+        m.in_std.mul_(2.0)  # a buffer the observe loop's weights are built from
     torch.testing.assert_close(frozen.rollout(10), before)
     assert (live.rollout(10) - before).abs().max() > 1e-4
+    more = _histories(T=6, n=2, seed=5).numpy()
+    for st in (frozen, untouched, live):
+        st.observe(more)
+    torch.testing.assert_close(frozen.h, untouched.h)  # the observe loop's weights are frozen too
+    assert (live.h - untouched.h).abs().max() > 1e-4
 
 
 def test_an_unknown_stream_backend_is_refused():

@@ -580,9 +580,10 @@ class PredictorStream:
         self.last[:, 3] = 1.0
         self.count = torch.zeros(self.n_worlds, dtype=torch.int64, device=dev)
         self.backend = backend
-        # frozen: the model's weights are taken once, at the first use, and never checked again
-        # (a running controller's; :meth:`Predictor._cached` otherwise walks every parameter on
-        # each call to see whether training changed one)
+        # frozen: the compiled loops' weights are copied once, at their first use, and never
+        # checked again (a running controller's; :meth:`Predictor._cached` otherwise walks every
+        # parameter on each call to see whether training changed one). The torch loop reads the
+        # live model in any case.
         self.frozen = False
         self._frozen_weights: dict = {}
 
@@ -590,8 +591,8 @@ class PredictorStream:
         """``fused_weights_numpy`` or ``lstm_weights`` of the model (taken once when frozen)."""
         if not self.frozen:
             return getattr(self.model, name)()
-        if name not in self._frozen_weights:
-            self._frozen_weights[name] = getattr(self.model, name)()
+        if name not in self._frozen_weights:  # copies: the cached arrays may share the model's buffers
+            self._frozen_weights[name] = {k: np.array(v, copy=True) for k, v in getattr(self.model, name)().items()}
         return self._frozen_weights[name]
 
     @property

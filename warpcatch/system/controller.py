@@ -489,6 +489,12 @@ class CatchingSystem:
             self.selector.finite_differences = states_compiled.finite_difference_states
         if self.selector.stream is not None:  # acting: the predictor's weights are frozen
             self.selector.stream.frozen = True
+        # the compiled loops load from numba's disk cache at their first call (about 0.5 s):
+        # here, not in the first tick of a throw
+        self.palm_kinematics.fk_quat(self.posture[None])
+        if self.selector.finite_differences is states_compiled.finite_difference_states:
+            still = np.tile([1.0, 0.0, 0.0, 0.0], (1, 3, 1))
+            states_compiled.finite_difference_states(np.zeros((1, 3, 3)), still)
         self.k = k = self.selector.samples_needed
         self.observer = None
         if estimator is not None:
