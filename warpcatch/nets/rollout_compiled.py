@@ -21,18 +21,11 @@ from __future__ import annotations
 
 import numpy as np
 
-try:  # optional: the torch loop runs without it
-    import numba
-except ImportError:  # pragma: no cover - depends on the installation
-    numba = None
+from warpcatch.compiled import available, jit  # noqa: F401 (available: this module's, for its callers)
 
 # rollouts of at most this many worlds take the compiled loop (warpcatch bench predictor: at 1 world
 # it is several times faster than torch's, at 64 worlds torch's batched products win)
 MAX_WORLDS = 8
-
-
-def available() -> bool:
-    return numba is not None
 
 
 def _loop(W_x, b_g, W_fc, b_fc, W_z, b_z, C, R, h0, c0, s, horizon, stop_x, stop, Z, valid):  # pragma: no cover
@@ -177,13 +170,6 @@ def _observe_loop(in_mean, in_std, w_ih_t, w_hh_t, bias, x, prev, h, c):  # prag
                 h[b, j] = np.float32(go * np.tanh(cj))
 
 
-_COMPILED: dict = {}
-
-
-def _compiled(fn=_loop):
-    if fn not in _COMPILED:
-        _COMPILED[fn] = numba.njit(cache=True, nogil=True)(fn)
-    return _COMPILED[fn]
 
 
 def _np32(t):
@@ -196,7 +182,7 @@ def observe_into(L: dict, x: np.ndarray, prev: np.ndarray, h: np.ndarray, c: np.
     """Read the states x (B, T, 19) in order into (h, c) (B, H), in place (float32 numpy), the
     position before the first being ``prev`` (B, 3), with the cell ``L`` of
     ``Predictor.lstm_weights``: what ``nn.LSTM`` gives, through the compiled loop."""
-    _compiled(_observe_loop)(L["in_mean"], L["in_std"], L["w_ih_t"], L["w_hh_t"], L["b"], x, prev, h, c)
+    jit(_observe_loop)(L["in_mean"], L["in_std"], L["w_ih_t"], L["w_hh_t"], L["b"], x, prev, h, c)
 
 
 def stream_observe(L: dict, x, prev, h, c):
@@ -219,7 +205,7 @@ def stream_rollout(W: dict, h, c, s, horizon: int, stop_x: float, stop: bool):
     B = s_np.shape[0]
     Z = np.zeros((B, horizon, 25), np.float32)
     valid = np.ones((B, horizon), np.bool_)
-    steps = _compiled()(Wn["W_x"], Wn["b_g"], Wn["W_fc"], Wn["b_fc"], Wn["W_z"], Wn["b_z"], Wn["C"], Wn["R"],
+    steps = jit(_loop)(Wn["W_x"], Wn["b_g"], Wn["W_fc"], Wn["b_fc"], Wn["W_z"], Wn["b_z"], Wn["C"], Wn["R"],
                         _np32(h), _np32(c), s_np, int(horizon), np.float32(stop_x), bool(stop), Z, valid)
     z = Z[:, :steps]
     out = np.concatenate([z[..., 0:7], z[..., 10:22]], -1)

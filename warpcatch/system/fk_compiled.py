@@ -13,16 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from warpcatch.compiled import available, jit  # noqa: F401 (available: this module's, for its callers)
 from warpcatch.errors import WarpcatchError
-
-try:  # optional: the numpy walk runs without it
-    import numba
-except ImportError:  # pragma: no cover - depends on the installation
-    numba = None
-
-
-def available() -> bool:
-    return numba is not None
 
 
 def _walk(q, link_pos, link_rot, link_j0, j_col, j_axis, j_anchor, j_q0, j_k, j_k2, site_pos, site_rot,
@@ -123,16 +115,8 @@ def _quat_of(m, out):  # pragma: no cover - compiled by :func:`compiled`
     out[3] = sgn * v[2] / n
 
 
-if numba is not None:  # lazily compiled at the first call; the walk calls the compiled one
-    _quat_of = numba.njit(cache=True, nogil=True)(_quat_of)
-
-_COMPILED = {}
-
-
-def compiled():
-    if "walk" not in _COMPILED:
-        _COMPILED["walk"] = numba.njit(cache=True, nogil=True)(_walk)
-    return _COMPILED["walk"]
+if available():  # lazily compiled at the first call; the walk calls the compiled one
+    _quat_of = jit(_quat_of)
 
 
 class CompiledChain:
@@ -154,7 +138,7 @@ class CompiledChain:
         self.j_k2 = np.array([j[5] for j in joints], np.float64).reshape(-1, 3, 3)
         self.site_pos = np.asarray(kin.site_pos, np.float64)
         self.site_rot = np.asarray(kin.site_rot, np.float64)
-        self._walk = compiled()
+        self._walk = jit(_walk)
 
     def fk(self, q):
         q = np.ascontiguousarray(np.atleast_2d(np.asarray(q, np.float64)))

@@ -17,17 +17,9 @@ from __future__ import annotations
 import numpy as np
 
 from warpcatch import config as C
-
-try:  # optional: the numpy function runs without it
-    import numba
-except ImportError:  # pragma: no cover - depends on the installation
-    numba = None
+from warpcatch.compiled import available, jit  # noqa: F401 (available: this module's, for its callers)
 
 DT = 1.0 / C.ESTIMATOR_HZ
-
-
-def available() -> bool:
-    return numba is not None
 
 
 def _rotvec_of_product(a, b, out):  # pragma: no cover - compiled
@@ -70,16 +62,8 @@ def _states(p, q, dt, out):  # pragma: no cover - compiled by :func:`compiled`
                 out[b, k, 16 + i] = (r21[i] - r10[i]) / dt ** 2
 
 
-if numba is not None:  # lazily compiled at the first call; _states calls the compiled one
-    _rotvec_of_product = numba.njit(cache=True, nogil=True)(_rotvec_of_product)
-
-_COMPILED = {}
-
-
-def compiled():
-    if "states" not in _COMPILED:
-        _COMPILED["states"] = numba.njit(cache=True, nogil=True)(_states)
-    return _COMPILED["states"]
+if available():  # lazily compiled at the first call; _states calls the compiled one
+    _rotvec_of_product = jit(_rotvec_of_product)
 
 
 def finite_difference_states(pos, quat, dt: float = DT, continuous: bool = True) -> np.ndarray:
@@ -95,5 +79,5 @@ def finite_difference_states(pos, quat, dt: float = DT, continuous: bool = True)
     if p.ndim != 3 or p.shape[2] != 3 or q.shape != p.shape[:2] + (4,) or p.shape[1] < 3:
         raise WarpcatchError(f"finite_difference_states: poses (B, T >= 3, 3) and (B, T, 4), got {p.shape}, {q.shape}")
     out = np.empty((p.shape[0], p.shape[1] - 2, 19))
-    compiled()(p, q, float(dt), out)
+    jit(_states)(p, q, float(dt), out)
     return out
