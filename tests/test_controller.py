@@ -438,6 +438,35 @@ def test_the_latency_command_takes_the_loops_and_an_estimator(capsys):
         assert (out["estimator_ms"] > 0.02) == (est != "none")  # without one, the stage is a check (~0.3 us)
 
 
+def test_set_loops_switches_every_loop_and_the_ticks_agree():
+    """``CatchingSystem.set_loops``: ``torch`` puts back every uncompiled reference (the
+    stream's torch rollout, the numpy chain walk, numpy's finite differences, the torch scorer),
+    returns what it replaced, and takes that back; over synthetic throws the two ticks' outputs
+    agree to float32 rounding; a bad name is an error."""
+    from warpcatch.states import finite_difference_states
+    from warpcatch.system.controller import measure_latency, shipped_system
+
+    system, _ = shipped_system("gate")
+    auto = system.loops()
+    assert auto["fk_compiled"] and auto["scorer"] == "auto" and auto["stream"] == "auto"
+    fast, ref = [], []
+    measure_latency(system, 40, warmup=0, outputs=fast)
+    before = system.set_loops("torch")
+    assert before == auto
+    now = system.loops()
+    assert now["stream"] == "torch" and not now["fk_compiled"] and now["scorer"] == "torch"
+    assert now["finite_differences"] is finite_difference_states
+    measure_latency(system, 40, warmup=0, outputs=ref)
+    assert sum(bool(r["have_target"][0]) for r in ref) > 10  # the throws give targets
+    for a, b in zip(fast, ref):
+        for key in ("arm_q_target", "arm_qd_target", "finger_target"):
+            np.testing.assert_allclose(a[key], b[key], rtol=1e-4, atol=1e-5, err_msg=key)
+    system.set_loops(before)
+    assert system.loops() == auto
+    with pytest.raises(WarpcatchError, match="loops must be one of"):
+        system.set_loops("jax")
+
+
 def sim_tick(system, sim, first: bool) -> dict:
     """One controller tick on the simulator's state: its two newest 100 Hz samples (at the
     first tick only the reset pose) and its joint states."""

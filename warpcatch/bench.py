@@ -474,29 +474,14 @@ def run_catch_bench(nworld: int, steps: int, shards: int, seconds: float, checkp
         log(f"  CatchingSystem, one world, gate mode, predict_every {pe}: median {lat['median_ms']:.2f} ms, "
             f"p99 {lat['p99_ms']:.2f} ms per tick (predictor {lat['predictor_ms']:.2f} ms)")
         stream = getattr(system.selector, "stream", None)
-        kin, scorer = system.palm_kinematics, system.selector.scorer
+        kin = system.palm_kinematics
         if (stream is not None and stream._uses_compiled(1)) or kin.compiled:
             # the reference, same run: the predictor's torch loop, the numpy chain walk, the torch scorer
-            was, fk_was = (stream.backend if stream is not None else None), kin.compiled
-            sc_was = getattr(scorer, "backend", None)
-            fd_was = system.selector.finite_differences
-            from warpcatch.states import finite_difference_states
-
-            system.selector.finite_differences = finite_difference_states
-            if stream is not None:
-                stream.backend = "torch"
-            kin.compiled = False
-            if sc_was is not None:
-                scorer.backend = "torch"
+            before = system.set_loops("torch")
             try:
                 ref = measure_latency(system, int(latency_ticks))
             finally:
-                if stream is not None:
-                    stream.backend = was
-                kin.compiled = fk_was
-                if sc_was is not None:
-                    scorer.backend = sc_was
-                system.selector.finite_differences = fd_was
+                system.set_loops(before)
             res["controller_latency_torch_loop"] = ref
             res["controller_latency"]["torch_loop_over_this_median"] = ref["median_ms"] / lat["median_ms"]
             log(f"  ... with the predictor's torch loop, the numpy kinematics and the torch scorer instead: median "

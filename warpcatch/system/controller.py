@@ -489,12 +489,7 @@ class CatchingSystem:
             self.selector.finite_differences = states_compiled.finite_difference_states
         if self.selector.stream is not None:  # acting: the predictor's weights are frozen
             self.selector.stream.frozen = True
-        # the compiled loops load from numba's disk cache at their first call (about 0.5 s):
-        # here, not in the first tick of a throw
-        self.palm_kinematics.fk_quat(self.posture[None])
-        if self.selector.finite_differences is states_compiled.finite_difference_states:
-            still = np.tile([1.0, 0.0, 0.0, 0.0], (1, 3, 1))
-            states_compiled.finite_difference_states(np.zeros((1, 3, 3)), still)
+        self._warm_up()
         self.k = k = self.selector.samples_needed
         self.observer = None
         if estimator is not None:
@@ -535,6 +530,59 @@ class CatchingSystem:
         self.timings = {"fk_s": 0.0, "estimator_s": 0.0, "targets_s": 0.0, "policies_s": 0.0, "ik_s": 0.0}
 
     # ------------------------------------------------------------------------------------
+    LOOPS = ("auto", "compiled", "torch")
+
+    def _warm_up(self) -> None:
+        """Load the compiled loops from numba's disk cache (about 0.5 s at their first call): at
+        construction, not in the first tick of a throw."""
+        from warpcatch.system import states_compiled
+
+        self.palm_kinematics.fk_quat(self.posture[None])
+        if self.selector.finite_differences is states_compiled.finite_difference_states:
+            still = np.tile([1.0, 0.0, 0.0, 0.0], (1, 3, 1))
+            states_compiled.finite_difference_states(np.zeros((1, 3, 3)), still)
+
+    def loops(self) -> dict:
+        """The tick's per-world loops as now set (the settings :meth:`set_loops` takes back)."""
+        stream, scorer = self.selector.stream, self.selector.scorer
+        return {"stream": None if stream is None else stream.backend, "fk_compiled": self.palm_kinematics.compiled,
+                "scorer": getattr(scorer, "backend", None), "finite_differences": self.selector.finite_differences}
+
+    def set_loops(self, loop) -> dict:
+        """Choose the tick's per-world loops and return the previous ones (a dict this takes back).
+
+        ``loop``: ``auto`` (what construction installs: each compiled loop where numba is there,
+        the scorer in numpy for a tick's few candidates), ``compiled`` (each compiled loop, an
+        error without numba; the scorer in numpy), ``torch`` (the reference the compiled loops are
+        tested against: the predictor's torch rollout, the numpy chain walk, the torch scorer and
+        numpy's finite differences), or a dict from :meth:`loops`. The outputs agree to float32
+        rounding whichever is set (tests/test_controller.py)."""
+        from warpcatch.states import finite_difference_states
+        from warpcatch.system import fk_compiled, states_compiled
+
+        before = self.loops()
+        if isinstance(loop, dict):
+            want = loop
+        elif loop in self.LOOPS:
+            compiled = {"auto": None, "compiled": True, "torch": False}[loop]
+            have = states_compiled.available()
+            if compiled and not (have and fk_compiled.available()):
+                raise WarpcatchError("CatchingSystem: the compiled loops need numba (pip install numba)")
+            fd = states_compiled.finite_difference_states if (have if compiled is None else compiled) \
+                else finite_difference_states
+            want = {"stream": loop, "fk_compiled": fk_compiled.available() if compiled is None else compiled,
+                    "scorer": {"auto": "auto", "compiled": "numpy", "torch": "torch"}[loop], "finite_differences": fd}
+        else:
+            raise WarpcatchError(f"CatchingSystem: loops must be one of {', '.join(self.LOOPS)}, not {loop!r}")
+        if self.selector.stream is not None and want["stream"] is not None:
+            self.selector.stream.backend = want["stream"]
+        self.palm_kinematics.compiled = bool(want["fk_compiled"])
+        if want["scorer"] is not None and hasattr(self.selector.scorer, "backend"):
+            self.selector.scorer.backend = want["scorer"]
+        self.selector.finite_differences = want["finite_differences"]
+        self._warm_up()
+        return before
+
     @classmethod
     def from_checkpoints(cls, reach=None, quality=None, predictor=None, grasp=None, gate=None, *,
                          mode: str | None = None, quality_dtype: str = "float32", robot: str | None = None,
@@ -966,13 +1014,15 @@ def shipped_system(mode: str = "gate", predictor=None, robot=None, **kwargs) -> 
     return CatchingSystem(r, q, p, g, gt, n=1, mode=mode, **kwargs), standins
 
 
-def measure_latency(system: CatchingSystem, ticks: int = 200, warmup: int = 10, throw_ticks: int = 35) -> dict:
+def measure_latency(system: CatchingSystem, ticks: int = 200, warmup: int = 10, throw_ticks: int = 35,
+                    outputs: list | None = None) -> dict:
     """Wall time of one 50 Hz tick of one world (two ``observe_object`` calls and one
     ``act``), on one torch thread, over ``ticks`` ticks of synthetic throws (the paper's
     centre throw, a new one every ``throw_ticks``; the arm follows its targets exactly).
     Returns median_ms, p99_ms, mean_ms, max_ms, ticks, target_share (ticks with a target),
     and the per-stage mean ms per tick (fk, estimator, targets, policies, ik; inside targets:
-    predictor, quality). BLAS threads are the process's: run with OMP_NUM_THREADS=1 for one thread."""
+    predictor, quality). BLAS threads are the process's: run with OMP_NUM_THREADS=1 for one thread.
+    ``outputs``: a list that gets each timed tick's ``act`` output."""
     import torch
 
     from warpcatch.geometry import quat_mul, rotvec_to_quat
@@ -1012,6 +1062,8 @@ def measure_latency(system: CatchingSystem, ticks: int = 200, warmup: int = 10, 
             if i >= warmup:
                 out.append(dt)
                 have += int(res["have_target"][0])
+                if outputs is not None:
+                    outputs.append(res)
             qd = (res["arm_q_target"] - q) / system.dt
             q, fq = res["arm_q_target"], res["finger_target"]
     finally:
@@ -1049,16 +1101,8 @@ def main(argv=None) -> None:
         est = {k: v for k, v in SCENARIOS[a.estimator][1].items() if k in ESTIMATOR_KEYS}
     system, standins = shipped_system(a.mode, predictor=a.predictor, predict_every=a.predict_every,
                                       **({"estimator": est, "add_noise": True} if est else {}))
-    if getattr(system.selector, "stream", None) is not None:
-        system.selector.stream.backend = a.loop
     if a.loop != "auto":
-        system.palm_kinematics.compiled = a.loop == "compiled"
-        if a.loop == "torch":
-            from warpcatch.states import finite_difference_states
-
-            system.selector.finite_differences = finite_difference_states
-        if hasattr(system.selector.scorer, "backend"):
-            system.selector.scorer.backend = "numpy" if a.loop == "compiled" else "torch"
+        system.set_loops(a.loop)
     res = measure_latency(system, a.ticks)
     res.update({"mode": a.mode, "predict_every": a.predict_every, "standins": standins, "loop": a.loop,
                 "estimator": a.estimator,
