@@ -364,6 +364,12 @@ CASES = [
     ("train-all-into-checkpoints", [], ["train", "all", "--out", str(Path(cli.__file__).parents[1] / "checkpoints"
                                                                      / "x")], "inside the shipped checkpoints/"),
     ("train-all-quote-in-out", [], ["train", "all", "--out", 'a"b'], "may not hold quotes"),
+    ("train-all-reuse-no-stages", [], ["train", "all", "--reuse", "afile", "--out", "r"],
+     "name the stages this run trains"),
+    ("train-all-reuse-not-a-run", [], ["train", "all", "--reuse", "nothere", "--stages", "grasp", "--out", "r"],
+     "not a train all run"),
+    ("train-all-reuse-and-resume", [], ["train", "all", "--reuse", "nothere", "--resume", "--out", "r"],
+     "--reuse starts a run"),
     ("train-quality-no-data", [], ["train", "quality", "--data", "nothere", "--out", "q"], "nothere"),
     ("train-quality-truncated", QCUT, ["train", "quality", "--data", "qcut", "--out", "q"], "rows.npy"),
     ("train-quality-nan-rows", QNAN, ["train", "quality", "--data", "qnan", "--out", "q"], "NaN"),

@@ -246,6 +246,89 @@ def test_a_resume_under_the_runs_snapshot_passes_its_settings_on(tmp_path, monke
     assert seen["env"]["PYTHONPATH"] == str(pipe.run / "code") and seen["env"]["WARPCATCH_COMMIT"] == "abc"
 
 
+def test_a_run_reuses_the_stages_it_does_not_train(killed_and_resumed, tmp_path):
+    """``--reuse RUN --stages quality``: reach and quality data (what quality needs) are copied
+    from the finished run, each naming it, and the quality stage trains on the copied data; the
+    other stages are not touched; the report names the reuse; what cannot be reused is refused."""
+    from warpcatch.errors import WarpcatchError
+    from warpcatch.pipeline.report import report_markdown, write_report
+
+    src = killed_and_resumed["run"]
+    run = tmp_path / "branch"
+    r = _train_all(run, "--stages", "quality", "--reuse", str(src))
+    out, err = r.communicate(timeout=600)
+    assert r.returncode == 0, err[-3000:]
+    assert "train all: stages reach, quality_data reused from" in out
+    assert sorted(p.name for p in run.iterdir() if not p.name.startswith(".")) == [
+        "code", "quality", "quality_data", "reach", "run.json"]
+    doc = json.loads((run / P.RUN_FILE).read_text())
+    assert doc["reused"]["run"] == str(src) and doc["reused"]["stages"] == ["reach", "quality_data"]
+    src_commit = json.loads((src / P.RUN_FILE).read_text())["commit"]
+    for name in ("reach", "quality_data"):
+        mine, theirs = (json.loads((d / name / P.STAGE_FILE).read_text()) for d in (run, src))
+        assert mine["reused_from"]["run"] == str(src) and mine["reused_from"]["commit"] == src_commit
+        assert mine["outputs"] == theirs["outputs"] and mine["inputs_hash"] == theirs["inputs_hash"]
+    q = json.loads((run / "quality" / P.STAGE_FILE).read_text())
+    assert q["inputs"]["upstream"]["quality_data"] == json.loads(
+        (src / "quality_data" / P.STAGE_FILE).read_text())["outputs"]
+    assert "reused_from" not in q and q["inputs"]["code"] == P.code_hash()
+    rep = write_report(run)
+    assert rep["reused"]["stages"] == ["reach", "quality_data"]
+    assert "reach, quality_data reused from" in report_markdown(rep) and "reused) |" in report_markdown(rep)
+    # a second call resumes nothing and copies nothing: the run's stage is done
+    again = _train_all(run, "--stages", "quality")
+    assert again.communicate(timeout=300)[0].count("inputs unchanged, skipped") == 1
+    assert json.loads((run / P.RUN_FILE).read_text())["reused"] == doc["reused"]  # still on record
+    # refused: another budget, a policy of another recipe, the policies' other objects, all stages
+    for kw, msg in (({"budget": "full", "only": {"grasp"}}, "its budget is 'smoke'"),
+                    ({"budget": "smoke", "only": {"grasp"}, "recipe": "paper"}, "recipe 'ours', which differs"),
+                    ({"budget": "smoke", "only": {"table1"}, "train_objects": "family"}, "--train-objects paper"),
+                    ({"budget": "smoke"}, "name the stages this run trains"),
+                    ({"budget": "smoke", "only": {"flights"}}, "need none of its stages")):
+        with pytest.raises(WarpcatchError, match=msg):
+            P.Pipeline(tmp_path / "other", reuse=src, **kw)
+    # the candidate recipe's reaching policy is ours: reusable
+    assert P.Pipeline(tmp_path / "other", budget="smoke", recipe="candidate", only={"grasp"}, reuse=src).reused == [
+        "flights", "predictor", "reach", "quality_data", "quality"]
+    assert not (tmp_path / "other").exists()  # checks write nothing
+
+
+def test_a_shipped_reused_module_names_the_run_that_trained_it(killed_and_resumed, tmp_path):
+    """tools/ship_run.py on a run whose reach stage was reused: the reach manifest's lineage is
+    the run that trained it, with the reusing run beside it."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ship_run", ROOT / "tools" / "ship_run.py")
+    ship_run = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ship_run)
+    run = tmp_path / "branch"
+    shutil.copytree(killed_and_resumed["run"], run, ignore=shutil.ignore_patterns(".lock", "code"))
+    doc = json.loads((run / "reach" / P.STAGE_FILE).read_text())
+    doc["reused_from"] = {"run": "/somewhere/first", "commit": "c0ffee", "code": "h", "command": "warpcatch train all",
+                          "started": "then", "recipe": "ours"}
+    (run / "reach" / P.STAGE_FILE).write_text(json.dumps(doc))
+    dest = tmp_path / "checkpoints"
+    dest.mkdir()
+    ship_run.ship(run, checkpoints=dest)
+    reach = json.loads((dest / "reach" / "model.json").read_text())["train_all"]
+    assert (reach["run"], reach["commit"], reach["reused_by"]) == ("first", "c0ffee", "branch")
+    grasp = json.loads((dest / "grasp" / "model.json").read_text())["train_all"]
+    assert grasp["run"] == "branch" and "reused_by" not in grasp
+
+
+def test_a_resume_keeps_the_runs_stages(tmp_path, capsys):
+    """A run started with ``--stages`` (as a ``--reuse`` run is) resumes those stages only, so a
+    resume typed without the flag does not retrain the reused ones."""
+    from warpcatch import cli
+
+    run = tmp_path / "r"
+    run.mkdir()
+    (run / P.RUN_FILE).write_text(json.dumps({"budget": "smoke", "recipe": "ours", "stages": ["gate", "table1"]}))
+    assert cli.main(["train", "all", "--out", str(run), "--budget", "smoke", "--dry-run", "--resume"]) == 0
+    assert [ln.split(":")[0] for ln in capsys.readouterr().out.splitlines() if not ln.startswith(" ")] == [
+        "gate", "table1"]
+
+
 def test_two_runs_into_one_folder_the_second_is_refused(tmp_path):
     from warpcatch.errors import WarpcatchError
 

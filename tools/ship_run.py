@@ -14,7 +14,8 @@ folder; the resume state (``last.pt``, ``last.json``, ``tb/``) stays behind:
 * predictor -> ``<dest>/predictor_stream`` (the system's stream predictor).
 
 Each copied manifest (``model.json``, ``predictor.json``) gets a ``train_all`` entry naming the
-run, its command, commit, code hash and start, and the stage with its inputs' hash and wall time.
+run, its command, commit, code hash and start, and the stage with its inputs' hash and wall time
+(a stage the run reused, ``train all --reuse``, names the run that trained it, and ``reused_by``).
 The gate's manifest also gets ``evaluation_table1``, the run's Table I stage (its command and
 per-row means), which ``train all`` reports compare against.
 
@@ -87,6 +88,12 @@ def ship(run: Path, dry_run: bool = False, checkpoints: Path | None = None) -> l
                           "budget": doc.get("budget"), "recipe": doc.get("recipe"), "robot": doc.get("robot"),
                           "stage": stage, "stage_inputs_hash": sdoc.get("inputs_hash"),
                           "stage_wall_time_s": sdoc.get("wall_time_s"), "stage_commands": sdoc.get("commands")}
+        origin = sdoc.get("reused_from")
+        if origin:  # trained by the run it was reused from (train all --reuse): that run is its lineage
+            m["train_all"].update({"run": Path(origin["run"]).name, "command": origin.get("command"),
+                                   "commit": origin.get("commit"), "code": origin.get("code"),
+                                   "started": origin.get("started"), "recipe": origin.get("recipe"), "resumes": [],
+                                   "reused_by": run.name})
         if stage == "gate":
             m["evaluation_table1"] = {
                 "command": " ".join(["warpcatch", *t1_stage["commands"][0]]) if t1_stage.get("commands") else None,

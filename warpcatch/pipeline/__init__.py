@@ -37,6 +37,18 @@ meanwhile: ``train all --resume`` itself reruns as a child process from the snap
 stages' commands and budgets are the run's too. A run longer than a working session resumes in
 the next one, one lineage.
 
+**Reuse** (``--reuse RUN --stages ...``): a run that changes only its later stages (a grasp or
+gate recipe, the policies' training objects) takes the earlier ones from a finished run
+instead of training them again: the stages it does not run are copied from ``RUN`` (after
+checking that each is done there, its outputs intact, and that ``RUN`` has this run's budget and
+robot, the same recipe for a reused policy and the same training objects for a reused grasp or
+gate), each copied ``stage.json`` gets a ``reused_from`` entry naming ``RUN``'s folder, commit,
+code hash and command, and ``run.json`` a ``reused`` entry. The run's own stages then take those
+outputs as their inputs, like any upstream stage's. The lineage stays one: each module is trained
+once from scratch, by the run whose record it carries; nothing is fine-tuned. The copied stages
+are not this run's inputs-hash (they ran under ``RUN``'s code): a later ``train all`` into the
+folder without ``--stages`` trains them again under its own.
+
 **Budgets** (:data:`BUDGETS`): ``full`` is the paper's sizes (10,000 flights, 4 M steps per
 policy, N x M x K = 1000 x 20 x 10, Table I at 100 trials), with the grasp stage at 12 M steps
 (ours: the measurement at :data:`BUDGETS`); ``smoke`` is every stage on tiny
@@ -380,7 +392,7 @@ class Pipeline:
     """The stages of one run folder, for one budget and recipe (module docstring)."""
 
     def __init__(self, run, budget: str = "full", recipe: str = "ours", only=None, echo=print,
-                 ray: str | None = None, robot: str | None = None, train_objects: str = "paper"):
+                 ray: str | None = None, robot: str | None = None, train_objects: str = "paper", reuse=None):
         if budget not in BUDGETS:
             raise WarpcatchError(f"--budget {budget!r}: expected one of {', '.join(BUDGETS)}")
         if recipe not in RECIPE_VARIANTS:
@@ -401,8 +413,70 @@ class Pipeline:
         self.ray = ray  # where the stages that can run on Ray run; not an input (the same results)
         self.echo = echo
         self.stages = [s for s in STAGES if only is None or s.name in only]
+        self.reuse = None if reuse is None else Path(reuse).absolute()
+        self.reused = self._check_reuse() if self.reuse is not None else []
         self._code = None
         self.code_root: Path | None = None  # the snapshot the stages run (execute), else the repository
+
+    # --reuse: the earlier stages from a finished run (module docstring)
+    def _check_reuse(self) -> list[str]:
+        """The stages to copy from ``self.reuse``, checked (one-line errors); none is copied yet."""
+        from warpcatch.learn.recipes import get_recipe
+
+        src, selected = self.reuse, {s.name for s in self.stages}
+        if len(selected) == len(STAGES):
+            raise WarpcatchError("--reuse: name the stages this run trains with --stages (the others are reused)")
+        doc = _read_json(src / RUN_FILE)
+        if not isinstance(doc, dict) or doc.get("format") != "warpcatch-train-all":
+            raise WarpcatchError(f"--reuse {src}: not a train all run (no {RUN_FILE})")
+        if src == self.run:
+            raise WarpcatchError(f"--reuse {src}: the run folder itself")
+        for key, mine in (("budget", self.budget), ("robot", self.robot)):
+            if doc.get(key) != mine:
+                raise WarpcatchError(f"--reuse {src}: its {key} is {doc.get(key)!r}, this run's {mine!r}")
+        by = {s.name: s for s in STAGES}
+        needed, todo = set(), [d for s in self.stages for d in s.needs]
+        while todo:  # every stage upstream of the selected ones that this run does not run
+            name = todo.pop()
+            if name not in selected and name not in needed:
+                needed.add(name)
+                todo += list(by[name].needs)
+        reused = [s.name for s in STAGES if s.name in needed]
+        if not reused:
+            raise WarpcatchError(f"--reuse {src}: the stages {', '.join(s.name for s in self.stages)} need none "
+                                 "of its stages")
+        for name in reused:
+            sdoc = _read_json(src / name / STAGE_FILE)
+            if sdoc is None or output_hashes(src, by[name]) != sdoc.get("outputs"):
+                raise WarpcatchError(f"--reuse {src}: its stage {name} is not done (or its outputs changed)")
+            if name in ("reach", "grasp", "gate") and doc.get("recipe") != self.recipe and (
+                    get_recipe(name, doc.get("recipe", "ours")).describe() != get_recipe(name, self.recipe).describe()):
+                raise WarpcatchError(f"--reuse {src}: its {name} policy was trained with recipe "
+                                     f"{doc.get('recipe')!r}, which differs from {self.recipe!r} for {name}")
+            if name in ("grasp", "gate") and doc.get("train_objects", "paper") != self.train_objects:
+                raise WarpcatchError(f"--reuse {src}: its {name} policy trained on --train-objects "
+                                     f"{doc.get('train_objects', 'paper')}, this run's is {self.train_objects}")
+        return reused
+
+    def _copy_reused(self) -> dict:
+        """Copy the checked stages from ``self.reuse`` (each whole, through a temporary folder)
+        and return the run record's ``reused`` entry."""
+        from warpcatch.io_util import write_json_atomic
+
+        src = self.reuse
+        doc = _read_json(src / RUN_FILE)
+        origin = {"run": str(src), "commit": doc.get("commit"), "code": doc.get("code"),
+                  "command": doc.get("command"), "started": doc.get("started"), "recipe": doc.get("recipe")}
+        for name in self.reused:
+            tmp, dest = self.run / f".{name}.reuse", self.run / name
+            shutil.rmtree(tmp, ignore_errors=True)
+            shutil.copytree(src / name, tmp, ignore=shutil.ignore_patterns(".lock"))
+            sdoc = _read_json(tmp / STAGE_FILE)
+            sdoc["reused_from"] = sdoc.get("reused_from") or origin  # a reuse of a reuse names the first run
+            write_json_atomic(tmp / STAGE_FILE, sdoc)
+            shutil.rmtree(dest, ignore_errors=True)
+            tmp.rename(dest)
+        return {**origin, "stages": list(self.reused)}
 
     # what a stage would run, and its inputs
     def commands(self, stage: Stage) -> list[list[str]]:
@@ -497,6 +571,16 @@ class Pipeline:
                        "stages": [s.name for s in self.stages], "started": _now(),
                        "commit": commit, "code": snap,
                        "command": " ".join(["warpcatch", *map(shlex.quote, sys.argv[1:])]) if sys.argv else None}
+            before = _read_json(self.run / RUN_FILE) or {}
+            if kept is None and not self.reused and before.get("reused"):  # a later call into a --reuse run
+                run_doc["reused"] = before["reused"]
+            if self.reused and kept is None:
+                if any((self.run / s.name / INPUTS_FILE).exists() for s in self.stages):
+                    raise WarpcatchError(f"{self.run}: --reuse starts a run; this folder has started stages of "
+                                         "its own (choose another --out)")
+                run_doc["reused"] = self._copy_reused()
+                self.echo(f"train all: stages {', '.join(self.reused)} reused from {self.reuse} (commit "
+                          f"{(run_doc['reused']['commit'] or 'unknown')[:12]})")
             if kept is not None:  # the run's start stays on record; this call is one of its resumes
                 run_doc = dict(kept, resumes=[*kept.get("resumes", []), {"started": run_doc["started"],
                                                                          "command": run_doc["command"]}])
@@ -625,6 +709,9 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true", help="continue a killed run (a stage started and not finished)")
     p.add_argument("--stages", default=None, metavar="A,B",
                    help=f"only these stages, in order (default all: {','.join(STAGE_NAMES)}); their inputs must exist")
+    p.add_argument("--reuse", default=None, metavar="RUN",
+                   help="with --stages: copy the stages this run does not train from the finished run RUN (its "
+                        "budget, robot and, for a reused policy, recipe must be this run's; docs/pipeline.md)")
     p.add_argument("--dry-run", action="store_true", help="print each stage's state and commands, run nothing")
     from warpcatch.assets.robots import add_robot_argument
 
@@ -650,12 +737,17 @@ def train_main(args) -> int:
 
     run = Path(args.out)
     refuse_shipped(run, "--out: the run folder")  # the dry run too
-    train_objects = args.train_objects
+    train_objects, stages = args.train_objects, args.stages
+    kept = (_read_json(run / RUN_FILE) or {}) if args.resume else {}
     if train_objects is None:  # a resume continues the run's own (run.json names it when not the paper's)
-        kept = _read_json(run / RUN_FILE) if args.resume else None
-        train_objects = (kept or {}).get("train_objects", "paper")
-    pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(args.stages), ray=args.ray,
-                    robot=args.robot, train_objects=train_objects)
+        train_objects = kept.get("train_objects", "paper")
+    if stages is None and kept.get("stages") and len(kept["stages"]) < len(STAGES):
+        stages = ",".join(kept["stages"])  # ... and its own stages (a run with --reuse trains only some)
+        args.stages = stages
+    if args.reuse is not None and args.resume:
+        raise WarpcatchError("--reuse starts a run; a resume continues one (its reused stages are copied already)")
+    pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(stages), ray=args.ray,
+                    robot=args.robot, train_objects=train_objects, reuse=args.reuse)
     if args.dry_run:
         for s in pipe.stages:
             print(f"{s.name}: {pipe.state(s)}" if run.exists() else f"{s.name}: new")

@@ -75,7 +75,8 @@ def build_report(run) -> dict:
         doc = _read_json(run / s.name / STAGE_FILE)
         stages.append({"stage": s.name, "what": s.what, "done": doc is not None,
                        "wall_time_s": None if doc is None else doc.get("wall_time_s"),
-                       "commands": None if doc is None else doc.get("commands")})
+                       "commands": None if doc is None else doc.get("commands"),
+                       "reused_from": _get(doc, "reused_from", "run")})
     t1 = _read_json(run / "table1" / "out" / "table1.json")
     rows = {}
     objects = list((t1 or {}).get("objects") or [])
@@ -93,6 +94,7 @@ def build_report(run) -> dict:
             "train_objects": meta.get("train_objects", "paper"), "units": UNITS,
             "stages": stages,
             "total_stage_time_s": round(sum(s["wall_time_s"] or 0.0 for s in stages), 1),
+            "reused": meta.get("reused"),
             "modules": {"run": run_fig, "shipped": ship_fig},
             "table1": {"objects": objects, "trials": (t1 or {}).get("trials"), "rows": rows,
                        "shipped_trials": shipped_t1.get("trials"), "shipped_command": shipped_t1.get("command")}}
@@ -104,14 +106,20 @@ def _f(v, fmt="{:.3f}"):
 
 def report_markdown(rep: dict) -> str:
     trained_on = "the generated family" if rep.get("train_objects") == "family" else "the paper's four objects"
+    ru = rep.get("reused")
+    reused = (f", {', '.join(ru['stages'])} reused from `{ru['run']}` (commit {(ru.get('commit') or 'unknown')[:12]}, "
+              "`train all --reuse`)") if ru else ""
     lines = [f"# `warpcatch train all` report: {rep['run']}", "",
              f"Budget `{rep['budget']}`, recipe `{rep['recipe']}`, the policies trained on "
              f"{trained_on}"
              f" (`--train-objects {rep.get('train_objects', 'paper')}`). Stage times sum to "
-             f"{_fmt_s(rep['total_stage_time_s'])}.", "", "| stage | what | time | command(s) |", "|---|---|---|---|"]
+             f"{_fmt_s(rep['total_stage_time_s'])}{reused}.", "",
+             "| stage | what | time | command(s) |", "|---|---|---|---|"]
     for s in rep["stages"]:
         cmds = "<br>".join(f"`{c}`" for c in (s["commands"] or [])) or "(not run)"
         t = _fmt_s(s["wall_time_s"]) if s["wall_time_s"] is not None else ""
+        if s.get("reused_from"):
+            t += f" (in {s['reused_from']}, reused)"
         lines.append(f"| {s['stage']} | {s['what']} | {t} | {cmds} |")
     m_run, m_ship = rep["modules"]["run"], rep["modules"]["shipped"]
     lines += ["", "## Modules", "", "Success rates are fractions of episodes (0-1); Table I below is in percent.", "",
