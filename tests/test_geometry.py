@@ -78,6 +78,19 @@ def test_no_torch_or_scipy_on_import():
     assert out.split() == ["False", "False"], out
 
 
+def test_quat_to_mat_few_quaternions_are_the_batch_form_bit_for_bit():
+    """quat_to_mat's form for a few quaternions (a controller tick's) gives the same bits as the
+    component-by-component form a batch takes: each few compared with its rows of a batch."""
+    rng = np.random.default_rng(3)
+    for shape in ((4,), (1, 4), (G._SMALL_QUATS, 4), (3, 5, 4)):
+        q = rng.normal(size=shape)
+        flat = q.reshape(-1, 4)
+        batch = np.concatenate([flat, rng.normal(size=(4 * G._SMALL_QUATS, 4))])  # past the threshold
+        np.testing.assert_array_equal(G.quat_to_mat(q).reshape(-1, 3, 3), G.quat_to_mat(batch)[:len(flat)])
+    edge = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 0, 0], [0.5, -0.5, 0.5, -0.5]])  # zero: floored norm
+    np.testing.assert_array_equal(G.quat_to_mat(edge), G.quat_to_mat(np.concatenate([edge, batch]))[:4])
+
+
 # --- against scipy, batched -------------------------------------------------------------------
 @pytest.mark.parametrize("shape", SHAPES)
 def test_quat_to_mat_and_back(shape):

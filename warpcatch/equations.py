@@ -121,6 +121,8 @@ def approach_vector(v_object, object_axis, has_axis, gravity=DEFAULT_GRAVITY):
     a = _f64(object_axis)
     an = _norm(a)
     use_axis = (np.asarray(has_axis).reshape(n) != 0) & (an > EPS)
+    if not use_axis.any():  # no world uses its axis (every object axis-free, or ours: CatchConfig.approach)
+        return vhat
     a = a / np.maximum(an, EPS)[:, None]
 
     d = _dot(ghat, a)[:, None] * vhat - _dot(vhat, a)[:, None] * ghat

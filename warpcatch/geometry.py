@@ -114,12 +114,30 @@ def quat_rotate(q, v) -> np.ndarray:
 
 
 # --- matrices ---------------------------------------------------------------------------------
+# quat_to_mat for a few quaternions (a controller's tick): the nine entries from the outer product
+# q q^T in a handful of array operations (per-call overhead dominates there; the component-by-
+# component form is faster for a batch). Entry e is 2 (P[_M_A[e]] + _M_SIGN[e] P[_M_B[e]]), taken
+# from 1 on the diagonal: the same products and sums as the form below, so the same bits.
+_M_PAIRS = (((2, 2), (3, 3), 1.0), ((1, 2), (0, 3), -1.0), ((1, 3), (0, 2), 1.0),
+            ((1, 2), (0, 3), 1.0), ((1, 1), (3, 3), 1.0), ((2, 3), (0, 1), -1.0),
+            ((1, 3), (0, 2), -1.0), ((2, 3), (0, 1), 1.0), ((1, 1), (2, 2), 1.0))
+_M_A = np.array([4 * i + j for (i, j), _, _ in _M_PAIRS])
+_M_B = np.array([4 * i + j for _, (i, j), _ in _M_PAIRS])
+_M_SIGN = np.array([sign for _, _, sign in _M_PAIRS])
+_M_DIAG = np.eye(3, dtype=bool).reshape(9)
+_SMALL_QUATS = 16  # measured: 2.4x faster for one quaternion, slower than the other form from ~50
+
+
 def quat_to_mat(q) -> np.ndarray:
     """Quaternions (..., 4), normalised here (|q| floored at 1e-12) -> rotation matrices
     (..., 3, 3), float64."""
     q = quat_normalize(q)
     if q.shape[-1:] != (4,):
         raise ValueError(f"quat_to_mat: quaternions (..., 4), got {q.shape}")
+    if q.size <= 4 * _SMALL_QUATS:
+        outer = (q[..., :, None] * q[..., None, :]).reshape(q.shape[:-1] + (16,))
+        t = 2 * (outer[..., _M_A] + _M_SIGN * outer[..., _M_B])
+        return np.where(_M_DIAG, 1 - t, t).reshape(q.shape[:-1] + (3, 3))
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     m = np.empty(q.shape[:-1] + (3, 3))  # component by component, as quat_mul
     m[..., 0, 0] = 1 - 2 * (y * y + z * z)

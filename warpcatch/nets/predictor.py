@@ -634,6 +634,12 @@ class PredictorStream:
     def ready(self):
         return self.count >= self.model.window
 
+    def ready_numpy(self) -> np.ndarray:
+        """:attr:`ready` as a numpy bool array (on the CPU through a view of the counts: no torch op)."""
+        if self.device.type == "cpu":
+            return self.count.numpy() >= self.model.window
+        return self.ready.cpu().numpy()
+
     def _mask(self, mask):
         """Indices of the selected worlds (None: all) as a long tensor, or None for all."""
         torch = _torch()

@@ -286,13 +286,14 @@ class NumpyActor:
 
     def __call__(self, obs) -> np.ndarray:
         x = np.asarray(obs, np.float32).astype(np.float64)
-        if self.runner.normalize:
-            x = np.clip((x - self.mean) / self.std, -self.runner.clip_obs, self.runner.clip_obs)
+        if self.runner.normalize:  # np.minimum / np.maximum: np.clip's values, without its wrapper's cost
+            c = self.runner.clip_obs
+            x = np.minimum(np.maximum((x - self.mean) / self.std, -c), c)
         for w, b, act in self.layers:
             x = x @ w + b
             if act is not None:
                 x = act(x)
-        return np.clip(x, self.low, self.high)
+        return np.minimum(np.maximum(x, self.low), self.high)
 
 
 def _task_config(policy) -> dict:
@@ -614,7 +615,9 @@ class CatchingSystem:
     def _per_world(self, x, width=None) -> np.ndarray:
         shape = (self.n,) if width is None else (self.n, width)
         a = np.asarray(x, np.float64)
-        if a.shape != shape and a.size != 1:
+        if a.shape == shape:  # the usual case: no view to build (nothing writes into what this returns)
+            return a
+        if a.size != 1:
             raise WarpcatchError(f"CatchingSystem: expected shape {shape}, got {a.shape}")
         return np.broadcast_to(a, shape)
 

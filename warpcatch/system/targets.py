@@ -186,7 +186,7 @@ class TargetSelector:
         redo = m & (~usable | (self.since >= self.predict_every) | deviates)
         self.stats["repredict_deviation"] += int((m & deviates & (self.since < self.predict_every)).sum())
         if self.stream is not None:
-            redo &= self.stream.ready.cpu().numpy()  # always true here (module docstring); a guard
+            redo &= self.stream.ready_numpy()  # always true here (module docstring); a guard
         if redo.any():
             idx = np.flatnonzero(redo)
             t0 = perf_counter()
