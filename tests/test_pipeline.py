@@ -247,37 +247,42 @@ def test_a_resume_under_the_runs_snapshot_passes_its_settings_on(tmp_path, monke
 
 
 def test_a_run_reuses_the_stages_it_does_not_train(killed_and_resumed, tmp_path):
-    """``--reuse RUN --stages quality``: reach and quality data (what quality needs) are copied
-    from the finished run, each naming it, and the quality stage trains on the copied data; the
-    other stages are not touched; the report names the reuse; what cannot be reused is refused."""
+    """``--recipe candidate --stages grasp,gate,table1 --reuse RUN`` (the next lever's run, end
+    to end at the smoke budget): the five earlier stages are copied from the finished run, each
+    naming it, the candidate's grasping policy and gate train on the copied modules (with its
+    touch and robustness settings) and Table I runs; the report names the reuse; a second call
+    skips every stage; what cannot be reused is refused, before anything is written."""
     from warpcatch.errors import WarpcatchError
-    from warpcatch.pipeline.report import report_markdown, write_report
 
     src = killed_and_resumed["run"]
     run = tmp_path / "branch"
-    r = _train_all(run, "--stages", "quality", "--reuse", str(src))
-    out, err = r.communicate(timeout=600)
+    r = _train_all(run, "--recipe", "candidate", "--stages", "grasp,gate,table1", "--reuse", str(src))
+    out, err = r.communicate(timeout=900)
     assert r.returncode == 0, err[-3000:]
-    assert "train all: stages reach, quality_data reused from" in out
-    assert sorted(p.name for p in run.iterdir() if not p.name.startswith(".")) == [
-        "code", "quality", "quality_data", "reach", "run.json"]
+    early = ["flights", "predictor", "reach", "quality_data", "quality"]
+    assert f"train all: stages {', '.join(early)} reused from {src}" in out
     doc = json.loads((run / P.RUN_FILE).read_text())
-    assert doc["reused"]["run"] == str(src) and doc["reused"]["stages"] == ["reach", "quality_data"]
+    assert doc["reused"]["run"] == str(src) and doc["reused"]["stages"] == early
     src_commit = json.loads((src / P.RUN_FILE).read_text())["commit"]
-    for name in ("reach", "quality_data"):
+    for name in early:
         mine, theirs = (json.loads((d / name / P.STAGE_FILE).read_text()) for d in (run, src))
         assert mine["reused_from"]["run"] == str(src) and mine["reused_from"]["commit"] == src_commit
         assert mine["outputs"] == theirs["outputs"] and mine["inputs_hash"] == theirs["inputs_hash"]
-    q = json.loads((run / "quality" / P.STAGE_FILE).read_text())
-    assert q["inputs"]["upstream"]["quality_data"] == json.loads(
-        (src / "quality_data" / P.STAGE_FILE).read_text())["outputs"]
-    assert "reused_from" not in q and q["inputs"]["code"] == P.code_hash()
-    rep = write_report(run)
-    assert rep["reused"]["stages"] == ["reach", "quality_data"]
-    assert "reach, quality_data reused from" in report_markdown(rep) and "reused) |" in report_markdown(rep)
-    # a second call resumes nothing and copies nothing: the run's stage is done
-    again = _train_all(run, "--stages", "quality")
-    assert again.communicate(timeout=300)[0].count("inputs unchanged, skipped") == 1
+    g = json.loads((run / "grasp" / P.STAGE_FILE).read_text())
+    assert g["inputs"]["upstream"]["reach"] == json.loads((src / "reach" / P.STAGE_FILE).read_text())["outputs"]
+    assert "reused_from" not in g and g["inputs"]["code"] == P.code_hash()
+    for name in ("grasp", "gate"):  # the candidate's settings, on the copied modules
+        task = json.loads((run / name / "out" / "model.json").read_text())["config"]["task_config"]
+        assert task["observe_touch"] is True and tuple(task["action_latency"]) == (0, 2)
+        assert task["reach_checkpoint"] == str(run / "reach" / "out" / "model.pt")
+    rep = json.loads((run / "report.json").read_text())
+    assert rep["reused"]["stages"] == early and rep["recipe"] == "candidate"
+    assert [s["reused_from"] for s in rep["stages"]] == [str(src)] * 5 + [None] * 3
+    md = (run / "report.md").read_text()
+    assert f"{', '.join(early)} reused from `{src}`" in md and "reused) |" in md and "| integrated |" in md
+    # a second call (a resume without --stages keeps the run's own) skips every stage
+    again = _train_all(run, "--recipe", "candidate", "--stages", "grasp,gate,table1")
+    assert again.communicate(timeout=300)[0].count("inputs unchanged, skipped") == 3
     assert json.loads((run / P.RUN_FILE).read_text())["reused"] == doc["reused"]  # still on record
     # refused: another budget, a policy of another recipe, the policies' other objects, all stages
     for kw, msg in (({"budget": "full", "only": {"grasp"}}, "its budget is 'smoke'"),
@@ -287,9 +292,6 @@ def test_a_run_reuses_the_stages_it_does_not_train(killed_and_resumed, tmp_path)
                     ({"budget": "smoke", "only": {"flights"}}, "need none of its stages")):
         with pytest.raises(WarpcatchError, match=msg):
             P.Pipeline(tmp_path / "other", reuse=src, **kw)
-    # the candidate recipe's reaching policy is ours: reusable
-    assert P.Pipeline(tmp_path / "other", budget="smoke", recipe="candidate", only={"grasp"}, reuse=src).reused == [
-        "flights", "predictor", "reach", "quality_data", "quality"]
     assert not (tmp_path / "other").exists()  # checks write nothing
 
 

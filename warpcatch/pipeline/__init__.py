@@ -749,6 +749,8 @@ def train_main(args) -> int:
     pipe = Pipeline(run, budget=args.budget, recipe=args.recipe, only=_stage_list(stages), ray=args.ray,
                     robot=args.robot, train_objects=train_objects, reuse=args.reuse)
     if args.dry_run:
+        if pipe.reused:
+            print(f"reused from {pipe.reuse} (copied when the run starts): {', '.join(pipe.reused)}")
         for s in pipe.stages:
             print(f"{s.name}: {pipe.state(s)}" if run.exists() else f"{s.name}: new")
             for a in pipe.commands(s):
