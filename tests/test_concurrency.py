@@ -64,12 +64,15 @@ def test_an_interrupted_table_keeps_its_cells_and_resumes_to_the_same_table(tmp_
     import json
     import signal
 
-    args = ["eval", "table1", "--trials", "1", "--objects", "ball", "--shards", "1", "--num-envs", "1",
+    # three throws a cell, and the interrupt after the first cell: five cells of three throws are
+    # left when the signal lands, even when this process is descheduled for a while on a loaded
+    # machine (with one throw a cell and the signal after the second, the table once finished first)
+    args = ["eval", "table1", "--trials", "3", "--objects", "ball", "--shards", "1", "--num-envs", "1",
             "--json"]
     first = _cli(*args, "--out", "t", cwd=tmp_path)
     cells = tmp_path / "t" / "cells"
     deadline = time.time() + 600
-    while len(list(cells.glob("*.json")) if cells.is_dir() else []) < 2:
+    while len(list(cells.glob("*.json")) if cells.is_dir() else []) < 1:
         assert first.poll() is None, first.communicate()
         assert time.time() < deadline
         time.sleep(0.05)
@@ -77,7 +80,7 @@ def test_an_interrupted_table_keeps_its_cells_and_resumes_to_the_same_table(tmp_
     first.communicate(timeout=300)
     assert first.returncode == 130
     kept = sorted(p.name for p in cells.glob("*.json"))
-    assert 2 <= len(kept) < 6 and not (tmp_path / "t" / "table1.json").exists()
+    assert 1 <= len(kept) < 6 and not (tmp_path / "t" / "table1.json").exists()
     again = _cli(*args, "--out", "t", cwd=tmp_path)
     _, err = again.communicate(timeout=300)
     assert again.returncode == 2 and "finished cell(s) of an earlier table; --resume continues it" in err, err
