@@ -289,9 +289,15 @@ def test_a_run_reuses_the_stages_it_does_not_train(killed_and_resumed, tmp_path)
                     ({"budget": "smoke", "only": {"grasp"}, "recipe": "paper"}, "recipe 'ours', which differs"),
                     ({"budget": "smoke", "only": {"table1"}, "train_objects": "family"}, "--train-objects paper"),
                     ({"budget": "smoke"}, "name the stages this run trains"),
-                    ({"budget": "smoke", "only": {"flights"}}, "need none of its stages")):
+                    ({"budget": "smoke", "only": {"flights"}}, "need none of its stages"),
+                    ({"budget": "smoke", "only": {"grasp"}, "robot": "iiwa_allegro"},
+                     "stage reach simulates the robot")):
         with pytest.raises(WarpcatchError, match=msg):
             P.Pipeline(tmp_path / "other", reuse=src, **kw)
+    # another robot's run lends only the objects' stages (flights, predictor)
+    later = set(P.STAGE_NAMES) - {"flights", "predictor"}
+    assert P.Pipeline(tmp_path / "other", budget="smoke", robot="iiwa_allegro", only=later, reuse=src).reused == [
+        "flights", "predictor"]
     assert not (tmp_path / "other").exists()  # checks write nothing
 
 

@@ -201,6 +201,16 @@ STAGE_NAMES = tuple(s.name for s in STAGES)
 # the commands that simulate the robot, given the run's --robot (data quality and the policies'
 # evaluations take it from the reaching policy they are given)
 ROBOT_COMMANDS = {("train", "reach"), ("train", "grasp"), ("train", "gate"), ("eval", "table1")}
+
+
+def robot_stage(name: str) -> bool:
+    """Whether a stage simulates the robot or takes a module that did (so another robot's run
+    cannot lend it: ``--reuse``): flights and the predictor are the objects' alone."""
+    stage = next(s for s in STAGES if s.name == name)
+    cmds = stage.commands(BUDGETS["smoke"][name], "ours")
+    return any(tuple(c[:2]) in ROBOT_COMMANDS for c in cmds) or any(robot_stage(d) for d in stage.needs)
+
+
 # the commands that take --ray (their results equal the local run's: tests/test_ray.py)
 # the commands whose episodes throw the run's --train-objects (the predictor's flights, the
 # quality data and Table I keep theirs)
@@ -431,9 +441,8 @@ class Pipeline:
             raise WarpcatchError(f"--reuse {src}: not a train all run (no {RUN_FILE})")
         if src == self.run:
             raise WarpcatchError(f"--reuse {src}: the run folder itself")
-        for key, mine in (("budget", self.budget), ("robot", self.robot)):
-            if doc.get(key) != mine:
-                raise WarpcatchError(f"--reuse {src}: its {key} is {doc.get(key)!r}, this run's {mine!r}")
+        if doc.get("budget") != self.budget:
+            raise WarpcatchError(f"--reuse {src}: its budget is {doc.get('budget')!r}, this run's {self.budget!r}")
         by = {s.name: s for s in STAGES}
         needed, todo = set(), [d for s in self.stages for d in s.needs]
         while todo:  # every stage upstream of the selected ones that this run does not run
@@ -446,6 +455,11 @@ class Pipeline:
             raise WarpcatchError(f"--reuse {src}: the stages {', '.join(s.name for s in self.stages)} need none "
                                  "of its stages")
         for name in reused:
+            from warpcatch.assets.robots import robot_key
+
+            if robot_key(doc.get("robot")) != robot_key(self.robot) and robot_stage(name):  # flights, predictor: no
+                raise WarpcatchError(f"--reuse {src}: its robot is {robot_key(doc.get('robot'))}, this run's "
+                                     f"{robot_key(self.robot)}, and stage {name} simulates the robot")
             sdoc = _read_json(src / name / STAGE_FILE)
             if sdoc is None or output_hashes(src, by[name]) != sdoc.get("outputs"):
                 raise WarpcatchError(f"--reuse {src}: its stage {name} is not done (or its outputs changed)")
