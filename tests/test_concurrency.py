@@ -19,9 +19,18 @@ ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 
 
+def _default_sigint() -> None:  # in the child, before exec
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _cli(*args, cwd):
+    # the command starts with SIGINT's default disposition, as one typed at a terminal does,
+    # whatever this process inherited: a job that a non-interactive shell starts in the
+    # background ignores SIGINT, its children inherit that, and a Ctrl-C would then never land
     return subprocess.Popen([sys.executable, "-m", "warpcatch.cli", *args], cwd=cwd, env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
 
 
 def test_concurrent_imports_into_one_catalog_lose_nothing(tmp_path):
@@ -64,15 +73,12 @@ def test_an_interrupted_table_keeps_its_cells_and_resumes_to_the_same_table(tmp_
     import json
     import signal
 
-    # three throws a cell, and the interrupt after the first cell: five cells of three throws are
-    # left when the signal lands, even when this process is descheduled for a while on a loaded
-    # machine (with one throw a cell and the signal after the second, the table once finished first)
-    args = ["eval", "table1", "--trials", "3", "--objects", "ball", "--shards", "1", "--num-envs", "1",
+    args = ["eval", "table1", "--trials", "1", "--objects", "ball", "--shards", "1", "--num-envs", "1",
             "--json"]
     first = _cli(*args, "--out", "t", cwd=tmp_path)
     cells = tmp_path / "t" / "cells"
     deadline = time.time() + 600
-    while len(list(cells.glob("*.json")) if cells.is_dir() else []) < 1:
+    while len(list(cells.glob("*.json")) if cells.is_dir() else []) < 2:
         assert first.poll() is None, first.communicate()
         assert time.time() < deadline
         time.sleep(0.05)
@@ -80,7 +86,7 @@ def test_an_interrupted_table_keeps_its_cells_and_resumes_to_the_same_table(tmp_
     first.communicate(timeout=300)
     assert first.returncode == 130
     kept = sorted(p.name for p in cells.glob("*.json"))
-    assert 1 <= len(kept) < 6 and not (tmp_path / "t" / "table1.json").exists()
+    assert 2 <= len(kept) < 6 and not (tmp_path / "t" / "table1.json").exists()
     again = _cli(*args, "--out", "t", cwd=tmp_path)
     _, err = again.communicate(timeout=300)
     assert again.returncode == 2 and "finished cell(s) of an earlier table; --resume continues it" in err, err
