@@ -203,12 +203,13 @@ STAGE_NAMES = tuple(s.name for s in STAGES)
 ROBOT_COMMANDS = {("train", "reach"), ("train", "grasp"), ("train", "gate"), ("eval", "table1")}
 
 
-def robot_stage(name: str) -> bool:
-    """Whether a stage simulates the robot or takes a module that did (so another robot's run
-    cannot lend it: ``--reuse``): flights and the predictor are the objects' alone."""
+def stage_takes(name: str, commands) -> bool:
+    """Whether a stage runs one of ``commands`` (ROBOT_COMMANDS, OBJECT_COMMANDS) or takes a
+    module from a stage that did (``--reuse``: the robot's stages, reach and after it, cannot be
+    lent by another robot's run; flights and the predictor are the objects' alone)."""
     stage = next(s for s in STAGES if s.name == name)
     cmds = stage.commands(BUDGETS["smoke"][name], "ours")
-    return any(tuple(c[:2]) in ROBOT_COMMANDS for c in cmds) or any(robot_stage(d) for d in stage.needs)
+    return any(tuple(c[:2]) in commands for c in cmds) or any(stage_takes(d, commands) for d in stage.needs)
 
 
 # the commands that take --ray (their results equal the local run's: tests/test_ray.py)
@@ -454,12 +455,13 @@ class Pipeline:
         if not reused:
             raise WarpcatchError(f"--reuse {src}: the stages {', '.join(s.name for s in self.stages)} need none "
                                  "of its stages")
-        for name in reused:
-            from warpcatch.assets.robots import robot_key
+        from warpcatch.assets.robots import robot_key
 
-            if robot_key(doc.get("robot")) != robot_key(self.robot) and robot_stage(name):  # flights, predictor: no
-                raise WarpcatchError(f"--reuse {src}: its robot is {robot_key(doc.get('robot'))}, this run's "
-                                     f"{robot_key(self.robot)}, and stage {name} simulates the robot")
+        theirs, mine = robot_key(doc.get("robot")), robot_key(self.robot)
+        for name in reused:
+            if theirs != mine and stage_takes(name, ROBOT_COMMANDS):
+                raise WarpcatchError(f"--reuse {src}: its robot is {theirs}, this run's {mine}, and stage {name} "
+                                     "simulates the robot")
             sdoc = _read_json(src / name / STAGE_FILE)
             if sdoc is None or output_hashes(src, by[name]) != sdoc.get("outputs"):
                 raise WarpcatchError(f"--reuse {src}: its stage {name} is not done (or its outputs changed)")
@@ -467,7 +469,7 @@ class Pipeline:
                     get_recipe(name, doc.get("recipe", "ours")).describe() != get_recipe(name, self.recipe).describe()):
                 raise WarpcatchError(f"--reuse {src}: its {name} policy was trained with recipe "
                                      f"{doc.get('recipe')!r}, which differs from {self.recipe!r} for {name}")
-            if name in ("grasp", "gate") and doc.get("train_objects", "paper") != self.train_objects:
+            if doc.get("train_objects", "paper") != self.train_objects and stage_takes(name, OBJECT_COMMANDS):
                 raise WarpcatchError(f"--reuse {src}: its {name} policy trained on --train-objects "
                                      f"{doc.get('train_objects', 'paper')}, this run's is {self.train_objects}")
         return reused
