@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 from warpcatch import pipeline as P
+from warpcatch.nets.checkpoint import load_checkpoint
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT), "PYTHONUNBUFFERED": "1"}
@@ -59,7 +60,9 @@ def killed_and_resumed(tmp_path_factory):
     proc.communicate()
     killed = {"reach_done_at_kill": (run / "reach" / P.STAGE_FILE).exists(),
               "mtimes": {s: (run / s / P.STAGE_FILE).stat().st_mtime for s in ("flights", "predictor")},
-              "last_steps": json.loads((run / "reach" / "out" / "last.json").read_text())["steps"]}
+              # the .pt is the checkpoint (its manifest inside); the .json beside it is written
+              # after it, so a kill can fall between the two
+              "last_steps": load_checkpoint(last).manifest["steps"]}
     for _ in range(100):  # the stage's process dies with train all (its parent-death signal)
         if not _processes_naming(str(run)):
             break

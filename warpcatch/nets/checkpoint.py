@@ -169,6 +169,9 @@ def make_manifest(*, command: str | None = None, config=None, seed=None, steps=N
 def save_checkpoint(path, state_dict, manifest: dict, extra: dict | None = None) -> Path:
     """Write ``path`` (.pt) and its manifest (.json) atomically; return the .pt path.
 
+    Each file is written atomically, the .pt first: the .pt holds the manifest too and is the
+    checkpoint; a process killed between the two leaves the .json one save behind (or absent).
+
     ``state_dict`` is a module (its ``state_dict()`` is taken) or a mapping of tensors.
     ``extra`` holds small plain values the loader needs (e.g. network sizes); it is saved
     with ``weights_only``-safe types only (tensors, numbers, strings, lists, dicts).
