@@ -41,7 +41,26 @@ def module_figures(manifests: dict) -> dict:
         "grasp_success_rate": _get(grasp, "evaluation", "success_rate"),
         "gate_success_rate": _get(gate, "evaluation", "success_rate"),
         "steps": {k: _get(manifests.get(k), "steps") for k in ("reach", "grasp", "gate")},
+        # the throws each policy's evaluation ran: two figures compare only on the same ones
+        "evaluated_on": {k: _evaluated_on(manifests.get(k)) for k in ("grasp", "gate")},
     }
+
+
+def _evaluated_on(manifest) -> dict | None:
+    """The evaluation's seed, episodes per object and objects (None without an evaluation)."""
+    ev = _get(manifest, "evaluation")
+    if not isinstance(ev, dict):
+        return None
+    return {"eval_seed": ev.get("eval_seed"), "episodes_per_object": ev.get("episodes_per_object"),
+            "objects": sorted(ev.get("per_object") or ev.get("objects") or [])}
+
+
+def _training_time(manifest, stage) -> float | None:
+    """A PPO stage's training wall time over all its attempts (its manifest's, carried over
+    resumes); None for the other stages."""
+    if stage not in ("reach", "grasp", "gate"):
+        return None
+    return _get(manifest, "wall_time_s")
 
 
 def _run_manifests(run: Path) -> dict:
@@ -71,10 +90,13 @@ def build_report(run) -> dict:
     run = Path(run)
     meta = _read_json(run / "run.json") or {}
     stages = []
+    manifests = _run_manifests(run)
     for s in STAGES:
         doc = _read_json(run / s.name / STAGE_FILE)
         stages.append({"stage": s.name, "what": s.what, "done": doc is not None,
                        "wall_time_s": None if doc is None else doc.get("wall_time_s"),
+                       "attempts": len(_get(doc, "attempts") or []) or None,
+                       "training_wall_time_s": None if doc is None else _training_time(manifests.get(s.name), s.name),
                        "commands": None if doc is None else doc.get("commands"),
                        "reused_from": _get(doc, "reused_from", "run")})
     t1 = _read_json(run / "table1" / "out" / "table1.json")
@@ -83,21 +105,44 @@ def build_report(run) -> dict:
     robot = meta.get("robot")  # the run's robot: compared with that robot's shipped system, if any
     shipped_t1 = _get(_shipped("gate", robot, "model.json"), "evaluation_table1") or {}
     shipped_means = shipped_t1.get("mean_success_percent") or {}
+    # a --reuse run's baseline: the run it copied its early stages from, on the same throws, so
+    # the difference is this run's lever (and PPO's seed-to-seed spread)
+    base_run = _get(meta, "reused", "run")
+    base_t1 = _read_json(Path(base_run) / "table1" / "out" / "table1.json") if base_run else None
+    if base_t1 is not None and (base_t1.get("objects") != objects or base_t1.get("trials") != (t1 or {}).get("trials")
+                                or base_t1.get("seed") != (t1 or {}).get("seed")):
+        base_t1 = None  # other throws: not a baseline
     for sc in PAPER_TABLE1:
         ours = _get(t1, "table", sc, "avg")
         paper = paper_mean(sc, objects)
         rows[sc] = {"run_percent": ours, "shipped_18_objects_percent": shipped_means.get(sc),
                     "paper_same_objects_percent": paper}
-    run_fig = module_figures(_run_manifests(run))
+        if base_t1 is not None:
+            base = _get(base_t1, "table", sc, "avg")
+            rows[sc]["reused_run_percent"] = base
+            rows[sc]["minus_reused_run_percent"] = None if None in (ours, base) else ours - base
+            rows[sc]["difference_standard_error_percent"] = difference_se(ours, base, len(objects) * t1["trials"])
+    run_fig = module_figures(manifests)
     ship_fig = module_figures(_shipped_manifests(robot))
     return {"run": str(run), "budget": meta.get("budget"), "recipe": meta.get("recipe"),
             "train_objects": meta.get("train_objects", "paper"), "units": UNITS,
             "stages": stages,
-            "total_stage_time_s": round(sum(s["wall_time_s"] or 0.0 for s in stages), 1),
+            # a resumed PPO stage counts its training over all attempts (its record: the last attempt's)
+            "total_stage_time_s": round(sum(max(s["wall_time_s"] or 0.0, s["training_wall_time_s"] or 0.0)
+                                            for s in stages), 1),
             "reused": meta.get("reused"),
             "modules": {"run": run_fig, "shipped": ship_fig},
             "table1": {"objects": objects, "trials": (t1 or {}).get("trials"), "rows": rows,
                        "shipped_trials": shipped_t1.get("trials"), "shipped_command": shipped_t1.get("command")}}
+
+
+def difference_se(a_percent, b_percent, throws: int) -> float | None:
+    """The standard error (percent) of the difference of two success rates, each over ``throws``
+    independent throws: sqrt(p1 (1 - p1) / n + p2 (1 - p2) / n)."""
+    if None in (a_percent, b_percent) or not throws:
+        return None
+    p1, p2 = a_percent / 100.0, b_percent / 100.0
+    return 100.0 * ((p1 * (1 - p1) + p2 * (1 - p2)) / throws) ** 0.5
 
 
 def _f(v, fmt="{:.3f}"):
@@ -113,11 +158,17 @@ def report_markdown(rep: dict) -> str:
              f"Budget `{rep['budget']}`, recipe `{rep['recipe']}`, the policies trained on "
              f"{trained_on}"
              f" (`--train-objects {rep.get('train_objects', 'paper')}`). Stage times sum to "
-             f"{_fmt_s(rep['total_stage_time_s'])}{reused}.", "",
+             f"{_fmt_s(rep['total_stage_time_s'])} (a resumed policy stage: its training over all attempts)"
+             f"{reused}.", "",
              "| stage | what | time | command(s) |", "|---|---|---|---|"]
     for s in rep["stages"]:
         cmds = "<br>".join(f"`{c}`" for c in (s["commands"] or [])) or "(not run)"
         t = _fmt_s(s["wall_time_s"]) if s["wall_time_s"] is not None else ""
+        if t and (s.get("attempts") or 1) > 1:  # a resumed stage: its record holds the last attempt's time
+            t += f" (its last of {s['attempts']} attempts"
+            if s.get("training_wall_time_s"):
+                t += f"; training {_fmt_s(s['training_wall_time_s'])} over all"
+            t += ")"
         if s.get("reused_from"):
             t += f" (in {s['reused_from']}, reused)"
         lines.append(f"| {s['stage']} | {s['what']} | {t} | {cmds} |")
@@ -126,7 +177,12 @@ def report_markdown(rep: dict) -> str:
               "| figure | this run | shipped |", "|---|---|---|"]
     for key in ("predictor_position_error_mm_0.2s", "reach_success_rate", "quality_spearman_median",
                 "quality_top1_regret_median", "grasp_success_rate", "gate_success_rate"):
-        lines.append(f"| {key} | {_f(m_run.get(key), '{:.4g}')} | {_f(m_ship.get(key), '{:.4g}')} |")
+        shipped = _f(m_ship.get(key), '{:.4g}')
+        policy = key.split("_")[0]
+        if shipped and policy in ("grasp", "gate") and (m_run.get("evaluated_on") or {}).get(policy) != \
+                (m_ship.get("evaluated_on") or {}).get(policy):
+            shipped += " (other throws: not comparable)"
+        lines.append(f"| {key} | {_f(m_run.get(key), '{:.4g}')} | {shipped} |")
     for k in ("reach", "grasp", "gate"):
         lines.append(f"| {k} PPO steps | {m_run['steps'].get(k) or ''} | {m_ship['steps'].get(k) or ''} |")
     t = rep["table1"]
@@ -135,11 +191,24 @@ def report_markdown(rep: dict) -> str:
               f"This run: {len(objs)} object(s) x {t['trials']} throws"
               + (f" ({', '.join(objs)})" if 0 < len(objs) < 18 else "")
               + f". Shipped: 18 objects x {t['shipped_trials']} (`{t['shipped_command']}`). Paper: its mean over "
-              "the same objects.", "",
-              "| scenario | this run | shipped | paper |", "|---|---|---|---|"]
+              "the same objects.",
+              ]
+    base = any("reused_run_percent" in r for r in t["rows"].values())
+    if base:
+        lines[-1] += (f" The run it reuses (`{rep['reused']['run']}`), on the same throws: this run's lever, "
+                      "with the difference's standard error.")
+        lines += ["", "| scenario | this run | reused run | this - reused | shipped | paper |",
+                  "|---|---|---|---|---|---|"]
+    else:
+        lines += ["", "| scenario | this run | shipped | paper |", "|---|---|---|---|"]
     for sc, r in t["rows"].items():
-        lines.append(f"| {sc} | {_f(r['run_percent'], '{:.1f}')} | {_f(r['shipped_18_objects_percent'], '{:.1f}')} | "
-                     f"{_f(r['paper_same_objects_percent'], '{:.1f}')} |")
+        cells = [_f(r["run_percent"], "{:.1f}")]
+        if base:
+            d, se = r.get("minus_reused_run_percent"), r.get("difference_standard_error_percent")
+            cells += [_f(r.get("reused_run_percent"), "{:.1f}"),
+                      "" if d is None else f"{d:+.1f} ± {_f(se, '{:.1f}')}"]
+        cells += [_f(r["shipped_18_objects_percent"], "{:.1f}"), _f(r["paper_same_objects_percent"], "{:.1f}")]
+        lines.append(f"| {sc} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
