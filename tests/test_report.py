@@ -41,8 +41,11 @@ def test_resumed_stage_counts_all_its_training_and_other_throws_are_not_compared
 
 
 def _table1(path, avg: dict, seed=7, trials=100, objects=("ball", "mug")):
-    _write(path / "table1" / "out" / "table1.json",
-           {"objects": list(objects), "trials": trials, "seed": seed, "table": {k: {"avg": v} for k, v in avg.items()}})
+    table = {k: {"avg": v, "per_object": {o: v + i for i, o in enumerate(objects)},
+                 "failures_per_object": {o: {"floor": 10 + i, "slip": 2} for i, o in enumerate(objects)}}
+             for k, v in avg.items()}
+    _write(path / "table1" / "out" / "table1.json", {"objects": list(objects), "trials": trials, "seed": seed,
+                                                     "table": table})
 
 
 def test_a_reuse_run_is_set_beside_the_run_it_reuses_with_the_difference_and_its_error(tmp_path):
@@ -58,6 +61,8 @@ def test_a_reuse_run_is_set_beside_the_run_it_reuses_with_the_difference_and_its
     assert abs(rows["integrated"]["difference_standard_error_percent"] - 100 * (0.3975 / 200) ** 0.5) < 1e-9
     md = report_markdown(build_report(lever))
     assert "| integrated | 75.0 | 70.0 | +5.0 ± 4.5 |" in md
+    # each object's integrated success beside the reused run's, with its failure counts
+    assert "| mug | 76 | 71 | 11 | 2 |" in md
     # a base run that threw other throws (another seed) is no baseline
     _table1(base, {"integrated": 70.0, "noise-5": 50.0}, seed=8)
     assert "reused_run_percent" not in build_report(lever)["table1"]["rows"]["integrated"]

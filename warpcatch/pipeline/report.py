@@ -124,6 +124,7 @@ def build_report(run) -> dict:
             rows[sc]["difference_standard_error_percent"] = difference_se(ours, base, len(objects) * t1["trials"])
     run_fig = module_figures(manifests)
     ship_fig = module_figures(_shipped_manifests(robot))
+    per_object = _per_object(t1, base_t1, "integrated")
     return {"run": str(run), "budget": meta.get("budget"), "recipe": meta.get("recipe"),
             "train_objects": meta.get("train_objects", "paper"), "units": UNITS,
             "stages": stages,
@@ -133,7 +134,26 @@ def build_report(run) -> dict:
             "reused": meta.get("reused"),
             "modules": {"run": run_fig, "shipped": ship_fig},
             "table1": {"objects": objects, "trials": (t1 or {}).get("trials"), "rows": rows,
+                       "integrated_per_object": per_object,
                        "shipped_trials": shipped_t1.get("trials"), "shipped_command": shipped_t1.get("command")}}
+
+
+FAILURES = ("floor", "slip", "timeout", "imbalance", "never_reached", "collision")
+
+
+def _per_object(t1, base_t1, scenario: str) -> list:
+    """Each object's success (percent) and failure counts in ``scenario``, with the reused
+    run's success where there is one (the lever's per-object effect)."""
+    row = _get(t1, "table", scenario) or {}
+    per, fails = row.get("per_object") or {}, row.get("failures_per_object") or {}
+    base = _get(base_t1, "table", scenario, "per_object") or {}
+    out = []
+    for obj in (t1 or {}).get("objects") or []:
+        entry = {"object": obj, "percent": per.get(obj), **{f: (fails.get(obj) or {}).get(f) for f in FAILURES}}
+        if base_t1 is not None:
+            entry["reused_run_percent"] = base.get(obj)
+        out.append(entry)
+    return out
 
 
 def difference_se(a_percent, b_percent, throws: int) -> float | None:
@@ -209,6 +229,17 @@ def report_markdown(rep: dict) -> str:
                       "" if d is None else f"{d:+.1f} ± {_f(se, '{:.1f}')}"]
         cells += [_f(r["shipped_18_objects_percent"], "{:.1f}"), _f(r["paper_same_objects_percent"], "{:.1f}")]
         lines.append(f"| {sc} | " + " | ".join(cells) + " |")
+    per = t.get("integrated_per_object") or []
+    if per:
+        has_base = "reused_run_percent" in per[0]
+        lines += ["", "### Integrated, per object (success %, failure counts)", "",
+                  "| object | this run |" + (" reused run |" if has_base else "") + " "
+                  + " | ".join(FAILURES) + " |",
+                  "|---|---|" + ("---|" if has_base else "") + "---|" * len(FAILURES)]
+        for e in per:
+            cells = [_f(e["percent"], "{:.0f}")] + ([_f(e.get("reused_run_percent"), "{:.0f}")] if has_base else [])
+            cells += ["" if e[f] is None else str(e[f]) for f in FAILURES]
+            lines.append(f"| {e['object']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
