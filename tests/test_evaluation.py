@@ -60,12 +60,14 @@ def test_scenario_settings_are_not_taken_from_the_modules_configs():
     assert set(T.SCENARIO_KEYS) | set(T.TRAINING_KEYS) <= {f.name for f in dataclasses.fields(CatchConfig)}
     from warpcatch.learn.gate import own_episode
 
+    # a candidate-recipe module: trained with command latency, other servo gains and touch
     trained = {"obs_noise": (0.15, 15.0), "obs_noise_levels": (0.0, 1.0), "obs_hold": 10, "hold_reward": 2.0,
-               "objects": ("ball",)}
-    assert own_episode(trained) == {"hold_reward": 2.0}  # the gate's own evaluation: exact, unperturbed
+               "objects": ("ball",), "action_latency": (0, 2), "arm_gain_scale": (0.7, 1.3), "observe_touch": True}
+    # the gate's own evaluation: exact, unperturbed, the nominal robot; the policy's own senses kept
+    assert own_episode(trained) == {"hold_reward": 2.0, "observe_touch": True}
     assert T.without_scenario(trained, ("objects",)) == own_episode(trained)
-    assert T.without_scenario({**trained, "switch_time": (0.1, 0.1)}, ("switch_time",)) == {"hold_reward": 2.0,
-                                                                                           "objects": ("ball",)}
+    assert T.without_scenario({**trained, "switch_time": (0.1, 0.1)}, ("switch_time",)) == {
+        "hold_reward": 2.0, "observe_touch": True, "objects": ("ball",)}
 
 
 @pytest.fixture(scope="module")

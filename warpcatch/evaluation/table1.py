@@ -70,21 +70,25 @@ WITHOUT_GATE_SWITCH = (0.15, 0.15)
 # what the scenarios set: a module trained with noise on (or perturbed throws) is evaluated in
 # each scenario's observations and throws, not in those of its training config
 SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "obs_hold", "obs_near", "perturb")
-# what only training sets (a mix of noise levels): never an evaluation's
-TRAINING_KEYS = ("obs_noise_levels",)
+# what only training sets, never an evaluation's: a mix of noise levels, and the robustness
+# randomisation (each episode's command latency and arm servo gains, ``--recipe candidate``):
+# the simulator's evaluations run the nominal robot, and ``eval robot --latency-ticks`` /
+# ``--gain-scale`` measure those effects on purpose
+TRAINING_KEYS = ("obs_noise_levels", "action_latency", "arm_gain_scale")
 
 
 def without_scenario(task_config: dict | None, drop: tuple = ()) -> dict:
     """A module's training task config less what an evaluation sets itself: the scenario settings
-    (:data:`SCENARIO_KEYS`), a training noise mix (:data:`TRAINING_KEYS`) and ``drop``."""
+    (:data:`SCENARIO_KEYS`), the training-only randomisation (:data:`TRAINING_KEYS`: a noise mix,
+    command latency, servo gains) and ``drop``."""
     skip = {*SCENARIO_KEYS, *TRAINING_KEYS, *drop}
     return {k: v for k, v in (task_config or {}).items() if k not in skip}
 
 
 def module_episode(policy, drop: tuple = ()) -> dict:
     """The episode a module was trained in (its task config), less what an evaluation sets
-    itself: the objects, the switch time, the scenario settings (:data:`SCENARIO_KEYS`), a
-    training noise mix (:data:`TRAINING_KEYS`) and ``drop``."""
+    itself: the objects, the switch time, the scenario settings (:data:`SCENARIO_KEYS`), the
+    training-only randomisation (:data:`TRAINING_KEYS`) and ``drop``."""
     return without_scenario(policy.extra.get("task_config"), ("objects", "switch_time", *drop))
 
 

@@ -151,7 +151,8 @@ def train_main(args) -> int:
 
 def own_episode(task_config: dict) -> dict:
     """The gate's evaluation episode: its training task's, less the objects and the scenario
-    settings (``table1.SCENARIO_KEYS``: noise, perturbation; ``TRAINING_KEYS``: a noise mix),
+    settings (``table1.SCENARIO_KEYS``: noise, perturbation; ``TRAINING_KEYS``: a noise mix, the
+    robustness randomisation),
     as the grasping policy's own evaluation; Table I's scenarios evaluate those."""
     from warpcatch.evaluation.table1 import without_scenario
 
