@@ -52,6 +52,8 @@ MESH_OK = "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\nf 1 3 2\nf 1 2 4\nf 1 4 
 # files a case can ask for: name -> content (bytes or text)
 FILES = {
     "afile": "not a folder\n",
+    # a train all run whose flights stage was started under other inputs and did not finish
+    "stale/flights/inputs.json": '{"inputs_hash": "other inputs", "attempts": []}\n',
     "empty.pt": b"",
     "random.pt": bytes(range(256)) * 8,  # not a zip: torch's own message speaks of weights_only
     "damaged.pt": b"PK\x03\x04" + b"\0" * 64,  # a zip's start, nothing after: torch's message speaks of miniz
@@ -368,6 +370,8 @@ CASES = [
      "name the stages this run trains"),
     ("train-all-reuse-not-a-run", [], ["train", "all", "--reuse", "nothere", "--stages", "grasp", "--out", "r"],
      "not a train all run"),
+    ("train-all-started-stage-changed", ["stale/flights/inputs.json"],
+     ["train", "all", "--budget", "smoke", "--out", "stale"], "stage flights was started under other inputs"),
     ("train-all-reuse-and-resume", [], ["train", "all", "--reuse", "nothere", "--resume", "--out", "r"],
      "--reuse starts a run"),
     ("train-quality-no-data", [], ["train", "quality", "--data", "nothere", "--out", "q"], "nothere"),

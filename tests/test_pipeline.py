@@ -340,6 +340,28 @@ def test_a_resume_keeps_the_runs_stages(tmp_path, capsys):
         "gate", "table1"]
 
 
+def test_a_stage_started_under_other_inputs_is_refused_not_thrown_away(tmp_path):
+    """A stage that was started (inputs.json) and did not finish (no stage.json), under inputs
+    that have changed since (the code edited, usually): without --resume the call is refused in
+    one line, rather than the stage trained again from its start, its checkpoint deleted."""
+    from warpcatch.errors import WarpcatchError
+
+    pipe = P.Pipeline(tmp_path / "r", budget="smoke")
+    stage = next(s for s in P.STAGES if s.name == "flights")
+    folder = tmp_path / "r" / "flights"
+    folder.mkdir(parents=True)
+    (folder / P.INPUTS_FILE).write_text(json.dumps({"inputs_hash": "not these inputs", "attempts": []}))
+    (folder / "keep.txt").write_text("a checkpoint")
+    assert pipe.state(stage) == "stale"
+    with pytest.raises(WarpcatchError, match="stage flights was started under other inputs .* --resume continues it"):
+        pipe.check_start(resume=False)
+    pipe.check_start(resume=True)  # a resume decides under the run's own code
+    assert (folder / "keep.txt").exists()
+    # a finished stage whose inputs changed is simply trained again: no refusal
+    (folder / P.STAGE_FILE).write_text(json.dumps({"inputs_hash": "not these inputs"}))
+    pipe.check_start(resume=False)
+
+
 def test_two_runs_into_one_folder_the_second_is_refused(tmp_path):
     from warpcatch.errors import WarpcatchError
 

@@ -29,11 +29,12 @@ stage with ``inputs.json`` and no ``stage.json``; ``--resume`` reruns that stage
 commands allow it: the PPO stages continue from their last checkpoint (``OUT/last.pt``, every
 ``--checkpoint-every`` steps), losing at most one checkpoint interval; the other stages start
 again (each is minutes; they have no checkpoints of their own). Without ``--resume`` a folder
-holding an unfinished stage is refused, so a run is never continued by accident; a folder whose
-stage inputs changed is started again. A resume continues the run under the code it started with
-(its snapshot ``DIR/code``: the package, robots, objects and checkpoints copied when the run
-started, which the stages import through ``PYTHONPATH``), even when the repository changed
-meanwhile: ``train all --resume`` itself reruns as a child process from the snapshot, so the
+holding an unfinished stage is refused, so a run is never continued by accident, nor its
+unfinished stage's checkpoint thrown away when its inputs (the code, usually) changed since it
+started; a finished stage whose inputs changed is trained again. A resume continues the run
+under the code it started with (its snapshot ``DIR/code``: the package, robots, objects and
+checkpoints copied when the run started, which the stages import through ``PYTHONPATH``), even
+when the repository changed meanwhile: ``train all --resume`` itself reruns as a child process from the snapshot, so the
 stages' commands and budgets are the run's too. A run longer than a working session resumes in
 the next one, one lineage.
 
@@ -541,10 +542,20 @@ class Pipeline:
     def check_start(self, resume: bool) -> None:
         """Refuse a folder with an unfinished stage unless ``resume`` (module docstring)."""
         for stage in self.stages:
-            st = self.state(stage)
-            if st == "partial" and not resume:
+            st = self.state(stage)  # (hashes the code: the caller relies on it)
+            if resume:
+                continue
+            if st == "partial":
                 raise WarpcatchError(f"{self.run}: stage {stage.name} was started and did not finish; "
                                      f"--resume continues it (or choose another --out)")
+            folder = self.run / stage.name
+            if st == "stale" and (folder / INPUTS_FILE).is_file() and not (folder / STAGE_FILE).is_file():
+                # started under other inputs (usually code edited since): training it again from its
+                # start would silently throw its checkpoint away
+                raise WarpcatchError(f"{self.run}: stage {stage.name} was started under other inputs (the code, "
+                                     f"its config or an upstream output changed since) and did not finish; "
+                                     f"--resume continues it under the run's own code, or delete {folder} to "
+                                     f"train it again")
 
     def execute(self, resume: bool = False) -> dict:
         """Run every stage that is not done, in order; return the run's summary."""
