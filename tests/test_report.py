@@ -54,6 +54,9 @@ def test_a_reuse_run_is_set_beside_the_run_it_reuses_with_the_difference_and_its
     _table1(lever, {"integrated": 75.0, "noise-5": 50.0})
     _write(lever / "run.json", {"budget": "full", "recipe": "candidate",
                                 "reused": {"run": str(base), "commit": "abc", "stages": ["flights"]}})
+    evaluation = {"eval_seed": 5, "episodes_per_object": 50, "success_rate": 0.6}
+    _write(base / "grasp" / "out" / "model.json", {"steps": 12, "evaluation": evaluation})
+    _write(lever / "grasp" / "out" / "model.json", {"steps": 12, "evaluation": {**evaluation, "success_rate": 0.7}})
     rows = build_report(lever)["table1"]["rows"]
     assert rows["integrated"]["reused_run_percent"] == 70.0
     assert rows["integrated"]["minus_reused_run_percent"] == 5.0
@@ -63,6 +66,9 @@ def test_a_reuse_run_is_set_beside_the_run_it_reuses_with_the_difference_and_its
     assert "| integrated | 75.0 | 70.0 | +5.0 ± 4.5 |" in md
     # each object's integrated success beside the reused run's, with its failure counts
     assert "| mug | 76 | 71 | 11 | 2 |" in md
+    # the modules beside the reused run's, on the same throws (then the shipped ones, on others)
+    assert "| grasp_success_rate | 0.7 | 0.6 | 0.745 (other throws: not comparable) |" in md
+    assert "| grasp PPO steps | 12 | 12 |" in md
     # a base run that threw other throws (another seed) is no baseline
     _table1(base, {"integrated": 70.0, "noise-5": 50.0}, seed=8)
     assert "reused_run_percent" not in build_report(lever)["table1"]["rows"]["integrated"]

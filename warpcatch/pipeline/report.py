@@ -132,7 +132,8 @@ def build_report(run) -> dict:
             "total_stage_time_s": round(sum(max(s["wall_time_s"] or 0.0, s["training_wall_time_s"] or 0.0)
                                             for s in stages), 1),
             "reused": meta.get("reused"),
-            "modules": {"run": run_fig, "shipped": ship_fig},
+            "modules": {"run": run_fig, "shipped": ship_fig,
+                        **({"reused_run": module_figures(_run_manifests(Path(base_run)))} if base_run else {})},
             "table1": {"objects": objects, "trials": (t1 or {}).get("trials"), "rows": rows,
                        "integrated_per_object": per_object,
                        "shipped_trials": shipped_t1.get("trials"), "shipped_command": shipped_t1.get("command")}}
@@ -193,18 +194,26 @@ def report_markdown(rep: dict) -> str:
             t += f" (in {s['reused_from']}, reused)"
         lines.append(f"| {s['stage']} | {s['what']} | {t} | {cmds} |")
     m_run, m_ship = rep["modules"]["run"], rep["modules"]["shipped"]
+    m_base = rep["modules"].get("reused_run")  # a --reuse run: the run it reuses, whose later modules it retrains
+    others = [m_base, m_ship] if m_base is not None else [m_ship]
     lines += ["", "## Modules", "", "Success rates are fractions of episodes (0-1); Table I below is in percent.", "",
-              "| figure | this run | shipped |", "|---|---|---|"]
+              "| figure | this run |" + (" reused run |" if m_base is not None else "") + " shipped |",
+              "|---|---|" + ("---|" if m_base is not None else "") + "---|"]
+
+    def cell(m, key):
+        text = _f(m.get(key), "{:.4g}")
+        policy = key.split("_")[0]
+        if text and policy in ("grasp", "gate") and (m_run.get("evaluated_on") or {}).get(policy) != \
+                (m.get("evaluated_on") or {}).get(policy):
+            text += " (other throws: not comparable)"
+        return text
+
     for key in ("predictor_position_error_mm_0.2s", "reach_success_rate", "quality_spearman_median",
                 "quality_top1_regret_median", "grasp_success_rate", "gate_success_rate"):
-        shipped = _f(m_ship.get(key), '{:.4g}')
-        policy = key.split("_")[0]
-        if shipped and policy in ("grasp", "gate") and (m_run.get("evaluated_on") or {}).get(policy) != \
-                (m_ship.get("evaluated_on") or {}).get(policy):
-            shipped += " (other throws: not comparable)"
-        lines.append(f"| {key} | {_f(m_run.get(key), '{:.4g}')} | {shipped} |")
+        lines.append(f"| {key} | {_f(m_run.get(key), '{:.4g}')} | " + " | ".join(cell(m, key) for m in others) + " |")
     for k in ("reach", "grasp", "gate"):
-        lines.append(f"| {k} PPO steps | {m_run['steps'].get(k) or ''} | {m_ship['steps'].get(k) or ''} |")
+        lines.append(f"| {k} PPO steps | {m_run['steps'].get(k) or ''} | "
+                     + " | ".join(str(m["steps"].get(k) or "") for m in others) + " |")
     t = rep["table1"]
     objs = t["objects"]
     lines += ["", "## Table I (success, %)", "",
