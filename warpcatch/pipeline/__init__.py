@@ -34,8 +34,8 @@ unfinished stage's checkpoint thrown away when its inputs (the code, usually) ch
 started; a finished stage whose inputs changed is trained again. A resume continues the run
 under the code it started with (its snapshot ``DIR/code``: the package, robots, objects and
 checkpoints copied when the run started, which the stages import through ``PYTHONPATH``), even
-when the repository changed meanwhile: ``train all --resume`` itself reruns as a child process from the snapshot, so the
-stages' commands and budgets are the run's too. A run longer than a working session resumes in
+when the repository changed meanwhile: ``train all --resume`` itself reruns as a child process
+from the snapshot, so the stages' commands and budgets are the run's too. A run longer than a working session resumes in
 the next one, one lineage.
 
 **Reuse** (``--reuse RUN --stages ...``): a run that changes only its later stages (a grasp or
@@ -202,18 +202,6 @@ STAGE_NAMES = tuple(s.name for s in STAGES)
 # the commands that simulate the robot, given the run's --robot (data quality and the policies'
 # evaluations take it from the reaching policy they are given)
 ROBOT_COMMANDS = {("train", "reach"), ("train", "grasp"), ("train", "gate"), ("eval", "table1")}
-
-
-def stage_takes(name: str, commands) -> bool:
-    """Whether a stage runs one of ``commands`` (ROBOT_COMMANDS, OBJECT_COMMANDS) or takes a
-    module from a stage that did (``--reuse``: the robot's stages, reach and after it, cannot be
-    lent by another robot's run; flights and the predictor are the objects' alone)."""
-    stage = next(s for s in STAGES if s.name == name)
-    cmds = stage.commands(BUDGETS["smoke"][name], "ours")
-    return any(tuple(c[:2]) in commands for c in cmds) or any(stage_takes(d, commands) for d in stage.needs)
-
-
-# the commands that take --ray (their results equal the local run's: tests/test_ray.py)
 # the commands whose episodes throw the run's --train-objects (the predictor's flights, the
 # quality data and Table I keep theirs)
 OBJECT_COMMANDS = {("train", "grasp"), ("train", "gate")}
@@ -235,8 +223,18 @@ def training_objects(kind: str) -> tuple[str, ...] | None:
     return names
 
 
+# the commands that take --ray (their results equal the local run's: tests/test_ray.py)
 RAY_COMMANDS = {("data", "flights"), ("data", "quality"), ("train", "reach"), ("train", "grasp"),
                 ("train", "gate"), ("eval", "table1")}
+
+
+def stage_takes(name: str, commands) -> bool:
+    """Whether a stage runs one of ``commands`` (ROBOT_COMMANDS, OBJECT_COMMANDS) or takes a
+    module from a stage that did (``--reuse``: the robot's stages, reach and after it, cannot be
+    lent by another robot's run; flights and the predictor are the objects' alone)."""
+    stage = next(s for s in STAGES if s.name == name)
+    cmds = stage.commands(BUDGETS["smoke"][name], "ours")
+    return any(tuple(c[:2]) in commands for c in cmds) or any(stage_takes(d, commands) for d in stage.needs)
 
 
 # --- hashing --------------------------------------------------------------------------------
@@ -534,10 +532,17 @@ class Pipeline:
         doc = _read_json(folder / STAGE_FILE)
         if doc is not None and doc.get("inputs_hash") == want and output_hashes(self.run, stage) == doc.get("outputs"):
             return "done"
-        started = _read_json(folder / INPUTS_FILE)
-        if started is not None and doc is None:
+        started = self._unfinished(stage)
+        if started is not None:
             return "partial" if started.get("inputs_hash") == want else "stale"
         return "stale" if folder.exists() else "new"
+
+    def _unfinished(self, stage: Stage) -> dict | None:
+        """The stage's ``inputs.json`` when it was started and did not finish (no ``stage.json``)."""
+        folder = self.run / stage.name
+        if _read_json(folder / STAGE_FILE) is not None:
+            return None
+        return _read_json(folder / INPUTS_FILE)
 
     def check_start(self, resume: bool) -> None:
         """Refuse a folder with an unfinished stage unless ``resume`` (module docstring)."""
@@ -548,14 +553,13 @@ class Pipeline:
             if st == "partial":
                 raise WarpcatchError(f"{self.run}: stage {stage.name} was started and did not finish; "
                                      f"--resume continues it (or choose another --out)")
-            folder = self.run / stage.name
-            if st == "stale" and (folder / INPUTS_FILE).is_file() and not (folder / STAGE_FILE).is_file():
+            if st == "stale" and self._unfinished(stage) is not None:
                 # started under other inputs (usually code edited since): training it again from its
                 # start would silently throw its checkpoint away
                 raise WarpcatchError(f"{self.run}: stage {stage.name} was started under other inputs (the code, "
                                      f"its config or an upstream output changed since) and did not finish; "
-                                     f"--resume continues it under the run's own code, or delete {folder} to "
-                                     f"train it again")
+                                     f"--resume continues it under the run's own code, or delete "
+                                     f"{self.run / stage.name} to train it again")
 
     def execute(self, resume: bool = False) -> dict:
         """Run every stage that is not done, in order; return the run's summary."""
@@ -657,8 +661,7 @@ class Pipeline:
         if ((doc.get("budget"), doc.get("recipe"), doc.get("robot"), doc.get("train_objects", "paper"))
                 != (self.budget, self.recipe, self.robot, self.train_objects)):
             return None  # another run's settings: built afresh from the repository
-        return doc if any(_read_json(self.run / s.name / INPUTS_FILE) is not None
-                          and _read_json(self.run / s.name / STAGE_FILE) is None for s in self.stages) else None
+        return doc if any(self._unfinished(s) is not None for s in self.stages) else None
 
     def _run_stage(self, stage: Stage, state: str, env: dict) -> float:
         from warpcatch.io_util import write_json_atomic

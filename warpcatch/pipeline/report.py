@@ -55,14 +55,6 @@ def _evaluated_on(manifest) -> dict | None:
             "objects": sorted(ev.get("per_object") or ev.get("objects") or [])}
 
 
-def _training_time(manifest, stage) -> float | None:
-    """A PPO stage's training wall time over all its attempts (its manifest's, carried over
-    resumes); None for the other stages."""
-    if stage not in ("reach", "grasp", "gate"):
-        return None
-    return _get(manifest, "wall_time_s")
-
-
 def _run_manifests(run: Path) -> dict:
     return {k: _read_json(run / k / "out" / ("predictor.json" if k == "predictor" else "model.json"))
             for k in ("predictor", "reach", "quality", "grasp", "gate")}
@@ -96,7 +88,9 @@ def build_report(run) -> dict:
         stages.append({"stage": s.name, "what": s.what, "done": doc is not None,
                        "wall_time_s": None if doc is None else doc.get("wall_time_s"),
                        "attempts": len(_get(doc, "attempts") or []) or None,
-                       "training_wall_time_s": None if doc is None else _training_time(manifests.get(s.name), s.name),
+                       # a PPO stage's training over all its attempts (its manifest's, carried over resumes)
+                       "training_wall_time_s": None if doc is None or not s.resumable
+                       else _get(manifests.get(s.name), "wall_time_s"),
                        "commands": None if doc is None else doc.get("commands"),
                        "reused_from": _get(doc, "reused_from", "run")})
     t1 = _read_json(run / "table1" / "out" / "table1.json")
@@ -139,6 +133,9 @@ def build_report(run) -> dict:
                        "shipped_trials": shipped_t1.get("trials"), "shipped_command": shipped_t1.get("command")}}
 
 
+# the catching task's failure reasons (warpcatch/tasks/catch.py FAILURES, less "none"; not
+# imported: that module loads the simulator, 3.6 s, and this one reads files only), in the
+# report's column order
 FAILURES = ("floor", "slip", "timeout", "imbalance", "never_reached", "collision")
 
 
