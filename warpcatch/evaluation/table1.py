@@ -71,9 +71,10 @@ WITHOUT_GATE_SWITCH = (0.15, 0.15)
 # each scenario's observations and throws, not in those of its training config
 SCENARIO_KEYS = ("obs_noise", "obs_fit", "obs_break", "obs_hold", "obs_near", "perturb")
 # what only training sets, never an evaluation's: a mix of noise levels, and the robustness
-# randomisation (each episode's command latency and arm servo gains, ``--recipe candidate``):
-# the simulator's evaluations run the nominal robot, and ``eval robot --latency-ticks`` /
-# ``--gain-scale`` measure those effects on purpose
+# randomisation (each episode's command latency and arm servo gains, ``--recipe candidate``).
+# Ours (the paper evaluates no such settings): the simulator's evaluations run the nominal robot,
+# so Table I stays the paper's episode, and ``eval robot --latency-ticks`` / ``--gain-scale``
+# measure those effects on purpose (docs/pipeline.md, "Recipes")
 TRAINING_KEYS = ("obs_noise_levels", "action_latency", "arm_gain_scale")
 
 

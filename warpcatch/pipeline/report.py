@@ -147,7 +147,7 @@ def _per_object(t1, base_t1, scenario: str) -> list:
     base = _get(base_t1, "table", scenario, "per_object") or {}
     out = []
     for obj in (t1 or {}).get("objects") or []:
-        entry = {"object": obj, "percent": per.get(obj), **{f: (fails.get(obj) or {}).get(f) for f in FAILURES}}
+        entry = {"object": obj, "run_percent": per.get(obj), **{f: (fails.get(obj) or {}).get(f) for f in FAILURES}}
         if base_t1 is not None:
             entry["reused_run_percent"] = base.get(obj)
         out.append(entry)
@@ -243,7 +243,7 @@ def report_markdown(rep: dict) -> str:
                   + " | ".join(FAILURES) + " |",
                   "|---|---|" + ("---|" if has_base else "") + "---|" * len(FAILURES)]
         for e in per:
-            cells = [_f(e["percent"], "{:.0f}")] + ([_f(e.get("reused_run_percent"), "{:.0f}")] if has_base else [])
+            cells = [_f(e["run_percent"], "{:.0f}")] + ([_f(e.get("reused_run_percent"), "{:.0f}")] if has_base else [])
             cells += ["" if e[f] is None else str(e[f]) for f in FAILURES]
             lines.append(f"| {e['object']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
